@@ -1,0 +1,48 @@
+# All targets build and reuse virtualenvs from nothing.
+#   .venv    bpy 5.0.1 (numpy<2 as bpy requires), PyWavelets, test and dev tools
+#   .venv42  bpy 4.2 LTS with numpy<2, for the Blender tests on the legacy action API
+PYTHON ?= python3.11
+VENV   := .venv
+VENV42 := .venv42
+BPY42  ?= 4.2.23
+PY     := $(VENV)/bin/python
+PY42   := $(VENV42)/bin/python
+export BLENDER_USER_RESOURCES ?= $(CURDIR)/.blender_user
+
+.PHONY: venv venv42 test test-core test-blender test42 lint demo bench clean
+
+venv: $(VENV)/.done
+$(VENV)/.done: pyproject.toml
+	$(PYTHON) -m venv $(VENV)
+	$(PY) -m pip install -q --upgrade pip
+	$(PY) -m pip install -q -e '.[test,dev,blender]'
+	touch $@
+
+venv42: $(VENV42)/.done
+$(VENV42)/.done: pyproject.toml
+	$(PYTHON) -m venv $(VENV42)
+	$(PY42) -m pip install -q --upgrade pip
+	$(PY42) -m pip install -q 'numpy<2' 'bpy==$(BPY42)'
+	$(PY42) -m pip install -q -e '.[test]'
+	touch $@
+
+lint: venv
+	$(VENV)/bin/ruff check .
+
+# The whole suite: lint, every test on bpy 5.0.1, then the Blender tests on bpy 4.2 LTS.
+test: lint venv venv42
+	$(PY) -m pytest -q
+	$(PY42) -m pytest -q tests/blender tests/cli tests/package
+
+test-core: venv
+	$(PY) -m pytest -q tests/core
+
+demo: venv
+	$(PY) -m mocap_clean sample_bvh --out out --report out/report.json --plot out/plots
+
+bench: venv
+	$(PY) bench/quality.py
+	$(PY) bench/speed.py
+
+clean:
+	rm -rf $(VENV) $(VENV42) .blender_user dist out .pytest_cache

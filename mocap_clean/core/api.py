@@ -1,0 +1,279 @@
+"""Public entry points: :func:`clean_positions` for one trajectory, :func:`clean_many` for C."""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from .paper2016 import wavelet_kalman
+from .params import MIN_FRAMES, Params
+from .robust import robust_clean
+
+
+@dataclass(frozen=True)
+class CleanReport:
+    """What a clean did to one trajectory.
+
+    Attributes
+    ----------
+    method : str
+        ``"robust"`` or ``"wavelet_kalman"``.
+    frames : int
+        N.
+    fps : float
+        Frame rate, Hz.
+    noise_mm : tuple of 3 float
+        Estimated white-noise standard deviation per axis, mm (for ``wavelet_kalman``, a
+        robust estimate from third differences; the filter itself uses its fixed R).
+    frames_repaired : int
+        Frames the outlier stage replaced or treated as missing (gaps included).
+    frames_missing : int
+        Input rows that were NaN.
+    largest_correction_mm : float
+        Largest 3-D distance between an input frame and its cleaned position, mm.
+    rms_jerk_before, rms_jerk_after : float
+        RMS of the third difference / T^3 over the take, m/s^3 (before: over frames whose
+        four samples are all valid).
+    segments : tuple of (start, stop, offset_mm)
+        Displaced segments found (robust method): frames start..stop-1, offset in mm.
+    warnings : tuple of str
+        Anything the caller should tell the user.
+    """
+
+    method: str
+    frames: int
+    fps: float
+    noise_mm: tuple[float, float, float]
+    frames_repaired: int
+    frames_missing: int
+    largest_correction_mm: float
+    rms_jerk_before: float
+    rms_jerk_after: float
+    segments: tuple[tuple[int, int, tuple[float, float, float]], ...] = ()
+    warnings: tuple[str, ...] = ()
+
+    @property
+    def jerk_reduction(self) -> float:
+        """rms_jerk_before / rms_jerk_after (dimensionless; inf if the result has no jerk)."""
+        if self.rms_jerk_after == 0:
+            return math.inf if self.rms_jerk_before > 0 else 1.0
+        return self.rms_jerk_before / self.rms_jerk_after
+
+    def as_dict(self) -> dict:
+        """JSON-ready dictionary (plain floats, lists)."""
+        return {
+            "method": self.method,
+            "frames": self.frames,
+            "fps": self.fps,
+            "noise_mm": list(self.noise_mm),
+            "frames_repaired": self.frames_repaired,
+            "frames_missing": self.frames_missing,
+            "largest_correction_mm": self.largest_correction_mm,
+            "rms_jerk_before": self.rms_jerk_before,
+            "rms_jerk_after": self.rms_jerk_after,
+            "jerk_reduction": self.jerk_reduction,
+            "segments": [[a, b, list(o)] for a, b, o in self.segments],
+            "warnings": list(self.warnings),
+        }
+
+
+@dataclass(frozen=True)
+class CleanResult:
+    """Cleaned trajectory.
+
+    Attributes
+    ----------
+    position : ndarray, shape (N, 3) or (C, N, 3)
+        m.
+    velocity : ndarray, same shape
+        m/s.
+    acceleration : ndarray, same shape
+        m/s^2.
+    repaired : ndarray of bool, shape (N,) or (C, N)
+        Frames replaced or treated as missing by the outlier stage (and input gaps).
+    report : CleanReport or list of CleanReport
+        One report, or one per channel for :func:`clean_many`.
+    """
+
+    position: np.ndarray
+    velocity: np.ndarray
+    acceleration: np.ndarray
+    repaired: np.ndarray
+    report: CleanReport | list[CleanReport] = field(repr=False)
+
+
+def _validate(positions: object, fps: object, batched: bool) -> tuple[np.ndarray, float]:
+    arr = np.array(positions, dtype=np.float64, copy=True, order="C")  # never touch the input
+    want = "(C, N, 3)" if batched else "(N, 3)"
+    if arr.ndim != (3 if batched else 2) or arr.shape[-1] != 3:
+        raise ValueError(f"positions must be an array of shape {want}, got shape {arr.shape}")
+    if isinstance(fps, bool) or not isinstance(fps, int | float | np.floating | np.integer):
+        raise ValueError(f"fps must be a finite number > 0, got {fps!r}")
+    fps = float(fps)
+    if not math.isfinite(fps) or fps <= 0:
+        raise ValueError(f"fps must be a finite number > 0, got {fps!r}")
+    if not batched:
+        arr = arr[None]
+    if np.isinf(arr).any():
+        raise ValueError("positions contain +-inf; mark missing frames with NaN rows instead")
+    valid = ~np.isnan(arr).any(axis=-1)
+    for c in range(arr.shape[0]):
+        count = int(valid[c].sum())
+        where = f" (channel {c})" if batched else ""
+        if count == 0:
+            raise ValueError(f"positions are all NaN{where}: nothing to clean")
+        if count < MIN_FRAMES:
+            raise ValueError(
+                f"need at least {MIN_FRAMES} valid frames{where}, got {count} of {arr.shape[1]}"
+            )
+    return arr, fps
+
+
+def _rms_jerk(p: np.ndarray, valid: np.ndarray, fps: float) -> np.ndarray:
+    """RMS of |third difference| * fps^3 per channel, over windows of four valid frames."""
+    z = p[:, 3:] - 3 * p[:, 2:-1] + 3 * p[:, 1:-2] - p[:, :-3]
+    ok = valid[:, 3:] & valid[:, 2:-1] & valid[:, 1:-2] & valid[:, :-3]
+    sq = np.where(ok, np.sum(np.where(ok[..., None], z, 0.0) ** 2, axis=-1), 0.0)
+    cnt = np.maximum(ok.sum(axis=1), 1)
+    return np.sqrt(sq.sum(axis=1) / cnt) * fps**3
+
+
+def _run(arr: np.ndarray, fps: float, params: Params) -> tuple[dict, list[CleanReport]]:
+    c_, n, _ = arr.shape
+    valid = ~np.isnan(arr).any(axis=-1)
+    # work relative to each channel's mean: conditioning, and exact translation invariance
+    centre = np.array([arr[c, valid[c]].mean(axis=0) for c in range(c_)])
+    y = arr - centre[:, None, :]
+    warnings: list[list[str]] = [[] for _ in range(c_)]
+    seg_lists: list[list] = [[] for _ in range(c_)]
+    if params.method == "robust":
+        fit = robust_clean(y, valid, fps, params)
+        pos, vel, acc, rep = fit.position, fit.velocity, fit.acceleration, fit.repaired
+        noise_m = fit.noise_axis_m
+        for c in range(c_):
+            seg_lists[c] = [
+                (s.start, s.stop, tuple(1e3 * v for v in s.offset)) for s in fit.segments[c]
+            ]
+    else:
+        pos, vel, acc, rep, noise_m, lv = _paper(y, valid, fps, params)
+        if lv < params.wavelet_levels:
+            for w in warnings:
+                w.append(
+                    f"take too short for {params.wavelet_levels} wavelet levels; used {lv}"
+                )
+    rep = rep | ~valid
+    pos = pos + centre[:, None, :]
+    for c in range(c_):
+        if not valid[c].all():
+            warnings[c].append(f"{int((~valid[c]).sum())} missing frames (NaN rows) filled")
+    dist = np.sqrt(np.sum((pos - arr) ** 2, axis=-1))
+    largest = np.where(valid, dist, 0.0).max(axis=1)
+    jb = _rms_jerk(arr, valid, fps)
+    ja = _rms_jerk(pos, np.ones_like(valid), fps)
+    reports = [
+        CleanReport(
+            method=params.method,
+            frames=n,
+            fps=fps,
+            noise_mm=tuple(float(v) * 1e3 for v in noise_m[c]),
+            frames_repaired=int(rep[c].sum()),
+            frames_missing=int((~valid[c]).sum()),
+            largest_correction_mm=float(largest[c]) * 1e3,
+            rms_jerk_before=float(jb[c]),
+            rms_jerk_after=float(ja[c]),
+            segments=tuple(seg_lists[c]),
+            warnings=tuple(warnings[c]),
+        )
+        for c in range(c_)
+    ]
+    return {"position": pos, "velocity": vel, "acceleration": acc, "repaired": rep}, reports
+
+
+def _paper(y: np.ndarray, valid: np.ndarray, fps: float, params: Params):
+    """The 2016 pipeline per axis; gaps are filled linearly before it (the paper has none)."""
+    c_, n, _ = y.shape
+    filled = y.copy()
+    frames = np.arange(n)
+    for c in range(c_):
+        if not valid[c].all():
+            for ax in range(3):
+                filled[c, ~valid[c], ax] = np.interp(
+                    frames[~valid[c]], frames[valid[c]], y[c, valid[c], ax]
+                )
+    flat = np.ascontiguousarray(filled.transpose(0, 2, 1).reshape(c_ * 3, n))
+    out = wavelet_kalman(flat, fps, params)
+
+    def back(a: np.ndarray) -> np.ndarray:
+        return a.reshape(c_, 3, n).transpose(0, 2, 1)
+
+    rep = back(out["clamped"]).any(axis=-1)
+    z = np.diff(filled, n=3, axis=1)
+    # robust per-axis noise: MAD of third differences, which carry 20 R for white noise
+    noise_m = np.median(np.abs(z - np.median(z, axis=1, keepdims=True)), axis=1)
+    noise_m = noise_m / 0.6745 / math.sqrt(20.0)
+    return (
+        back(out["position"]),
+        back(out["velocity"]),
+        back(out["acceleration"]),
+        rep,
+        noise_m,
+        out["wavelet_levels"] if params.use_wavelet_acceleration else params.wavelet_levels,
+    )
+
+
+def clean_positions(positions: np.ndarray, fps: float, params: Params | None = None) -> CleanResult:
+    """Clean one 3-D trajectory (e.g. a hip bone's world-space location).
+
+    Parameters
+    ----------
+    positions : array_like, shape (N, 3)
+        World-space positions, m, one row per frame at the constant rate ``fps``. A row
+        containing NaN is a missing frame: it is filled by the model, never propagated.
+        At least :data:`MIN_FRAMES` rows must be valid. The input is never modified.
+    fps : float
+        Frame rate, Hz (finite, > 0).
+    params : Params, optional
+        ``None`` is ``Params()``, the recommended default; ``Params.paper2016()`` is the
+        published method.
+
+    Returns
+    -------
+    CleanResult
+        position (N, 3) m, velocity (N, 3) m/s, acceleration (N, 3) m/s^2,
+        repaired (N,) bool, report.
+
+    Raises
+    ------
+    ValueError
+        Wrong shape, too few valid frames, all rows NaN, inf values, or bad ``fps``.
+    """
+    params = Params() if params is None else params
+    arr, fps = _validate(positions, fps, batched=False)
+    out, reports = _run(arr, fps, params)
+    return CleanResult(**{k: v[0] for k, v in out.items()}, report=reports[0])
+
+
+def clean_many(positions: np.ndarray, fps: float, params: Params | None = None) -> CleanResult:
+    """Clean C trajectories of equal length at once (bones of one take, or takes).
+
+    Equal to C separate :func:`clean_positions` calls; the numerical work is vectorised over C.
+
+    Parameters
+    ----------
+    positions : array_like, shape (C, N, 3)
+        m; NaN rows are missing frames.
+    fps : float
+        Hz.
+    params : Params, optional
+
+    Returns
+    -------
+    CleanResult
+        Arrays with the leading C axis; ``report`` is a list of C reports.
+    """
+    params = Params() if params is None else params
+    arr, fps = _validate(positions, fps, batched=True)
+    out, reports = _run(arr, fps, params)
+    return CleanResult(**out, report=reports)

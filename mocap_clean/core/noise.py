@@ -1,0 +1,167 @@
+"""Noise level and smoothing level estimated from the take itself.
+
+Third differences remove the motion's low-frequency bulk. Under the smoother's model (white
+jerk of density q plus white noise of variance R) the third difference of a sampled axis is
+a stationary process with spectrum
+
+    S(w) = q T^5 b(w) + R c(w),   b(w) = (66 + 52 cos w + 2 cos 2w) / 120,   c(w) = (2 - 2 cos w)^3
+
+(b is the quintic B-spline's, c the noise through the difference filter). Both are fitted by
+Whittle's approximate maximum likelihood on the periodogram, summed over the three axes so the
+estimate does not depend on the performer's heading. Globally that gives R and q; in short
+overlapping windows, with R held at its global value, a local q that lets the smoother stiffen
+while the performer stands and follow jumps and landings.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+#: Bounds of the dimensionless smoothing lam = R / (q T^5).
+LAM_MIN, LAM_MAX = 1e-6, 1e13
+_NOISE_FLOOR_M = 1e-6  # float32 keys of a take a few metres from the origin are ~1e-7 m apart
+_GRID_STEP = 0.02  # log10 resolution of every search
+
+
+def _spectra(m: int) -> tuple[np.ndarray, np.ndarray]:
+    w = 2.0 * np.pi * np.arange(1, m // 2 + 1) / m
+    b = (66.0 + 52.0 * np.cos(w) + 2.0 * np.cos(2.0 * w)) / 120.0
+    c = (2.0 - 2.0 * np.cos(w)) ** 3
+    return b, c
+
+
+def _periodogram(z: np.ndarray, taper: np.ndarray | None) -> np.ndarray:
+    """|FFT|^2 / sum(taper^2) of z (..., m, 3) along the frame axis, for frequencies 1..m/2."""
+    m = z.shape[-2]
+    if taper is not None:
+        z = z * taper[:, None]
+        norm = float(np.sum(taper**2))
+    else:
+        norm = float(m)
+    f = np.fft.rfft(z, axis=-2)[..., 1 : m // 2 + 1, :]
+    return (f.real**2 + f.imag**2) / norm
+
+
+def third_differences(y: np.ndarray) -> np.ndarray:
+    """Third differences along frames, (C, N, 3) -> (C, N - 3, 3), m."""
+    return y[:, 3:] - 3.0 * y[:, 2:-1] + 3.0 * y[:, 1:-2] - y[:, :-3]
+
+
+def clip_norm(z: np.ndarray, factor: float = 4.0) -> np.ndarray:
+    """Shrink 3-D vectors longer than ``factor`` x the median length (robust to pops)."""
+    norm = np.sqrt(np.sum(z * z, axis=-1, keepdims=True))
+    limit = factor * np.median(norm, axis=-2, keepdims=True)
+    scale = np.where(norm > limit, limit / np.maximum(norm, 1e-300), 1.0)
+    return z * scale
+
+
+def estimate_global(
+    z: np.ndarray, noise_m: float | None
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Whittle fit of R and lam on third differences.
+
+    Parameters
+    ----------
+    z : ndarray, shape (C, M, 3)
+        Third differences of the (repaired) positions, m.
+    noise_m : float or None
+        Known noise standard deviation, m, or None to estimate it.
+
+    Returns
+    -------
+    lam : ndarray, shape (C,)
+        Dimensionless smoothing.
+    r : ndarray, shape (C,)
+        Noise variance per axis (isotropic), m^2.
+    r_axis : ndarray, shape (C, 3)
+        Noise variance of each axis at that smoothing, m^2.
+    """
+    per_axis = _periodogram(z, None)  # (C, J, 3)
+    i_sum = per_axis.sum(axis=-1)
+    b, c = _spectra(z.shape[-2])
+    j = len(b)
+    lam = np.empty(z.shape[0])
+    r = np.empty(z.shape[0])
+    for ch in range(z.shape[0]):
+        lam[ch], r[ch] = _fit_one(i_sum[ch], b, c, j, noise_m)
+    denom = c[None, :] + b[None, :] / lam[:, None]
+    r_axis = np.mean(per_axis / denom[:, :, None], axis=1)
+    if noise_m is not None:
+        r_axis[:] = noise_m**2
+    return lam, r, r_axis
+
+
+def _fit_one(i_sum, b, c, j, noise_m):
+    floor = _NOISE_FLOOR_M**2
+
+    def objective(log_lam: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        lam = 10.0 ** log_lam[:, None]
+        d = c[None, :] + b[None, :] / lam  # S / R
+        if noise_m is None:
+            r = np.maximum(np.sum(i_sum[None, :] / d, axis=1) / (3.0 * j), floor)
+        else:
+            r = np.full(len(log_lam), noise_m**2)
+        obj = 3.0 * np.sum(np.log(d), axis=1) + 3.0 * j * np.log(r)
+        obj = obj + np.sum(i_sum[None, :] / d, axis=1) / r
+        return obj, r
+
+    lo, hi = np.log10(LAM_MIN), np.log10(LAM_MAX)
+    coarse = np.arange(lo, hi + 1e-9, 0.25)
+    obj, _ = objective(coarse)
+    best = coarse[int(np.argmin(obj))]
+    fine = np.arange(max(lo, best - 0.3), min(hi, best + 0.3) + 1e-9, _GRID_STEP)
+    obj, r = objective(fine)
+    k = int(np.argmin(obj))
+    return 10.0 ** fine[k], r[k]
+
+
+def estimate_local(
+    z: np.ndarray, r: np.ndarray, lam_global: np.ndarray, window: int, n_intervals: int
+) -> np.ndarray:
+    """Local smoothing per frame interval from windowed Whittle fits of q with R fixed.
+
+    Parameters
+    ----------
+    z : ndarray, shape (C, M, 3)
+        Third differences, m (M = N - 3).
+    r : ndarray, shape (C,)
+        Global noise variance, m^2.
+    lam_global : ndarray, shape (C,)
+        Global smoothing, used where the take is too short for windows.
+    window : int
+        Window length in frames (>= 16).
+    n_intervals : int
+        N - 1, the number of frame intervals.
+
+    Returns
+    -------
+    ndarray, shape (C, N - 1)
+        Dimensionless smoothing lam of each interval.
+    """
+    c_, m, _ = z.shape
+    if window >= m:
+        return np.repeat(lam_global[:, None], n_intervals, axis=1)
+    hop = max(1, window // 2)
+    starts = np.arange(0, m - window + 1, hop)
+    if starts[-1] != m - window:
+        starts = np.append(starts, m - window)
+    idx = starts[:, None] + np.arange(window)[None, :]
+    segs = z[:, idx, :]  # (C, W, window, 3)
+    taper = np.hanning(window + 2)[1:-1]
+    i_sum = _periodogram(segs, taper).sum(axis=-1)  # (C, W, J)
+    b, c = _spectra(window)
+    # theta = q T^5 relative to the global value, searched on a log grid
+    ratio = 10.0 ** np.arange(-6.0, 6.0 + 1e-9, 0.1)
+    theta_g = r / lam_global  # (C,)
+    theta = theta_g[:, None] * ratio[None, :]  # (C, G)
+    s = theta[:, None, :, None] * b + r[:, None, None, None] * c  # (C, 1, G, J)
+    obj = np.sum(np.log(s), axis=-1) * 3.0  # (C, 1, G)
+    obj = obj + np.einsum("cwj,cgj->cwg", i_sum, 1.0 / s[:, 0])
+    best = np.argmin(obj, axis=-1)  # (C, W)
+    log_theta = np.log(theta_g)[:, None] + np.log(ratio)[best]
+    centres = starts + (window - 1) / 2.0 + 1.5  # third difference k spans frames k..k+3
+    frames = np.arange(n_intervals) + 0.5
+    out = np.empty((c_, n_intervals))
+    for ch in range(c_):
+        out[ch] = r[ch] / np.exp(np.interp(frames, centres, log_theta[ch]))
+    return np.clip(out, LAM_MIN, LAM_MAX)

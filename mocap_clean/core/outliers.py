@@ -1,0 +1,215 @@
+"""Finding dropouts, pops and marker swaps in a take.
+
+A marker swap displaces the hip by a roughly constant 3-D offset for a few frames: against a
+smooth fit, the residual jumps out at the segment's first frame and back after its last.
+Candidate segments are therefore bounded by one-frame residual steps well above the noise, and
+each is tested for a constant offset by generalised least squares: with S the smoother's hat
+matrix and e the segment's indicator, the offset's estimate and information are
+
+    delta = e^T W (I - S) y / g,    g = e^T W (I - S) e,    cov(delta) = R / g,
+
+accepted when |delta|^2 g / R exceeds the chi-square (3 dof) quantile of the chosen false-alarm
+rate and |delta| exceeds the physical minimum.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from .smoother import smooth
+
+_BATCH = 256  # windows per batched solve (memory)
+
+
+def chi2_3dof_quantile(p: float) -> float:
+    """x with P(chi^2_3 > x) = p, by bisection on the closed-form survival function."""
+
+    def survival(x: float) -> float:
+        return math.erfc(math.sqrt(x / 2)) + math.sqrt(2 * x / math.pi) * math.exp(-x / 2)
+
+    lo, hi = 0.0, 400.0
+    for _ in range(200):
+        mid = 0.5 * (lo + hi)
+        if survival(mid) > p:
+            lo = mid
+        else:
+            hi = mid
+    return 0.5 * (lo + hi)
+
+
+def held_frames(y: np.ndarray, valid: np.ndarray) -> np.ndarray:
+    """Frames that repeat the previous valid frame exactly on all axes, (C, N) bool.
+
+    Channels where most frames repeat are noise-free takes: their repeats are real poses and
+    are not flagged.
+    """
+    same = np.zeros(valid.shape, bool)
+    same[:, 1:] = valid[:, 1:] & valid[:, :-1] & np.all(y[:, 1:] == y[:, :-1], axis=-1)
+    mostly = same.sum(axis=1) > 0.5 * np.maximum(valid.sum(axis=1), 1)
+    same[mostly] = False
+    return same
+
+
+@dataclass(frozen=True)
+class Segment:
+    """Frames ``start`` .. ``stop - 1`` displaced by ``offset`` (m, shape (3,))."""
+
+    start: int
+    stop: int
+    offset: tuple[float, float, float]
+    chi2: float
+
+    @property
+    def length(self) -> int:
+        return self.stop - self.start
+
+
+def candidate_segments(
+    resid: np.ndarray, usable: np.ndarray, r: float, step_min: float, max_len: int, cap: int = 3000
+) -> list[tuple[int, int]]:
+    """Segments bounded by residual steps: a jump out at ``start`` and back at ``stop``.
+
+    Parameters
+    ----------
+    resid : ndarray, shape (N, 3)
+        Observation minus smooth fit, m.
+    usable : ndarray of bool, shape (N,)
+        Frames with an observation.
+    r : float
+        Noise variance per axis, m^2.
+    step_min : float
+        Smallest residual step that can bound a segment, m.
+    max_len : int
+        Longest segment, frames.
+    """
+    n = len(resid)
+    idx = np.flatnonzero(usable)
+    if len(idx) < 2:
+        return []
+    step = np.sqrt(np.sum(np.diff(resid[idx], axis=0) ** 2, axis=1))
+    # a step between two frames with independent noise has variance 2R per axis
+    thr = max(math.sqrt(2.0 * r * chi2_3dof_quantile(1e-3)), step_min)
+    hit = np.flatnonzero(step > thr)
+    if len(hit) > cap:
+        hit = np.sort(hit[np.argsort(step[hit])[-cap:]])
+    edges = sorted(set(idx[hit + 1].tolist()) | {0, n})
+    pairs = []
+    for i, a in enumerate(edges[:-1]):
+        for b in edges[i + 1 :]:
+            if b - a > max_len:
+                break
+            if not (a == 0 and b == n):
+                pairs.append((a, b))
+    return pairs
+
+
+def segment_gram(
+    spans: list[tuple[int, int]], weights: np.ndarray, lam: np.ndarray, pad: int
+) -> np.ndarray:
+    """G[i, j] = e_i^T W (I - S) e_j for segment indicators e_i, from local smoother solves.
+
+    The smoother's response to a segment's indicator dies out within a few smoothing lengths,
+    so each segment is solved on a window of ``pad`` frames either side, all windows in one
+    batched solve; segments outside each other's windows do not interact.
+
+    Parameters
+    ----------
+    spans : list of (start, stop)
+    weights : ndarray, shape (N,)
+    lam : ndarray, shape (N - 1,)
+        Smoothing of each interval (see :mod:`mocap_clean.core.smoother`).
+    pad : int
+        Frames of context either side of a segment.
+
+    Returns
+    -------
+    ndarray, shape (K, K)
+        Symmetric; its diagonal is each segment's information g.
+    """
+    n = len(weights)
+    k = len(spans)
+    if k == 0:
+        return np.empty((0, 0))
+    seg = np.array(spans)
+    length = int(min(n, (seg[:, 1] - seg[:, 0]).max() + 2 * pad))
+    w0 = np.clip(seg[:, 0] - pad, 0, n - length)
+    gram = np.empty((k, k))
+    for lo in range(0, k, _BATCH):
+        sl = slice(lo, min(k, lo + _BATCH))
+        frames = w0[sl, None] + np.arange(length)[None, :]
+        e = ((frames >= seg[sl, :1]) & (frames < seg[sl, 1:])).astype(float)
+        w = weights[frames]
+        se = smooth(e[:, :, None], w, lam[frames[:, :-1]])[:, :, 0, 0]
+        cs = np.concatenate([np.zeros((len(e), 1)), np.cumsum(w * (e - se), axis=1)], axis=1)
+        rel_a = np.clip(seg[None, :, 0] - w0[sl, None], 0, length)
+        rel_b = np.clip(seg[None, :, 1] - w0[sl, None], 0, length)
+        rows = np.arange(len(e))[:, None]
+        gram[sl] = cs[rows, rel_b] - cs[rows, rel_a]  # gram[j, i]: segment i in window j
+    return 0.5 * (gram + gram.T)
+
+
+def test_segments(
+    candidates: list[tuple[int, int]], weighted_resid: np.ndarray, info: np.ndarray, r: float
+) -> list[tuple[int, int, np.ndarray, float]]:
+    """GLS offset and chi-square (3 dof) of every candidate segment.
+
+    Parameters
+    ----------
+    candidates : list of (start, stop)
+    weighted_resid : ndarray, shape (N, 3)
+        w * (observation - smooth fit), m.
+    info : ndarray, shape (K,)
+        g of each candidate (the diagonal of :func:`segment_gram`).
+    r : float
+        Noise variance per axis, m^2.
+
+    Returns
+    -------
+    list of (start, stop, offset (3,) m, chi2)
+    """
+    cw = np.concatenate([np.zeros((1, 3)), np.cumsum(weighted_resid, axis=0)])
+    out = []
+    for (a, b), g in zip(candidates, info, strict=True):
+        if g <= 1e-9:
+            continue
+        total = cw[b] - cw[a]
+        out.append((a, b, total / g, float(np.dot(total, total) / (g * r))))
+    return out
+
+
+def select_segments(
+    tested: list[tuple[int, int, np.ndarray, float]],
+    accepted: list[Segment],
+    chi2_min: float,
+    offset_min: float,
+    separation: int,
+) -> list[Segment]:
+    """Greedy choice, most significant first, of segments that do not cross accepted ones.
+
+    Segments chosen in one round are at least ``separation`` frames apart: a large offset
+    drags the smooth fit, which makes its neighbours look displaced until it is repaired.
+    """
+    new: list[Segment] = []
+    for a, b, delta, chi2 in sorted(tested, key=lambda t: -t[3]):
+        if chi2 < chi2_min or math.sqrt(float(np.dot(delta, delta))) < offset_min:
+            continue
+        # earlier accepted segments may contain new ones (a pop inside a swap); segments
+        # accepted together may not overlap at all
+        if any(_crosses(a, b, s) or (a == s.start and b == s.stop) for s in accepted):
+            continue
+        if any(a < s.stop + separation and s.start < b + separation for s in new):
+            continue
+        new.append(Segment(a, b, tuple(float(v) for v in delta), chi2))
+    return new
+
+
+def _crosses(a: int, b: int, s: Segment) -> bool:
+    """True if [a, b) and s overlap without one containing the other."""
+    if b <= s.start or a >= s.stop:
+        return False
+    inside = s.start <= a and b <= s.stop
+    contains = a <= s.start and s.stop <= b
+    return not (inside or contains)

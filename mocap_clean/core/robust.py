@@ -1,0 +1,195 @@
+"""The default cleaner: robust, zero-lag, self-tuning smoothing of a 3-D trajectory.
+
+1. Frames that exactly repeat the previous one (dropout fills) are treated as missing.
+2. The noise R and smoothing level are estimated from the take (:mod:`.noise`), first
+   robustly (pops shrunk), later on the repaired take, and refined in ~1 s windows.
+3. Displaced segments (marker swaps, pops) are found against the current smooth fit and
+   tested for a constant offset (:mod:`.outliers`); short ones are left out and bridged by the
+   motion model, long ones keep their frames with their fitted offset removed.
+4. Steps 2-3 repeat until nothing new is found; the zero-lag smoother (:mod:`.smoother`) then
+   gives position, velocity and acceleration as its states.
+
+Every threshold is physical (m, s) or in units of the take's own noise, so one set of defaults
+holds at any fps, noise level and speed. All decisions use 3-D norms and the axes share one
+smoothing, so the result does not depend on the performer's heading.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from . import noise
+from .outliers import (
+    Segment,
+    candidate_segments,
+    chi2_3dof_quantile,
+    held_frames,
+    segment_gram,
+    select_segments,
+    test_segments,
+)
+from .params import Params
+from .smoother import smooth
+
+_MAX_ROUNDS = 12
+
+
+@dataclass
+class RobustFit:
+    """Per-channel output of :func:`robust_clean` (arrays carry the leading channel axis)."""
+
+    position: np.ndarray  # (C, N, 3) m
+    velocity: np.ndarray  # (C, N, 3) m/s
+    acceleration: np.ndarray  # (C, N, 3) m/s^2
+    repaired: np.ndarray  # (C, N) bool
+    noise_axis_m: np.ndarray  # (C, 3) m
+    segments: list[list[Segment]] = field(default_factory=list)
+    held: np.ndarray | None = None  # (C, N) bool
+
+
+def _fill_linear(y: np.ndarray, w: np.ndarray) -> np.ndarray:
+    """Replace frames of zero weight by linear interpolation (ends: nearest frame)."""
+    out = y.copy()
+    frames = np.arange(y.shape[1])
+    for c in range(y.shape[0]):
+        good = w[c] > 0
+        if good.all():
+            continue
+        for ax in range(3):
+            out[c, ~good, ax] = np.interp(frames[~good], frames[good], y[c, good, ax])
+    return out
+
+
+def _apply_segments(
+    y: np.ndarray, base_w: np.ndarray, segments: list[list[Segment]], bridge_len: float
+) -> tuple[np.ndarray, np.ndarray]:
+    """Observations with offsets removed and weights with bridged segments left out."""
+    yw = y.copy()
+    w = base_w.copy()
+    for c, segs in enumerate(segments):
+        for s in segs:
+            if s.length <= bridge_len:
+                w[c, s.start : s.stop] = 0.0
+            else:
+                yw[c, s.start : s.stop] -= np.asarray(s.offset)
+    return yw, w
+
+
+def _smoothing(
+    y: np.ndarray,
+    w: np.ndarray,
+    fit: np.ndarray | None,
+    params: Params,
+    fps: float,
+    local: bool,
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """(lam per interval (C, N-1), R (C,), R per axis (C, 3)) from the repaired take.
+
+    ``fit`` fills the frames of zero weight (linear interpolation when None). Pops that are
+    not repaired yet are shrunk first; ``local`` adds the windowed re-estimation, which is only
+    safe once the displaced segments are repaired (it would follow them otherwise).
+    """
+    filled = _fill_linear(y, w) if fit is None else np.where(w[..., None] > 0, y, fit)
+    z = noise.clip_norm(noise.third_differences(filled))
+    lam_g, r, r_axis = noise.estimate_global(z, params.noise_m)
+    n = y.shape[1]
+    window = int(round(params.adapt_window_s * fps))
+    if local and params.adapt_window_s > 0 and window >= 16:
+        lam = noise.estimate_local(z, r, lam_g, max(window, 32), n - 1)
+    else:
+        lam = np.repeat(lam_g[:, None], n - 1, axis=1)
+    return lam, r, r_axis
+
+
+def _pad_frames(lam: np.ndarray) -> int:
+    """Context for local solves: several smoothing lengths (lam^(1/6) frames) either side."""
+    length = float(np.max(lam)) ** (1.0 / 6.0)
+    return int(min(400, math.ceil(8.0 * length) + 8))
+
+
+def robust_clean(y: np.ndarray, valid: np.ndarray, fps: float, params: Params) -> RobustFit:
+    """Clean C trajectories.
+
+    Parameters
+    ----------
+    y : ndarray, shape (C, N, 3)
+        Positions, m (any value where not ``valid``).
+    valid : ndarray of bool, shape (C, N)
+        Frames with a measurement.
+    fps : float
+        Frame rate, Hz.
+    params : Params
+        ``method="robust"`` parameters.
+    """
+    c_, n, _ = y.shape
+    dt = 1.0 / fps
+    y = np.where(valid[..., None], y, 0.0)
+    held = held_frames(y, valid) if params.holds_are_dropouts else np.zeros_like(valid)
+    base_w = (valid & ~held).astype(float)
+    max_len = max(1, int(round(params.outlier_max_segment_s * fps)))
+    bridge_len = params.bridge_max_s * fps
+    chi2_min = chi2_3dof_quantile(params.outlier_false_alarm)
+    segments: list[list[Segment]] = [[] for _ in range(c_)]
+
+    lam, r, r_axis = _smoothing(y, base_w, None, params, fps, local=False)
+    yw, w = y, base_w
+    local = False  # detect with one global smoothing first, then with the adapted one
+    for _ in range(_MAX_ROUNDS):
+        yw, w = _apply_segments(y, base_w, segments, bridge_len)
+        states = smooth(yw, w, lam)
+        fit = states[:, :, 0, :]
+        found = False
+        pad = _pad_frames(lam)
+        for c in range(c_):
+            if max_len < 1 or params.outlier_max_segment_s == 0:
+                break
+            resid = yw[c] - fit[c]
+            usable = w[c] > 0
+            cands = candidate_segments(
+                resid, usable, float(r[c]), 0.5 * params.outlier_min_offset_m, max_len
+            )
+            info = np.diag(segment_gram(cands, w[c], lam[c], pad))
+            tested = test_segments(cands, w[c][:, None] * resid, info, float(r[c]))
+            new = select_segments(
+                tested, segments[c], chi2_min, params.outlier_min_offset_m, pad
+            )
+            if new:
+                segments[c] = segments[c] + new
+                found = True
+            # joint GLS update of the kept offsets given this fit: one Newton step is exact
+            kept = [i for i, s in enumerate(segments[c]) if s.length > bridge_len]
+            if kept:
+                spans = [(segments[c][i].start, segments[c][i].stop) for i in kept]
+                gram = segment_gram(spans, w[c], lam[c], pad)
+                wr = np.concatenate([np.zeros((1, 3)), np.cumsum(w[c][:, None] * resid, 0)])
+                rhs = np.array([wr[b] - wr[a] for a, b in spans])
+                step = np.linalg.lstsq(gram, rhs, rcond=1e-10)[0]
+                if np.abs(step).max() > 0.01 * math.sqrt(r[c]):
+                    found = True
+                for i, d in zip(kept, step, strict=True):
+                    old = segments[c][i]
+                    off = tuple(float(v) for v in np.asarray(old.offset) + d)
+                    segments[c][i] = Segment(old.start, old.stop, off, old.chi2)
+        if not found:
+            if local or params.adapt_window_s == 0:
+                break
+            local = True
+        yw, w = _apply_segments(y, base_w, segments, bridge_len)
+        lam, r, r_axis = _smoothing(yw, w, fit, params, fps, local=local)
+    states = smooth(yw, w, lam)
+    repaired = w == 0
+    for c, segs in enumerate(segments):
+        for s in segs:
+            repaired[c, s.start : s.stop] = True
+    return RobustFit(
+        position=states[:, :, 0, :],
+        velocity=states[:, :, 1, :] / dt,
+        acceleration=states[:, :, 2, :] / dt**2,
+        repaired=repaired,
+        noise_axis_m=np.sqrt(r_axis),
+        segments=segments,
+        held=held,
+    )
