@@ -143,8 +143,11 @@ def _rms_jerk(p: np.ndarray, valid: np.ndarray, fps: float) -> np.ndarray:
 def _run(arr: np.ndarray, fps: float, params: Params) -> tuple[dict, list[CleanReport]]:
     c_, n, _ = arr.shape
     valid = ~np.isnan(arr).any(axis=-1)
-    # work relative to each channel's mean: conditioning, and exact translation invariance
-    centre = np.array([arr[c, valid[c]].mean(axis=0) for c in range(c_)])
+    # the smoother works relative to each channel's mean (conditioning, translation
+    # invariance); the paper's filter runs on the input as given
+    centre = np.zeros((c_, 3))
+    if params.method == "robust":
+        centre = np.array([arr[c, valid[c]].mean(axis=0) for c in range(c_)])
     y = arr - centre[:, None, :]
     warnings: list[list[str]] = [[] for _ in range(c_)]
     seg_lists: list[list] = [[] for _ in range(c_)]

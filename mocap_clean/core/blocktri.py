@@ -15,36 +15,45 @@ def _mm(a: np.ndarray, b: np.ndarray) -> np.ndarray:
     return np.matmul(a, b)
 
 
+def _t(a: np.ndarray) -> np.ndarray:
+    return np.swapaxes(a, -1, -2)
+
+
 def _inv3(a: np.ndarray) -> np.ndarray:
-    """Inverses of a stack of 3x3 matrices by cofactors (elementwise, no LAPACK loop)."""
+    """Inverses of a stack of 3x3 matrices by cofactors (elementwise, fast)."""
     a00, a01, a02 = a[..., 0, 0], a[..., 0, 1], a[..., 0, 2]
     a10, a11, a12 = a[..., 1, 0], a[..., 1, 1], a[..., 1, 2]
     a20, a21, a22 = a[..., 2, 0], a[..., 2, 1], a[..., 2, 2]
-    c00 = a11 * a22 - a12 * a21
-    c01 = a12 * a20 - a10 * a22
-    c02 = a10 * a21 - a11 * a20
-    det = a00 * c00 + a01 * c01 + a02 * c02
     inv = np.empty_like(a)
-    inv[..., 0, 0] = c00
-    inv[..., 1, 0] = c01
-    inv[..., 2, 0] = c02
+    inv[..., 0, 0] = a11 * a22 - a12 * a21
+    inv[..., 1, 0] = a12 * a20 - a10 * a22
+    inv[..., 2, 0] = a10 * a21 - a11 * a20
     inv[..., 0, 1] = a02 * a21 - a01 * a22
     inv[..., 1, 1] = a00 * a22 - a02 * a20
     inv[..., 2, 1] = a01 * a20 - a00 * a21
     inv[..., 0, 2] = a01 * a12 - a02 * a11
     inv[..., 1, 2] = a02 * a10 - a00 * a12
     inv[..., 2, 2] = a00 * a11 - a01 * a10
+    det = a00 * inv[..., 0, 0] + a01 * inv[..., 1, 0] + a02 * inv[..., 2, 0]
     return inv / det[..., None, None]
 
 
 def _solve(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """Solve a stack of small SPD systems a x = b (elementwise over the stack, deterministic).
+
+    3x3 (the default model) by cofactors; other sizes by Gauss-Jordan elimination, which
+    needs no pivoting for symmetric positive-definite matrices.
+    """
     if a.shape[-1] == 3:
         return _mm(_inv3(a), b)
-    return np.linalg.solve(a, b)
-
-
-def _t(a: np.ndarray) -> np.ndarray:
-    return np.swapaxes(a, -1, -2)
+    d = a.shape[-1]
+    aug = np.concatenate([a, b], axis=-1)
+    for k in range(d):
+        aug[..., k, :] = aug[..., k, :] / aug[..., k, k : k + 1]
+        for i in range(d):
+            if i != k:
+                aug[..., i, :] = aug[..., i, :] - aug[..., i, k : k + 1] * aug[..., k, :]
+    return aug[..., d:]
 
 
 def solve_block_tridiagonal(diag: np.ndarray, lower: np.ndarray, rhs: np.ndarray) -> np.ndarray:

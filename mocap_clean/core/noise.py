@@ -15,7 +15,11 @@ while the performer stands and follow jumps and landings.
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
+
+from .smoother import ORDER
 
 #: Bounds of the dimensionless smoothing lam = R / (q T^5).
 LAM_MIN, LAM_MAX = 1e-6, 1e13
@@ -23,10 +27,28 @@ _NOISE_FLOOR_M = 1e-6  # float32 keys of a take a few metres from the origin are
 _GRID_STEP = 0.02  # log10 resolution of every search
 
 
-def _spectra(m: int) -> tuple[np.ndarray, np.ndarray]:
+def _bspline_at_integers(degree: int) -> np.ndarray:
+    """Centred cardinal B-spline of odd ``degree`` at 0, 1, 2, ... (its nonzero values)."""
+    # Cox-de Boor on integer knots, evaluated exactly through the truncated-power formula
+    k = degree + 1
+    half = k / 2.0
+    out = []
+    for x in range(0, int(half) + 1):
+        total = 0.0
+        for j in range(k + 1):
+            t = x + half - j
+            if t > 0:
+                total += (-1) ** j * math.comb(k, j) * t ** (k - 1)
+        out.append(total / math.factorial(k - 1))
+    return np.array([v for v in out if v > 1e-15])
+
+
+def _spectra(m: int, order: int = ORDER) -> tuple[np.ndarray, np.ndarray]:
+    """b(w) (motion) and c(w) (noise) for order-th differences, frequencies 1..m/2."""
     w = 2.0 * np.pi * np.arange(1, m // 2 + 1) / m
-    b = (66.0 + 52.0 * np.cos(w) + 2.0 * np.cos(2.0 * w)) / 120.0
-    c = (2.0 - 2.0 * np.cos(w)) ** 3
+    beta = _bspline_at_integers(2 * order - 1)
+    b = beta[0] + 2.0 * sum(beta[k] * np.cos(k * w) for k in range(1, len(beta)))
+    c = (2.0 - 2.0 * np.cos(w)) ** order
     return b, c
 
 
@@ -42,9 +64,9 @@ def _periodogram(z: np.ndarray, taper: np.ndarray | None) -> np.ndarray:
     return (f.real**2 + f.imag**2) / norm
 
 
-def third_differences(y: np.ndarray) -> np.ndarray:
-    """Third differences along frames, (C, N, 3) -> (C, N - 3, 3), m."""
-    return y[:, 3:] - 3.0 * y[:, 2:-1] + 3.0 * y[:, 1:-2] - y[:, :-3]
+def differences(y: np.ndarray, order: int = ORDER) -> np.ndarray:
+    """order-th differences along frames, (C, N, 3) -> (C, N - order, 3), m."""
+    return np.diff(y, n=order, axis=1)
 
 
 def clip_norm(z: np.ndarray, factor: float = 4.0) -> np.ndarray:
@@ -63,7 +85,7 @@ def estimate_global(
     Parameters
     ----------
     z : ndarray, shape (C, M, 3)
-        Third differences of the (repaired) positions, m.
+        Differences of order ORDER of the (repaired) positions, m.
     noise_m : float or None
         Known noise standard deviation, m, or None to estimate it.
 
@@ -123,7 +145,7 @@ def estimate_local(
     Parameters
     ----------
     z : ndarray, shape (C, M, 3)
-        Third differences, m (M = N - 3).
+        Differences of order ORDER, m (M = N - ORDER).
     r : ndarray, shape (C,)
         Global noise variance, m^2.
     lam_global : ndarray, shape (C,)
@@ -159,7 +181,7 @@ def estimate_local(
     obj = obj + np.einsum("cwj,cgj->cwg", i_sum, 1.0 / s[:, 0])
     best = np.argmin(obj, axis=-1)  # (C, W)
     log_theta = np.log(theta_g)[:, None] + np.log(ratio)[best]
-    centres = starts + (window - 1) / 2.0 + 1.5  # third difference k spans frames k..k+3
+    centres = starts + (window - 1) / 2.0 + ORDER / 2.0  # difference k spans k..k+ORDER
     frames = np.arange(n_intervals) + 0.5
     out = np.empty((c_, n_intervals))
     for ch in range(c_):

@@ -67,35 +67,49 @@ class Segment:
         return self.stop - self.start
 
 
+def residual_steps(resid: np.ndarray, usable: np.ndarray) -> np.ndarray:
+    """Step of the residual into each usable frame from the previous usable one, (N, 3) m."""
+    steps = np.zeros_like(resid)
+    idx = np.flatnonzero(usable)
+    if len(idx) > 1:
+        steps[idx[1:]] = np.diff(resid[idx], axis=0)
+    return steps
+
+
 def candidate_segments(
-    resid: np.ndarray, usable: np.ndarray, r: float, step_min: float, max_len: int, cap: int = 3000
+    steps: np.ndarray,
+    r: float,
+    step_min: float,
+    max_len: int,
+    weighted_resid: np.ndarray | None = None,
+    cap: int = 1500,
 ) -> list[tuple[int, int]]:
     """Segments bounded by residual steps: a jump out at ``start`` and back at ``stop``.
 
     Parameters
     ----------
-    resid : ndarray, shape (N, 3)
-        Observation minus smooth fit, m.
-    usable : ndarray of bool, shape (N,)
-        Frames with an observation.
+    steps : ndarray, shape (N, 3)
+        :func:`residual_steps` of observation minus smooth fit, m.
     r : float
         Noise variance per axis, m^2.
     step_min : float
         Smallest residual step that can bound a segment, m.
     max_len : int
         Longest segment, frames.
+    weighted_resid : ndarray, shape (N, 3), optional
+        w * residual; when given, pairs whose edges do not jump along the residual's mean
+        direction over the segment are dropped.
+    cap : int
+        Most edges considered (the largest steps).
     """
-    n = len(resid)
-    idx = np.flatnonzero(usable)
-    if len(idx) < 2:
-        return []
-    step = np.sqrt(np.sum(np.diff(resid[idx], axis=0) ** 2, axis=1))
+    n = len(steps)
+    size = np.sqrt(np.sum(steps**2, axis=1))
     # a step between two frames with independent noise has variance 2R per axis
     thr = max(math.sqrt(2.0 * r * chi2_3dof_quantile(1e-3)), step_min)
-    hit = np.flatnonzero(step > thr)
+    hit = np.flatnonzero(size > thr)
     if len(hit) > cap:
-        hit = np.sort(hit[np.argsort(step[hit])[-cap:]])
-    edges = sorted(set(idx[hit + 1].tolist()) | {0, n})
+        hit = np.sort(hit[np.argsort(size[hit])[-cap:]])
+    edges = sorted(set(hit.tolist()) | {0, n})
     pairs = []
     for i, a in enumerate(edges[:-1]):
         for b in edges[i + 1 :]:
@@ -103,17 +117,33 @@ def candidate_segments(
                 break
             if not (a == 0 and b == n):
                 pairs.append((a, b))
-    return pairs
+    if not pairs or weighted_resid is None:
+        return pairs
+    # cheap screen before the costly test: the residual's mean direction over the segment
+    # must be where both edges jump (out at the start, back at the stop)
+    p = np.array(pairs)
+    cw = np.concatenate([np.zeros((1, 3)), np.cumsum(weighted_resid, axis=0)])
+    mean = cw[p[:, 1]] - cw[p[:, 0]]
+    unit = mean / np.maximum(np.linalg.norm(mean, axis=1, keepdims=True), 1e-300)
+    ext = np.concatenate([steps, np.zeros((1, 3))])
+    out_ok = (p[:, 0] == 0) | (np.sum(ext[p[:, 0]] * unit, axis=1) > 0)
+    back_ok = (p[:, 1] == n) | (np.sum(ext[p[:, 1]] * unit, axis=1) < 0)
+    keep = out_ok & back_ok
+    return [pairs[i] for i in np.flatnonzero(keep)]
 
 
 def segment_gram(
-    spans: list[tuple[int, int]], weights: np.ndarray, lam: np.ndarray, pad: int
+    spans: list[tuple[int, int]],
+    weights: np.ndarray,
+    lam: np.ndarray,
+    pad: int,
+    diagonal: bool = False,
 ) -> np.ndarray:
     """G[i, j] = e_i^T W (I - S) e_j for segment indicators e_i, from local smoother solves.
 
     The smoother's response to a segment's indicator dies out within a few smoothing lengths,
-    so each segment is solved on a window of ``pad`` frames either side, all windows in one
-    batched solve; segments outside each other's windows do not interact.
+    so each segment is solved on a window of ``pad`` frames either side, all windows in
+    batched solves; segments outside each other's windows do not interact.
 
     Parameters
     ----------
@@ -123,36 +153,47 @@ def segment_gram(
         Smoothing of each interval (see :mod:`mocap_clean.core.smoother`).
     pad : int
         Frames of context either side of a segment.
+    diagonal : bool
+        Return only the diagonal, each segment's information g, shape (K,).
 
     Returns
     -------
-    ndarray, shape (K, K)
-        Symmetric; its diagonal is each segment's information g.
+    ndarray, shape (K, K) (symmetric) or (K,)
     """
     n = len(weights)
     k = len(spans)
     if k == 0:
-        return np.empty((0, 0))
+        return np.empty(0 if diagonal else (0, 0))
     seg = np.array(spans)
-    length = int(min(n, (seg[:, 1] - seg[:, 0]).max() + 2 * pad))
-    w0 = np.clip(seg[:, 0] - pad, 0, n - length)
-    gram = np.empty((k, k))
+    # batches of similar length keep the windows short
+    order = np.argsort(seg[:, 1] - seg[:, 0], kind="stable")
+    out = np.empty(k) if diagonal else np.empty((k, k))
     for lo in range(0, k, _BATCH):
-        sl = slice(lo, min(k, lo + _BATCH))
+        sl = order[lo : lo + _BATCH]
+        length = int(min(n, (seg[sl, 1] - seg[sl, 0]).max() + 2 * pad))
+        w0 = np.clip(seg[:, 0] - pad, 0, n - length)
         frames = w0[sl, None] + np.arange(length)[None, :]
         e = ((frames >= seg[sl, :1]) & (frames < seg[sl, 1:])).astype(float)
         w = weights[frames]
         se = smooth(e[:, :, None], w, lam[frames[:, :-1]])[:, :, 0, 0]
-        cs = np.concatenate([np.zeros((len(e), 1)), np.cumsum(w * (e - se), axis=1)], axis=1)
-        rel_a = np.clip(seg[None, :, 0] - w0[sl, None], 0, length)
+        resid = w * (e - se)
+        if diagonal:
+            out[sl] = np.sum(resid * e, axis=1)
+            continue
+        cs = np.concatenate([np.zeros((len(e), 1)), np.cumsum(resid, axis=1)], axis=1)
+        rel_a = np.clip(seg[None, :, 0] - w0[sl, None], 0, length)  # all segments vs window
         rel_b = np.clip(seg[None, :, 1] - w0[sl, None], 0, length)
         rows = np.arange(len(e))[:, None]
-        gram[sl] = cs[rows, rel_b] - cs[rows, rel_a]  # gram[j, i]: segment i in window j
-    return 0.5 * (gram + gram.T)
+        out[sl] = cs[rows, rel_b] - cs[rows, rel_a]  # out[j, i]: segment i in window j
+    return out if diagonal else 0.5 * (out + out.T)
 
 
 def test_segments(
-    candidates: list[tuple[int, int]], weighted_resid: np.ndarray, info: np.ndarray, r: float
+    candidates: list[tuple[int, int]],
+    weighted_resid: np.ndarray,
+    info: np.ndarray,
+    r: float,
+    steps: np.ndarray | None = None,
 ) -> list[tuple[int, int, np.ndarray, float]]:
     """GLS offset and chi-square (3 dof) of every candidate segment.
 
@@ -165,18 +206,31 @@ def test_segments(
         g of each candidate (the diagonal of :func:`segment_gram`).
     r : float
         Noise variance per axis, m^2.
+    steps : ndarray, shape (N, 3), optional
+        Residual steps (:func:`residual_steps`). When given, a segment must jump out at its
+        start and back at its stop by at least half its offset each (take ends excepted), so a
+        noise step far from a real swap cannot borrow that swap's significance.
 
     Returns
     -------
     list of (start, stop, offset (3,) m, chi2)
     """
+    n = len(weighted_resid)
     cw = np.concatenate([np.zeros((1, 3)), np.cumsum(weighted_resid, axis=0)])
     out = []
     for (a, b), g in zip(candidates, info, strict=True):
         if g <= 1e-9:
             continue
         total = cw[b] - cw[a]
-        out.append((a, b, total / g, float(np.dot(total, total) / (g * r))))
+        delta = total / g
+        if steps is not None:
+            size = math.sqrt(float(np.dot(delta, delta)))
+            unit = delta / max(size, 1e-300)
+            if a > 0 and float(np.dot(steps[a], unit)) < 0.5 * size:
+                continue
+            if b < n and float(-np.dot(steps[b], unit)) < 0.5 * size:
+                continue
+        out.append((a, b, delta, float(np.dot(total, total) / (g * r))))
     return out
 
 

@@ -106,29 +106,47 @@ def wavelet_denoise(a: np.ndarray, params: Params) -> tuple[np.ndarray, int]:
     return rec[:, :n], levels
 
 
-def kalman_gains(n_steps: int, dt: float, params: Params) -> tuple[np.ndarray, np.ndarray]:
-    """Gains K[k] of the (weak-tracking) filter until they stop changing.
+def kalman_gains(n_steps: int, dt: float, params: Params) -> np.ndarray:
+    """Gains K[k], k = 0 .. n_steps-1, of the (weak-tracking) filter, shape (n_steps, 3).
 
-    Returns the transient gains, shape (K, 3), and the steady gain, shape (3,).
+    The covariance recursion does not depend on the data; it is run (in plain floats, it is
+    tiny) until the gain stops changing, and the last gain is repeated from there on.
     """
-    psi = np.array([[1.0, dt, dt * dt / 2], [0.0, 1.0, dt], [0.0, 0.0, 1.0]])
-    delta = np.array([dt**3 / 6, dt * dt / 2, dt])
-    q = params.kalman_jerk_variance * np.outer(delta, delta)
+    a = params.kalman_jerk_variance
     r = params.kalman_noise_m**2
-    p = np.diag([r, r / dt**2, r / dt**4])
-    gains = []
-    k_prev = None
-    for _ in range(n_steps):
-        pm = psi @ p @ psi.T + q
-        k = params.weak_tracking * pm[:, 0] / (pm[0, 0] + r)
-        p = pm - np.outer(k, pm[0])  # (I - K H) P-
-        if k_prev is not None and np.array_equal(k, k_prev):
+    beta = params.weak_tracking
+    t = dt
+    d0, d1, d2 = t**3 / 6, t * t / 2, t
+    # symmetric P as its six entries
+    p00, p01, p02, p11, p12, p22 = r, 0.0, 0.0, r / t**2, 0.0, r / t**4
+    gains = np.empty((max(n_steps, 0), 3))
+    prev = None
+    k = 0
+    while k < n_steps:
+        # P- = Psi P Psi^T + Delta Q Delta^T, Psi = [[1, t, t^2/2], [0, 1, t], [0, 0, 1]]
+        h = t * t / 2
+        r0 = (p00 + t * p01 + h * p02, p01 + t * p11 + h * p12, p02 + t * p12 + h * p22)
+        r1 = (p01 + t * p02, p11 + t * p12, p12 + t * p22)
+        r2 = (p02, p12, p22)
+        m00 = r0[0] + t * r0[1] + h * r0[2] + a * d0 * d0
+        m01 = r0[1] + t * r0[2] + a * d0 * d1
+        m02 = r0[2] + a * d0 * d2
+        m11 = r1[1] + t * r1[2] + a * d1 * d1
+        m12 = r1[2] + a * d1 * d2
+        m22 = r2[2] + a * d2 * d2
+        s = m00 + r
+        k0, k1, k2 = beta * m00 / s, beta * m01 / s, beta * m02 / s
+        # P = (I - K H) P-
+        p00, p01, p02 = m00 - k0 * m00, m01 - k0 * m01, m02 - k0 * m02
+        p11, p12, p22 = m11 - k1 * m01, m12 - k1 * m02, m22 - k2 * m02
+        gain = (k0, k1, k2)
+        gains[k] = gain
+        k += 1
+        if gain == prev:
+            gains[k:] = gain
             break
-        gains.append(k)
-        k_prev = k
-    if not gains:
-        return np.empty((0, 3)), np.zeros(3)
-    return np.array(gains), gains[-1]
+        prev = gain
+    return gains
 
 
 def wavelet_kalman(x: np.ndarray, fps: float, params: Params) -> dict[str, np.ndarray]:
@@ -160,23 +178,15 @@ def wavelet_kalman(x: np.ndarray, fps: float, params: Params) -> dict[str, np.nd
     c, n = x.shape
     psi = np.array([[1.0, dt, dt * dt / 2], [0.0, 1.0, dt], [0.0, 0.0, 1.0]])
     m_sub = np.diag([1.0, 1.0, keep_acc])  # X' = M X + e a_hat
-    k_tr, k_ss = kalman_gains(n - 1, dt, params)
-
-    def a_of(k: np.ndarray) -> np.ndarray:
-        return (np.eye(3) - np.outer(k, [1.0, 0.0, 0.0])) @ psi @ m_sub
-
-    a_tr = np.array([a_of(k) for k in k_tr]).reshape(-1, 3, 3)
-    a_ss = a_of(k_ss)
-    # g[k] = (I - K H) Psi e a_hat[k] + K w[k+1], with Psi e = [T^2/2, T, 1]
-    gains = np.empty((n - 1, 3))
-    nt = min(len(k_tr), n - 1)
-    gains[:nt] = k_tr[:nt]
-    gains[nt:] = k_ss
+    gains = kalman_gains(n - 1, dt, params)  # (n-1, 3)
+    # A[k] = (I - K[k] H) Psi M and g[k] = (I - K[k] H) Psi e a_hat[k] + K[k] w[k+1]
+    psi_m = psi @ m_sub
+    a_k = psi_m[None] - gains[:, :, None] * psi_m[0][None, None, :]
     pe = psi[:, 2] * (1.0 - keep_acc)
     g = (pe[None, None, :] - gains[None, :, :] * pe[0]) * a_hat[:, :-1, None]
     g = g + gains[None, :, :] * w[:, 1:, None]
     z0 = np.stack([w[:, 0], v[:, 0], a_hat[:, 0] * (1.0 - keep_acc)], axis=-1)
-    states = run_linear_recursion(z0, a_tr, a_ss, g)
+    states = run_linear_recursion(z0, a_k, g)
     return {
         "position": states[..., 0],
         "velocity": states[..., 1],

@@ -1,11 +1,11 @@
 """Fast evaluation of linear recursions z[k+1] = A[k] z[k] + g[k] over long takes.
 
-A Kalman filter whose gains do not depend on the data is such a recursion: the gains change
-for a short transient and are constant afterwards. The transient is run step by step; the
-constant part is cut into blocks of about sqrt(N) frames, each block is run from a zero state
-for all blocks at once, the block-start states are chained, and each block adds the free
-response of its start state. That is O(sqrt N) Python steps instead of O(N), with elementwise
-numpy arithmetic only (no BLAS reductions), so results do not depend on thread count.
+A Kalman filter whose gains do not depend on the data is such a recursion. The M steps are
+cut into about sqrt(M) blocks of about sqrt(M) steps: every block is run from a zero state for
+all blocks at once (with each block's own matrices), the block-start states are chained block
+by block, and each block adds the free response of its start state. That is O(sqrt M) Python
+steps instead of O(M), with elementwise numpy arithmetic only (no BLAS reductions), so the
+result does not depend on thread count or memory layout.
 """
 
 from __future__ import annotations
@@ -16,29 +16,34 @@ import numpy as np
 
 
 def _matvec(a: np.ndarray, z: np.ndarray) -> np.ndarray:
-    """``a @ z`` for a (d, d) matrix and a (..., d) stack of vectors, elementwise sums."""
-    d = a.shape[0]
-    out = z[..., 0:1] * a[:, 0]
+    """a @ z for stacks: a (..., d, d) broadcast against z (..., d); elementwise sums."""
+    d = a.shape[-1]
+    out = a[..., :, 0] * z[..., None, 0]
     for j in range(1, d):
-        out = out + z[..., j : j + 1] * a[:, j]
+        out = out + a[..., :, j] * z[..., None, j]
     return out
 
 
-def run_linear_recursion(
-    z0: np.ndarray, a_transient: np.ndarray, a_steady: np.ndarray, g: np.ndarray
-) -> np.ndarray:
+def _matmul(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """a @ b for stacks of (d, d) matrices; elementwise sums."""
+    d = a.shape[-1]
+    out = a[..., :, 0, None] * b[..., None, 0, :]
+    for j in range(1, d):
+        out = out + a[..., :, j, None] * b[..., None, j, :]
+    return out
+
+
+def run_linear_recursion(z0: np.ndarray, a: np.ndarray, g: np.ndarray) -> np.ndarray:
     """All states of z[k+1] = A[k] z[k] + g[k].
 
     Parameters
     ----------
     z0 : ndarray, shape (C, d)
         Initial states of C independent channels.
-    a_transient : ndarray, shape (K, d, d)
-        A[k] for k < K (the gain transient).
-    a_steady : ndarray, shape (d, d)
-        A[k] for every k >= K.
+    a : ndarray, shape (M, d, d)
+        A[k], shared by all channels.
     g : ndarray, shape (C, M, d)
-        Inputs g[k] for k = 0 .. M-1.
+        Inputs g[k].
 
     Returns
     -------
@@ -48,49 +53,29 @@ def run_linear_recursion(
     c, m, d = g.shape
     out = np.empty((c, m + 1, d))
     out[:, 0] = z0
-    k_tr = min(len(a_transient), m)
-    z = z0
-    for k in range(k_tr):
-        z = _matvec(a_transient[k], z) + g[:, k]
-        out[:, k + 1] = z
-    rest = m - k_tr
-    if rest == 0:
+    if m == 0:
         return out
-    blk = max(1, math.isqrt(rest))
-    nb = -(-rest // blk)
-    gp = np.zeros((c, nb * blk, d))
-    gp[:, :rest] = g[:, k_tr:]
-    gp = gp.reshape(c, nb, blk, d)
-    # zero-start response of every block, all blocks at once
+    blk = max(1, math.isqrt(m))
+    nb = -(-m // blk)
+    pad = nb * blk - m
+    ap = np.concatenate([a, np.broadcast_to(np.eye(d), (pad, d, d))]).reshape(nb, blk, d, d)
+    gp = np.concatenate([g, np.zeros((c, pad, d))], axis=1).reshape(c, nb, blk, d)
+    # zero-start response of every block and the block's transition products, all blocks at once
     local = np.empty((c, nb, blk, d))
+    phi = np.empty((nb, blk, d, d))
     y = np.zeros((c, nb, d))
+    p = np.broadcast_to(np.eye(d), (nb, d, d))
     for j in range(blk):
-        y = _matvec(a_steady, y) + gp[:, :, j]
+        y = _matvec(ap[None, :, j], y) + gp[:, :, j]
         local[:, :, j] = y
-    # powers A^1 .. A^blk, each by one more multiplication (deterministic)
-    powers = np.empty((blk, d, d))
-    p = a_steady.copy()
-    for j in range(blk):
-        powers[j] = p
-        p = _matmul(a_steady, p)
-    a_blk = powers[-1]
+        p = _matmul(ap[:, j], p)
+        phi[:, j] = p
+    # chain the block starts
     starts = np.empty((c, nb, d))
-    s = z
+    s = z0
     for b in range(nb):
         starts[:, b] = s
-        s = _matvec(a_blk, s) + local[:, b, -1]
-    # z at position j of block b = A^(j+1) start_b + local_bj
-    free = np.zeros((c, nb, blk, d))
-    for i in range(d):
-        free = free + starts[:, :, None, i : i + 1] * powers[None, None, :, :, i]
-    full = (free + local).reshape(c, nb * blk, d)
-    out[:, k_tr + 1 :] = full[:, :rest]
-    return out
-
-
-def _matmul(a: np.ndarray, b: np.ndarray) -> np.ndarray:
-    d = a.shape[0]
-    out = a[:, 0:1] * b[0:1, :]
-    for j in range(1, d):
-        out = out + a[:, j : j + 1] * b[j : j + 1, :]
+        s = _matvec(phi[b, -1], s) + local[:, b, -1]
+    full = _matvec(phi[None], starts[:, :, None, :]) + local
+    out[:, 1:] = full.reshape(c, nb * blk, d)[:, :m]
     return out

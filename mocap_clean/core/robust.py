@@ -27,12 +27,13 @@ from .outliers import (
     candidate_segments,
     chi2_3dof_quantile,
     held_frames,
+    residual_steps,
     segment_gram,
     select_segments,
     test_segments,
 )
 from .params import Params
-from .smoother import smooth
+from .smoother import ORDER, smooth
 
 _MAX_ROUNDS = 12
 
@@ -93,7 +94,7 @@ def _smoothing(
     safe once the displaced segments are repaired (it would follow them otherwise).
     """
     filled = _fill_linear(y, w) if fit is None else np.where(w[..., None] > 0, y, fit)
-    z = noise.clip_norm(noise.third_differences(filled))
+    z = noise.clip_norm(noise.differences(filled))
     lam_g, r, r_axis = noise.estimate_global(z, params.noise_m)
     n = y.shape[1]
     window = int(round(params.adapt_window_s * fps))
@@ -105,8 +106,8 @@ def _smoothing(
 
 
 def _pad_frames(lam: np.ndarray) -> int:
-    """Context for local solves: several smoothing lengths (lam^(1/6) frames) either side."""
-    length = float(np.max(lam)) ** (1.0 / 6.0)
+    """Context for local solves: several smoothing lengths (lam^(1/2p) frames) either side."""
+    length = float(np.max(lam)) ** (1.0 / (2 * ORDER))
     return int(min(400, math.ceil(8.0 * length) + 8))
 
 
@@ -148,18 +149,17 @@ def robust_clean(y: np.ndarray, valid: np.ndarray, fps: float, params: Params) -
                 break
             resid = yw[c] - fit[c]
             usable = w[c] > 0
+            steps = residual_steps(resid, usable)
+            wres = w[c][:, None] * resid
             cands = candidate_segments(
-                resid, usable, float(r[c]), 0.5 * params.outlier_min_offset_m, max_len
+                steps, float(r[c]), 0.5 * params.outlier_min_offset_m, max_len, wres
             )
-            info = np.diag(segment_gram(cands, w[c], lam[c], pad))
-            tested = test_segments(cands, w[c][:, None] * resid, info, float(r[c]))
+            info = segment_gram(cands, w[c], lam[c], pad, diagonal=True)
+            tested = test_segments(cands, wres, info, float(r[c]), steps)
             new = select_segments(
                 tested, segments[c], chi2_min, params.outlier_min_offset_m, pad
             )
-            if new:
-                segments[c] = segments[c] + new
-                found = True
-            # joint GLS update of the kept offsets given this fit: one Newton step is exact
+            # joint GLS update of the offsets this fit was made with: one Newton step is exact
             kept = [i for i, s in enumerate(segments[c]) if s.length > bridge_len]
             if kept:
                 spans = [(segments[c][i].start, segments[c][i].stop) for i in kept]
@@ -167,12 +167,13 @@ def robust_clean(y: np.ndarray, valid: np.ndarray, fps: float, params: Params) -
                 wr = np.concatenate([np.zeros((1, 3)), np.cumsum(w[c][:, None] * resid, 0)])
                 rhs = np.array([wr[b] - wr[a] for a, b in spans])
                 step = np.linalg.lstsq(gram, rhs, rcond=1e-10)[0]
-                if np.abs(step).max() > 0.01 * math.sqrt(r[c]):
-                    found = True
                 for i, d in zip(kept, step, strict=True):
                     old = segments[c][i]
                     off = tuple(float(v) for v in np.asarray(old.offset) + d)
                     segments[c][i] = Segment(old.start, old.stop, off, old.chi2)
+            if new:
+                segments[c] = segments[c] + new
+                found = True
         if not found:
             if local or params.adapt_window_s == 0:
                 break
@@ -185,7 +186,7 @@ def robust_clean(y: np.ndarray, valid: np.ndarray, fps: float, params: Params) -
         for s in segs:
             repaired[c, s.start : s.stop] = True
     return RobustFit(
-        position=states[:, :, 0, :],
+        position=states[:, :, 0, :].copy(),
         velocity=states[:, :, 1, :] / dt,
         acceleration=states[:, :, 2, :] / dt**2,
         repaired=repaired,
