@@ -71,7 +71,11 @@ def rts(y, fps, sigma, q=300.0):
     dt = 1.0 / fps
     F = np.array([[1, dt, dt * dt / 2], [0, 1, dt], [0, 0, 1]])
     Q = q * np.array(
-        [[dt**5 / 20, dt**4 / 8, dt**3 / 6], [dt**4 / 8, dt**3 / 3, dt**2 / 2], [dt**3 / 6, dt**2 / 2, dt]]
+        [
+            [dt**5 / 20, dt**4 / 8, dt**3 / 6],
+            [dt**4 / 8, dt**3 / 3, dt**2 / 2],
+            [dt**3 / 6, dt**2 / 2, dt],
+        ]
     )
     R = max(sigma, 1e-5) ** 2
     n = len(yy)
@@ -232,13 +236,51 @@ def main(argv=None):
         return rows, raw
 
     for fps in (120, 100, 30):
-        synthetic(f"walk, {fps} fps, σ = 5.2 mm + marker swaps + pops", walk, fps, 0.0052, 20, 20, 0, all_methods)
+        synthetic(
+            f"walk, {fps} fps, σ = 5.2 mm + marker swaps + pops",
+            walk,
+            fps,
+            0.0052,
+            20,
+            20,
+            0,
+            all_methods,
+        )
     for sigma in (0.0005, 0.002, 0.0052, 0.010):
-        synthetic(f"walk, 120 fps, σ = {sigma * 1e3:g} mm, noise only", walk, 120, sigma, 0, 0, 0, all_methods)
+        synthetic(
+            f"walk, 120 fps, σ = {sigma * 1e3:g} mm, noise only",
+            walk,
+            120,
+            sigma,
+            0,
+            0,
+            0,
+            all_methods,
+        )
     for fps in (120, 30):
-        synthetic(f"jog 1.5-3 m/s + jumps, {fps} fps, σ = 5.2 mm + swaps + pops", jog, fps, 0.0052, 20, 20, 0, all_methods)
-    synthetic("walk, 120 fps, σ = 5.2 mm + dropouts (holds 0.03-0.3 s)", walk, 120, 0.0052, 0, 0, 10, all_methods)
-    synthetic("walk, 120 fps, clean input (no noise, no corruption)", walk, 120, 0.0, 0, 0, 0, ["default"])
+        synthetic(
+            f"jog 1.5-3 m/s + jumps, {fps} fps, σ = 5.2 mm + swaps + pops",
+            jog,
+            fps,
+            0.0052,
+            20,
+            20,
+            0,
+            all_methods,
+        )
+    synthetic(
+        "walk, 120 fps, σ = 5.2 mm + dropouts (holds 0.03-0.3 s)",
+        walk,
+        120,
+        0.0052,
+        0,
+        0,
+        10,
+        all_methods,
+    )
+    synthetic(
+        "walk, 120 fps, clean input (no noise, no corruption)", walk, 120, 0.0, 0, 0, 0, ["default"]
+    )
 
     # never worse than raw: default / raw position RMSE over fps x noise, noise only
     grid = ["", "### default / raw position RMSE, walk, noise only (ratio < 1 is better)", ""]
@@ -267,7 +309,9 @@ def main(argv=None):
     for fps_label, decim in (("native fps (120; Eyes JAPAN 30)", 1), ("decimated to 30 fps", 4)):
         per_seed = []
         lines = [f"### real takes + σ = 5.2 mm + swaps + pops, {fps_label}", ""]
-        lines.append("| take | fps | default pos RMSE mm | paper2016 | butterworth_6Hz | corrupted > 3σ (default) |")
+        lines.append(
+            "| take | fps | default pos RMSE mm | paper2016 | butterworth_6Hz | corrupted > 3σ (default) |"
+        )
         lines.append("|---|---|---|---|---|---|")
         for name, pos, fps in takes:
             if decim > 1 and fps < 100:
@@ -278,7 +322,16 @@ def main(argv=None):
             for s in seeds:
                 rng = np.random.default_rng(3000 + s)
                 y, mask = corrupt(p, f, rng, 0.0052, 20, 20, 0)
-                res.append(run_case(y, (p, None, None), f, 0.0052, mask, ["default", "paper2016", "butterworth_6Hz"]))
+                res.append(
+                    run_case(
+                        y,
+                        (p, None, None),
+                        f,
+                        0.0052,
+                        mask,
+                        ["default", "paper2016", "butterworth_6Hz"],
+                    )
+                )
             m = mean_rows(res)
             per_seed.append(m)
             lines.append(
@@ -304,19 +357,32 @@ def plot_real(takes):
     except ImportError:
         print("matplotlib is not installed: no plot")
         return
-    name, pos, fps = next(t for t in takes if t[0] == "05_20-mb") if any(
-        t[0] == "05_20-mb" for t in takes
-    ) else takes[0]
+    name, pos, fps = (
+        next(t for t in takes if t[0] == "05_20-mb")
+        if any(t[0] == "05_20-mb" for t in takes)
+        else takes[0]
+    )
     rng = np.random.default_rng(7)
     y, _ = corrupt(pos, fps, rng, 0.0052, 20, 20, 0)
     r = clean_positions(y, fps)
     p = clean_positions(y, fps, Params.paper2016())
     t = np.arange(len(pos)) / fps
     fig, ax = plt.subplots(2, 1, figsize=(11, 6), sharex=True)
-    ax[0].plot(t, 1e3 * (y[:, 1] - pos[:, 1].mean()), ".", ms=2, color="0.6", label="raw + injected corruption")
+    ax[0].plot(
+        t,
+        1e3 * (y[:, 1] - pos[:, 1].mean()),
+        ".",
+        ms=2,
+        color="0.6",
+        label="raw + injected corruption",
+    )
     ax[0].plot(t, 1e3 * (pos[:, 1] - pos[:, 1].mean()), color="k", lw=1, label="captured take")
-    ax[0].plot(t, 1e3 * (p.position[:, 1] - pos[:, 1].mean()), color="tab:orange", lw=1, label="paper2016")
-    ax[0].plot(t, 1e3 * (r.position[:, 1] - pos[:, 1].mean()), color="tab:blue", lw=1, label="default")
+    ax[0].plot(
+        t, 1e3 * (p.position[:, 1] - pos[:, 1].mean()), color="tab:orange", lw=1, label="paper2016"
+    )
+    ax[0].plot(
+        t, 1e3 * (r.position[:, 1] - pos[:, 1].mean()), color="tab:blue", lw=1, label="default"
+    )
     ax[0].set_ylabel("hip height (mm, BVH Y)")
     ax[0].legend(loc="upper right", fontsize=8)
     ax[1].plot(t, r.acceleration[:, 1], color="tab:blue", lw=1, label="default")

@@ -163,9 +163,7 @@ def _run(arr: np.ndarray, fps: float, params: Params) -> tuple[dict, list[CleanR
         pos, vel, acc, rep, noise_m, lv = _paper(y, valid, fps, params)
         if lv < params.wavelet_levels:
             for w in warnings:
-                w.append(
-                    f"take too short for {params.wavelet_levels} wavelet levels; used {lv}"
-                )
+                w.append(f"take too short for {params.wavelet_levels} wavelet levels; used {lv}")
     rep = rep | ~valid
     pos = pos + centre[:, None, :]
     for c in range(c_):

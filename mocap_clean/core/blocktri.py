@@ -56,57 +56,95 @@ def _solve(a: np.ndarray, b: np.ndarray) -> np.ndarray:
     return aug[..., d:]
 
 
-def solve_block_tridiagonal(diag: np.ndarray, lower: np.ndarray, rhs: np.ndarray) -> np.ndarray:
-    """Solve the symmetric block-tridiagonal system A x = rhs.
+def factor_block_tridiagonal(diag: np.ndarray, lower: np.ndarray) -> list[tuple]:
+    """Cyclic-reduction factors of the symmetric block-tridiagonal matrix A.
 
     Parameters
     ----------
     diag : ndarray, shape (..., n, b, b)
-        Diagonal blocks A[i, i], symmetric positive definite as a whole system.
+        Diagonal blocks A[i, i]; the whole matrix must be symmetric positive definite.
     lower : ndarray, shape (..., n, b, b)
         Sub-diagonal blocks, ``lower[..., i] = A[i, i-1]`` (``lower[..., 0]`` is ignored);
         the super-diagonal blocks are their transposes.
+
+    Returns
+    -------
+    list
+        One entry per reduction level, for :func:`solve_factored`.
+    """
+    levels = []
+    while True:
+        n = diag.shape[-3]
+        if n == 1:
+            levels.append(("last", diag[..., 0, :, :]))
+            return levels
+        b = diag.shape[-1]
+        n_odd = n // 2
+        n_even = n - n_odd
+        n_right = n_even - 1  # odd rows that have a right neighbour
+        d_o = diag[..., 1::2, :, :]
+        l_o = lower[..., 1::2, :, :]  # A[i, i-1], i odd
+        u_o = np.zeros_like(d_o)  # A[i, i+1] = lower[i+1]^T
+        u_o[..., :n_right, :, :] = _t(lower[..., 2::2, :, :][..., :n_right, :, :])
+        x = _solve(d_o, np.concatenate([l_o, u_o], axis=-1))
+        xl, xu = x[..., :b], x[..., b:]
+        lj = lower[..., 2::2, :, :]  # A[j, j-1] for even j >= 2
+        d_e = diag[..., 0::2, :, :].copy()
+        d_e[..., 1:, :, :] -= _mm(lj, xu[..., :n_right, :, :])
+        d_e[..., :n_odd, :, :] -= _mm(_t(l_o), xl)
+        l_new = np.zeros_like(d_e)
+        l_new[..., 1:, :, :] = -_mm(lj, xl[..., :n_right, :, :])
+        levels.append((n, d_o, l_o, lj, xl, xu))
+        diag, lower = d_e, l_new
+
+
+def solve_factored(levels: list[tuple], rhs: np.ndarray) -> np.ndarray:
+    """Solve A x = rhs with the factors of :func:`factor_block_tridiagonal`.
+
+    Parameters
+    ----------
     rhs : ndarray, shape (..., n, b, m)
-        m right-hand sides.
 
     Returns
     -------
     ndarray, shape (..., n, b, m)
     """
-    n = diag.shape[-3]
-    if n == 1:
-        return _solve(diag[..., 0, :, :], rhs[..., 0, :, :])[..., None, :, :]
-    b = diag.shape[-1]
-    odd = slice(1, None, 2)
-    n_odd = n // 2
-    n_even = n - n_odd
-    d_o = diag[..., odd, :, :]
-    l_o = lower[..., odd, :, :]  # A[i, i-1], i odd
-    # A[i, i+1] = lower[i+1]^T, zero for the last odd row when n is even
-    u_o = np.zeros_like(d_o)
-    n_right = n_even - 1  # odd rows that have a right neighbour
-    u_o[..., :n_right, :, :] = _t(lower[..., 2::2, :, :][..., :n_right, :, :])
-    m = rhs.shape[-1]
-    sol = _solve(d_o, np.concatenate([l_o, u_o, rhs[..., odd, :, :]], axis=-1))
-    xl, xu, xd = sol[..., :b], sol[..., b : 2 * b], sol[..., 2 * b :]
-    # reduced system on the even rows
-    d_e = diag[..., 0::2, :, :].copy()
-    r_e = rhs[..., 0::2, :, :].copy()
-    l_new = np.zeros_like(d_e)
-    # contribution of the odd row on the left (i = j-1) of even row j >= 2 ... j = 2t, t >= 1
-    lj = lower[..., 2::2, :, :]  # A[j, j-1] for even j >= 2, count n_even-1
-    k = n_even - 1
-    d_e[..., 1:, :, :] -= _mm(lj, xu[..., :k, :, :])
-    r_e[..., 1:, :, :] -= _mm(lj, xd[..., :k, :, :])
-    l_new[..., 1:, :, :] = -_mm(lj, xl[..., :k, :, :])
-    # contribution of the odd row on the right (i = j+1): A[j, j+1] = lower[j+1]^T
-    uj = _t(l_o)  # A[j, j+1] for j = i-1, i odd: count n_odd
-    d_e[..., :n_odd, :, :] -= _mm(uj, xl)
-    r_e[..., :n_odd, :, :] -= _mm(uj, xd)
-    x_e = solve_block_tridiagonal(d_e, l_new, r_e)
-    x = np.empty(rhs.shape[:-3] + (n, b, m))
-    x[..., 0::2, :, :] = x_e
-    x_o = xd - _mm(xl, x_e[..., :n_odd, :, :])
-    x_o[..., :n_right, :, :] -= _mm(xu[..., :n_right, :, :], x_e[..., 1 : n_right + 1, :, :])
-    x[..., odd, :, :] = x_o
+    saved = []
+    r = rhs
+    for lev in levels[:-1]:
+        n, d_o, l_o, lj, xl, xu = lev
+        n_odd = n // 2
+        n_right = n - n_odd - 1
+        xd = _solve(d_o, r[..., 1::2, :, :])
+        r_e = r[..., 0::2, :, :].copy()
+        r_e[..., 1:, :, :] -= _mm(lj, xd[..., :n_right, :, :])
+        r_e[..., :n_odd, :, :] -= _mm(_t(l_o), xd)
+        saved.append(xd)
+        r = r_e
+    x = _solve(levels[-1][1], r[..., 0, :, :])[..., None, :, :]
+    for lev, xd in zip(reversed(levels[:-1]), reversed(saved), strict=True):
+        n, d_o, l_o, lj, xl, xu = lev
+        n_odd = n // 2
+        n_right = n - n_odd - 1
+        full = np.empty(x.shape[:-3] + (n,) + x.shape[-2:])
+        full[..., 0::2, :, :] = x
+        x_o = xd - _mm(xl, x[..., :n_odd, :, :])
+        x_o[..., :n_right, :, :] -= _mm(xu[..., :n_right, :, :], x[..., 1 : n_right + 1, :, :])
+        full[..., 1::2, :, :] = x_o
+        x = full
     return x
+
+
+def solve_block_tridiagonal(diag: np.ndarray, lower: np.ndarray, rhs: np.ndarray) -> np.ndarray:
+    """Solve the symmetric block-tridiagonal system A x = rhs by cyclic reduction.
+
+    Parameters
+    ----------
+    diag, lower : see :func:`factor_block_tridiagonal`.
+    rhs : ndarray, shape (..., n, b, m)
+
+    Returns
+    -------
+    ndarray, shape (..., n, b, m)
+    """
+    return solve_factored(factor_block_tridiagonal(diag, lower), rhs)

@@ -22,7 +22,7 @@ import numpy as np
 from .smoother import ORDER
 
 #: Bounds of the dimensionless smoothing lam = R / (q T^5).
-LAM_MIN, LAM_MAX = 1e-6, 1e13
+LAM_MIN, LAM_MAX = 1e-6, 1e11
 _NOISE_FLOOR_M = 1e-6  # float32 keys of a take a few metres from the origin are ~1e-7 m apart
 _GRID_STEP = 0.02  # log10 resolution of every search
 

@@ -102,7 +102,9 @@ class Params:
         _check_range("velocity_limit_m_s", self.velocity_limit_m_s, 1e-6, math.inf)
         _check_wavelet(self.wavelet, self.wavelet_mode)
         if not isinstance(self.wavelet_levels, int) or not 1 <= self.wavelet_levels <= 12:
-            raise ValueError(f"wavelet_levels must be an integer in [1, 12], got {self.wavelet_levels!r}")
+            raise ValueError(
+                f"wavelet_levels must be an integer in [1, 12], got {self.wavelet_levels!r}"
+            )
         _check_range("threshold_scale", self.threshold_scale, 0.0, 100.0)
         _check_range("kalman_jerk_variance", self.kalman_jerk_variance, 1e-12, 1e12)
         _check_range("kalman_noise_m", self.kalman_noise_m, 1e-9, 10.0)
@@ -110,7 +112,7 @@ class Params:
 
     @classmethod
     def paper2016(cls) -> Params:
-        """The published method: V1 = 1.5 m/s, db4 x 5 levels, Q = 17^2, R = (5.2 mm)^2, beta 0.1."""
+        """The published method: V1 1.5 m/s, db4 x 5 levels, Q = 17^2, R = (5.2 mm)^2, beta 0.1."""
         return cls(method="wavelet_kalman")
 
     @classmethod

@@ -143,12 +143,12 @@ def robust_clean(y: np.ndarray, valid: np.ndarray, fps: float, params: Params) -
         states = smooth(yw, w, lam)
         fit = states[:, :, 0, :]
         found = False
-        pad = _pad_frames(lam)
         for c in range(c_):
             if max_len < 1 or params.outlier_max_segment_s == 0:
                 break
             resid = yw[c] - fit[c]
             usable = w[c] > 0
+            pad = _pad_frames(lam[c])
             steps = residual_steps(resid, usable)
             wres = w[c][:, None] * resid
             cands = candidate_segments(
@@ -156,9 +156,7 @@ def robust_clean(y: np.ndarray, valid: np.ndarray, fps: float, params: Params) -
             )
             info = segment_gram(cands, w[c], lam[c], pad, diagonal=True)
             tested = test_segments(cands, wres, info, float(r[c]), steps)
-            new = select_segments(
-                tested, segments[c], chi2_min, params.outlier_min_offset_m, pad
-            )
+            new = select_segments(tested, segments[c], chi2_min, params.outlier_min_offset_m, pad)
             # joint GLS update of the offsets this fit was made with: one Newton step is exact
             kept = [i for i, s in enumerate(segments[c]) if s.length > bridge_len]
             if kept:

@@ -44,6 +44,10 @@ def model_matrices(order: int = ORDER) -> tuple[np.ndarray, np.ndarray]:
     return f, qn
 
 
+#: Largest smoothing solved in one step; stiffer ones get a correction step (see smooth).
+LAM_WELL_CONDITIONED = 10.0
+
+
 def smooth(y: np.ndarray, weights: np.ndarray, lam: np.ndarray, order: int = ORDER) -> np.ndarray:
     """Smoothed scaled states for several right-hand sides sharing one system.
 
@@ -66,15 +70,40 @@ def smooth(y: np.ndarray, weights: np.ndarray, lam: np.ndarray, order: int = ORD
     """
     f, qn = model_matrices(order)
     omega = np.linalg.inv(qn)
-    ft_omega_f = f.T @ omega @ f
-    omega_f = omega @ f
-    c, n, m = y.shape
+    stiff = float(lam.max(initial=0.0)) > LAM_WELL_CONDITIONED
+    lam1 = np.minimum(lam, LAM_WELL_CONDITIONED) if stiff else lam
+    x = solve_block_tridiagonal(*_system(weights, lam1, f, omega), _rhs(y, weights, order))
+    if not stiff:
+        return x
+    # The normal equations' condition grows like lam, and their rounding error like
+    # condition x |solution|: solving directly at lam = 1e9 loses millimetres on a take
+    # metres from the origin. Instead solve the well-conditioned lam1 problem first and then
+    # only for the small difference d = x - x1: A(lam) d = -sum_k (lam_k - lam1_k) G_k^T Omega
+    # G_k x1, where G_k x = x[k+1] - F x[k] is the model defect (small for a smooth x1).
+    defect = x[:, 1:] - np.einsum("ij,cnjm->cnim", f, x[:, :-1])
+    e = (lam - lam1)[:, :, None, None] * np.einsum("ij,cnjm->cnim", omega, defect)
+    rhs2 = np.zeros_like(x)
+    rhs2[:, 1:] -= e
+    rhs2[:, :-1] += np.einsum("ji,cnjm->cnim", f, e)
+    return x + solve_block_tridiagonal(*_system(weights, lam, f, omega), rhs2)
+
+
+def _system(
+    weights: np.ndarray, lam: np.ndarray, f: np.ndarray, omega: np.ndarray
+) -> tuple[np.ndarray, np.ndarray]:
+    c, n = weights.shape
+    order = len(f)
     diag = np.zeros((c, n, order, order))
     diag[:, :, 0, 0] = weights
     diag[:, 1:] += lam[:, :, None, None] * omega
-    diag[:, :-1] += lam[:, :, None, None] * ft_omega_f
+    diag[:, :-1] += lam[:, :, None, None] * (f.T @ omega @ f)
     lower = np.zeros((c, n, order, order))
-    lower[:, 1:] = -lam[:, :, None, None] * omega_f
+    lower[:, 1:] = -lam[:, :, None, None] * (omega @ f)
+    return diag, lower
+
+
+def _rhs(y: np.ndarray, weights: np.ndarray, order: int) -> np.ndarray:
+    c, n, m = y.shape
     rhs = np.zeros((c, n, order, m))
     rhs[:, :, 0, :] = weights[:, :, None] * y
-    return solve_block_tridiagonal(diag, lower, rhs)
+    return rhs

@@ -95,7 +95,10 @@ def test_matches_per_sample_reference(rng, fps, seconds, speed, preset):
         np.testing.assert_allclose(got.velocity[:, ax], v, rtol=0, atol=1e-9 * np.abs(v).max())
         np.testing.assert_allclose(
             # + 1e-12: on a clamped axis the acceleration is exactly 0 but for rounding
-            got.acceleration[:, ax], a, rtol=0, atol=1e-9 * np.abs(a).max() + 1e-12
+            got.acceleration[:, ax],
+            a,
+            rtol=0,
+            atol=1e-9 * np.abs(a).max() + 1e-12,
         )
         assert not (clamped & ~got.repaired).any()
     assert got.repaired.sum() > 0
