@@ -39,13 +39,10 @@ def _inv3(a: np.ndarray) -> np.ndarray:
 
 
 def _solve(a: np.ndarray, b: np.ndarray) -> np.ndarray:
-    """Solve a stack of small SPD systems a x = b (elementwise over the stack, deterministic).
+    """Solve a stack of small SPD systems a x = b by Gauss-Jordan elimination.
 
-    3x3 (the default model) by cofactors; other sizes by Gauss-Jordan elimination, which
-    needs no pivoting for symmetric positive-definite matrices.
+    Elementwise over the stack (deterministic); SPD matrices need no pivoting.
     """
-    if a.shape[-1] == 3:
-        return _mm(_inv3(a), b)
     d = a.shape[-1]
     aug = np.concatenate([a, b], axis=-1)
     for k in range(d):
@@ -54,6 +51,13 @@ def _solve(a: np.ndarray, b: np.ndarray) -> np.ndarray:
             if i != k:
                 aug[..., i, :] = aug[..., i, :] - aug[..., i, k : k + 1] * aug[..., k, :]
     return aug[..., d:]
+
+
+def _inverse(a: np.ndarray) -> np.ndarray:
+    """Inverses of a stack of small SPD matrices (elementwise over the stack)."""
+    if a.shape[-1] == 3:
+        return _inv3(a)
+    return _solve(a, np.broadcast_to(np.eye(a.shape[-1]), a.shape).copy())
 
 
 def factor_block_tridiagonal(diag: np.ndarray, lower: np.ndarray) -> list[tuple]:
@@ -76,25 +80,21 @@ def factor_block_tridiagonal(diag: np.ndarray, lower: np.ndarray) -> list[tuple]
     while True:
         n = diag.shape[-3]
         if n == 1:
-            levels.append(("last", diag[..., 0, :, :]))
+            levels.append((1, _inverse(diag[..., 0, :, :])))
             return levels
-        b = diag.shape[-1]
         n_odd = n // 2
-        n_even = n - n_odd
-        n_right = n_even - 1  # odd rows that have a right neighbour
-        d_o = diag[..., 1::2, :, :]
+        n_right = n - n_odd - 1  # odd rows that have a right neighbour
+        inv_o = _inverse(diag[..., 1::2, :, :])
         l_o = lower[..., 1::2, :, :]  # A[i, i-1], i odd
-        u_o = np.zeros_like(d_o)  # A[i, i+1] = lower[i+1]^T
-        u_o[..., :n_right, :, :] = _t(lower[..., 2::2, :, :][..., :n_right, :, :])
-        x = _solve(d_o, np.concatenate([l_o, u_o], axis=-1))
-        xl, xu = x[..., :b], x[..., b:]
-        lj = lower[..., 2::2, :, :]  # A[j, j-1] for even j >= 2
+        lj = lower[..., 2::2, :, :]  # A[j, j-1] for even j >= 2 (= A[i+1, i] for odd i)
+        xl = _mm(inv_o, l_o)  # D_i^-1 A[i, i-1]
+        xu = _mm(inv_o[..., :n_right, :, :], _t(lj))  # D_i^-1 A[i, i+1]
         d_e = diag[..., 0::2, :, :].copy()
-        d_e[..., 1:, :, :] -= _mm(lj, xu[..., :n_right, :, :])
+        d_e[..., 1:, :, :] -= _mm(lj, xu)
         d_e[..., :n_odd, :, :] -= _mm(_t(l_o), xl)
         l_new = np.zeros_like(d_e)
         l_new[..., 1:, :, :] = -_mm(lj, xl[..., :n_right, :, :])
-        levels.append((n, d_o, l_o, lj, xl, xu))
+        levels.append((n, inv_o, l_o, lj, xl, xu))
         diag, lower = d_e, l_new
 
 
@@ -111,25 +111,23 @@ def solve_factored(levels: list[tuple], rhs: np.ndarray) -> np.ndarray:
     """
     saved = []
     r = rhs
-    for lev in levels[:-1]:
-        n, d_o, l_o, lj, xl, xu = lev
+    for n, inv_o, l_o, lj, _, _ in levels[:-1]:
         n_odd = n // 2
         n_right = n - n_odd - 1
-        xd = _solve(d_o, r[..., 1::2, :, :])
+        xd = _mm(inv_o, r[..., 1::2, :, :])
         r_e = r[..., 0::2, :, :].copy()
         r_e[..., 1:, :, :] -= _mm(lj, xd[..., :n_right, :, :])
         r_e[..., :n_odd, :, :] -= _mm(_t(l_o), xd)
         saved.append(xd)
         r = r_e
-    x = _solve(levels[-1][1], r[..., 0, :, :])[..., None, :, :]
-    for lev, xd in zip(reversed(levels[:-1]), reversed(saved), strict=True):
-        n, d_o, l_o, lj, xl, xu = lev
+    x = _mm(levels[-1][1], r[..., 0, :, :])[..., None, :, :]
+    for (n, _, _, _, xl, xu), xd in zip(reversed(levels[:-1]), reversed(saved), strict=True):
         n_odd = n // 2
         n_right = n - n_odd - 1
         full = np.empty(x.shape[:-3] + (n,) + x.shape[-2:])
         full[..., 0::2, :, :] = x
         x_o = xd - _mm(xl, x[..., :n_odd, :, :])
-        x_o[..., :n_right, :, :] -= _mm(xu[..., :n_right, :, :], x[..., 1 : n_right + 1, :, :])
+        x_o[..., :n_right, :, :] -= _mm(xu, x[..., 1 : n_right + 1, :, :])
         full[..., 1::2, :, :] = x_o
         x = full
     return x

@@ -101,11 +101,18 @@ def estimate_global(
     per_axis = _periodogram(z, None)  # (C, J, 3)
     i_sum = per_axis.sum(axis=-1)
     b, c = _spectra(z.shape[-2])
-    j = len(b)
+    # the spectra are smooth in log frequency: bins of ~1 % width lose nothing and make the
+    # likelihood search cheap on long takes
+    edges = np.unique(np.round(np.geomspace(1, len(b) + 1, 1200)).astype(int)) - 1
+    edges[-1] = len(b)
+    count = np.diff(edges).astype(float)
+    b_bin = np.add.reduceat(b, edges[:-1]) / count
+    c_bin = np.add.reduceat(c, edges[:-1]) / count
+    i_bin = np.add.reduceat(i_sum, edges[:-1], axis=-1)
     lam = np.empty(z.shape[0])
     r = np.empty(z.shape[0])
     for ch in range(z.shape[0]):
-        lam[ch], r[ch] = _fit_one(i_sum[ch], b, c, j, noise_m)
+        lam[ch], r[ch] = _fit_one(i_bin[ch], b_bin, c_bin, count, noise_m)
     denom = c[None, :] + b[None, :] / lam[:, None]
     r_axis = np.mean(per_axis / denom[:, :, None], axis=1)
     if noise_m is not None:
@@ -113,18 +120,20 @@ def estimate_global(
     return lam, r, r_axis
 
 
-def _fit_one(i_sum, b, c, j, noise_m):
+def _fit_one(i_bin, b, c, count, noise_m):
+    """Profile Whittle likelihood of lam on binned periodogram sums (R profiled out)."""
     floor = _NOISE_FLOOR_M**2
+    j = count.sum()
 
     def objective(log_lam: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         lam = 10.0 ** log_lam[:, None]
         d = c[None, :] + b[None, :] / lam  # S / R
         if noise_m is None:
-            r = np.maximum(np.sum(i_sum[None, :] / d, axis=1) / (3.0 * j), floor)
+            r = np.maximum(np.sum(i_bin[None, :] / d, axis=1) / (3.0 * j), floor)
         else:
             r = np.full(len(log_lam), noise_m**2)
-        obj = 3.0 * np.sum(np.log(d), axis=1) + 3.0 * j * np.log(r)
-        obj = obj + np.sum(i_sum[None, :] / d, axis=1) / r
+        obj = 3.0 * np.sum(count * np.log(d), axis=1) + 3.0 * j * np.log(r)
+        obj = obj + np.sum(i_bin[None, :] / d, axis=1) / r
         return obj, r
 
     lo, hi = np.log10(LAM_MIN), np.log10(LAM_MAX)

@@ -175,7 +175,8 @@ def segment_gram(
         frames = w0[sl, None] + np.arange(length)[None, :]
         e = ((frames >= seg[sl, :1]) & (frames < seg[sl, 1:])).astype(float)
         w = weights[frames]
-        se = smooth(e[:, :, None], w, lam[frames[:, :-1]])[:, :, 0, 0]
+        # indicators are O(1): the one-step solve is accurate enough for a significance test
+        se = smooth(e[:, :, None], w, lam[frames[:, :-1]], precise=False)[:, :, 0, 0]
         resid = w * (e - se)
         if diagonal:
             out[sl] = np.sum(resid * e, axis=1)

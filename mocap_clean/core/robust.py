@@ -174,11 +174,12 @@ def robust_clean(y: np.ndarray, valid: np.ndarray, fps: float, params: Params) -
                 found = True
         if not found:
             if local or params.adapt_window_s == 0:
-                break
+                break  # ``states`` is the fit of the final segments and smoothing
             local = True
         yw, w = _apply_segments(y, base_w, segments, bridge_len)
         lam, r, r_axis = _smoothing(yw, w, fit, params, fps, local=local)
-    states = smooth(yw, w, lam)
+    else:
+        states = smooth(yw, w, lam)
     repaired = w == 0
     for c, segs in enumerate(segments):
         for s in segs:

@@ -48,7 +48,13 @@ def model_matrices(order: int = ORDER) -> tuple[np.ndarray, np.ndarray]:
 LAM_WELL_CONDITIONED = 10.0
 
 
-def smooth(y: np.ndarray, weights: np.ndarray, lam: np.ndarray, order: int = ORDER) -> np.ndarray:
+def smooth(
+    y: np.ndarray,
+    weights: np.ndarray,
+    lam: np.ndarray,
+    order: int = ORDER,
+    precise: bool = True,
+) -> np.ndarray:
     """Smoothed scaled states for several right-hand sides sharing one system.
 
     Parameters
@@ -62,6 +68,9 @@ def smooth(y: np.ndarray, weights: np.ndarray, lam: np.ndarray, order: int = ORD
         Dimensionless smoothing of each frame interval.
     order : int
         Model order p.
+    precise : bool
+        Use the two-step solve for stiff smoothing (below). False solves in one step, which
+        is accurate to ~cond x 1e-16 relative: enough for screening, not for the result.
 
     Returns
     -------
@@ -70,7 +79,7 @@ def smooth(y: np.ndarray, weights: np.ndarray, lam: np.ndarray, order: int = ORD
     """
     f, qn = model_matrices(order)
     omega = np.linalg.inv(qn)
-    stiff = float(lam.max(initial=0.0)) > LAM_WELL_CONDITIONED
+    stiff = precise and float(lam.max(initial=0.0)) > LAM_WELL_CONDITIONED
     lam1 = np.minimum(lam, LAM_WELL_CONDITIONED) if stiff else lam
     x = solve_block_tridiagonal(*_system(weights, lam1, f, omega), _rhs(y, weights, order))
     if not stiff:
@@ -80,11 +89,11 @@ def smooth(y: np.ndarray, weights: np.ndarray, lam: np.ndarray, order: int = ORD
     # metres from the origin. Instead solve the well-conditioned lam1 problem first and then
     # only for the small difference d = x - x1: A(lam) d = -sum_k (lam_k - lam1_k) G_k^T Omega
     # G_k x1, where G_k x = x[k+1] - F x[k] is the model defect (small for a smooth x1).
-    defect = x[:, 1:] - np.einsum("ij,cnjm->cnim", f, x[:, :-1])
-    e = (lam - lam1)[:, :, None, None] * np.einsum("ij,cnjm->cnim", omega, defect)
+    defect = x[:, 1:] - np.matmul(f, x[:, :-1])
+    e = (lam - lam1)[:, :, None, None] * np.matmul(omega, defect)
     rhs2 = np.zeros_like(x)
     rhs2[:, 1:] -= e
-    rhs2[:, :-1] += np.einsum("ji,cnjm->cnim", f, e)
+    rhs2[:, :-1] += np.matmul(f.T, e)
     return x + solve_block_tridiagonal(*_system(weights, lam, f, omega), rhs2)
 
 
