@@ -131,13 +131,14 @@ def _validate(positions: object, fps: object, batched: bool) -> tuple[np.ndarray
     return arr, fps
 
 
-def _rms_jerk(p: np.ndarray, valid: np.ndarray, fps: float) -> np.ndarray:
-    """RMS of |third difference| * fps^3 per channel, over windows of four valid frames."""
+def _rms_jerk(p: np.ndarray, valid: np.ndarray | None, fps: float) -> np.ndarray:
+    """RMS of |third difference| * fps^3 per channel (over windows of four valid frames)."""
     z = p[:, 3:] - 3 * p[:, 2:-1] + 3 * p[:, 1:-2] - p[:, :-3]
+    if valid is None or valid.all():
+        return np.sqrt(np.mean(np.sum(z * z, axis=-1), axis=1)) * fps**3
     ok = valid[:, 3:] & valid[:, 2:-1] & valid[:, 1:-2] & valid[:, :-3]
-    sq = np.where(ok, np.sum(np.where(ok[..., None], z, 0.0) ** 2, axis=-1), 0.0)
-    cnt = np.maximum(ok.sum(axis=1), 1)
-    return np.sqrt(sq.sum(axis=1) / cnt) * fps**3
+    sq = np.sum(np.where(ok[..., None], z, 0.0) ** 2, axis=-1)
+    return np.sqrt(sq.sum(axis=1) / np.maximum(ok.sum(axis=1), 1)) * fps**3
 
 
 def _run(arr: np.ndarray, fps: float, params: Params) -> tuple[dict, list[CleanReport]]:
@@ -172,7 +173,7 @@ def _run(arr: np.ndarray, fps: float, params: Params) -> tuple[dict, list[CleanR
     dist = np.sqrt(np.sum((pos - arr) ** 2, axis=-1))
     largest = np.where(valid, dist, 0.0).max(axis=1)
     jb = _rms_jerk(arr, valid, fps)
-    ja = _rms_jerk(pos, np.ones_like(valid), fps)
+    ja = _rms_jerk(pos, None, fps)
     reports = [
         CleanReport(
             method=params.method,
@@ -210,8 +211,10 @@ def _paper(y: np.ndarray, valid: np.ndarray, fps: float, params: Params):
         return a.reshape(c_, 3, n).transpose(0, 2, 1)
 
     rep = back(out["clamped"]).any(axis=-1)
-    z = np.diff(filled, n=3, axis=1)
-    # robust per-axis noise: MAD of third differences, which carry 20 R for white noise
+    # robust per-axis noise for the report: MAD of third differences (20 R for white noise),
+    # from at most ~8,000 of them per channel
+    base = np.arange(0, n - 3, max(1, n // 8000))
+    z = filled[:, base + 3] - 3 * filled[:, base + 2] + 3 * filled[:, base + 1] - filled[:, base]
     noise_m = np.median(np.abs(z - np.median(z, axis=1, keepdims=True)), axis=1)
     noise_m = noise_m / 0.6745 / math.sqrt(20.0)
     return (

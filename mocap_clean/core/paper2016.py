@@ -16,7 +16,6 @@ and are computed once (see :mod:`mocap_clean.core.recursion`).
 
 from __future__ import annotations
 
-import bisect
 import math
 
 import numpy as np
@@ -47,33 +46,73 @@ def reject_error_points(x: np.ndarray, step_limit: float) -> tuple[np.ndarray, n
     clamped = np.zeros(x.shape, bool)
     if not math.isfinite(step_limit):
         return w, clamped
-    jump = np.abs(np.diff(x, axis=1)) > step_limit
-    # While the output equals the input, a clamp can only start where the input itself jumps;
-    # from there run the exact recursion until the output rejoins the input.
-    for c in range(x.shape[0]):
-        starts = (np.flatnonzero(jump[c]) + 1).tolist()
-        if not starts:
-            continue
-        row = x[c].tolist()
-        out = w[c]
-        n = len(row)
-        i = 0
-        while i < len(starts):
-            t = starts[i]
-            prev = row[t - 1]
-            while t < n:
-                d = row[t] - prev
-                if d > step_limit:
-                    prev = prev + step_limit
-                elif d < -step_limit:
-                    prev = prev - step_limit
-                else:
-                    break  # back in step with the input
-                out[t] = prev
-                clamped[c, t] = True
-                t += 1
-            i = bisect.bisect_right(starts, t, lo=i)
+    c_, n = x.shape
+    if c_ >= _LOCKSTEP_CHANNELS:
+        # many channels: one vectorised step per frame over all of them is cheapest
+        lo, hi = -step_limit, step_limit
+        prev = w[:, 0]
+        for t in range(1, n):
+            d = x[:, t] - prev
+            prev = np.where(d > hi, prev + step_limit, np.where(d < lo, prev - step_limit, x[:, t]))
+            w[:, t] = prev
+        np.not_equal(w, x, out=clamped)
+        return w, clamped
+    # While the output equals the input, a clamp can only start where the input itself jumps.
+    jump = np.zeros(x.shape, bool)
+    jump[:, 1:] = np.abs(np.diff(x, axis=1)) > step_limit
+    # Most clamps last one frame: the next input is back within the limit of the clamped
+    # value. In a run of consecutive jumps made only of such clamps, the first jump clamps,
+    # the next one is the frame that resyncs, and so on alternately: resolve those at once.
+    run_start = jump & ~np.roll(jump, 1, axis=1)
+    run_start[:, 0] = jump[:, 0]
+    idx = np.arange(n)
+    first = np.maximum.accumulate(np.where(run_start, idx, 0), axis=1)
+    starts = jump & ((idx - first) % 2 == 0)
+    tc, tt = np.nonzero(starts)
+    prev = x[tc, tt - 1]
+    value = prev + np.sign(x[tc, tt] - prev) * step_limit
+    nxt = np.minimum(tt + 1, n - 1)
+    short = (tt == n - 1) | (np.abs(x[tc, nxt] - value) <= step_limit)
+    w[tc, tt] = value
+    clamped[tc, tt] = True
+    # Longer clamps (a large pop or swap, or a performer faster than V1) are run exactly,
+    # frame by frame, until the output is back in step with the input and a fresh run of
+    # jumps begins; from there the resolution above holds again.
+    for c in np.unique(tc[~short]):
+        long_starts = tt[(tc == c) & ~short]
+        _reject_long(x[c], w[c], clamped[c], jump[c], long_starts, step_limit)
     return w, clamped
+
+
+def _reject_long(x, w, clamped, jump, long_starts, step_limit):
+    """Exact recursion of step 1 over the stretches of one channel that need it."""
+    n = len(x)
+    row = x.tolist()
+    pos = 0
+    while True:
+        k = int(np.searchsorted(long_starts, pos))
+        if k == len(long_starts):
+            return
+        t = int(long_starts[k])
+        prev = row[t - 1]
+        while t < n:
+            d = row[t] - prev
+            if d > step_limit:
+                prev += step_limit
+            elif d < -step_limit:
+                prev -= step_limit
+            else:
+                prev = row[t]
+                w[t] = prev
+                clamped[t] = False
+                if t + 1 == n or not jump[t + 1]:
+                    break  # in step, and the next frame starts afresh
+                t += 1
+                continue
+            w[t] = prev
+            clamped[t] = True
+            t += 1
+        pos = t + 1
 
 
 def forward_differences(w: np.ndarray, dt: float) -> tuple[np.ndarray, np.ndarray]:
@@ -149,8 +188,19 @@ def kalman_gains(n_steps: int, dt: float, params: Params) -> np.ndarray:
     return gains
 
 
+def _transient_length(gains: np.ndarray) -> int:
+    """Number of leading gains before they settle to the last one (bit for bit)."""
+    same = np.all(gains == gains[-1], axis=1) if len(gains) else np.zeros(0, bool)
+    changed = np.flatnonzero(~same)
+    return int(changed[-1]) + 1 if len(changed) else 0
+
+
+_LOCKSTEP_CHANNELS = 32
+_CHUNK = 12  # channels per pass: keeps every temporary array in cache on full-body takes
+
+
 def wavelet_kalman(x: np.ndarray, fps: float, params: Params) -> dict[str, np.ndarray]:
-    """Run steps 1-4 on every row of ``x``.
+    """Run steps 1-4 on every row of ``x`` (in chunks of rows, each vectorised).
 
     Parameters
     ----------
@@ -166,31 +216,64 @@ def wavelet_kalman(x: np.ndarray, fps: float, params: Params) -> dict[str, np.nd
     dict with ``position``, ``velocity``, ``acceleration`` (C, N) in m, m/s, m/s^2,
     ``clamped`` (C, N) bool and ``wavelet_levels`` (int).
     """
+    keys = ("position", "velocity", "acceleration")
+    out = {k: np.empty(x.shape) for k in keys}
+    out["clamped"] = np.empty(x.shape, bool)
+    gains = kalman_gains(x.shape[1] - 1, 1.0 / fps, params)
+    w, out["clamped"] = reject_error_points(x, params.velocity_limit_m_s / fps)
+    for lo in range(0, x.shape[0], _CHUNK):
+        part = _wavelet_kalman_rows(w[lo : lo + _CHUNK], fps, params, gains)
+        for k in keys:
+            out[k][lo : lo + _CHUNK] = part[k]
+        out["wavelet_levels"] = part["wavelet_levels"]
+    return out
+
+
+def _wavelet_kalman_rows(
+    w: np.ndarray, fps: float, params: Params, gains: np.ndarray
+) -> dict[str, np.ndarray]:
+    """Steps 2-4 on rows of accepted positions ``w`` (C, N)."""
     dt = 1.0 / fps
-    w, clamped = reject_error_points(x, params.velocity_limit_m_s * dt)
     v, a = forward_differences(w, dt)
+    c, n = w.shape
+    n_tr = _transient_length(gains)
+    hh = dt * dt / 2
+    levels = 0
     if params.use_wavelet_acceleration:
         a_hat, levels = wavelet_denoise(a, params)
-        keep_acc = 0.0
+
+        # The acceleration state is replaced by a_hat before every prediction, so only
+        # [s, v] recur: X- = [s + T v + T^2/2 a_hat, v + T a_hat], innovation i = w - X-[0],
+        # [s, v]' = X-[:2] + K[:2] i, and a' = a_hat + K[2] i.
+        def step(k):
+            return np.array([[1.0 - k[0], dt * (1.0 - k[0])], [-k[1], 1.0 - k[1] * dt]])
+
+        drive = np.stack([hh * a_hat[:, :-1], dt * a_hat[:, :-1]], axis=-1)
+        g = drive + gains[None, :, :2] * (w[:, 1:] - hh * a_hat[:, :-1])[..., None]
+        z0 = np.stack([w[:, 0], v[:, 0]], axis=-1)
+        sv = run_linear_recursion(
+            z0, np.array([step(k) for k in gains[:n_tr]]).reshape(-1, 2, 2), step(gains[-1]), g
+        )
+        s_, v_ = sv[..., 0], sv[..., 1]
+        innov = w[:, 1:] - (s_[:, :-1] + dt * v_[:, :-1] + hh * a_hat[:, :-1])
+        acc = np.empty_like(s_)
+        acc[:, 0] = a_hat[:, 0]
+        acc[:, 1:] = a_hat[:, :-1] + gains[None, :, 2] * innov
     else:
-        a_hat, levels = np.zeros_like(a), 0
-        keep_acc = 1.0
-    c, n = x.shape
-    psi = np.array([[1.0, dt, dt * dt / 2], [0.0, 1.0, dt], [0.0, 0.0, 1.0]])
-    m_sub = np.diag([1.0, 1.0, keep_acc])  # X' = M X + e a_hat
-    gains = kalman_gains(n - 1, dt, params)  # (n-1, 3)
-    # A[k] = (I - K[k] H) Psi M and g[k] = (I - K[k] H) Psi e a_hat[k] + K[k] w[k+1]
-    psi_m = psi @ m_sub
-    a_k = psi_m[None] - gains[:, :, None] * psi_m[0][None, None, :]
-    pe = psi[:, 2] * (1.0 - keep_acc)
-    g = (pe[None, None, :] - gains[None, :, :] * pe[0]) * a_hat[:, :-1, None]
-    g = g + gains[None, :, :] * w[:, 1:, None]
-    z0 = np.stack([w[:, 0], v[:, 0], a_hat[:, 0] * (1.0 - keep_acc)], axis=-1)
-    states = run_linear_recursion(z0, a_k, g)
+        psi = np.array([[1.0, dt, hh], [0.0, 1.0, dt], [0.0, 0.0, 1.0]])
+
+        def step(k):
+            return psi - np.outer(k, psi[0])  # (I - K H) Psi
+
+        g = gains[None, :, :] * w[:, 1:, None]
+        z0 = np.stack([w[:, 0], v[:, 0], np.zeros(c)], axis=-1)
+        st = run_linear_recursion(
+            z0, np.array([step(k) for k in gains[:n_tr]]).reshape(-1, 3, 3), step(gains[-1]), g
+        )
+        s_, v_, acc = st[..., 0], st[..., 1], st[..., 2]
     return {
-        "position": states[..., 0],
-        "velocity": states[..., 1],
-        "acceleration": states[..., 2],
-        "clamped": clamped,
+        "position": s_,
+        "velocity": v_,
+        "acceleration": acc,
         "wavelet_levels": levels,
     }

@@ -1,11 +1,12 @@
 """Fast evaluation of linear recursions z[k+1] = A[k] z[k] + g[k] over long takes.
 
-A Kalman filter whose gains do not depend on the data is such a recursion. The M steps are
-cut into about sqrt(M) blocks of about sqrt(M) steps: every block is run from a zero state for
-all blocks at once (with each block's own matrices), the block-start states are chained block
-by block, and each block adds the free response of its start state. That is O(sqrt M) Python
-steps instead of O(M), with elementwise numpy arithmetic only (no BLAS reductions), so the
-result does not depend on thread count or memory layout.
+A Kalman filter whose gains do not depend on the data is such a recursion: its matrix changes
+during a short transient and is constant afterwards. The transient is run step by step; the
+constant part is cut into about sqrt(M) blocks of about sqrt(M) steps, every block is run from
+a zero state for all blocks at once, the block-start states are chained block by block, and
+each block adds the free response A^j of its start state. That is O(sqrt M) Python steps
+instead of O(M), with elementwise numpy arithmetic only (no BLAS reductions), so the result
+does not depend on thread count or memory layout.
 """
 
 from __future__ import annotations
@@ -16,32 +17,54 @@ import numpy as np
 
 
 def _matvec(a: np.ndarray, z: np.ndarray) -> np.ndarray:
-    """a @ z for stacks: a (..., d, d) broadcast against z (..., d); elementwise sums."""
+    """a @ z for a (d, d) matrix and a stack of vectors z (..., d); elementwise sums."""
     d = a.shape[-1]
-    out = a[..., :, 0] * z[..., None, 0]
-    for j in range(1, d):
-        out = out + a[..., :, j] * z[..., None, j]
-    return out
+    return np.stack(
+        [sum(a[i, j] * z[..., j] for j in range(1, d)) + a[i, 0] * z[..., 0] for i in range(d)],
+        axis=-1,
+    )
 
 
-def _matmul(a: np.ndarray, b: np.ndarray) -> np.ndarray:
-    """a @ b for stacks of (d, d) matrices; elementwise sums."""
-    d = a.shape[-1]
-    out = a[..., :, 0, None] * b[..., None, 0, :]
-    for j in range(1, d):
-        out = out + a[..., :, j, None] * b[..., None, j, :]
-    return out
+def _varying_blocks(z0: np.ndarray, a: np.ndarray, g: np.ndarray) -> np.ndarray:
+    """States 1..K of the recursion with a different A[k] at every step, in blocks."""
+    c, k, d = g.shape
+    blk = max(1, math.isqrt(k))
+    nb = -(-k // blk)
+    pad = nb * blk - k
+    ap = np.concatenate([a, np.broadcast_to(np.eye(d), (pad, d, d))]).reshape(nb, blk, d, d)
+    gp = np.concatenate([g, np.zeros((c, pad, d))], axis=1).reshape(c, nb, blk, d)
+    local = np.empty((c, nb, blk, d))
+    phi = np.empty((nb, blk, d, d))  # product of the block's A up to and including step j
+    y = np.zeros((c, nb, d))
+    p = np.broadcast_to(np.eye(d), (nb, d, d))
+    for j in range(blk):
+        aj = ap[:, j]  # (nb, d, d)
+        y = np.einsum("bij,cbj->cbi", aj, y) + gp[:, :, j]
+        local[:, :, j] = y
+        p = np.einsum("bij,bjk->bik", aj, p)
+        phi[:, j] = p
+    starts = np.empty((c, nb, d))
+    s = z0
+    for b in range(nb):
+        starts[:, b] = s
+        s = np.einsum("ij,cj->ci", phi[b, -1], s) + local[:, b, -1]
+    local += np.einsum("bjik,cbk->cbji", phi, starts)
+    return local.reshape(c, nb * blk, d)[:, :k]
 
 
-def run_linear_recursion(z0: np.ndarray, a: np.ndarray, g: np.ndarray) -> np.ndarray:
+def run_linear_recursion(
+    z0: np.ndarray, a_transient: np.ndarray, a_steady: np.ndarray, g: np.ndarray
+) -> np.ndarray:
     """All states of z[k+1] = A[k] z[k] + g[k].
 
     Parameters
     ----------
     z0 : ndarray, shape (C, d)
         Initial states of C independent channels.
-    a : ndarray, shape (M, d, d)
-        A[k], shared by all channels.
+    a_transient : ndarray, shape (K, d, d)
+        A[k] for k < K.
+    a_steady : ndarray, shape (d, d)
+        A[k] for every k >= K.
     g : ndarray, shape (C, M, d)
         Inputs g[k].
 
@@ -53,29 +76,41 @@ def run_linear_recursion(z0: np.ndarray, a: np.ndarray, g: np.ndarray) -> np.nda
     c, m, d = g.shape
     out = np.empty((c, m + 1, d))
     out[:, 0] = z0
-    if m == 0:
+    k_tr = min(len(a_transient), m)
+    z = z0
+    if k_tr:
+        out[:, 1 : k_tr + 1] = _varying_blocks(z0, a_transient[:k_tr], g[:, :k_tr])
+        z = out[:, k_tr]
+    rest = m - k_tr
+    if rest == 0:
         return out
-    blk = max(1, math.isqrt(m))
-    nb = -(-m // blk)
-    pad = nb * blk - m
-    ap = np.concatenate([a, np.broadcast_to(np.eye(d), (pad, d, d))]).reshape(nb, blk, d, d)
-    gp = np.concatenate([g, np.zeros((c, pad, d))], axis=1).reshape(c, nb, blk, d)
-    # zero-start response of every block and the block's transition products, all blocks at once
-    local = np.empty((c, nb, blk, d))
-    phi = np.empty((nb, blk, d, d))
-    y = np.zeros((c, nb, d))
-    p = np.broadcast_to(np.eye(d), (nb, d, d))
+    blk = max(1, math.isqrt(rest))
+    nb = -(-rest // blk)
+    # component-major, step-major layout: every slice below is contiguous
+    gp = np.zeros((d, blk * nb, c))
+    gp[:, :rest] = np.transpose(g[:, k_tr:], (2, 1, 0))
+    gp = gp.reshape(d, nb, blk, c).transpose(0, 2, 1, 3).copy()  # (d, blk, nb, c)
+    local = np.empty_like(gp)
+    y = [np.zeros((nb, c)) for _ in range(d)]
     for j in range(blk):
-        y = _matvec(ap[None, :, j], y) + gp[:, :, j]
-        local[:, :, j] = y
-        p = _matmul(ap[:, j], p)
-        phi[:, j] = p
-    # chain the block starts
-    starts = np.empty((c, nb, d))
-    s = z0
+        y = [sum(a_steady[i, q] * y[q] for q in range(d)) + gp[i, j] for i in range(d)]
+        for i in range(d):
+            local[i, j] = y[i]
+    powers = np.empty((blk, d, d))  # A^1 .. A^blk, one more multiplication each
+    p = a_steady.copy()
+    for j in range(blk):
+        powers[j] = p
+        p = np.stack([_matvec(a_steady, p[:, i]) for i in range(d)], axis=-1)
+    starts = np.empty((d, nb, c))
+    s = z.T.copy()  # (d, c)
     for b in range(nb):
         starts[:, b] = s
-        s = _matvec(phi[b, -1], s) + local[:, b, -1]
-    full = _matvec(phi[None], starts[:, :, None, :]) + local
-    out[:, 1:] = full.reshape(c, nb * blk, d)[:, :m]
+        s = np.stack([sum(powers[-1, i, q] * s[q] for q in range(d)) for i in range(d)])
+        s = s + local[:, -1, b]
+    # state j of block b = A^(j+1) start_b + local_bj
+    for i in range(d):
+        for q in range(d):
+            local[i] += powers[:, i, q, None, None] * starts[q][None]
+    full = local.transpose(0, 2, 1, 3).reshape(d, nb * blk, c)[:, :rest]
+    out[:, k_tr + 1 :] = np.transpose(full, (2, 1, 0))
     return out

@@ -130,3 +130,24 @@ def test_paper_lags_a_gait_bob(rng):
     # got(t) ~ truth(t - lag): least-squares lag from the first-order expansion
     lag_frames = -np.sum((got - bob)[i] * vel[i]) / np.sum(vel[i] ** 2) * fps
     assert 1.0 < lag_frames < 6.0
+
+
+@pytest.mark.parametrize("channels", [8, 40])  # per-channel events / all channels in lockstep
+@pytest.mark.parametrize("speed", [0.5, 1.4, 1.6, 3.0])
+def test_rejection_matches_loop(rng, speed, channels):
+    """Step 1 alone, slow (single-frame clamps) to fast (long clamps)."""
+    from mocap_clean.core.paper2016 import reject_error_points
+
+    fps = 100
+    lim = 1.5 / fps
+    steps = speed / fps + rng.normal(0, 0.008, (channels, 3000))
+    x = np.cumsum(steps, axis=1)
+    x[:, 1000] += 0.3  # a pop
+    w, clamped = reject_error_points(x, lim)
+    for c in range(0, channels, 3):
+        ref = x[c].copy()
+        for t in range(1, x.shape[1]):
+            d = x[c, t] - ref[t - 1]
+            ref[t] = ref[t - 1] + math.copysign(lim, d) if abs(d) > lim else x[c, t]
+        np.testing.assert_array_equal(w[c], ref)
+        np.testing.assert_array_equal(clamped[c], ref != x[c])

@@ -1,0 +1,117 @@
+"""Speed benchmark of the core: samples per second against baselines measured in the same run.
+
+    .venv/bin/python bench/speed.py
+
+Cases: 3 channels x 40,845 frames (the paper's take, 100 fps walk with 5.2 mm noise, marker
+swaps and pops) and 420 channels x 40,000 frames (a full body, for the per-channel paper
+filter). Each time is the median of several runs and is compared with
+- the memory floor: numpy copying the same float64 data once;
+- a plain per-sample Python loop of the paper's filter (steps 1, 2 and 4; timed on a slice
+  and scaled linearly, it is linear in N).
+Writes bench/results/speed.md.
+"""
+
+from __future__ import annotations
+
+import math
+import statistics
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+
+ROOT = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(ROOT))
+sys.path.insert(0, str(ROOT / "bench"))
+
+from synth import corrupt, walk  # noqa: E402
+
+from mocap_clean.core import Params, clean_many, clean_positions  # noqa: E402
+
+
+def timed(fn, repeat=5):
+    times = []
+    for _ in range(repeat):
+        t0 = time.perf_counter()
+        fn()
+        times.append(time.perf_counter() - t0)
+    return statistics.median(times)
+
+
+def python_loop_paper(x, fps, p):
+    """Per-sample loop of rejection, differences and the weak-tracking filter, one axis."""
+    n = len(x)
+    t = 1.0 / fps
+    lim = p.velocity_limit_m_s * t
+    w = [x[0]]
+    for k in range(1, n):
+        d = x[k] - w[-1]
+        w.append(w[-1] + math.copysign(lim, d) if abs(d) > lim else x[k])
+    v = [(w[k + 1] - w[k]) / t for k in range(n - 1)] + [0.0]
+    v[-1] = v[-2]
+    psi = np.array([[1, t, t * t / 2], [0, 1, t], [0, 0, 1]])
+    dq = np.array([t**3 / 6, t * t / 2, t])
+    q = p.kalman_jerk_variance * np.outer(dq, dq)
+    r = p.kalman_noise_m**2
+    xs = np.array([w[0], v[0], 0.0])
+    pm = np.diag([r, r / t**2, r / t**4])
+    for k in range(n - 1):
+        xm = psi @ xs
+        pp = psi @ pm @ psi.T + q
+        kk = p.weak_tracking * pp[:, 0] / (pp[0, 0] + r)
+        xs = xm + kk * (w[k + 1] - xm[0])
+        pm = pp - np.outer(kk, pp[0])
+    return xs
+
+
+def main():
+    fps = 100
+    rng = np.random.default_rng(0)
+    truth, _, _ = walk(fps, 40845 / fps, rng)
+    y, _ = corrupt(truth, fps, rng, 0.0052, 20, 20, 0)
+    n = len(y)
+    rows = []
+
+    floor = timed(lambda: y.copy(), 20)
+    t_paper = timed(lambda: clean_positions(y, fps, Params.paper2016()), 7)
+    t_default = timed(lambda: clean_positions(y, fps), 3)
+    sl = 4000
+    t_loop = timed(lambda: python_loop_paper(y[:sl, 0], fps, Params.paper2016()), 1) * (n / sl) * 3
+    rows.append(("paper2016", "3 x 40,845", t_paper, floor, t_loop))
+    rows.append(("default", "3 x 40,845", t_default, floor, t_loop))
+
+    # full body: 140 three-axis channels (420 curves) x 40,000 frames, paper filter per curve
+    body = np.stack([y[:40000] + 0.1 * k for k in range(140)])
+    floor_b = timed(lambda: body.copy(), 5)
+    t_body = timed(lambda: clean_many(body, fps, Params.paper2016()), 3)
+    rows.append(("paper2016", "420 x 40,000", t_body, floor_b, t_loop * (420 * 40000) / (3 * n)))
+
+    lines = [
+        "# Speed benchmark",
+        "",
+        "`bench/speed.py` on this machine (2 cores); medians; baselines measured in the same run.",
+        "",
+        "| method | channels x frames | time | samples/s | / memory copy | per-sample Python loop (extrapolated) | speed-up vs loop |",
+        "|---|---|---|---|---|---|---|",
+    ]
+    for name, size, t, fl, loop in rows:
+        c, f = (int(v.replace(",", "")) for v in size.split(" x "))
+        lines.append(
+            f"| {name} | {size} | {t * 1e3:.1f} ms | {c * f / t / 1e6:.2f} M | {t / fl:.0f}x | "
+            f"{loop:.2f} s | {loop / t:.0f}x |"
+        )
+    lines.append("")
+    lines.append(
+        f"default / paper2016 on 3 x 40,845: {t_default / t_paper:.1f}x "
+        "(the default estimates its noise, finds and repairs swaps, and smooths without lag)."
+    )
+    txt = "\n".join(lines) + "\n"
+    print(txt)
+    out = ROOT / "bench" / "results"
+    out.mkdir(parents=True, exist_ok=True)
+    (out / "speed.md").write_text(txt)
+
+
+if __name__ == "__main__":
+    main()
