@@ -103,6 +103,8 @@ def test_report_fields():
 
 
 def test_core_imports_without_blender():
-    code = "import sys; sys.modules['bpy'] = None; import mocap_clean, mocap_clean.core; print('ok')"
+    code = (
+        "import sys; sys.modules['bpy'] = None; import mocap_clean, mocap_clean.core; print('ok')"
+    )
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
     assert out.stdout.strip() == "ok"

@@ -1,0 +1,260 @@
+"""Cleaning an armature's hip curves: gather, one core call, write back; revert; A/B swap.
+
+Non-destructive design: the first Clean copies the object's action to ``<name>.raw`` (fake
+user, so it survives saving) and remembers both actions on the object. Every Clean reads the
+raw copy and bakes into the working action, so cleaning twice gives identical keys, and Revert
+copies the raw keys back bit for bit. Nothing is changed until every check has passed.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from ..core import MIN_FRAMES, CleanReport, Params, clean_many
+from . import compat, fcurve_io, rig
+from .rig import RigError
+
+_GRID_TOL = 1e-3  # frames: keys closer than this to a uniform grid are on it
+
+
+class CleanError(RigError):
+    """A clean that cannot be done; the message says why. Nothing was changed."""
+
+
+@dataclass
+class BoneResult:
+    bone: str
+    report: CleanReport
+
+
+@dataclass
+class ObjectResult:
+    name: str
+    bones: list[BoneResult]
+    unit_note: str
+    timing_note: str
+    warnings: list[str] = field(default_factory=list)
+
+    def summary(self) -> str:
+        parts = []
+        for b in self.bones:
+            r = b.report
+            parts.append(
+                f"{b.bone}: noise {max(r.noise_mm):.2f} mm, {r.frames_repaired} frames repaired, "
+                f"max correction {r.largest_correction_mm:.1f} mm, jerk /{r.jerk_reduction:.1f}"
+            )
+        return f"{self.name}: " + "; ".join(parts)
+
+
+def _state(obj):
+    return obj.mocap_clean
+
+
+def working_action(obj):
+    """The action Clean writes to: the assigned one, or the clean one while raw is shown."""
+    st = _state(obj)
+    if st.showing_raw and st.clean_action is not None:
+        return st.clean_action
+    return compat.assigned_action(obj)
+
+
+def _check_object(obj) -> None:
+    if obj is None:
+        raise CleanError("no active object: select an armature with an imported take")
+    if obj.type != "ARMATURE":
+        raise CleanError(f"{obj.name} is a {obj.type.lower()}, not an armature")
+    if obj.animation_data is None or compat.assigned_action(obj) is None:
+        raise CleanError(f"{obj.name} has no animation (no action assigned)")
+    action = working_action(obj)
+    if not compat.action_is_editable(action):
+        raise CleanError(f"action {action.name} is linked from a library and cannot be edited")
+    if obj.library is not None:
+        raise CleanError(f"{obj.name} is linked from a library and cannot be edited")
+
+
+def sample_grid(curves: list) -> tuple[np.ndarray, float, str]:
+    """Frames to sample, their step in frames, and a note.
+
+    Keys on one uniform grid (a key on every frame, or on fractional frames with BVH
+    ``use_fps_scale``) are used as they are; otherwise (key-reduced curves, different key
+    counts per axis) every whole frame from the first key to the last.
+    """
+    keyed = [fcurve_io.key_frames_values(fc)[0] for fc in curves if fc is not None]
+    first = min(k[0] for k in keyed)
+    last = max(k[-1] for k in keyed)
+    ref = keyed[0]
+    if len(ref) > 1:
+        step = float(ref[-1] - ref[0]) / (len(ref) - 1)
+        if 0 < step <= 1.0 + _GRID_TOL:
+            grid = ref[0] + step * np.arange(len(ref))
+            same = all(len(k) == len(grid) and np.abs(k - grid).max() <= _GRID_TOL for k in keyed)
+            if same:
+                note = (
+                    "keys on every frame"
+                    if abs(step - 1) <= _GRID_TOL
+                    else (f"keys every {step:.4g} frames")
+                )
+                return ref.copy(), step, note
+    start, stop = math.ceil(first - _GRID_TOL), math.floor(last + _GRID_TOL)
+    frames = np.arange(start, stop + 1, dtype=np.float64)
+    counts = "/".join(str(len(k)) for k in keyed)
+    return frames, 1.0, f"resampled at every frame {start}-{stop} (keys per axis {counts})"
+
+
+def _read_bone(obj, curves: list, frames: np.ndarray, bone: str) -> np.ndarray:
+    """(N, 3) location values; an axis without a curve keeps the pose bone's value."""
+    loc = np.empty((len(frames), 3))
+    pose = obj.pose.bones[bone]
+    for i, fc in enumerate(curves):
+        if fc is None:
+            loc[:, i] = pose.location[i]
+            continue
+        if fc.lock:
+            raise CleanError(f"{fc.data_path}[{i}] is locked: unlock it to clean")
+        loc[:, i] = fcurve_io.sample(fc, frames)
+    if not np.isfinite(loc).all():
+        raise CleanError(f"{obj.name}: bone {bone} has NaN or infinite location keys")
+    return loc
+
+
+def clean_armature(obj, scene, params: Params, unit: str = "AUTO", bones=()) -> ObjectResult:
+    """Clean the hip of one armature in place (see the module docstring).
+
+    Parameters
+    ----------
+    obj : bpy.types.Object
+    scene : bpy.types.Scene
+        For the frame rate (fps / fps_base) and the unit scale.
+    params : Params
+        Core parameters, physical units.
+    unit : str
+        'AUTO', 'SCENE' or a key of :data:`rig.UNIT_METRES`.
+    bones : sequence of str
+        Bones to clean; empty: the root and hip/pelvis bones with location curves.
+
+    Raises
+    ------
+    CleanError, RigError
+        With a message for the user; nothing has been changed.
+    """
+    _check_object(obj)
+    st = _state(obj)
+    target_action = working_action(obj)
+    source_action = st.raw_action if st.raw_action is not None else target_action
+    source = compat.fcurve_container(obj, source_action)
+    target = compat.fcurve_container(obj, target_action)
+    if source is None or target is None:
+        raise CleanError(f"{obj.name}: its action has no F-curves for this object")
+    curves = rig.location_curves(source)
+    names = rig.choose_bones(obj, curves, [b.strip() for b in bones if b.strip()])
+    target_curves = rig.location_curves(target)
+    for bone in names:
+        for fc in target_curves.get(bone, []):
+            if fc is not None and fc.lock:
+                raise CleanError(f"{fc.data_path}[{fc.array_index}] is locked: unlock it to clean")
+    fps = scene.render.fps / scene.render.fps_base
+    m_per_bu, unit_note = rig.metres_per_unit(obj, scene, unit)
+
+    # gather everything first: any error below leaves the file untouched
+    gathered = []
+    for bone in names:
+        frames, step, timing = sample_grid(curves[bone])
+        if len(frames) < MIN_FRAMES:
+            raise CleanError(
+                f"{obj.name}: bone {bone} has {len(frames)} frames; at least {MIN_FRAMES} needed"
+            )
+        loc = _read_bone(obj, curves[bone], frames, bone)
+        space = rig.bone_space(obj, bone, m_per_bu)
+        gathered.append((bone, frames, step, timing, space, space.to_world(loc)))
+
+    results: list[BoneResult] = []
+    baked = []
+    # bones sharing a grid are cleaned in one vectorised core call
+    groups: dict[tuple, list[int]] = {}
+    for i, (_, frames, step, *_rest) in enumerate(gathered):
+        groups.setdefault((len(frames), float(frames[0]), step), []).append(i)
+    for (_, _, step), idx in groups.items():
+        world = np.stack([gathered[i][5] for i in idx])
+        out = clean_many(world, fps / step, params)
+        for j, i in enumerate(idx):
+            bone, frames, _, _, space, _ = gathered[i]
+            baked.append((bone, frames, space.to_local(out.position[j])))
+            results.append(BoneResult(bone, out.report[j]))
+
+    if st.raw_action is None:
+        raw = target_action.copy()
+        raw.name = target_action.name + ".raw"
+        raw.use_fake_user = True
+        st.raw_action = raw
+        st.clean_action = target_action
+    path_curves = rig.location_curves(target)
+    for bone, frames, local in baked:
+        existing = path_curves.get(bone, [None, None, None])
+        for i in range(3):
+            fc = existing[i] or compat.new_fcurve(target, rig.location_path(bone), i, bone)
+            fcurve_io.write_baked(fc, frames, local[:, i])
+    timing = "; ".join(dict.fromkeys(g[3] for g in gathered))
+    result = ObjectResult(obj.name, results, unit_note, timing)
+    _store_report(obj, result, fps)
+    return result
+
+
+def _store_report(obj, result: ObjectResult, fps: float) -> None:
+    st = _state(obj)
+    st.reports.clear()
+    for b in result.bones:
+        item = st.reports.add()
+        r = b.report
+        item.bone = b.bone
+        item.noise_mm = r.noise_mm
+        item.frames = r.frames
+        item.frames_repaired = r.frames_repaired
+        item.largest_correction_mm = r.largest_correction_mm
+        item.jerk_before = r.rms_jerk_before
+        item.jerk_after = r.rms_jerk_after
+        item.segments = len(r.segments)
+    st.unit_note = result.unit_note
+    st.timing_note = f"{result.timing_note}; {fps:g} fps scene"
+    st.summary = result.summary()
+
+
+def revert(obj) -> list[str]:
+    """Put the raw keys of the cleaned bones back, bit for bit. Returns the bones restored."""
+    if obj is None or obj.type != "ARMATURE":
+        raise CleanError("select an armature that was cleaned")
+    st = _state(obj)
+    if st.raw_action is None:
+        raise CleanError(f"{obj.name} has not been cleaned: nothing to revert")
+    target_action = working_action(obj)
+    if not compat.action_is_editable(target_action):
+        raise CleanError(f"action {target_action.name} is linked and cannot be edited")
+    raw = compat.fcurve_container(obj, st.raw_action)
+    target = compat.fcurve_container(obj, target_action)
+    bones = [r.bone for r in st.reports] or list(rig.location_curves(raw))
+    raw_curves = rig.location_curves(raw)
+    tgt_curves = rig.location_curves(target)
+    for bone in bones:
+        src = raw_curves.get(bone, [None, None, None])
+        dst = tgt_curves.get(bone, [None, None, None])
+        for i in range(3):
+            if src[i] is None:
+                if dst[i] is not None:  # an axis Clean created
+                    target.fcurves.remove(dst[i])
+                continue
+            fc = dst[i] or compat.new_fcurve(target, rig.location_path(bone), i, bone)
+            fcurve_io.restore(fc, fcurve_io.snapshot(src[i]))
+    st.reports.clear()
+    st.summary = ""
+    return bones
+
+
+def show_raw(obj, raw: bool) -> None:
+    """Assign the raw copy (``raw=True``) or the cleaned action, for an A/B look."""
+    st = _state(obj)
+    if st.raw_action is None or st.clean_action is None:
+        raise CleanError(f"{obj.name} has not been cleaned: there is no raw copy to show")
+    compat.assign_action(obj, st.raw_action if raw else st.clean_action)
+    st.showing_raw = raw

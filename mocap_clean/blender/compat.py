@@ -1,0 +1,94 @@
+"""Every difference between the supported Blender versions, in one place.
+
+Blender 4.2/4.3 keep F-curves on the Action (``action.fcurves``). From 4.4 actions are
+slotted: the F-curves of an object live in the channelbag of its slot, in a strip of a layer,
+and ``Action.fcurves`` is gone in 5.0. Everything else in the add-on asks this module for "the
+F-curve container of this object in this action" and never touches either API directly.
+"""
+
+from __future__ import annotations
+
+import bpy
+
+#: True on Blender 4.4+ (slotted actions). RNA properties are not class attributes, so test
+#: the RNA definition rather than ``hasattr``.
+HAS_SLOTS = "slots" in bpy.types.Action.bl_rna.properties
+
+#: RNA enum values used with foreach_set (values, not item indices).
+LINEAR = bpy.types.Keyframe.bl_rna.properties["interpolation"].enum_items["LINEAR"].value
+
+
+def assigned_action(id_data: bpy.types.ID) -> bpy.types.Action | None:
+    adt = id_data.animation_data
+    return adt.action if adt is not None else None
+
+
+def fcurve_container(id_data: bpy.types.ID, action: bpy.types.Action | None = None):
+    """The object's F-curve container in ``action`` (default: its assigned action).
+
+    Returns the Action itself on 4.2/4.3 and the slot's channelbag on 4.4+ (both have
+    ``.fcurves`` and ``.groups``), or None if there is none.
+    """
+    adt = id_data.animation_data
+    if adt is None:
+        return None
+    action = action if action is not None else adt.action
+    if action is None:
+        return None
+    if not HAS_SLOTS:
+        return action
+    slot = _slot_for(id_data, action)
+    if slot is None:
+        return None
+    for layer in action.layers:
+        for strip in layer.strips:
+            bag = strip.channelbag(slot)
+            if bag is not None:
+                return bag
+    return None
+
+
+def _slot_for(id_data: bpy.types.ID, action: bpy.types.Action):
+    """The slot of ``action`` that animates ``id_data``: the assigned one, or in a copy of
+    the assigned action the slot with the same identifier, or the first suitable one."""
+    adt = id_data.animation_data
+    current = adt.action_slot if adt is not None else None
+    if current is not None and adt.action == action:
+        return current
+    wanted = current.identifier if current is not None else adt.last_slot_identifier
+    for slot in action.slots:
+        if slot.identifier == wanted:
+            return slot
+    for slot in action.slots:
+        if slot.target_id_type in (id_data.id_type, "UNSPECIFIED"):
+            return slot
+    return None
+
+
+def assign_action(id_data: bpy.types.ID, action: bpy.types.Action) -> None:
+    """Assign ``action`` to ``id_data``, keeping the equivalent slot on slotted versions."""
+    adt = id_data.animation_data or id_data.animation_data_create()
+    slot = _slot_for(id_data, action) if HAS_SLOTS else None
+    adt.action = action
+    if HAS_SLOTS and slot is not None and adt.action_slot != slot:
+        adt.action_slot = slot
+
+
+def new_fcurve(container, data_path: str, index: int, group: str):
+    """Create an F-curve in ``container`` grouped under ``group`` (bone name)."""
+    if not HAS_SLOTS:
+        grp = container.groups.get(group) or container.groups.new(group)
+        return container.fcurves.new(data_path, index=index, action_group=grp.name)
+    try:  # 5.0+
+        return container.fcurves.new(data_path, index=index, group_name=group)
+    except TypeError:  # 4.4/4.5: no group argument
+        fc = container.fcurves.new(data_path, index=index)
+        fc.group = container.groups.get(group) or container.groups.new(group)
+        return fc
+
+
+def action_is_editable(action: bpy.types.Action) -> bool:
+    """False for linked (library) actions and non-editable overrides."""
+    if action.library is not None:
+        return False
+    return bool(getattr(action, "is_editable", True))

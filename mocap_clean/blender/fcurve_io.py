@@ -1,0 +1,109 @@
+"""Bulk F-curve I/O: sampling curves on a frame grid, baking keys, exact key snapshots.
+
+Everything goes through ``foreach_get`` / ``foreach_set``; the only per-sample call is
+``FCurve.evaluate`` for curves that are not piecewise linear (Bezier keys from key-reduced
+FBX files), where no bulk evaluation exists.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from .compat import LINEAR
+
+_PAIRS = ("co", "handle_left", "handle_right")
+_ENUMS = ("interpolation", "handle_left_type", "handle_right_type", "easing", "type")
+_SCALARS = ("back", "amplitude", "period")
+
+
+def key_frames_values(fc) -> tuple[np.ndarray, np.ndarray]:
+    """Frames and values of a curve's keys, (K,) each, float64 (stored as float32)."""
+    kp = fc.keyframe_points
+    co = np.empty(2 * len(kp), np.float32)
+    kp.foreach_get("co", co)
+    return co[0::2].astype(np.float64), co[1::2].astype(np.float64)
+
+
+def is_linear(fc) -> bool:
+    """True if every segment is linear and no modifier changes the curve."""
+    kp = fc.keyframe_points
+    interp = np.empty(len(kp), np.int32)
+    kp.foreach_get("interpolation", interp)
+    active_mods = any(not m.mute for m in fc.modifiers)
+    # the last key's interpolation does not matter (no segment after it)
+    return not active_mods and bool(np.all(interp[:-1] == LINEAR))
+
+
+def sample(fc, frames: np.ndarray) -> np.ndarray:
+    """Values of ``fc`` at ``frames`` (inside its key range), exactly as Blender evaluates.
+
+    Linear curves are interpolated in bulk from their keys (exact: at a key frame, its value);
+    other curves are evaluated frame by frame with ``FCurve.evaluate``.
+    """
+    kf, kv = key_frames_values(fc)
+    if len(kf) == 1:
+        return np.full(len(frames), kv[0])
+    if is_linear(fc):
+        return np.interp(frames, kf, kv)
+    evaluate = fc.evaluate
+    return np.fromiter((evaluate(f) for f in frames.tolist()), np.float64, len(frames))
+
+
+def write_baked(fc, frames: np.ndarray, values: np.ndarray) -> None:
+    """Replace the curve's keys by one LINEAR key per frame (bulk), then ``update()``."""
+    n = len(frames)
+    kp = fc.keyframe_points
+    if len(kp) != n:
+        kp.clear()
+        kp.add(n)
+    co = np.empty(2 * n, np.float32)
+    co[0::2] = frames
+    co[1::2] = values
+    kp.foreach_set("co", co)
+    kp.foreach_set("handle_left", co)
+    kp.foreach_set("handle_right", co)
+    kp.foreach_set("interpolation", np.full(n, LINEAR, np.int32))
+    fc.update()
+
+
+@dataclass
+class KeySnapshot:
+    """Every stored attribute of a curve's keys, for a bit-exact restore."""
+
+    arrays: dict[str, np.ndarray]
+    count: int
+
+
+def snapshot(fc) -> KeySnapshot:
+    kp = fc.keyframe_points
+    n = len(kp)
+    arrays = {}
+    for name in _PAIRS:
+        a = np.empty(2 * n, np.float32)
+        kp.foreach_get(name, a)
+        arrays[name] = a
+    for name in _ENUMS:
+        a = np.empty(n, np.int32)
+        kp.foreach_get(name, a)
+        arrays[name] = a
+    for name in _SCALARS:
+        a = np.empty(n, np.float32)
+        kp.foreach_get(name, a)
+        arrays[name] = a
+    return KeySnapshot(arrays, n)
+
+
+def restore(fc, snap: KeySnapshot) -> None:
+    """Give ``fc`` exactly the keys of ``snap``.
+
+    No ``update()``: it would recompute the handles, and importers leave handles that
+    Blender's recalculation does not reproduce; the snapshot's keys are already in order.
+    """
+    kp = fc.keyframe_points
+    if len(kp) != snap.count:
+        kp.clear()
+        kp.add(snap.count)
+    for name, a in snap.arrays.items():
+        kp.foreach_set(name, a)

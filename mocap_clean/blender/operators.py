@@ -1,0 +1,242 @@
+"""Operators: Clean, Revert, Show Raw (A/B), Ghost Raw, and the preset menu.
+
+Their ``bl_idname`` s are public API for scripts: ``mocap_clean.clean``, ``mocap_clean.revert``,
+``mocap_clean.toggle_raw``, ``mocap_clean.ghost_raw``.
+"""
+
+from __future__ import annotations
+
+import os
+
+import bpy
+from bl_operators.presets import AddPresetBase
+from bpy.props import BoolProperty
+
+from . import cleaning, compat, rig
+from .properties import (
+    PARAM_NAMES,
+    bones_list,
+    common_properties,
+    copy_settings,
+    param_properties,
+    params_from,
+    write_params,
+)
+
+PRESET_SUBDIR = "mocap_clean"
+BUNDLED_PRESETS = os.path.join(os.path.dirname(__file__), "presets")
+
+
+def _armatures(context) -> list:
+    """The active object first, then every other selected armature."""
+    active = context.active_object
+    objs = [active] if active is not None else []
+    objs += [o for o in context.selected_objects if o.type == "ARMATURE" and o != active]
+    return objs
+
+
+class MOCAP_CLEAN_OT_clean(bpy.types.Operator):
+    """Clean the hip trajectory of the active (and every selected) armature and bake keys"""
+
+    bl_idname = "mocap_clean.clean"
+    bl_label = "Clean Hip"
+    bl_options = {"REGISTER", "UNDO"}
+    __annotations__ = {**common_properties(), **param_properties()}
+
+    def invoke(self, context, event):
+        # from the sidebar: start from the scene's settings
+        copy_settings(context.scene.mocap_clean, self)
+        return self.execute(context)
+
+    def draw(self, context):
+        layout = self.layout
+        layout.use_property_split = True
+        layout.prop(self, "preset")
+        layout.prop(self, "unit")
+        layout.prop(self, "bones")
+        col = layout.column()
+        col.enabled = self.preset == "CUSTOM"
+        for name in PARAM_NAMES:
+            col.prop(self, name)
+
+    def execute(self, context):
+        try:
+            params = params_from(self)
+        except ValueError as exc:
+            self.report({"ERROR"}, str(exc))
+            return {"CANCELLED"}
+        if self.preset != "CUSTOM":
+            write_params(self, params)
+        objs = _armatures(context)
+        if not objs:
+            self.report({"ERROR"}, "no active object: select an armature with an imported take")
+            return {"CANCELLED"}
+        wm = context.window_manager
+        wm.progress_begin(0, len(objs))
+        done, failed = [], []
+        try:
+            for i, obj in enumerate(objs):
+                try:
+                    done.append(
+                        cleaning.clean_armature(
+                            obj, context.scene, params, self.unit, bones_list(self.bones)
+                        )
+                    )
+                except rig.RigError as exc:
+                    failed.append(str(exc))
+                wm.progress_update(i + 1)
+        finally:
+            wm.progress_end()
+        for msg in failed:
+            self.report({"WARNING"} if done else {"ERROR"}, msg)
+        if not done:
+            return {"CANCELLED"}
+        for res in done:
+            self.report({"INFO"}, f"{res.summary()} [{res.unit_note}; {res.timing_note}]")
+        return {"FINISHED"}
+
+
+class MOCAP_CLEAN_OT_revert(bpy.types.Operator):
+    """Put the raw (imported) hip curves back, exactly"""
+
+    bl_idname = "mocap_clean.revert"
+    bl_label = "Revert to Raw"
+    bl_options = {"REGISTER", "UNDO"}
+
+    def execute(self, context):
+        restored = []
+        for obj in _armatures(context):
+            try:
+                restored += cleaning.revert(obj)
+            except rig.RigError as exc:
+                self.report({"ERROR"}, str(exc))
+                return {"CANCELLED"}
+        if not restored:
+            self.report({"ERROR"}, "select an armature that was cleaned")
+            return {"CANCELLED"}
+        self.report({"INFO"}, f"restored raw curves of {', '.join(restored)}")
+        return {"FINISHED"}
+
+
+class MOCAP_CLEAN_OT_toggle_raw(bpy.types.Operator):
+    """Show the raw take or the cleaned one (A/B comparison in the viewport)"""
+
+    bl_idname = "mocap_clean.toggle_raw"
+    bl_label = "Toggle Raw / Clean"
+    bl_options = {"REGISTER", "UNDO"}
+
+    def execute(self, context):
+        obj = context.active_object
+        try:
+            if obj is None or obj.type != "ARMATURE":
+                raise cleaning.CleanError("select an armature that was cleaned")
+            cleaning.show_raw(obj, not obj.mocap_clean.showing_raw)
+        except rig.RigError as exc:
+            self.report({"ERROR"}, str(exc))
+            return {"CANCELLED"}
+        self.report(
+            {"INFO"}, "showing raw take" if obj.mocap_clean.showing_raw else "showing clean"
+        )
+        return {"FINISHED"}
+
+
+def _graph_editor(context):
+    """(window, area, region) of a Graph Editor: the current one, or one in the window."""
+    area = context.area
+    if area is not None and area.type == "GRAPH_EDITOR":
+        region = next(r for r in area.regions if r.type == "WINDOW")
+        return context.window, area, region
+    for win in context.window_manager.windows:
+        for area in win.screen.areas:
+            if area.type == "GRAPH_EDITOR":
+                region = next(r for r in area.regions if r.type == "WINDOW")
+                return win, area, region
+    return None
+
+
+class MOCAP_CLEAN_OT_ghost_raw(bpy.types.Operator):
+    """Draw the raw hip curves as ghost curves behind the cleaned ones in the Graph Editor
+    (or clear the ghosts)"""
+
+    bl_idname = "mocap_clean.ghost_raw"
+    bl_label = "Ghost Raw Curves"
+    bl_options = {"REGISTER"}
+
+    clear: BoolProperty(name="Clear", description="Clear the ghost curves", default=False)
+
+    def execute(self, context):
+        editor = _graph_editor(context)
+        if editor is None:
+            self.report({"ERROR"}, "open a Graph Editor to see ghost curves")
+            return {"CANCELLED"}
+        win, area, region = editor
+        override = {"window": win, "screen": win.screen, "area": area, "region": region}
+        if self.clear:
+            with context.temp_override(**override):
+                bpy.ops.graph.ghost_curves_clear()
+            return {"FINISHED"}
+        obj = context.active_object
+        st = obj.mocap_clean if obj is not None and obj.type == "ARMATURE" else None
+        if st is None or st.raw_action is None or st.clean_action is None:
+            self.report({"ERROR"}, "clean an armature first: the ghost shows its raw take")
+            return {"CANCELLED"}
+        hips = [r.bone for r in st.reports]
+        current = compat.assigned_action(obj)
+        try:
+            compat.assign_action(obj, st.raw_action)
+            _select_only(compat.fcurve_container(obj, st.raw_action), hips)
+            context.view_layer.update()
+            with context.temp_override(**override):
+                result = bpy.ops.graph.ghost_curves_create()
+        finally:
+            compat.assign_action(obj, current)
+        if "FINISHED" not in result:
+            self.report({"ERROR"}, "the Graph Editor could not create ghost curves")
+            return {"CANCELLED"}
+        self.report({"INFO"}, f"raw curves of {', '.join(hips)} ghosted")
+        return {"FINISHED"}
+
+
+def _select_only(container, bones) -> None:
+    """Select the hip location curves (ghosts are made of the selected visible curves)."""
+    paths = {rig.location_path(b) for b in bones}
+    for fc in container.fcurves:
+        fc.select = fc.data_path in paths
+        if fc.select:
+            fc.hide = False
+
+
+class MOCAP_CLEAN_MT_presets(bpy.types.Menu):
+    bl_label = "Cleaning Presets"
+    preset_subdir = PRESET_SUBDIR
+    preset_operator = "script.execute_preset"
+
+    def draw(self, context):
+        # the presets shipped with the extension, then the user's saved ones
+        self.path_menu(
+            [BUNDLED_PRESETS, *bpy.utils.preset_paths(PRESET_SUBDIR)],
+            self.preset_operator,
+            filter_ext=lambda ext: ext.lower() == ".py",
+            display_name=lambda name: bpy.path.display_name(name, title_case=False),
+        )
+
+
+class MOCAP_CLEAN_OT_preset_add(AddPresetBase, bpy.types.Operator):
+    """Save or remove a cleaning preset"""
+
+    bl_idname = "mocap_clean.preset_add"
+    bl_label = "Add Cleaning Preset"
+    preset_menu = "MOCAP_CLEAN_MT_presets"
+    preset_subdir = PRESET_SUBDIR
+    preset_defines = ["settings = bpy.context.scene.mocap_clean"]
+    preset_values = [f"settings.{n}" for n in ("preset", "unit", *PARAM_NAMES)]
+
+
+CLASSES = (
+    MOCAP_CLEAN_OT_clean,
+    MOCAP_CLEAN_OT_revert,
+    MOCAP_CLEAN_OT_toggle_raw,
+    MOCAP_CLEAN_OT_ghost_raw,
+    MOCAP_CLEAN_MT_presets,
+    MOCAP_CLEAN_OT_preset_add,
+)

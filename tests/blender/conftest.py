@@ -1,0 +1,82 @@
+"""Headless Blender fixtures (bpy module from PyPI).
+
+BLENDER_USER_RESOURCES points to a temporary folder before bpy is imported, so no test
+writes the user's Blender configuration.
+"""
+
+from __future__ import annotations
+
+import os
+import tempfile
+from pathlib import Path
+
+os.environ.setdefault("BLENDER_USER_RESOURCES", tempfile.mkdtemp(prefix="mocap_clean_bur_"))
+
+import numpy as np  # noqa: E402
+import pytest  # noqa: E402
+
+bpy = pytest.importorskip("bpy")
+
+import mocap_clean  # noqa: E402
+from mocap_clean.blender import compat, fcurve_io, rig  # noqa: E402
+
+SAMPLES = Path(__file__).resolve().parents[2] / "sample_bvh"
+CMU = 0.0254 / 0.45
+
+
+def ensure_registered() -> None:
+    if not hasattr(bpy.types.Scene, "mocap_clean"):
+        mocap_clean.register()
+
+
+@pytest.fixture
+def blank():
+    """An empty scene with the add-on registered."""
+    bpy.ops.wm.read_factory_settings(use_empty=True)
+    ensure_registered()
+    yield bpy.context.scene
+
+
+def import_bvh(name: str = "131_01.bvh", **kw):
+    kw.setdefault("update_scene_fps", True)
+    bpy.ops.import_anim.bvh(filepath=str(SAMPLES / name), **kw)
+    return bpy.context.active_object
+
+
+def hip_curves(obj, bone: str = "Hips", action=None) -> list:
+    cont = compat.fcurve_container(obj, action)
+    return [cont.fcurves.find(rig.location_path(bone), index=i) for i in range(3)]
+
+
+def snapshots(obj, bone: str = "Hips", action=None) -> list:
+    return [fcurve_io.snapshot(fc) if fc else None for fc in hip_curves(obj, bone, action)]
+
+
+def same_snapshots(a, b) -> bool:
+    for x, y in zip(a, b, strict=True):
+        if (x is None) != (y is None):
+            return False
+        if x is None:
+            continue
+        if x.count != y.count:
+            return False
+        for k in x.arrays:
+            if not np.array_equal(x.arrays[k], y.arrays[k]):
+                return False
+    return True
+
+
+def world_track(obj, bone: str, frames) -> np.ndarray:
+    """World positions of the bone's head at ``frames`` from Blender's own pose evaluation."""
+    scene = bpy.context.scene
+    out = np.empty((len(frames), 3))
+    pb = obj.pose.bones[bone]
+    for i, f in enumerate(frames):
+        whole = int(np.floor(f))
+        scene.frame_set(whole, subframe=float(f - whole))
+        out[i] = np.array(obj.matrix_world @ pb.head)
+    return out
+
+
+def key_frames(fc) -> np.ndarray:
+    return fcurve_io.key_frames_values(fc)[0]

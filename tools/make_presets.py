@@ -1,0 +1,48 @@
+"""Write the bundled preset files (Default, Paper 2016) from the core's Params.
+
+    .venv/bin/python tools/make_presets.py
+
+tests/blender/test_presets.py fails when the files and the core disagree.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import sys
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(ROOT))
+
+from mocap_clean.core import Params  # noqa: E402
+
+OUT = ROOT / "mocap_clean" / "blender" / "presets"
+
+
+def preset_text(preset: str, params: Params) -> str:
+    lines = [
+        "import bpy",
+        "",
+        "settings = bpy.context.scene.mocap_clean",
+        "",
+        f"settings.preset = {preset!r}",
+    ]
+    for f in dataclasses.fields(Params):
+        value = getattr(params, f.name)
+        if f.name == "noise_m":
+            lines.append(f"settings.estimate_noise = {value is None}")
+            if value is not None:
+                lines.append(f"settings.noise_m = {value!r}")
+        else:
+            lines.append(f"settings.{f.name} = {value!r}")
+    return "\n".join(lines) + "\n"
+
+
+def main() -> None:
+    OUT.mkdir(parents=True, exist_ok=True)
+    (OUT / "Default.py").write_text(preset_text("DEFAULT", Params()))
+    (OUT / "Paper 2016.py").write_text(preset_text("PAPER2016", Params.paper2016()))
+
+
+if __name__ == "__main__":
+    main()
