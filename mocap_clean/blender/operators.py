@@ -165,6 +165,11 @@ class MOCAP_CLEAN_OT_ghost_raw(bpy.types.Operator):
     clear: BoolProperty(name="Clear", description="Clear the ghost curves", default=False)
 
     def execute(self, context):
+        obj = context.active_object
+        st = obj.mocap_clean if obj is not None and obj.type == "ARMATURE" else None
+        if not self.clear and (st is None or st.raw_action is None or st.clean_action is None):
+            self.report({"ERROR"}, "clean an armature first: the ghost shows its raw take")
+            return {"CANCELLED"}
         editor = _graph_editor(context)
         if editor is None:
             self.report({"ERROR"}, "open a Graph Editor to see ghost curves")
@@ -175,11 +180,6 @@ class MOCAP_CLEAN_OT_ghost_raw(bpy.types.Operator):
             with context.temp_override(**override):
                 bpy.ops.graph.ghost_curves_clear()
             return {"FINISHED"}
-        obj = context.active_object
-        st = obj.mocap_clean if obj is not None and obj.type == "ARMATURE" else None
-        if st is None or st.raw_action is None or st.clean_action is None:
-            self.report({"ERROR"}, "clean an armature first: the ghost shows its raw take")
-            return {"CANCELLED"}
         hips = [r.bone for r in st.reports]
         current = compat.assigned_action(obj)
         try:

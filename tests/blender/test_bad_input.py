@@ -1,0 +1,152 @@
+"""Every bad input gets a clear error and changes nothing."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from mocap_clean.blender import compat, rig
+from tests.blender.conftest import bpy, hip_curves, import_bvh, same_snapshots, snapshots
+
+
+def _unchanged(obj, before):
+    assert obj.mocap_clean.raw_action is None
+    assert same_snapshots(snapshots(obj), before)
+    assert not [a for a in bpy.data.actions if a.name.endswith(".raw")]
+
+
+def test_no_active_object(blank):
+    with pytest.raises(RuntimeError, match="no active object"):
+        bpy.ops.mocap_clean.clean()
+
+
+def test_not_an_armature(blank):
+    bpy.ops.mesh.primitive_cube_add()
+    with pytest.raises(RuntimeError, match="not an armature"):
+        bpy.ops.mocap_clean.clean()
+
+
+def test_no_animation(blank):
+    arm = bpy.data.armatures.new("Rig")
+    obj = bpy.data.objects.new("Rig", arm)
+    blank.collection.objects.link(obj)
+    bpy.context.view_layer.objects.active = obj
+    with pytest.raises(RuntimeError, match="no animation"):
+        bpy.ops.mocap_clean.clean()
+
+
+def test_no_hip_location_curves(blank):
+    obj = import_bvh()
+    cont = compat.fcurve_container(obj)
+    for fc in hip_curves(obj):
+        cont.fcurves.remove(fc)
+    before = snapshots(obj)
+    with pytest.raises(RuntimeError, match="no hip location curves"):
+        bpy.ops.mocap_clean.clean()
+    _unchanged(obj, before)
+
+
+def test_too_few_frames(blank):
+    obj = import_bvh()
+    for fc in hip_curves(obj):
+        kp = fc.keyframe_points
+        co = np.empty(2 * len(kp), np.float32)
+        kp.foreach_get("co", co)
+        kp.clear()
+        kp.add(5)
+        kp.foreach_set("co", co[:10])
+        fc.update()
+    before = snapshots(obj)
+    with pytest.raises(RuntimeError, match="5 frames; at least 16"):
+        bpy.ops.mocap_clean.clean()
+    _unchanged(obj, before)
+
+
+def test_nan_keys(blank):
+    obj = import_bvh()
+    fc = hip_curves(obj)[1]
+    kp = fc.keyframe_points
+    co = np.empty(2 * len(kp), np.float32)
+    kp.foreach_get("co", co)
+    co[201] = np.nan
+    kp.foreach_set("co", co)
+    before = snapshots(obj)
+    with pytest.raises(RuntimeError, match="NaN or infinite"):
+        bpy.ops.mocap_clean.clean()
+    assert obj.mocap_clean.raw_action is None
+    after = snapshots(obj)
+    for a, b in zip(before, after, strict=True):  # NaN != NaN: compare bit patterns
+        assert a.arrays["co"].tobytes() == b.arrays["co"].tobytes()
+
+
+def test_locked_curve(blank):
+    obj = import_bvh()
+    hip_curves(obj)[0].lock = True
+    before = snapshots(obj)
+    with pytest.raises(RuntimeError, match="locked"):
+        bpy.ops.mocap_clean.clean()
+    _unchanged(obj, before)
+
+
+def test_zero_scale(blank):
+    obj = import_bvh()
+    obj.scale = (0.0, 0.0, 0.0)
+    bpy.context.view_layer.update()
+    before = snapshots(obj)
+    with pytest.raises(RuntimeError, match="zero scale"):
+        bpy.ops.mocap_clean.clean()
+    _unchanged(obj, before)
+
+
+def test_linked_action(blank, tmp_path):
+    obj = import_bvh()
+    name = obj.animation_data.action.name
+    lib = str(tmp_path / "lib.blend")
+    bpy.data.libraries.write(lib, {obj.animation_data.action})
+    bpy.ops.wm.read_factory_settings(use_empty=True)
+    from tests.blender.conftest import ensure_registered
+
+    ensure_registered()
+    obj = import_bvh()
+    with bpy.data.libraries.load(lib, link=True) as (src, dst):
+        dst.actions = [name]
+    linked = dst.actions[0]
+    assert linked.library is not None
+    compat.assign_action(obj, linked)
+    with pytest.raises(RuntimeError, match="linked"):
+        bpy.ops.mocap_clean.clean()
+    assert obj.mocap_clean.raw_action is None
+
+
+def test_revert_and_toggle_before_any_clean(blank):
+    import_bvh()
+    with pytest.raises(RuntimeError, match="nothing to revert"):
+        bpy.ops.mocap_clean.revert()
+    with pytest.raises(RuntimeError, match="no raw copy"):
+        bpy.ops.mocap_clean.toggle_raw()
+    with pytest.raises(RuntimeError, match="clean an armature first"):
+        bpy.ops.mocap_clean.ghost_raw()
+
+
+def test_bad_custom_parameter(blank):
+    obj = import_bvh()
+    before = snapshots(obj)
+    with pytest.raises(RuntimeError, match="wavelet"):
+        bpy.ops.mocap_clean.clean(preset="CUSTOM", method="wavelet_kalman", wavelet="nope")
+    _unchanged(obj, before)
+
+
+def test_unit_detection_notes(blank):
+    obj = import_bvh("eyesjapan_sample.bvh")
+    f, note = rig.metres_per_unit(obj, bpy.context.scene, "AUTO")
+    assert f == pytest.approx(0.0254) and "inch" in note
+    f, note = rig.metres_per_unit(obj, bpy.context.scene, "SCENE")
+    assert f == 1.0
+    bpy.ops.wm.read_factory_settings(use_empty=True)
+    obj = import_bvh("scaled_131_01.bvh")
+    f, note = rig.metres_per_unit(obj, bpy.context.scene, "AUTO")
+    assert f == 1.0 and note.startswith("scene units")
+    bpy.ops.wm.read_factory_settings(use_empty=True)
+    obj = import_bvh("131_01.bvh", global_scale=0.01)
+    f, _ = rig.metres_per_unit(obj, bpy.context.scene, "AUTO")
+    assert f == pytest.approx(0.0254 / 0.45 * 100)
