@@ -28,8 +28,9 @@ sys.path.insert(0, str(ROOT / "bench"))
 
 from synth import corrupt, jog, walk  # noqa: E402
 
-from mocap_clean.bvh import UNIT_METRES, read_bvh  # noqa: E402
+from mocap_clean.bvh import read_bvh  # noqa: E402
 from mocap_clean.core import Params, clean_positions  # noqa: E402
+from mocap_clean.units import UNIT_METRES  # noqa: E402
 
 RESULTS = ROOT / "bench" / "results"
 
@@ -157,14 +158,14 @@ def real_takes():
     """(name, hip positions in metres, fps) of the shared real takes (CMU, Eyes JAPAN)."""
     shared = ROOT.parent / "shared" / "mocap" / "bvh"
     folder = shared if shared.is_dir() else ROOT / "sample_bvh"
-    units = {"scaled_131_01": "m", "05_20-daz": "cm", "eyesjapan_sample": "inch"}
+    units = {"scaled_131_01": "M", "05_20-daz": "CM", "eyesjapan_sample": "INCH"}
     out = []
     for f in sorted(folder.glob("*.bvh")):
         if f.stem in ("scaled_131_01", "05_20-daz"):  # same motion as another file
             continue
         b = read_bvh(f)
         cols = b.root_position_columns()
-        scale = UNIT_METRES[units.get(f.stem, "cmu")]
+        scale = UNIT_METRES[units.get(f.stem, "CMU")]
         out.append((f.stem, b.data[:, cols] * scale, round(b.fps)))
     return out
 

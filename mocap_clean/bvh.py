@@ -8,18 +8,10 @@ from __future__ import annotations
 
 import math
 import os
+import re
 from dataclasses import dataclass, field
 
 import numpy as np
-
-#: Metres per file unit for the take units the product knows.
-UNIT_METRES = {
-    "m": 1.0,
-    "cm": 0.01,
-    "mm": 0.001,
-    "inch": 0.0254,
-    "cmu": 0.0254 / 0.45,  # CMU BVH conversions: 1 unit = 1/0.45 inch = 5.644 cm
-}
 
 
 class BVHError(ValueError):
@@ -36,6 +28,12 @@ class Joint:
 
 
 @dataclass
+class EndSite:
+    parent: int
+    offset: tuple[float, float, float]
+
+
+@dataclass
 class BVH:
     """A parsed BVH take.
 
@@ -47,42 +45,53 @@ class BVH:
     data : ndarray, shape (F, total_channels)
         Motion rows (complete rows only).
     header : str
-        Everything up to and including the ``Frame Time:`` line's end.
+        Everything up to and including the ``Frame Time:`` line's end, as read.
     rows : list of str
-        The motion rows' text, as read (line endings stripped).
+        The complete motion rows' text, as read (line endings stripped).
+    endings : list of str
+        Each row's line ending, as read (files mix CRLF and LF).
+    tail : str
+        Blank lines after the last row.
     warnings : list of str
     """
 
     joints: list[Joint]
+    end_sites: list[EndSite]
     frame_time: float
     data: np.ndarray
     header: str
     rows: list[str]
-    newline: str = "\n"
+    endings: list[str]
+    tail: str = ""
     warnings: list[str] = field(default_factory=list)
 
     @property
     def fps(self) -> float:
         return 1.0 / self.frame_time
 
-    def root_position_columns(self) -> list[int] | None:
-        """Columns of the root's X/Y/Z position channels, or None if it has none."""
-        root = self.joints[0]
+    def position_columns(self, joint: int = 0) -> list[int] | None:
+        """Columns of a joint's X/Y/Z position channels, or None if it lacks one."""
+        j = self.joints[joint]
         cols = []
         for axis in "XYZ":
             name = f"{axis}position"
-            if name not in root.channels:
+            if name not in j.channels:
                 return None
-            cols.append(root.first_column + root.channels.index(name))
+            cols.append(j.first_column + j.channels.index(name))
         return cols
 
-    def skeleton_height(self) -> float:
-        """Vertical (Y) extent of the rest skeleton from joint offsets, file units."""
+    def root_position_columns(self) -> list[int] | None:
+        return self.position_columns(0)
+
+    def skeleton_size(self) -> float:
+        """Largest extent of the rest skeleton (joints and end sites), file units."""
         pos = np.zeros((len(self.joints), 3))
         for i, j in enumerate(self.joints):
             base = pos[j.parent] if j.parent >= 0 else np.zeros(3)
             pos[i] = base + np.asarray(j.offset)
-        return float(pos[:, 1].max() - pos[:, 1].min())
+        ends = [pos[e.parent] + np.asarray(e.offset) for e in self.end_sites]
+        pts = np.vstack([pos, *ends]) if ends else pos
+        return float(np.max(pts.max(axis=0) - pts.min(axis=0)))
 
 
 def read_bvh(path: str | os.PathLike) -> BVH:
@@ -100,9 +109,10 @@ def read_bvh(path: str | os.PathLike) -> BVH:
             text = f.read()
     except (OSError, UnicodeDecodeError) as exc:
         raise BVHError(f"cannot read {os.fspath(path)!r}: {exc}") from exc
-    newline = "\r\n" if "\r\n" in text else "\n"
-    lines = text.splitlines()
+    with_ends = text.splitlines(keepends=True)
+    lines = [ln.rstrip("\r\n") for ln in with_ends]
     joints: list[Joint] = []
+    end_sites: list[EndSite] = []
     stack: list[int] = []
     column = 0
     i = 0
@@ -138,15 +148,17 @@ def read_bvh(path: str | os.PathLike) -> BVH:
             if stack.pop() == -2:
                 in_end_site -= 1
         elif key == "OFFSET":
-            if in_end_site:
-                continue
             try:
                 off = tuple(float(v) for v in tok[1:4])
             except ValueError as exc:
                 raise BVHError(f"line {i}: non-numeric OFFSET") from exc
-            if len(off) != 3 or not joints:
+            if len(off) != 3 or not joints or not stack:
                 raise BVHError(f"line {i}: malformed OFFSET")
-            joints[stack[-1] if stack else -1].offset = off  # type: ignore[assignment]
+            if in_end_site:
+                owner = next(k for k in reversed(stack) if k >= 0)
+                end_sites.append(EndSite(owner, off))  # type: ignore[arg-type]
+                continue
+            joints[stack[-1]].offset = off  # type: ignore[assignment]
         elif key == "CHANNELS":
             if not joints or not stack:
                 raise BVHError(f"line {i}: CHANNELS outside a joint")
@@ -189,8 +201,11 @@ def read_bvh(path: str | os.PathLike) -> BVH:
         raise BVHError("MOTION section without 'Frames:' and 'Frame Time:'")
     if not math.isfinite(frame_time) or frame_time <= 0:
         raise BVHError(f"frame time must be > 0 s, got {frame_time}")
-    header = newline.join(lines[:j]) + newline
-    rows = [ln for ln in lines[j:] if ln.strip()]
+    header = "".join(with_ends[:j])
+    row_at = [k for k in range(j, len(lines)) if lines[k].strip()]
+    rows = [lines[k] for k in row_at]
+    endings = [with_ends[k][len(lines[k]) :] for k in row_at]
+    tail = "".join(with_ends[row_at[-1] + 1 :]) if row_at else ""
     warnings: list[str] = []
     values = []
     for k, row in enumerate(rows):
@@ -198,7 +213,7 @@ def read_bvh(path: str | os.PathLike) -> BVH:
         if len(parts) != column:
             if k == len(rows) - 1 and len(parts) < column:
                 warnings.append(f"last motion row is cut short ({len(parts)} of {column} values)")
-                rows = rows[:-1]
+                rows, endings = rows[:-1], endings[:-1]
                 break
             raise BVHError(f"motion row {k + 1} has {len(parts)} values, expected {column}")
         try:
@@ -212,4 +227,41 @@ def read_bvh(path: str | os.PathLike) -> BVH:
     data = np.array(values, dtype=np.float64)
     if not np.isfinite(data).all():
         raise BVHError("motion data contains NaN or inf")
-    return BVH(joints, frame_time, data, header, rows, newline, warnings)
+    return BVH(joints, end_sites, frame_time, data, header, rows, endings, tail, warnings)
+
+
+_NUMBER = re.compile(r"\S+")
+_FRAMES_LINE = re.compile(r"^(\s*Frames:\s*)(\S+)(.*)$", re.IGNORECASE | re.MULTILINE)
+
+
+def format_value(v: float) -> str:
+    """Six decimals: 1e-6 file units (1 micrometre in a metre take), like common exporters."""
+    return f"{v:.6f}"
+
+
+def write_bvh(bvh: BVH, columns: dict[int, np.ndarray], path: str | os.PathLike) -> None:
+    """Write ``bvh`` with the values of ``columns`` ({column: (F,) values}) replaced.
+
+    Every other character of the file is written as it was read, except a ``Frames:`` count
+    that disagrees with the rows, which is set to the number of rows written.
+    """
+    header = bvh.header
+    m = _FRAMES_LINE.search(header)
+    if m is not None and m.group(2) != str(len(bvh.rows)):
+        header = header[: m.start(2)] + str(len(bvh.rows)) + header[m.end(2) :]
+    cols = sorted(columns)
+    out = [header]
+    for k, row in enumerate(bvh.rows):
+        spans = [mm.span() for mm in _NUMBER.finditer(row)]
+        pieces = []
+        last = 0
+        for c in cols:
+            a, b = spans[c]
+            pieces.append(row[last:a])
+            pieces.append(format_value(float(columns[c][k])))
+            last = b
+        pieces.append(row[last:])
+        out.append("".join(pieces) + (bvh.endings[k] or "\n"))
+    out.append(bvh.tail)
+    with open(path, "w", encoding="utf-8", newline="") as f:
+        f.write("".join(out))

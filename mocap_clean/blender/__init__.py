@@ -4,18 +4,27 @@ from __future__ import annotations
 
 import bpy
 
+from .. import cli
 from . import operators, panels, preferences, properties
 
 _CLASSES = (*preferences.CLASSES, *operators.CLASSES, *panels.CLASSES)
+_cli_handle = None
 
 
 def register() -> None:
+    global _cli_handle
     properties.register()
     for cls in _CLASSES:
         bpy.utils.register_class(cls)
+    # blender --background --command mocap_clean ...
+    _cli_handle = bpy.utils.register_cli_command("mocap_clean", cli.blender_command)
 
 
 def unregister() -> None:
+    global _cli_handle
+    if _cli_handle is not None:
+        bpy.utils.unregister_cli_command(_cli_handle)
+        _cli_handle = None
     for cls in reversed(_CLASSES):
         bpy.utils.unregister_class(cls)
     properties.unregister()

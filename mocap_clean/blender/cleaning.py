@@ -28,6 +28,9 @@ class CleanError(RigError):
 class BoneResult:
     bone: str
     report: CleanReport
+    raw_world: np.ndarray  # (N, 3) m
+    clean_world: np.ndarray  # (N, 3) m
+    clean_acc: np.ndarray  # (N, 3) m/s^2
 
 
 @dataclass
@@ -182,7 +185,9 @@ def clean_armature(obj, scene, params: Params, unit: str = "AUTO", bones=()) -> 
         for j, i in enumerate(idx):
             bone, frames, _, _, space, _ = gathered[i]
             baked.append((bone, frames, space.to_local(out.position[j])))
-            results.append(BoneResult(bone, out.report[j]))
+            results.append(
+                BoneResult(bone, out.report[j], world[j], out.position[j], out.acceleration[j])
+            )
 
     if st.raw_action is None:
         raw = target_action.copy()

@@ -14,50 +14,22 @@ root track, the hip is cleaned relative to that parent.)
 
 from __future__ import annotations
 
-import math
 import re
 from dataclasses import dataclass
 
 import bpy
 import numpy as np
 
-#: Metres per file unit of the explicit take units.
-UNIT_METRES = {
-    "M": 1.0,
-    "CM": 0.01,
-    "MM": 0.001,
-    "INCH": 0.0254,
-    "CMU": 0.0254 / 0.45,  # CMU BVH conversions: 1 unit = 1/0.45 inch = 5.644 cm
-}
-UNIT_LABELS = {"M": "m", "CM": "cm", "MM": "mm", "INCH": "inch", "CMU": "CMU units (5.644 cm)"}
-_HUMAN_M = 1.7
-_PLAUSIBLE_M = (0.5, 2.6)
+from ..naming import is_hip_name
+from ..units import UNIT_LABELS, UNIT_METRES, guess_metres_per_unit
 
-_HIP_WORDS = {"hips", "hip", "pelvis"}
-_SIDE_WORDS = {"l", "r", "left", "right", "lt", "rt"}
+__all__ = ["is_hip_name"]
+
 _LOCATION = re.compile(r'^pose\.bones\["(.*)"\]\.location$')
 
 
 class RigError(ValueError):
     """The armature cannot be cleaned; the message says why."""
-
-
-def name_words(name: str) -> list[str]:
-    """Lower-case words of a bone name: namespaces, separators and camelCase split."""
-    name = name.replace("|", ":").split(":")[-1]
-    name = re.sub(r"([a-z0-9])([A-Z])", r"\1 \2", name)
-    name = re.sub(r"([A-Z]+)([A-Z][a-z])", r"\1 \2", name)
-    return [w for w in re.split(r"[^A-Za-z0-9]+", name.lower()) if w]
-
-
-def is_hip_name(name: str) -> bool:
-    """``Hips``, ``hip``, ``pelvis``, ``mixamorig:Hips``, ``Bip01 Pelvis``, ``CC_Base_Hip``...
-
-    Not ``LHipJoint``, ``LeftHip`` or ``pelvis_ctrl``: the name must end in a hip word and
-    carry no side.
-    """
-    words = name_words(name)
-    return bool(words) and words[-1] in _HIP_WORDS and not (_SIDE_WORDS & set(words))
 
 
 def location_curves(container) -> dict[str, list]:
@@ -154,18 +126,5 @@ def metres_per_unit(obj, scene, unit: str) -> tuple[float, str]:
         return UNIT_METRES[unit], UNIT_LABELS[unit]
     if unit != "AUTO":
         raise RigError(f"unknown unit {unit!r}")
-    size = skeleton_size(obj)
-    if size <= 0 or not math.isfinite(size):
-        return scene_scale, "scene units (no skeleton to measure)"
-    if _PLAUSIBLE_M[0] <= size * scene_scale <= _PLAUSIBLE_M[1]:
-        return scene_scale, f"scene units (skeleton {size * scene_scale:.2f} m)"
-    best = None
-    for power in (0, -1, 1, -2, 2, -3, 3):  # plain units first on ties (m x 1e-2 is cm)
-        for key, factor in UNIT_METRES.items():
-            f = factor * 10.0**power
-            err = abs(math.log(size * f / _HUMAN_M))
-            if best is None or err < best[0] - 1e-9:
-                best = (err, f, key, power)
-    _, f, key, power = best
-    label = UNIT_LABELS[key] + (f" x 1e{power}" if power else "")
-    return f, f"auto: {label} (skeleton {size:.4g} units, {size * f:.2f} m)"
+    f, note = guess_metres_per_unit(skeleton_size(obj), scene_scale)
+    return f, note.replace("default units", "scene units")

@@ -111,10 +111,14 @@ def candidate_segments(
         hit = np.sort(hit[np.argsort(size[hit])[-cap:]])
     edges = sorted(set(hit.tolist()) | {0, n})
     pairs = []
+    # a segment that runs into a take end has one edge only: allow it a quarter of the length
+    end_len = max(1, max_len // 4)
     for i, a in enumerate(edges[:-1]):
         for b in edges[i + 1 :]:
             if b - a > max_len:
                 break
+            if (a == 0 or b == n) and b - a > end_len:
+                continue
             if not (a == 0 and b == n):
                 pairs.append((a, b))
     if not pairs or weighted_resid is None:
@@ -210,7 +214,8 @@ def test_segments(
     steps : ndarray, shape (N, 3), optional
         Residual steps (:func:`residual_steps`). When given, a segment must jump out at its
         start and back at its stop by at least half its offset each (take ends excepted), so a
-        noise step far from a real swap cannot borrow that swap's significance.
+        noise step far from a real swap cannot borrow that swap's significance, and neither
+        edge may be a one-frame spike (out and straight back).
 
     Returns
     -------
@@ -231,8 +236,32 @@ def test_segments(
                 continue
             if b < n and float(-np.dot(steps[b], unit)) < 0.5 * size:
                 continue
+            if not _step_shaped(steps, a, b, unit, size):
+                continue
         out.append((a, b, delta, float(np.dot(total, total) / (g * r))))
     return out
+
+
+def _step_shaped(steps, a, b, unit, size) -> bool:
+    """Neither edge of the segment belongs to a one-frame spike (out and straight back).
+
+    The jump out at ``a`` must stay out (no jump back at a+1) and must not be the return of
+    a spike just before it; likewise the jump back at ``b``. Two spikes must not bound a
+    segment.
+    """
+    n = len(steps)
+    half = 0.5 * size
+    if a > 0:
+        if b - a >= 2 and float(-steps[a + 1] @ unit) >= half:
+            return False
+        if a >= 2 and float(-steps[a - 1] @ unit) >= half:
+            return False
+    if b < n:
+        if b - a >= 2 and float(steps[b - 1] @ unit) >= half:
+            return False
+        if b + 1 < n and float(steps[b + 1] @ unit) >= half:
+            return False
+    return True
 
 
 def select_segments(

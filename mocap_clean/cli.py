@@ -1,0 +1,480 @@
+"""Batch cleaning of takes from a shell: one implementation for both entry points.
+
+    python -m mocap_clean takes/*.bvh --out cleaned/ --report report.json
+    blender --background --command mocap_clean takes/ --out cleaned/ --recursive
+
+BVH takes are read and written directly (only the hip position columns change); FBX and
+.blend takes (and BVH written as FBX/.blend) go through Blender's importers and exporters and
+the same world-space cleaning as the panel. Exit codes: 0 all takes cleaned, 1 some failed
+(the others are still written), 2 usage error.
+"""
+
+from __future__ import annotations
+
+import argparse
+import concurrent.futures as cf
+import dataclasses
+import glob
+import json
+import multiprocessing
+import os
+import sys
+import time
+import traceback
+from pathlib import Path
+
+import numpy as np
+
+from . import __version__
+from .bvh import BVHError, read_bvh, write_bvh
+from .core import CleanReport, Params, clean_many
+from .naming import is_hip_name
+from .units import UNIT_LABELS, UNIT_METRES, guess_metres_per_unit
+
+TAKE_EXTS = (".bvh", ".fbx", ".blend")
+FORMATS = ("bvh", "fbx", "blend")
+UNIT_CHOICES = ("auto", "m", "cm", "mm", "inch", "cmu")
+_PARAM_HELP = {
+    "method": "robust (the default's method) or wavelet_kalman (the 2016 paper's)",
+    "noise_m": "measurement noise per axis, m; 'auto' estimates it from the take",
+    "adapt_window_s": "blocks over which the smoothing adapts, s (0: one for the take)",
+    "outlier_min_offset_m": "smallest pop or marker-swap displacement repaired, m",
+    "outlier_max_segment_s": "longest displaced segment searched, s",
+    "outlier_false_alarm": "false-alarm probability of the swap test",
+    "bridge_max_s": "displaced segments up to this long are bridged, longer get an offset, s",
+    "holds_are_dropouts": "treat exactly repeated frames as missing",
+    "velocity_limit_m_s": "paper: V1 of the error-point rejection, m/s",
+    "wavelet": "paper: PyWavelets wavelet",
+    "wavelet_levels": "paper: decomposition levels",
+    "wavelet_mode": "paper: PyWavelets extension mode",
+    "threshold_scale": "paper: multiplier of the universal threshold",
+    "kalman_jerk_variance": "paper: Q, (m/s^3)^2",
+    "kalman_noise_m": "paper: measurement noise of the filter, m",
+    "weak_tracking": "paper: weak-tracking gain factor beta",
+    "use_wavelet_acceleration": "paper: substitute the wavelet acceleration",
+}
+
+
+class UsageError(Exception):
+    pass
+
+
+def build_parser(prog: str = "python -m mocap_clean") -> argparse.ArgumentParser:
+    p = argparse.ArgumentParser(
+        prog=prog,
+        description="Clean the hip (root) trajectory of motion-capture takes (BVH, FBX, .blend).",
+        epilog="Exit codes: 0 all takes cleaned, 1 some takes failed, 2 usage error.",
+    )
+    p.add_argument("inputs", nargs="+", help="take files, folders or glob patterns")
+    p.add_argument("--out", required=True, help="output folder (inputs are never overwritten)")
+    p.add_argument("--recursive", action="store_true", help="search folders recursively")
+    p.add_argument("--format", choices=FORMATS, help="output format (default: the input's)")
+    p.add_argument("--overwrite", action="store_true", help="replace existing outputs")
+    p.add_argument("--report", metavar="FILE.json", help="write a JSON report of every take")
+    p.add_argument("--plot", metavar="DIR", help="one PNG per take: raw vs cleaned hip")
+    p.add_argument("--jobs", type=int, default=os.cpu_count() or 1, help="parallel processes")
+    p.add_argument(
+        "--preset",
+        choices=("default", "paper2016", "classic_kalman"),
+        default="default",
+        help="base parameters; the flags below override them",
+    )
+    p.add_argument("--bones", default="", help="comma-separated bones (default: root and hips)")
+    p.add_argument(
+        "--unit",
+        choices=UNIT_CHOICES,
+        default="auto",
+        help="take unit (auto: from the skeleton's size)",
+    )
+    p.add_argument("--quiet", action="store_true", help="no summary on stderr")
+    p.add_argument("--version", action="version", version=f"mocap_clean {__version__}")
+    g = p.add_argument_group("cleaning parameters (SI units; default: the preset's)")
+    for f in dataclasses.fields(Params):
+        flag = "--" + f.name.replace("_", "-")
+        if f.type in ("bool",) or isinstance(f.default, bool):
+            g.add_argument(
+                flag,
+                action=argparse.BooleanOptionalAction,
+                default=None,
+                help=_PARAM_HELP.get(f.name),
+            )
+        elif f.name == "noise_m":
+            g.add_argument(flag, default=None, help=_PARAM_HELP[f.name])
+        elif isinstance(f.default, int):
+            g.add_argument(flag, type=int, default=None, help=_PARAM_HELP.get(f.name))
+        elif isinstance(f.default, float):
+            g.add_argument(flag, type=float, default=None, help=_PARAM_HELP.get(f.name))
+        else:
+            g.add_argument(flag, default=None, help=_PARAM_HELP.get(f.name))
+    return p
+
+
+def params_from_args(args: argparse.Namespace) -> Params:
+    base = {
+        "default": Params(),
+        "paper2016": Params.paper2016(),
+        "classic_kalman": Params.classic_kalman(),
+    }[args.preset]
+    changes = {}
+    for f in dataclasses.fields(Params):
+        v = getattr(args, f.name)
+        if v is None:
+            continue
+        if f.name == "noise_m":
+            v = None if str(v).lower() == "auto" else float(v)
+        changes[f.name] = v
+    try:
+        return dataclasses.replace(base, **changes)
+    except ValueError as exc:
+        raise UsageError(str(exc)) from exc
+
+
+# --------------------------------------------------------------------------- finding takes
+def find_takes(inputs: list[str], recursive: bool) -> list[tuple[str, str | None, str | None]]:
+    """(path, relative output name or None, error or None) for every take named."""
+    found: list[tuple[str, str | None, str | None]] = []
+    for arg in inputs:
+        if any(ch in arg for ch in "*?["):
+            matches = sorted(glob.glob(arg, recursive=True))
+            if not matches:
+                found.append((arg, None, "no file matches this pattern"))
+            for m in matches:
+                if os.path.isfile(m):
+                    found.append(_file_take(m))
+            continue
+        if os.path.isdir(arg):
+            base = Path(arg)
+            pattern = "**/*" if recursive else "*"
+            files = sorted(
+                p for p in base.glob(pattern) if p.is_file() and p.suffix.lower() in TAKE_EXTS
+            )
+            if not files:
+                found.append((arg, None, "no .bvh, .fbx or .blend takes in this folder"))
+            found += [(str(p), str(p.relative_to(base)), None) for p in files]
+        elif os.path.exists(arg):
+            found.append(_file_take(arg))
+        else:
+            found.append((arg, None, "no such file or folder"))
+    return found
+
+
+def _file_take(path: str) -> tuple[str, str | None, str | None]:
+    if Path(path).suffix.lower() not in TAKE_EXTS:
+        return path, None, "not a .bvh, .fbx or .blend file"
+    return path, Path(path).name, None
+
+
+# --------------------------------------------------------------------------- one take
+def _report_entry(src: str, dst: str | None) -> dict:
+    return {
+        "input": src,
+        "output": dst,
+        "status": "failed",
+        "error": None,
+        "warnings": [],
+        "frames": None,
+        "fps": None,
+        "unit": None,
+        "bones": [],
+        "noise_mm": None,
+        "frames_repaired": None,
+        "largest_correction_mm": None,
+        "jerk_before": None,
+        "jerk_after": None,
+        "timing": None,
+        "seconds": None,
+    }
+
+
+def _fill(entry: dict, bones: list[str], reports: list[CleanReport]) -> None:
+    entry["bones"] = bones
+    entry["frames"] = reports[0].frames
+    entry["fps"] = reports[0].fps
+    entry["noise_mm"] = {b: list(r.noise_mm) for b, r in zip(bones, reports, strict=True)}
+    entry["frames_repaired"] = {b: r.frames_repaired for b, r in zip(bones, reports, strict=True)}
+    entry["largest_correction_mm"] = {
+        b: r.largest_correction_mm for b, r in zip(bones, reports, strict=True)
+    }
+    entry["jerk_before"] = {b: r.rms_jerk_before for b, r in zip(bones, reports, strict=True)}
+    entry["jerk_after"] = {b: r.rms_jerk_after for b, r in zip(bones, reports, strict=True)}
+    for b, r in zip(bones, reports, strict=True):
+        entry["warnings"] += [f"{b}: {w}" for w in r.warnings]
+
+
+def _hip_joints(bvh, requested: list[str]) -> list[int]:
+    names = [j.name for j in bvh.joints]
+    if requested:
+        missing = [b for b in requested if b not in names]
+        if missing:
+            raise BVHError(f"no joint named {', '.join(missing)}")
+        idx = [names.index(b) for b in requested]
+        bare = [names[i] for i in idx if bvh.position_columns(i) is None]
+        if bare:
+            raise BVHError(f"joint {', '.join(bare)} has no X/Y/Z position channels")
+        return idx
+    idx = [
+        i
+        for i, j in enumerate(bvh.joints)
+        if bvh.position_columns(i) is not None and (j.parent < 0 or is_hip_name(j.name))
+    ]
+    if not idx:
+        raise BVHError("the root joint has no X/Y/Z position channels: nothing to clean")
+    return idx
+
+
+def _clean_bvh(src: str, tmp: str, params: Params, unit: str, bones: list[str], entry: dict):
+    bvh = read_bvh(src)
+    entry["warnings"] += bvh.warnings
+    joints = _hip_joints(bvh, bones)
+    if unit == "auto":
+        m_per_unit, note = guess_metres_per_unit(bvh.skeleton_size(), 1.0)
+        note = note.replace("default units", "m")
+    else:
+        key = unit.upper()
+        m_per_unit, note = UNIT_METRES[key], UNIT_LABELS[key]
+    entry["unit"] = note
+    entry["timing"] = f"frame time {bvh.frame_time:g} s"
+    cols = [bvh.position_columns(i) for i in joints]
+    world = np.stack([bvh.data[:, c] * m_per_unit for c in cols])
+    out = clean_many(world, bvh.fps, params)
+    write_bvh(
+        bvh,
+        {
+            c: out.position[k, :, a] / m_per_unit
+            for k, cc in enumerate(cols)
+            for a, c in enumerate(cc)
+        },
+        tmp,
+    )
+    _fill(entry, [bvh.joints[i].name for i in joints], out.report)
+    return [
+        (bvh.joints[i].name, world[k], out.position[k], out.acceleration[k], bvh.fps)
+        for k, i in enumerate(joints)
+    ]
+
+
+def _clean_blender(src, tmp, fmt, params, unit, bones, entry):
+    try:
+        from .blender import batch
+    except ImportError as exc:
+        raise BVHError(
+            "FBX and .blend takes need Blender: run inside Blender or install the bpy module "
+            f"({exc})"
+        ) from exc
+    results = batch.clean_file(
+        src, tmp, fmt, params, {"auto": "AUTO"}.get(unit, unit.upper()), bones
+    )
+    names, reports, tracks = [], [], []
+    for res in results:
+        for b in res.bones:
+            names.append(f"{res.name}:{b.bone}" if len(results) > 1 else b.bone)
+            reports.append(b.report)
+            tracks.append((b.bone, b.raw_world, b.clean_world, b.clean_acc, b.report.fps))
+    entry["unit"] = "; ".join(dict.fromkeys(r.unit_note for r in results))
+    entry["timing"] = "; ".join(dict.fromkeys(r.timing_note for r in results))
+    _fill(entry, names, reports)
+    return tracks
+
+
+def process_take(job: dict) -> dict:
+    """Clean one take (runs in a worker process with ``--jobs`` > 1)."""
+    t0 = time.perf_counter()
+    src, dst = job["input"], job["output"]
+    entry = _report_entry(src, dst)
+    tmp = None
+    try:
+        if job.get("error"):
+            raise BVHError(job["error"])
+        if os.path.exists(dst) and not job["overwrite"]:
+            raise BVHError(f"output {dst} exists (use --overwrite to replace it)")
+        if os.path.abspath(dst) == os.path.abspath(src):
+            raise BVHError("the output would overwrite the input")
+        os.makedirs(os.path.dirname(dst) or ".", exist_ok=True)
+        root, ext = os.path.splitext(os.path.basename(dst))
+        tmp = os.path.join(os.path.dirname(dst), f".{root}.partial{os.getpid()}{ext}")
+        params = Params(**job["params"])
+        in_ext = os.path.splitext(src)[1].lower()
+        if in_ext == ".bvh" and job["format"] == "bvh":
+            tracks = _clean_bvh(src, tmp, params, job["unit"], job["bones"], entry)
+        else:
+            tracks = _clean_blender(
+                src, tmp, job["format"], params, job["unit"], job["bones"], entry
+            )
+        os.replace(tmp, dst)  # complete outputs only
+        tmp = None
+        entry["status"] = "ok"
+        if job.get("plot"):
+            entry["warnings"] += _plot(tracks, job["plot"], Path(src).stem)
+    except (BVHError, OSError, ValueError) as exc:
+        entry["error"] = str(exc)
+    except Exception as exc:  # a bug must not stop the batch: report it with its trace
+        entry["error"] = f"{type(exc).__name__}: {exc}"
+        entry["warnings"].append(traceback.format_exc(limit=3))
+    finally:
+        if tmp and os.path.exists(tmp):
+            os.remove(tmp)
+    entry["seconds"] = round(time.perf_counter() - t0, 4)
+    return entry
+
+
+def _plot(tracks, folder: str, stem: str) -> list[str]:
+    try:
+        import matplotlib
+
+        matplotlib.use("Agg")
+        import matplotlib.pyplot as plt
+    except ImportError:
+        return ["--plot: matplotlib is not installed, no plot written (pip install matplotlib)"]
+    os.makedirs(folder, exist_ok=True)
+    for bone, raw, clean, acc, fps in tracks:
+        t = np.arange(len(raw)) / fps
+        fig, ax = plt.subplots(2, 1, figsize=(10, 6), sharex=True)
+        for a, c in zip(range(3), ("tab:red", "tab:green", "tab:blue"), strict=True):
+            ax[0].plot(t, 1e3 * (raw[:, a] - raw[:, a].mean()), ".", ms=1.5, color=c, alpha=0.4)
+            ax[0].plot(t, 1e3 * (clean[:, a] - raw[:, a].mean()), color=c, lw=1, label="XYZ"[a])
+            ax[1].plot(t, acc[:, a], color=c, lw=1)
+        ax[0].set_ylabel("hip position - mean (mm)")
+        ax[0].legend(loc="upper right", fontsize=8, title="dots raw, lines clean")
+        ax[1].set_ylabel("cleaned acceleration (m/s²)")
+        ax[1].set_xlabel("time (s)")
+        fig.suptitle(f"{stem}: {bone}")
+        fig.tight_layout()
+        fig.savefig(os.path.join(folder, f"{stem}_{bone.replace(':', '_')}.png"), dpi=80)
+        plt.close(fig)
+    return []
+
+
+# --------------------------------------------------------------------------- the batch
+def _in_blender_binary() -> bool:
+    bpy = sys.modules.get("bpy")
+    return bool(bpy is not None and getattr(bpy.app, "binary_path", ""))
+
+
+def main(argv: list[str] | None = None, prog: str = "python -m mocap_clean") -> int:
+    parser = build_parser(prog)
+    args = parser.parse_args(argv)
+    try:
+        params = params_from_args(args)
+        if args.jobs < 1:
+            raise UsageError("--jobs must be at least 1")
+    except UsageError as exc:
+        parser.print_usage(sys.stderr)
+        print(f"{parser.prog}: error: {exc}", file=sys.stderr)
+        return 2
+    bones = [b.strip() for b in args.bones.split(",") if b.strip()]
+    jobs = []
+    for src, rel, err in find_takes(args.inputs, args.recursive):
+        fmt = args.format or (Path(src).suffix.lower().lstrip(".") if rel else "bvh")
+        fmt = fmt if fmt in FORMATS else "bvh"
+        dst = os.path.join(args.out, str(Path(rel).with_suffix("." + fmt))) if rel else None
+        jobs.append(
+            {
+                "input": src,
+                "output": dst,
+                "error": err,
+                "format": fmt,
+                "overwrite": args.overwrite,
+                "params": dataclasses.asdict(params),
+                "unit": args.unit,
+                "bones": bones,
+                "plot": args.plot,
+            }
+        )
+    entries = _run_jobs(jobs, args.jobs, quiet=args.quiet)
+    if args.report:
+        try:
+            os.makedirs(os.path.dirname(os.path.abspath(args.report)), exist_ok=True)
+            with open(args.report, "w", encoding="utf-8") as f:
+                json.dump(
+                    {
+                        "version": __version__,
+                        "params": dataclasses.asdict(params),
+                        "takes": entries,
+                    },
+                    f,
+                    indent=2,
+                )
+        except OSError as exc:
+            print(f"cannot write the report {args.report}: {exc}", file=sys.stderr)
+            return 1
+    if not args.quiet:
+        _summary(entries)
+    return 0 if all(e["status"] == "ok" for e in entries) else 1
+
+
+def _run_jobs(jobs: list[dict], n_jobs: int, quiet: bool) -> list[dict]:
+    results: list[dict | None] = [None] * len(jobs)
+    bar = _Progress(len(jobs), enabled=not quiet and sys.stderr.isatty())
+
+    # inside the Blender binary, worker processes have no bpy: FBX/.blend run here
+    def needs_blender(j):
+        return not (j["input"].lower().endswith(".bvh") and j["format"] == "bvh")
+
+    in_blender = _in_blender_binary()
+    local = [
+        i
+        for i, j in enumerate(jobs)
+        if n_jobs == 1 or len(jobs) == 1 or (in_blender and needs_blender(j))
+    ]
+    pooled = [i for i in range(len(jobs)) if i not in set(local)]
+    for i in local:
+        results[i] = process_take(jobs[i])
+        bar.step()
+    if pooled:
+        ctx = multiprocessing.get_context("spawn")
+        with cf.ProcessPoolExecutor(max_workers=min(n_jobs, len(pooled)), mp_context=ctx) as ex:
+            futures = {ex.submit(process_take, jobs[i]): i for i in pooled}
+            for fut in cf.as_completed(futures):
+                results[futures[fut]] = fut.result()
+                bar.step()
+    bar.done()
+    return [r for r in results if r is not None]
+
+
+class _Progress:
+    def __init__(self, total: int, enabled: bool):
+        self.total, self.count, self.enabled = total, 0, enabled
+
+    def step(self) -> None:
+        self.count += 1
+        if self.enabled:
+            filled = int(30 * self.count / max(self.total, 1))
+            sys.stderr.write(f"\r[{'#' * filled}{'.' * (30 - filled)}] {self.count}/{self.total}")
+            sys.stderr.flush()
+
+    def done(self) -> None:
+        if self.enabled:
+            sys.stderr.write("\n")
+
+
+def _summary(entries: list[dict]) -> None:
+    ok = [e for e in entries if e["status"] == "ok"]
+    for e in entries:
+        if e["status"] == "ok":
+            bones = ", ".join(e["bones"])
+            rep = sum(e["frames_repaired"].values())
+            big = max(e["largest_correction_mm"].values())
+            noise = max(max(v) for v in e["noise_mm"].values())
+            print(
+                f"ok      {e['input']} -> {e['output']}: {bones}, {e['frames']} frames at "
+                f"{e['fps']:.6g} fps, {e['unit']}, noise {noise:.2f} mm, {rep} frames repaired,"
+                f" max correction {big:.1f} mm ({e['seconds']:.2f} s)",
+                file=sys.stderr,
+            )
+        else:
+            print(f"FAILED  {e['input']}: {e['error']}", file=sys.stderr)
+        for w in e["warnings"]:
+            if not w.startswith("Traceback"):
+                print(f"        warning: {w}", file=sys.stderr)
+    print(
+        f"{len(ok)} of {len(entries)} takes cleaned, {len(entries) - len(ok)} failed",
+        file=sys.stderr,
+    )
+
+
+def blender_command(argv: list[str]) -> int:
+    """``blender --background --command mocap_clean ...`` (registered by the extension)."""
+    try:
+        return main(list(argv), prog="blender --background --command mocap_clean")
+    except SystemExit as exc:  # argparse: --help (0) and usage errors (2)
+        return int(exc.code or 0)
