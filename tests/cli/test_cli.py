@@ -1,0 +1,225 @@
+"""The batch command through its real entry points."""
+
+from __future__ import annotations
+
+import json
+import os
+import re
+import shutil
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from mocap_clean.bvh import read_bvh
+from mocap_clean.core import Params, clean_positions
+
+ROOT = Path(__file__).resolve().parents[2]
+SAMPLES = ROOT / "sample_bvh"
+CMU = 0.0254 / 0.45
+
+
+def run_cli(*args, cwd=None):
+    env = dict(os.environ)
+    env.setdefault("BLENDER_USER_RESOURCES", str(Path(cwd or ROOT) / ".bur"))
+    return subprocess.run(
+        [sys.executable, "-m", "mocap_clean", *map(str, args)],
+        capture_output=True,
+        text=True,
+        cwd=cwd or ROOT,
+        env=env,
+    )
+
+
+def _broken_takes(folder: Path) -> dict[str, str]:
+    """name -> expected error fragment."""
+    good = (SAMPLES / "131_01.bvh").read_text()
+    head, motion = good.split("MOTION", 1)
+    rows = motion.strip().splitlines()[2:]
+    cases = {
+        "cut_hierarchy.bvh": (head[: len(head) // 2], "cut short"),
+        "no_motion.bvh": (head, "no MOTION"),
+        "text_value.bvh": (
+            head
+            + "MOTION\nFrames: 2\nFrame Time: 0.01\n"
+            + rows[0].replace("5.2300", "abc", 1)
+            + "\n"
+            + rows[1]
+            + "\n",
+            "non-numeric",
+        ),
+        "zero_time.bvh": (
+            head + "MOTION\nFrames: 20\nFrame Time: 0\n" + "\n".join(rows[:20]) + "\n",
+            "frame time must be > 0",
+        ),
+        "too_short.bvh": (
+            head + "MOTION\nFrames: 5\nFrame Time: 0.0083333\n" + "\n".join(rows[:5]) + "\n",
+            "at least 16 valid frames",
+        ),
+    }
+    for name, (text, _) in cases.items():
+        (folder / name).write_text(text)
+    (folder / "binary.bvh").write_bytes(b"\xff\xfe\x00garbage")
+    return {**{k: v[1] for k, v in cases.items()}, "binary.bvh": "cannot read"}
+
+
+def test_folder_with_good_and_broken_takes(tmp_path):
+    takes = tmp_path / "takes"
+    (takes / "sub").mkdir(parents=True)
+    shutil.copy(SAMPLES / "131_01.bvh", takes / "sub" / "131_01.bvh")
+    shutil.copy(SAMPLES / "05_20-mb.bvh", takes / "05_20-mb.bvh")
+    expected_errors = _broken_takes(takes)
+    out = tmp_path / "out"
+    report = tmp_path / "report.json"
+    res = run_cli(
+        takes, "missing.bvh", "--out", out, "--recursive", "--report", report, "--jobs", "1"
+    )
+    assert res.returncode == 1, res.stderr
+    assert (out / "sub" / "131_01.bvh").is_file() and (out / "05_20-mb.bvh").is_file()
+    data = json.loads(report.read_text())
+    by_name = {Path(t["input"]).name: t for t in data["takes"]}
+    assert by_name["131_01.bvh"]["status"] == "ok" and by_name["05_20-mb.bvh"]["status"] == "ok"
+    for name, fragment in expected_errors.items():
+        assert by_name[name]["status"] == "failed"
+        assert fragment in by_name[name]["error"], (name, by_name[name]["error"])
+        assert not (out / name).exists()
+    assert "no such file" in by_name["missing.bvh"]["error"]
+    ok = by_name["05_20-mb.bvh"]
+    for key in (
+        "frames",
+        "fps",
+        "unit",
+        "bones",
+        "noise_mm",
+        "frames_repaired",
+        "largest_correction_mm",
+        "jerk_before",
+        "jerk_after",
+        "seconds",
+        "warnings",
+    ):
+        assert ok[key] is not None, key
+    assert ok["bones"] == ["Hips"] and ok["unit"].startswith("auto: CMU")
+    assert "7 of 2" not in res.stderr and "2 of 9 takes cleaned" in res.stderr
+    assert not [p for p in out.rglob("*") if ".partial" in p.name]
+
+
+def test_bvh_round_trip_changes_only_hip_positions(tmp_path):
+    src = SAMPLES / "05_20-mb.bvh"
+    res = run_cli(src, "--out", tmp_path, "--jobs", "1")
+    assert res.returncode == 0, res.stderr
+    a, b = src.read_text().splitlines(), (tmp_path / src.name).read_text().splitlines()
+    assert len(a) == len(b)
+    start = next(i for i, ln in enumerate(a) if ln.startswith("Frame Time")) + 1
+    assert a[:start] == b[:start]  # hierarchy, names, channel order, frame time
+    bvh = read_bvh(src)
+    cols = bvh.root_position_columns()
+    for ra, rb in zip(a[start:], b[start:], strict=True):
+        ta, tb = ra.split(), rb.split()
+        assert [t for i, t in enumerate(ta) if i not in cols] == [
+            t for i, t in enumerate(tb) if i not in cols
+        ]
+        assert re.split(r"\S+", ra) == re.split(r"\S+", rb)  # same whitespace
+    out = read_bvh(tmp_path / src.name)
+    expected = clean_positions(bvh.data[:, cols] * CMU, bvh.fps).position / CMU
+    assert np.abs(out.data[:, cols] - expected).max() < 1e-6
+
+
+def test_frames_header_and_cut_row_are_warnings(tmp_path):
+    text = (SAMPLES / "131_01.bvh").read_text()
+    text = text.replace("Frames: 994", "Frames: 1000")
+    text = text.rstrip("\r\n")
+    text = text[: -len(text.splitlines()[-1]) // 2]  # last row cut in half
+    (tmp_path / "odd.bvh").write_text(text)
+    res = run_cli(
+        tmp_path / "odd.bvh",
+        "--out",
+        tmp_path / "out",
+        "--report",
+        tmp_path / "r.json",
+        "--jobs",
+        "1",
+    )
+    assert res.returncode == 0, res.stderr
+    warnings = json.loads((tmp_path / "r.json").read_text())["takes"][0]["warnings"]
+    assert any("cut short" in w for w in warnings)
+    assert any("Frames: 1000" in w for w in warnings)
+    out = read_bvh(tmp_path / "out" / "odd.bvh")
+    assert out.warnings == [] and len(out.rows) == 993
+    assert "Frames: 993" in out.header
+
+
+def test_no_overwrite_without_flag(tmp_path):
+    src = SAMPLES / "131_01.bvh"
+    assert run_cli(src, "--out", tmp_path, "--jobs", "1").returncode == 0
+    (tmp_path / "131_01.bvh").write_text("keep me")
+    res = run_cli(src, "--out", tmp_path, "--jobs", "1")
+    assert res.returncode == 1 and "--overwrite" in res.stderr
+    assert (tmp_path / "131_01.bvh").read_text() == "keep me"
+    assert run_cli(src, "--out", tmp_path, "--overwrite", "--jobs", "1").returncode == 0
+    assert (tmp_path / "131_01.bvh").read_text() != "keep me"
+    # the input itself is never the output
+    work = tmp_path / "w"
+    work.mkdir()
+    shutil.copy(src, work / "131_01.bvh")
+    res = run_cli(work / "131_01.bvh", "--out", work, "--overwrite", "--jobs", "1")
+    assert res.returncode == 1 and "overwrite the input" in res.stderr
+
+
+def test_jobs_2_equals_jobs_1(tmp_path):
+    names = ["131_01.bvh", "05_20-mb.bvh", "eyesjapan_sample.bvh"]
+    srcs = [SAMPLES / n for n in names]
+    assert run_cli(*srcs, "--out", tmp_path / "a", "--jobs", "1").returncode == 0
+    assert run_cli(*srcs, "--out", tmp_path / "b", "--jobs", "2").returncode == 0
+    for n in names:
+        assert (tmp_path / "a" / n).read_bytes() == (tmp_path / "b" / n).read_bytes()
+
+
+def test_usage_errors_exit_2(tmp_path):
+    assert run_cli(SAMPLES / "131_01.bvh").returncode == 2  # no --out
+    res = run_cli(SAMPLES / "131_01.bvh", "--out", tmp_path, "--weak-tracking", "3")
+    assert res.returncode == 2 and "weak_tracking" in res.stderr
+    assert run_cli("--help").returncode == 0
+
+
+def test_flags_reach_the_core(tmp_path):
+    src = SAMPLES / "131_01.bvh"
+    res = run_cli(
+        src,
+        "--out",
+        tmp_path,
+        "--preset",
+        "paper2016",
+        "--velocity-limit-m-s",
+        "3",
+        "--unit",
+        "cmu",
+        "--jobs",
+        "1",
+    )
+    assert res.returncode == 0, res.stderr
+    bvh = read_bvh(src)
+    cols = bvh.root_position_columns()
+    p = Params.paper2016().replace(velocity_limit_m_s=3.0)
+    expected = clean_positions(bvh.data[:, cols] * CMU, bvh.fps, p).position / CMU
+    got = read_bvh(tmp_path / src.name).data[:, cols]
+    assert np.abs(got - expected).max() < 1e-6
+
+
+def test_unwritable_output_is_a_per_take_error(tmp_path):
+    blocker = tmp_path / "file"
+    blocker.write_text("x")
+    res = run_cli(SAMPLES / "131_01.bvh", "--out", blocker / "out", "--jobs", "1")
+    assert res.returncode == 1 and "FAILED" in res.stderr
+
+
+def test_plots(tmp_path):
+    pytest.importorskip("matplotlib")
+    res = run_cli(
+        SAMPLES / "131_01.bvh", "--out", tmp_path, "--plot", tmp_path / "plots", "--jobs", "1"
+    )
+    assert res.returncode == 0, res.stderr
+    png = tmp_path / "plots" / "131_01_Hips.png"
+    assert png.is_file() and png.read_bytes()[:4] == b"\x89PNG"
