@@ -4,12 +4,13 @@
 PYTHON ?= python3.11
 VENV   := .venv
 VENV42 := .venv42
+VENVEXT := .venv-ext
 BPY42  ?= 4.2.23
 PY     := $(VENV)/bin/python
 PY42   := $(VENV42)/bin/python
 export BLENDER_USER_RESOURCES ?= $(CURDIR)/.blender_user
 
-.PHONY: venv venv42 test test-core test-blender test42 lint demo bench clean
+.PHONY: venv venv42 venv-ext test test-core lint demo bench extension clean
 
 venv: $(VENV)/.done
 $(VENV)/.done: pyproject.toml
@@ -26,11 +27,19 @@ $(VENV42)/.done: pyproject.toml
 	$(PY42) -m pip install -q -e '.[test]'
 	touch $@
 
+# bpy without PyWavelets: the installed extension must bring its own
+venv-ext: $(VENVEXT)/.done
+$(VENVEXT)/.done: pyproject.toml
+	$(PYTHON) -m venv $(VENVEXT)
+	$(VENVEXT)/bin/python -m pip install -q --upgrade pip
+	$(VENVEXT)/bin/python -m pip install -q 'numpy<2' 'bpy==5.0.1'
+	touch $@
+
 lint: venv
 	$(VENV)/bin/ruff check .
 
 # The whole suite: lint, every test on bpy 5.0.1, then the Blender tests on bpy 4.2 LTS.
-test: lint venv venv42
+test: lint venv venv42 venv-ext
 	$(PY) -m pytest -q
 	$(PY42) -m pytest -q tests/blender tests/cli tests/package
 
@@ -43,6 +52,11 @@ demo: venv
 bench: venv
 	$(PY) bench/quality.py
 	$(PY) bench/speed.py
+	$(PY) bench/blender_speed.py
+	$(PY) bench/batch_speed.py
+
+extension: venv
+	$(PY) tools/build_extension.py
 
 clean:
-	rm -rf $(VENV) $(VENV42) .blender_user dist out .pytest_cache
+	rm -rf $(VENV) $(VENV42) $(VENVEXT) .blender_user build dist out .pytest_cache
