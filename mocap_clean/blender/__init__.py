@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import atexit
+
 import bpy
 
 from .. import cli
@@ -18,10 +20,15 @@ def register() -> None:
         bpy.utils.register_class(cls)
     # blender --background --command mocap_clean ...
     _cli_handle = bpy.utils.register_cli_command("mocap_clean", cli.blender_command)
+    if not bpy.app.binary_path:
+        # the bpy *module* 4.2 crashes at interpreter exit while Python classes or CLI
+        # commands are still registered (Blender itself unregisters add-ons on quit)
+        atexit.register(unregister)
 
 
 def unregister() -> None:
     global _cli_handle
+    atexit.unregister(unregister)
     if _cli_handle is not None:
         bpy.utils.unregister_cli_command(_cli_handle)
         _cli_handle = None

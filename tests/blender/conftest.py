@@ -10,7 +10,8 @@ import os
 import tempfile
 from pathlib import Path
 
-os.environ.setdefault("BLENDER_USER_RESOURCES", tempfile.mkdtemp(prefix="mocap_clean_bur_"))
+# a fresh Blender user folder for every test session: no state leaks between runs
+os.environ["BLENDER_USER_RESOURCES"] = tempfile.mkdtemp(prefix="mocap_clean_bur_")
 
 import numpy as np  # noqa: E402
 import pytest  # noqa: E402

@@ -8,6 +8,7 @@ import re
 import shutil
 import subprocess
 import sys
+import tempfile
 from pathlib import Path
 
 import numpy as np
@@ -23,7 +24,7 @@ CMU = 0.0254 / 0.45
 
 def run_cli(*args, cwd=None):
     env = dict(os.environ)
-    env.setdefault("BLENDER_USER_RESOURCES", str(Path(cwd or ROOT) / ".bur"))
+    env["BLENDER_USER_RESOURCES"] = tempfile.mkdtemp(prefix="mocap_clean_bur_")
     return subprocess.run(
         [sys.executable, "-m", "mocap_clean", *map(str, args)],
         capture_output=True,

@@ -1,0 +1,154 @@
+"""Speed of the Blender layer: hip-only clean of a 40,845-frame take at 100 fps, headless.
+
+    .venv/bin/python bench/blender_speed.py
+
+Compares, in the same run: the bare bulk round trip of the three hip curves (foreach_get +
+foreach_set + update), mocap_clean.clean (total, and its Blender-side cost = total - core),
+Blender's own graph.butterworth_smooth on the same curves, and the per-frame keyframe_insert
+path (timed on 2,000 frames and extrapolated; it is super-linear, so this flatters it).
+Writes bench/results/blender_speed.md.
+"""
+
+from __future__ import annotations
+
+import os
+import statistics
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+os.environ.setdefault("BLENDER_USER_RESOURCES", tempfile.mkdtemp())
+
+import bpy  # noqa: E402
+import numpy as np  # noqa: E402
+
+ROOT = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(ROOT))
+sys.path.insert(0, str(ROOT / "bench"))
+
+from synth import corrupt, walk  # noqa: E402
+
+import mocap_clean  # noqa: E402
+from mocap_clean.blender import compat, rig  # noqa: E402
+from mocap_clean.core import clean_many  # noqa: E402
+
+N, FPS = 40845, 100
+
+
+def build_take():
+    bpy.ops.wm.read_factory_settings(use_empty=True)
+    if not hasattr(bpy.types.Scene, "mocap_clean"):
+        mocap_clean.register()
+    scene = bpy.context.scene
+    scene.render.fps, scene.render.fps_base = FPS, 1.0
+    arm = bpy.data.armatures.new("Rig")
+    obj = bpy.data.objects.new("Rig", arm)
+    scene.collection.objects.link(obj)
+    bpy.context.view_layer.objects.active = obj
+    bpy.ops.object.mode_set(mode="EDIT")
+    for name, head, tail in (("Hips", (0, 0, 1), (0, 0, 1.1)), ("Head", (0, 0, 1.7), (0, 0, 1.8))):
+        b = arm.edit_bones.new(name)
+        b.head, b.tail = head, tail
+    arm.edit_bones["Head"].parent = arm.edit_bones["Hips"]
+    bpy.ops.object.mode_set(mode="OBJECT")
+    rng = np.random.default_rng(0)
+    truth, _, _ = walk(FPS, N / FPS, rng)
+    y, _ = corrupt(truth, FPS, rng, 0.0052, 20, 20, 0)
+    obj.animation_data_create()
+    obj.animation_data.action = bpy.data.actions.new("Take")
+    cont = compat.fcurve_container(obj, None) or _first_container(obj)
+    frames = np.arange(1, N + 1, dtype=np.float32)
+    for i in range(3):
+        fc = compat.new_fcurve(cont, rig.location_path("Hips"), i, "Hips")
+        fc.keyframe_points.add(N)
+        co = np.empty(2 * N, np.float32)
+        co[0::2], co[1::2] = frames, y[:, i] - y[0, i]
+        fc.keyframe_points.foreach_set("co", co)
+        fc.keyframe_points.foreach_set("interpolation", np.full(N, compat.LINEAR, np.int32))
+        fc.update()
+    return obj, y - y[0]
+
+
+def _first_container(obj):
+    # 4.4+: a new action has no slot until an F-curve is made through the object
+    obj.keyframe_insert('pose.bones["Hips"].location', index=0, frame=1)
+    cont = compat.fcurve_container(obj)
+    cont.fcurves.remove(cont.fcurves[0])
+    return cont
+
+
+def timed(fn, repeat=3):
+    ts = []
+    for _ in range(repeat):
+        t0 = time.perf_counter()
+        fn()
+        ts.append(time.perf_counter() - t0)
+    return statistics.median(ts)
+
+
+def main():
+    obj, y = build_take()
+    curves = rig.location_curves(compat.fcurve_container(obj))["Hips"]
+
+    def round_trip():
+        for fc in curves:
+            kp = fc.keyframe_points
+            co = np.empty(2 * len(kp), np.float32)
+            kp.foreach_get("co", co)
+            kp.foreach_set("co", co)
+            fc.update()
+
+    t_rt = timed(round_trip, 5)
+    t_core = timed(lambda: clean_many(y[None], FPS), 3)
+    t0 = time.perf_counter()
+    bpy.ops.mocap_clean.clean()
+    t_first = time.perf_counter() - t0
+    t_again = timed(lambda: bpy.ops.mocap_clean.clean(), 3)
+
+    win = bpy.context.window_manager.windows[0]
+    area = max(win.screen.areas, key=lambda a: a.width * a.height)
+    area.type = "GRAPH_EDITOR"
+    region = next(r for r in area.regions if r.type == "WINDOW")
+    with bpy.context.temp_override(window=win, screen=win.screen, area=area, region=region):
+        bpy.context.space_data.dopesheet.show_only_selected = False
+        bpy.ops.graph.select_all(action="SELECT")
+        t_bw = timed(lambda: bpy.ops.graph.butterworth_smooth(cutoff_frequency=6.0,
+                                                              filter_order=4), 3)
+
+    # per-frame keyframe_insert on 2,000 frames, extrapolated linearly
+    pb = obj.pose.bones["Hips"]
+    k = 2000
+    t0 = time.perf_counter()
+    for f in range(k):
+        pb.location = y[f]
+        pb.keyframe_insert("location", frame=N + 10 + f)
+    t_insert = (time.perf_counter() - t0) * N / k
+
+    layer_first, layer_again = t_first - t_core, t_again - t_core
+    lines = [
+        "# Blender layer speed",
+        "",
+        f"`bench/blender_speed.py`, bpy {bpy.app.version_string}, hip-only clean of "
+        f"{N:,} frames at {FPS} fps (3 curves); medians.",
+        "",
+        "| step | time | ratio to the bare bulk round trip |",
+        "|---|---|---|",
+        f"| bare bulk round trip (foreach_get + foreach_set + update, 3 curves) | {t_rt * 1e3:.1f} ms | 1.0x |",
+        f"| mocap_clean.clean, first (makes the raw copy) | {t_first * 1e3:.0f} ms | {t_first / t_rt:.1f}x |",
+        f"| mocap_clean.clean, again (from the raw copy) | {t_again * 1e3:.0f} ms | {t_again / t_rt:.1f}x |",
+        f"| of which the core (clean_many on the same data) | {t_core * 1e3:.0f} ms | {t_core / t_rt:.1f}x |",
+        f"| Blender-side cost, first clean (total - core) | {layer_first * 1e3:.1f} ms | **{layer_first / t_rt:.2f}x** |",
+        f"| Blender-side cost, again (total - core) | {layer_again * 1e3:.1f} ms | **{layer_again / t_rt:.2f}x** |",
+        f"| Blender's graph.butterworth_smooth (6 Hz, order 4) | {t_bw * 1e3:.0f} ms | {t_bw / t_rt:.1f}x |",
+        f"| per-frame keyframe_insert (extrapolated from {k:,} frames) | {t_insert:.1f} s | {t_insert / t_rt:.0f}x |",
+    ]
+    txt = "\n".join(lines) + "\n"
+    print(txt)
+    out = ROOT / "bench" / "results"
+    out.mkdir(parents=True, exist_ok=True)
+    (out / "blender_speed.md").write_text(txt)
+
+
+if __name__ == "__main__":
+    main()
