@@ -47,7 +47,7 @@ test-core: venv
 	$(PY) -m pytest -q tests/core
 
 demo: venv
-	$(PY) -m mocap_clean sample_bvh --out out --report out/report.json --plot out/plots
+	$(PY) -m mocap_clean sample_bvh --out out --overwrite --report out/report.json --plot out/plots
 
 bench: venv
 	$(PY) bench/quality.py

@@ -105,7 +105,7 @@ def candidate_segments(
     n = len(steps)
     size = np.sqrt(np.sum(steps**2, axis=1))
     # a step between two frames with independent noise has variance 2R per axis
-    thr = max(math.sqrt(2.0 * r * chi2_3dof_quantile(1e-3)), step_min)
+    thr = max(math.sqrt(2.0 * r * chi2_3dof_quantile(1e-2)), step_min)
     hit = np.flatnonzero(size > thr)
     if len(hit) > cap:
         hit = np.sort(hit[np.argsort(size[hit])[-cap:]])
@@ -274,9 +274,12 @@ def select_segments(
     """Greedy choice, most significant first, of segments that do not cross accepted ones.
 
     Segments chosen in one round are at least ``separation`` frames apart: a large offset
-    drags the smooth fit, which makes its neighbours look displaced until it is repaired.
+    drags the smooth fit, which makes its neighbours look displaced until it is repaired. A
+    segment held back for that reason also holds back the weaker candidates near it (they
+    are mostly its drag), until the next round.
     """
     new: list[Segment] = []
+    deferred: list[tuple[int, int]] = []
     for a, b, delta, chi2 in sorted(tested, key=lambda t: -t[3]):
         if chi2 < chi2_min or math.sqrt(float(np.dot(delta, delta))) < offset_min:
             continue
@@ -285,6 +288,9 @@ def select_segments(
         if any(_crosses(a, b, s) or (a == s.start and b == s.stop) for s in accepted):
             continue
         if any(a < s.stop + separation and s.start < b + separation for s in new):
+            deferred.append((a, b))
+            continue
+        if any(a < e + separation and s < b + separation for s, e in deferred):
             continue
         new.append(Segment(a, b, tuple(float(v) for v in delta), chi2))
     return new

@@ -108,7 +108,7 @@ def _smoothing(
 def _pad_frames(lam: np.ndarray) -> int:
     """Context for local solves: several smoothing lengths (lam^(1/2p) frames) either side."""
     length = float(np.max(lam)) ** (1.0 / (2 * ORDER))
-    return int(min(400, math.ceil(8.0 * length) + 8))
+    return int(min(400, math.ceil(4.0 * length) + 8))
 
 
 def robust_clean(y: np.ndarray, valid: np.ndarray, fps: float, params: Params) -> RobustFit:
