@@ -36,9 +36,21 @@ def main():
         for jobs in (1, 2):
             out = Path(tmp) / f"out{jobs}"
             t0 = time.perf_counter()
-            res = subprocess.run([sys.executable, "-m", "mocap_clean", str(src), "--out", str(out),
-                                  "--jobs", str(jobs), "--quiet"], cwd=ROOT,
-                                 env={**os.environ, "PYTHONPATH": str(ROOT)})
+            res = subprocess.run(
+                [
+                    sys.executable,
+                    "-m",
+                    "mocap_clean",
+                    str(src),
+                    "--out",
+                    str(out),
+                    "--jobs",
+                    str(jobs),
+                    "--quiet",
+                ],
+                cwd=ROOT,
+                env={**os.environ, "PYTHONPATH": str(ROOT)},
+            )
             dt = time.perf_counter() - t0
             if res.returncode != 0:
                 raise SystemExit("batch failed")
@@ -55,8 +67,9 @@ def main():
             b = read_bvh(take)
             cols = b.root_position_columns()
             out = clean_many(b.data[None][:, :, cols] * UNIT_METRES["CMU"], b.fps)
-            write_bvh(b, {c: out.position[0, :, a] / UNIT_METRES["CMU"]
-                          for a, c in enumerate(cols)}, dst)
+            write_bvh(
+                b, {c: out.position[0, :, a] / UNIT_METRES["CMU"] for a, c in enumerate(cols)}, dst
+            )
 
         t_plain = statistics.median(_times(plain))
         t_clean = statistics.median(_times(cleaned))

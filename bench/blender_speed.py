@@ -113,8 +113,9 @@ def main():
     with bpy.context.temp_override(window=win, screen=win.screen, area=area, region=region):
         bpy.context.space_data.dopesheet.show_only_selected = False
         bpy.ops.graph.select_all(action="SELECT")
-        t_bw = timed(lambda: bpy.ops.graph.butterworth_smooth(cutoff_frequency=6.0,
-                                                              filter_order=4), 3)
+        t_bw = timed(
+            lambda: bpy.ops.graph.butterworth_smooth(cutoff_frequency=6.0, filter_order=4), 3
+        )
 
     # per-frame keyframe_insert on 2,000 frames, extrapolated linearly
     pb = obj.pose.bones["Hips"]

@@ -345,6 +345,20 @@ def _plot(tracks, folder: str, stem: str) -> list[str]:
 
 
 # --------------------------------------------------------------------------- the batch
+def _preferred_unit() -> str:
+    """The add-on preference's take unit when the extension is enabled, else 'auto'."""
+    if "bpy" not in sys.modules:
+        return "auto"
+    try:
+        from .blender.preferences import preferences
+
+        prefs = preferences()
+    except Exception:  # not registered as an add-on (e.g. plain bpy module)
+        return "auto"
+    unit = prefs.default_unit.lower() if prefs is not None else "auto"
+    return unit if unit in UNIT_CHOICES else "auto"
+
+
 def _in_blender_binary() -> bool:
     bpy = sys.modules.get("bpy")
     return bool(bpy is not None and getattr(bpy.app, "binary_path", ""))
@@ -362,6 +376,7 @@ def main(argv: list[str] | None = None, prog: str = "python -m mocap_clean") -> 
         print(f"{parser.prog}: error: {exc}", file=sys.stderr)
         return 2
     bones = [b.strip() for b in args.bones.split(",") if b.strip()]
+    unit = args.unit or _preferred_unit()
     jobs = []
     for src, rel, err in find_takes(args.inputs, args.recursive):
         fmt = args.format or (Path(src).suffix.lower().lstrip(".") if rel else "bvh")
@@ -375,7 +390,7 @@ def main(argv: list[str] | None = None, prog: str = "python -m mocap_clean") -> 
                 "format": fmt,
                 "overwrite": args.overwrite,
                 "params": dataclasses.asdict(params),
-                "unit": args.unit,
+                "unit": unit,
                 "bones": bones,
                 "plot": args.plot,
             }

@@ -15,10 +15,10 @@ class MOCAP_CLEAN_AP_preferences(bpy.types.AddonPreferences):
     bl_idname = ADDON_ID
 
     default_unit: EnumProperty(
-        name="Default Take Unit",
-        items=UNIT_ITEMS,
+        name="Batch Take Unit",
+        items=[i for i in UNIT_ITEMS if i[0] != "SCENE"],
         default="AUTO",
-        description="Take unit for new scenes and for batch runs without --unit",
+        description="Take unit for batch runs (blender --command mocap_clean) without --unit",
     )
 
     def draw(self, context):

@@ -48,7 +48,6 @@ class RobustFit:
     repaired: np.ndarray  # (C, N) bool
     noise_axis_m: np.ndarray  # (C, 3) m
     segments: list[list[Segment]] = field(default_factory=list)
-    held: np.ndarray | None = None  # (C, N) bool
 
 
 def _fill_linear(y: np.ndarray, w: np.ndarray) -> np.ndarray:
@@ -191,5 +190,4 @@ def robust_clean(y: np.ndarray, valid: np.ndarray, fps: float, params: Params) -
         repaired=repaired,
         noise_axis_m=np.sqrt(r_axis),
         segments=segments,
-        held=held,
     )
