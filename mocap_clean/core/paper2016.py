@@ -88,12 +88,15 @@ def _reject_long(x, w, clamped, jump, long_starts, step_limit):
     """Exact recursion of step 1 over the stretches of one channel that need it."""
     n = len(x)
     row = x.tolist()
+    starts = long_starts.tolist()
+    k = 0
     pos = 0
     while True:
-        k = int(np.searchsorted(long_starts, pos))
-        if k == len(long_starts):
+        while k < len(starts) and starts[k] < pos:
+            k += 1
+        if k == len(starts):
             return
-        t = int(long_starts[k])
+        t = starts[k]
         prev = row[t - 1]
         while t < n:
             d = row[t] - prev
@@ -245,14 +248,18 @@ def _wavelet_kalman_rows(
         # The acceleration state is replaced by a_hat before every prediction, so only
         # [s, v] recur: X- = [s + T v + T^2/2 a_hat, v + T a_hat], innovation i = w - X-[0],
         # [s, v]' = X-[:2] + K[:2] i, and a' = a_hat + K[2] i.
-        def step(k):
-            return np.array([[1.0 - k[0], dt * (1.0 - k[0])], [-k[1], 1.0 - k[1] * dt]])
+        def step(k):  # k: (..., 3) gains -> (..., 2, 2)
+            k0, k1 = k[..., 0], k[..., 1]
+            return np.stack(
+                [np.stack([1.0 - k0, dt * (1.0 - k0)], -1), np.stack([-k1, 1.0 - k1 * dt], -1)],
+                -2,
+            )
 
         drive = np.stack([hh * a_hat[:, :-1], dt * a_hat[:, :-1]], axis=-1)
         g = drive + gains[None, :, :2] * (w[:, 1:] - hh * a_hat[:, :-1])[..., None]
         z0 = np.stack([w[:, 0], v[:, 0]], axis=-1)
         sv = run_linear_recursion(
-            z0, np.array([step(k) for k in gains[:n_tr]]).reshape(-1, 2, 2), step(gains[-1]), g
+            z0, step(gains[:n_tr]), step(gains[-1]), g
         )
         s_, v_ = sv[..., 0], sv[..., 1]
         innov = w[:, 1:] - (s_[:, :-1] + dt * v_[:, :-1] + hh * a_hat[:, :-1])
@@ -262,13 +269,13 @@ def _wavelet_kalman_rows(
     else:
         psi = np.array([[1.0, dt, hh], [0.0, 1.0, dt], [0.0, 0.0, 1.0]])
 
-        def step(k):
-            return psi - np.outer(k, psi[0])  # (I - K H) Psi
+        def step(k):  # (I - K H) Psi for (..., 3) gains
+            return psi - k[..., :, None] * psi[0]
 
         g = gains[None, :, :] * w[:, 1:, None]
         z0 = np.stack([w[:, 0], v[:, 0], np.zeros(c)], axis=-1)
         st = run_linear_recursion(
-            z0, np.array([step(k) for k in gains[:n_tr]]).reshape(-1, 3, 3), step(gains[-1]), g
+            z0, step(gains[:n_tr]), step(gains[-1]), g
         )
         s_, v_, acc = st[..., 0], st[..., 1], st[..., 2]
     return {

@@ -100,13 +100,14 @@ def run_linear_recursion(
     p = a_steady.copy()
     for j in range(blk):
         powers[j] = p
-        p = np.stack([_matvec(a_steady, p[:, i]) for i in range(d)], axis=-1)
+        p = _matvec(a_steady, p.T).T
     starts = np.empty((d, nb, c))
-    s = z.T.copy()  # (d, c)
+    last = powers[-1].tolist()
+    s = [z[:, i].copy() for i in range(d)]
     for b in range(nb):
-        starts[:, b] = s
-        s = np.stack([sum(powers[-1, i, q] * s[q] for q in range(d)) for i in range(d)])
-        s = s + local[:, -1, b]
+        for i in range(d):
+            starts[i, b] = s[i]
+        s = [sum(last[i][q] * s[q] for q in range(d)) + local[i, -1, b] for i in range(d)]
     # state j of block b = A^(j+1) start_b + local_bj
     for i in range(d):
         for q in range(d):
