@@ -105,6 +105,29 @@ def main():
     bpy.ops.mocap_clean.clean()
     t_first = time.perf_counter() - t0
     t_again = timed(lambda: bpy.ops.mocap_clean.clean(), 3)
+    # the Blender side alone: the same clean with the core call answered from a cache
+    from mocap_clean.blender import cleaning
+
+    real = cleaning.clean_many
+    cache = {}
+
+    def cached(world, fps, params):
+        key = (world.shape, fps)
+        if key not in cache:
+            cache[key] = real(world, fps, params)
+        return cache[key]
+
+    cleaning.clean_many = cached
+    try:
+        bpy.ops.mocap_clean.clean()
+        t_layer = timed(lambda: bpy.ops.mocap_clean.clean(), 5)
+        bpy.ops.mocap_clean.revert()
+        bpy.data.actions.remove(obj.mocap_clean.raw_action)
+        t0 = time.perf_counter()
+        bpy.ops.mocap_clean.clean()  # first clean again: includes the raw copy
+        t_layer_first = time.perf_counter() - t0
+    finally:
+        cleaning.clean_many = real
 
     win = bpy.context.window_manager.windows[0]
     area = max(win.screen.areas, key=lambda a: a.width * a.height)
@@ -126,7 +149,7 @@ def main():
         pb.keyframe_insert("location", frame=N + 10 + f)
     t_insert = (time.perf_counter() - t0) * N / k
 
-    layer_first, layer_again = t_first - t_core, t_again - t_core
+    layer_first, layer_again = t_layer_first, t_layer
     lines = [
         "# Blender layer speed",
         "",
@@ -139,8 +162,8 @@ def main():
         f"| mocap_clean.clean, first (makes the raw copy) | {t_first * 1e3:.0f} ms | {t_first / t_rt:.1f}x |",
         f"| mocap_clean.clean, again (from the raw copy) | {t_again * 1e3:.0f} ms | {t_again / t_rt:.1f}x |",
         f"| of which the core (clean_many on the same data) | {t_core * 1e3:.0f} ms | {t_core / t_rt:.1f}x |",
-        f"| Blender-side cost, first clean (total - core) | {layer_first * 1e3:.1f} ms | **{layer_first / t_rt:.2f}x** |",
-        f"| Blender-side cost, again (total - core) | {layer_again * 1e3:.1f} ms | **{layer_again / t_rt:.2f}x** |",
+        f"| Blender-side cost, first clean (core answered from a cache) | {layer_first * 1e3:.1f} ms | **{layer_first / t_rt:.2f}x** |",
+        f"| Blender-side cost, again | {layer_again * 1e3:.1f} ms | **{layer_again / t_rt:.2f}x** |",
         f"| Blender's graph.butterworth_smooth (6 Hz, order 4) | {t_bw * 1e3:.0f} ms | {t_bw / t_rt:.1f}x |",
         f"| per-frame keyframe_insert (extrapolated from {k:,} frames) | {t_insert:.1f} s | {t_insert / t_rt:.0f}x |",
     ]

@@ -78,14 +78,13 @@ def _check_object(obj) -> None:
         raise CleanError(f"{obj.name} is linked from a library and cannot be edited")
 
 
-def sample_grid(curves: list) -> tuple[np.ndarray, float, str]:
-    """Frames to sample, their step in frames, and a note.
+def sample_grid(keyed: list[np.ndarray]) -> tuple[np.ndarray, float, str]:
+    """Frames to sample, their step in frames, and a note, from the curves' key frames.
 
     Keys on one uniform grid (a key on every frame, or on fractional frames with BVH
     ``use_fps_scale``) are used as they are; otherwise (key-reduced curves, different key
     counts per axis) every whole frame from the first key to the last.
     """
-    keyed = [fcurve_io.key_frames_values(fc)[0] for fc in curves if fc is not None]
     first = min(k[0] for k in keyed)
     last = max(k[-1] for k in keyed)
     ref = keyed[0]
@@ -107,17 +106,17 @@ def sample_grid(curves: list) -> tuple[np.ndarray, float, str]:
     return frames, 1.0, f"resampled at every frame {start}-{stop} (keys per axis {counts})"
 
 
-def _read_bone(obj, curves: list, frames: np.ndarray, bone: str) -> np.ndarray:
+def _read_bone(obj, curves: list, keys: list, frames: np.ndarray, bone: str) -> np.ndarray:
     """(N, 3) location values; an axis without a curve keeps the pose bone's value."""
     loc = np.empty((len(frames), 3))
     pose = obj.pose.bones[bone]
-    for i, fc in enumerate(curves):
+    for i, (fc, k) in enumerate(zip(curves, keys, strict=True)):
         if fc is None:
             loc[:, i] = pose.location[i]
             continue
         if fc.lock:
             raise CleanError(f"{fc.data_path}[{i}] is locked: unlock it to clean")
-        loc[:, i] = fcurve_io.sample(fc, frames)
+        loc[:, i] = fcurve_io.sample(fc, frames, k)
     if not np.isfinite(loc).all():
         raise CleanError(f"{obj.name}: bone {bone} has NaN or infinite location keys")
     return loc
@@ -164,12 +163,13 @@ def clean_armature(obj, scene, params: Params, unit: str = "AUTO", bones=()) -> 
     # gather everything first: any error below leaves the file untouched
     gathered = []
     for bone in names:
-        frames, step, timing = sample_grid(curves[bone])
+        keys = [fcurve_io.key_frames_values(fc) if fc else None for fc in curves[bone]]
+        frames, step, timing = sample_grid([k[0] for k in keys if k is not None])
         if len(frames) < MIN_FRAMES:
             raise CleanError(
                 f"{obj.name}: bone {bone} has {len(frames)} frames; at least {MIN_FRAMES} needed"
             )
-        loc = _read_bone(obj, curves[bone], frames, bone)
+        loc = _read_bone(obj, curves[bone], keys, frames, bone)
         space = rig.bone_space(obj, bone, m_per_bu)
         gathered.append((bone, frames, step, timing, space, space.to_world(loc)))
 

@@ -36,13 +36,14 @@ def is_linear(fc) -> bool:
     return not active_mods and bool(np.all(interp[:-1] == LINEAR))
 
 
-def sample(fc, frames: np.ndarray) -> np.ndarray:
+def sample(fc, frames: np.ndarray, keys: tuple | None = None) -> np.ndarray:
     """Values of ``fc`` at ``frames`` (inside its key range), exactly as Blender evaluates.
 
     Linear curves are interpolated in bulk from their keys (exact: at a key frame, its value);
-    other curves are evaluated frame by frame with ``FCurve.evaluate``.
+    other curves are evaluated frame by frame with ``FCurve.evaluate``. ``keys``: the curve's
+    :func:`key_frames_values`, if already read.
     """
-    kf, kv = key_frames_values(fc)
+    kf, kv = keys if keys is not None else key_frames_values(fc)
     if len(kf) == 1:
         return np.full(len(frames), kv[0])
     if is_linear(fc):
@@ -52,7 +53,10 @@ def sample(fc, frames: np.ndarray) -> np.ndarray:
 
 
 def write_baked(fc, frames: np.ndarray, values: np.ndarray) -> None:
-    """Replace the curve's keys by one LINEAR key per frame (bulk), then ``update()``."""
+    """Replace the curve's keys by one LINEAR key per frame (bulk), then ``update()``.
+
+    Handles are left to ``update()``, which recomputes them (linear segments ignore them).
+    """
     n = len(frames)
     kp = fc.keyframe_points
     if len(kp) != n:
@@ -62,8 +66,6 @@ def write_baked(fc, frames: np.ndarray, values: np.ndarray) -> None:
     co[0::2] = frames
     co[1::2] = values
     kp.foreach_set("co", co)
-    kp.foreach_set("handle_left", co)
-    kp.foreach_set("handle_right", co)
     kp.foreach_set("interpolation", np.full(n, LINEAR, np.int32))
     fc.update()
 

@@ -258,9 +258,7 @@ def _wavelet_kalman_rows(
         drive = np.stack([hh * a_hat[:, :-1], dt * a_hat[:, :-1]], axis=-1)
         g = drive + gains[None, :, :2] * (w[:, 1:] - hh * a_hat[:, :-1])[..., None]
         z0 = np.stack([w[:, 0], v[:, 0]], axis=-1)
-        sv = run_linear_recursion(
-            z0, step(gains[:n_tr]), step(gains[-1]), g
-        )
+        sv = run_linear_recursion(z0, step(gains[:n_tr]), step(gains[-1]), g)
         s_, v_ = sv[..., 0], sv[..., 1]
         innov = w[:, 1:] - (s_[:, :-1] + dt * v_[:, :-1] + hh * a_hat[:, :-1])
         acc = np.empty_like(s_)
@@ -274,9 +272,7 @@ def _wavelet_kalman_rows(
 
         g = gains[None, :, :] * w[:, 1:, None]
         z0 = np.stack([w[:, 0], v[:, 0], np.zeros(c)], axis=-1)
-        st = run_linear_recursion(
-            z0, step(gains[:n_tr]), step(gains[-1]), g
-        )
+        st = run_linear_recursion(z0, step(gains[:n_tr]), step(gains[-1]), g)
         s_, v_, acc = st[..., 0], st[..., 1], st[..., 2]
     return {
         "position": s_,
