@@ -93,7 +93,12 @@ def _smoothing(
     safe once the displaced segments are repaired (it would follow them otherwise).
     """
     filled = _fill_linear(y, w) if fit is None else np.where(w[..., None] > 0, y, fit)
-    z = noise.clip_norm(noise.differences(filled))
+    z = noise.differences(filled)
+    if fit is None:
+        # before any repair, pops would pass for noise: shrink them. Afterwards what is left
+        # (small steps and glitches below the repair threshold) counts as noise, so the
+        # smoother does not follow it into spikes of acceleration.
+        z = noise.clip_norm(z)
     lam_g, r, r_axis = noise.estimate_global(z, params.noise_m)
     n = y.shape[1]
     window = int(round(params.adapt_window_s * fps))

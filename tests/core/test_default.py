@@ -175,3 +175,19 @@ def test_never_worse_than_raw(rng, fps, sigma):
     r = clean_positions(y, fps)
     i = slice(fps, -fps)
     assert np.mean((r.position - truth)[i] ** 2) <= np.mean((y - truth)[i] ** 2)
+
+
+def test_real_take_acceleration_is_usable():
+    """131_01 (CMU walk) has 0.01 mm jitter and sparse 1-3 mm steps: the cleaned hip
+    acceleration must stay human (its raw second differences reach hundreds of m/s^2)."""
+    from pathlib import Path
+
+    from mocap_clean.bvh import read_bvh
+
+    bvh = read_bvh(Path(__file__).resolve().parents[2] / "sample_bvh" / "131_01.bvh")
+    y = bvh.data[:, bvh.root_position_columns()] * (0.0254 / 0.45)
+    raw_acc = np.linalg.norm(np.diff(y, 2, axis=0), axis=1) * bvh.fps**2
+    r = clean_positions(y, bvh.fps)
+    acc = np.linalg.norm(r.acceleration, axis=1)[5:-5]
+    assert raw_acc.max() > 100 and acc.max() < 20
+    assert np.abs(r.position - y).max() < 0.002  # and the take is not flattened
