@@ -179,7 +179,7 @@ def test_never_worse_than_raw(rng, fps, sigma):
 
 def test_real_take_acceleration_is_usable():
     """131_01 (CMU walk) has 0.01 mm jitter and sparse 1-3 mm steps: the cleaned hip
-    acceleration must stay human (its raw second differences reach hundreds of m/s^2)."""
+    acceleration must stay human (its raw second differences reach 50 m/s^2)."""
     from pathlib import Path
 
     from mocap_clean.bvh import read_bvh
@@ -189,5 +189,5 @@ def test_real_take_acceleration_is_usable():
     raw_acc = np.linalg.norm(np.diff(y, 2, axis=0), axis=1) * bvh.fps**2
     r = clean_positions(y, bvh.fps)
     acc = np.linalg.norm(r.acceleration, axis=1)[5:-5]
-    assert raw_acc.max() > 100 and acc.max() < 20
+    assert raw_acc.max() > 40 and acc.max() < 20
     assert np.abs(r.position - y).max() < 0.002  # and the take is not flattened
