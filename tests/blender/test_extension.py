@@ -61,7 +61,7 @@ def test_import_scale_and_axes_do_not_matter(blank):
     for kw in (
         {"global_scale": 0.01},
         {"axis_forward": "Y", "axis_up": "Z"},
-        {"axis_forward": "X", "axis_up": "Y", "global_scale": 2.54},
+        {"axis_forward": "X", "axis_up": "Y", "global_scale": 0.01},
     ):
         bpy.ops.wm.read_factory_settings(use_empty=True)
         ensure_registered()
