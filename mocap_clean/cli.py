@@ -332,10 +332,14 @@ def _plot(tracks, folder: str, stem: str) -> list[str]:
         for a, c in zip(range(3), ("tab:red", "tab:green", "tab:blue"), strict=True):
             ax[0].plot(t, 1e3 * (raw[:, a] - raw[:, a].mean()), ".", ms=1.5, color=c, alpha=0.4)
             ax[0].plot(t, 1e3 * (clean[:, a] - raw[:, a].mean()), color=c, lw=1, label="XYZ"[a])
+            raw_acc = np.gradient(np.gradient(raw[:, a], 1.0 / fps), 1.0 / fps)
+            ax[1].plot(t, raw_acc, ".", ms=1.5, color=c, alpha=0.3)
             ax[1].plot(t, acc[:, a], color=c, lw=1)
         ax[0].set_ylabel("hip position - mean (mm)")
         ax[0].legend(loc="upper right", fontsize=8, title="dots raw, lines clean")
-        ax[1].set_ylabel("cleaned acceleration (m/s²)")
+        ax[1].set_ylabel("acceleration (m/s²)")
+        lim = max(5.0, 1.5 * float(np.abs(acc).max()))
+        ax[1].set_ylim(-lim, lim)  # raw second differences are far larger: show the cleaned
         ax[1].set_xlabel("time (s)")
         fig.suptitle(f"{stem}: {bone}")
         fig.tight_layout()
