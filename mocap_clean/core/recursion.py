@@ -91,11 +91,16 @@ def run_linear_recursion(
     gp[:, :rest] = np.transpose(g[:, k_tr:], (2, 1, 0))
     gp = gp.reshape(d, nb, blk, c).transpose(0, 2, 1, 3).copy()  # (d, blk, nb, c)
     local = np.empty_like(gp)
-    y = [np.zeros((nb, c)) for _ in range(d)]
-    for j in range(blk):
-        y = [sum(a_steady[i, q] * y[q] for q in range(d)) + gp[i, j] for i in range(d)]
-        for i in range(d):
-            local[i, j] = y[i]
+    coef = a_steady.tolist()  # plain floats: numpy scalar indexing in this loop is costly
+    rows = range(d)
+    local[:, 0] = gp[:, 0]  # from a zero state
+    for j in range(1, blk):
+        prev = local[:, j - 1]
+        for i in rows:
+            acc = gp[i, j] + coef[i][0] * prev[0]
+            for q in range(1, d):
+                acc += coef[i][q] * prev[q]
+            local[i, j] = acc
     powers = np.empty((blk, d, d))  # A^1 .. A^blk, one more multiplication each
     p = a_steady.copy()
     for j in range(blk):
