@@ -112,7 +112,7 @@ def _smoothing(
 def _pad_frames(lam: np.ndarray) -> int:
     """Context for local solves: several smoothing lengths (lam^(1/2p) frames) either side."""
     length = float(np.max(lam)) ** (1.0 / (2 * ORDER))
-    return int(min(400, math.ceil(4.0 * length) + 8))
+    return int(min(400, math.ceil(3.0 * length) + 6))
 
 
 def robust_clean(y: np.ndarray, valid: np.ndarray, fps: float, params: Params) -> RobustFit:
@@ -166,8 +166,9 @@ def robust_clean(y: np.ndarray, valid: np.ndarray, fps: float, params: Params) -
             tested = test_segments(cands, wres, info, float(r[c]), steps)
             new = select_segments(tested, segments[c], chi2_min, params.outlier_min_offset_m, pad)
             # joint GLS update of the offsets this fit was made with: one Newton step is exact
+            # (in the adapted phase; the global phase only places the segments)
             kept = [i for i, s in enumerate(segments[c]) if s.length > bridge_len]
-            if kept:
+            if kept and (local or params.adapt_window_s == 0):
                 spans = [(segments[c][i].start, segments[c][i].stop) for i in kept]
                 gram = segment_gram(spans, w[c], lam[c], pad)
                 wr = np.concatenate([np.zeros((1, 3)), np.cumsum(w[c][:, None] * resid, 0)])
@@ -182,14 +183,14 @@ def robust_clean(y: np.ndarray, valid: np.ndarray, fps: float, params: Params) -
                 found = True
         if not found:
             if local or params.adapt_window_s == 0:
-                if rough:
-                    states = smooth(yw, w, lam)  # the result: solved precisely
                 break
             local = True
         yw, w = _apply_segments(y, base_w, segments, bridge_len)
         lam, r, r_axis = _smoothing(yw, w, fit, params, fps, local=local)
-    else:
-        states = smooth(yw, w, lam)
+    # the result: with the last Newton step the offsets are the joint least-squares optimum
+    # for the final smoothing; solved precisely
+    yw, w = _apply_segments(y, base_w, segments, bridge_len)
+    states = smooth(yw, w, lam)
     repaired = w == 0
     for c, segs in enumerate(segments):
         for s in segs:
