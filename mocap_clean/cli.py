@@ -72,7 +72,13 @@ def build_parser(prog: str = "python -m mocap_clean") -> argparse.ArgumentParser
     p.add_argument("--overwrite", action="store_true", help="replace existing outputs")
     p.add_argument("--report", metavar="FILE.json", help="write a JSON report of every take")
     p.add_argument("--plot", metavar="DIR", help="one PNG per take: raw vs cleaned hip")
-    p.add_argument("--jobs", type=int, default=os.cpu_count() or 1, help="parallel processes")
+    p.add_argument(
+        "--jobs",
+        type=int,
+        default=os.cpu_count() or 1,
+        help="parallel processes (python -m mocap_clean; inside Blender takes run "
+        "one after another)",
+    )
     p.add_argument(
         "--preset",
         choices=("default", "paper2016", "classic_kalman"),
@@ -425,16 +431,12 @@ def _run_jobs(jobs: list[dict], n_jobs: int, quiet: bool) -> list[dict]:
     results: list[dict | None] = [None] * len(jobs)
     bar = _Progress(len(jobs), enabled=not quiet and sys.stderr.isatty())
 
-    # inside the Blender binary, worker processes have no bpy: FBX/.blend run here
-    def needs_blender(j):
-        return not (j["input"].lower().endswith(".bvh") and j["format"] == "bvh")
-
-    in_blender = _in_blender_binary()
-    local = [
-        i
-        for i, j in enumerate(jobs)
-        if n_jobs == 1 or len(jobs) == 1 or (in_blender and needs_blender(j))
-    ]
+    # No pool inside Blender or from the installed extension: a fresh worker process cannot
+    # import the extension's package (bl_ext.*), so takes run one after another there.
+    sequential = (
+        n_jobs == 1 or len(jobs) == 1 or _in_blender_binary() or __name__.startswith("bl_ext.")
+    )
+    local = list(range(len(jobs))) if sequential else []
     pooled = [i for i in range(len(jobs)) if i not in set(local)]
     for i in local:
         results[i] = process_take(jobs[i])
