@@ -1,8 +1,8 @@
 """Noise level and smoothing level estimated from the take itself.
 
-Third differences remove the motion's low-frequency bulk. Under the smoother's model (white
-jerk of density q plus white noise of variance R) the third difference of a sampled axis is
-a stationary process with spectrum
+Third differences (of order ORDER in general) remove the motion's low-frequency bulk. Under
+the smoother's model (white jerk of density q plus white noise of variance R) the third
+difference of a sampled axis is a stationary process with spectrum
 
     S(w) = q T^5 b(w) + R c(w),   b(w) = (66 + 52 cos w + 2 cos 2w) / 120,   c(w) = (2 - 2 cos w)^3
 
@@ -29,7 +29,7 @@ _GRID_STEP = 0.02  # log10 resolution of every search
 
 def _bspline_at_integers(degree: int) -> np.ndarray:
     """Centred cardinal B-spline of odd ``degree`` at 0, 1, 2, ... (its nonzero values)."""
-    # Cox-de Boor on integer knots, evaluated exactly through the truncated-power formula
+    # truncated-power formula: M(x) = sum_j (-1)^j C(k, j) (x + k/2 - j)_+^(k-1) / (k-1)!
     k = degree + 1
     half = k / 2.0
     out = []
