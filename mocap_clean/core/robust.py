@@ -142,13 +142,14 @@ def robust_clean(y: np.ndarray, valid: np.ndarray, fps: float, params: Params) -
     lam, r, r_axis = _smoothing(y, base_w, None, params, fps, local=False)
     yw, w = y, base_w
     local = False  # detect with one global smoothing first, then with the adapted one
-    scale = float(np.abs(y).max()) or 1.0
+    scale = np.maximum(np.abs(y).max(axis=(1, 2)), 1.0)
     for _ in range(_MAX_ROUNDS):
         yw, w = _apply_segments(y, base_w, segments, bridge_len)
         # detection only needs the fit to well below the noise: skip the precise second step
-        # while the one-step rounding (~ lam x 1e3 x eps x |y|) is far below it
-        rough = float(lam.max()) * 1e3 * 2.2e-16 * scale < 1e-3 * float(np.sqrt(r.min()))
-        states = smooth(yw, w, lam, precise=not rough)
+        # where the one-step rounding (~ lam x 1e3 x eps x |y|) is far below it (per channel,
+        # so a channel cleans the same alone or with others)
+        rough = lam.max(axis=1) * 1e3 * 2.2e-16 * scale < 1e-3 * np.sqrt(r)
+        states = smooth(yw, w, lam, precise=~rough)
         fit = states[:, :, 0, :]
         found = False
         for c in range(c_):

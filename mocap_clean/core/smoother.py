@@ -53,7 +53,7 @@ def smooth(
     weights: np.ndarray,
     lam: np.ndarray,
     order: int = ORDER,
-    precise: bool = True,
+    precise: bool | np.ndarray = True,
 ) -> np.ndarray:
     """Smoothed scaled states for several right-hand sides sharing one system.
 
@@ -68,9 +68,11 @@ def smooth(
         Dimensionless smoothing of each frame interval.
     order : int
         Model order p.
-    precise : bool
-        Use the two-step solve for stiff smoothing (below). False solves in one step, which
-        is accurate to ~cond x 1e-16 relative: enough for screening, not for the result.
+    precise : bool or ndarray of bool, shape (C,)
+        Use the two-step solve for stiff smoothing (below), for all channels or per channel.
+        False solves in one step, which is accurate to ~cond x 1e-16 relative: enough for
+        screening, not for the result. Each channel's result is the same whether it is
+        solved alone or with others.
 
     Returns
     -------
@@ -79,16 +81,18 @@ def smooth(
     """
     f, qn = model_matrices(order)
     omega = np.linalg.inv(qn)
-    stiff = precise and float(lam.max(initial=0.0)) > LAM_WELL_CONDITIONED
-    lam1 = np.minimum(lam, LAM_WELL_CONDITIONED) if stiff else lam
+    want = np.broadcast_to(np.asarray(precise, bool), lam.shape[:1])
+    stiff = want & (lam.max(axis=1, initial=0.0) > LAM_WELL_CONDITIONED)
+    lam1 = np.where(stiff[:, None], np.minimum(lam, LAM_WELL_CONDITIONED), lam)
     x = solve_block_tridiagonal(*_system(weights, lam1, f, omega), _rhs(y, weights, order))
-    if not stiff:
+    if not stiff.any():
         return x
     # The normal equations' condition grows like lam, and their rounding error like
     # condition x |solution|: solving directly at lam = 1e9 loses millimetres on a take
     # metres from the origin. Instead solve the well-conditioned lam1 problem first and then
     # only for the small difference d = x - x1: A(lam) d = -sum_k (lam_k - lam1_k) G_k^T Omega
     # G_k x1, where G_k x = x[k+1] - F x[k] is the model defect (small for a smooth x1).
+    # (Channels that are not stiff get a zero right-hand side, hence exactly zero d.)
     defect = x[:, 1:] - np.matmul(f, x[:, :-1])
     e = (lam - lam1)[:, :, None, None] * np.matmul(omega, defect)
     rhs2 = np.zeros_like(x)

@@ -122,14 +122,19 @@ def test_dropout_holds_are_bridged(rng):
 
 
 def test_clean_many_equals_separate_calls(rng):
-    takes = np.stack([_noisy_walk(rng, seconds=10, swaps=3)[2] for _ in range(3)])
-    many = clean_many(takes, 120)
-    for c in range(3):
-        one = clean_positions(takes[c], 120)
-        np.testing.assert_allclose(many.position[c], one.position, rtol=0, atol=1e-12)
-        np.testing.assert_allclose(many.acceleration[c], one.acceleration, rtol=0, atol=1e-9)
-        assert (many.repaired[c] == one.repaired).all()
-        assert many.report[c].segments == one.report.segments
+    """Bit for bit, also when the channels differ (a noisy hip beside a noise-free root)."""
+    takes = [_noisy_walk(rng, seconds=10, swaps=3)[2] for _ in range(2)]
+    t = np.arange(1200) / 120
+    takes.append(np.stack([0 * t, 0 * t, 0.01 * t], axis=1))
+    takes = np.stack(takes)
+    for params in (Params(), Params.paper2016()):
+        many = clean_many(takes, 120, params)
+        for c in range(len(takes)):
+            one = clean_positions(takes[c], 120, params)
+            assert np.array_equal(many.position[c], one.position)
+            assert np.array_equal(many.acceleration[c], one.acceleration)
+            assert (many.repaired[c] == one.repaired).all()
+            assert many.report[c].segments == one.report.segments
 
 
 @pytest.mark.parametrize("params", [Params(), Params.paper2016()])
