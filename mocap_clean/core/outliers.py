@@ -268,10 +268,12 @@ def select_segments(
     tested: list[tuple[int, int, np.ndarray, float]],
     accepted: list[Segment],
     chi2_min: float,
-    offset_min: float,
+    offset_min: tuple[float, float],
     separation: int,
 ) -> list[Segment]:
     """Greedy choice, most significant first, of segments that do not cross accepted ones.
+
+    ``offset_min`` is (one frame, longer segment): the smallest offsets accepted, m.
 
     Segments chosen in one round are at least ``separation`` frames apart: a large offset
     drags the smooth fit, which makes its neighbours look displaced until it is repaired. A
@@ -281,7 +283,8 @@ def select_segments(
     new: list[Segment] = []
     deferred: list[tuple[int, int]] = []
     for a, b, delta, chi2 in sorted(tested, key=lambda t: -t[3]):
-        if chi2 < chi2_min or math.sqrt(float(np.dot(delta, delta))) < offset_min:
+        need = offset_min[0] if b - a == 1 else offset_min[1]
+        if chi2 < chi2_min or math.sqrt(float(np.dot(delta, delta))) < need:
             continue
         # earlier accepted segments may contain new ones (a pop inside a swap); segments
         # accepted together may not overlap at all

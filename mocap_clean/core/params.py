@@ -31,9 +31,13 @@ class Params:
     adapt_window_s : float
         Length of the blocks over which the smoothing level is re-estimated, s, so the
         smoother is stiff while the performer stands and follows jumps. 0 disables adaptation.
-    outlier_min_offset_m : float
-        Smallest displacement of a frame or segment that is repaired as a pop or marker
-        swap, m. Smaller deviations are left to the smoother.
+    pop_min_offset_m : float
+        Smallest displacement of a single frame that is repaired as a pop, m. Smaller
+        deviations are left to the smoother.
+    swap_min_offset_m : float
+        Smallest displacement of a multi-frame segment that is repaired as a marker swap, m
+        (larger than the pop threshold: a slow few-millimetre deviation is more likely motion
+        the smoother does not follow than a swap).
     outlier_max_segment_s : float
         Longest displaced segment (marker swap) that is searched for, s.
     outlier_false_alarm : float
@@ -74,7 +78,8 @@ class Params:
     # robust smoother
     noise_m: float | None = None
     adapt_window_s: float = 1.0
-    outlier_min_offset_m: float = 0.005
+    pop_min_offset_m: float = 0.005
+    swap_min_offset_m: float = 0.010
     outlier_max_segment_s: float = 1.0
     outlier_false_alarm: float = 1e-7
     bridge_max_s: float = 0.1
@@ -95,7 +100,8 @@ class Params:
         if self.noise_m is not None:
             _check_range("noise_m", self.noise_m, 1e-7, 1.0)
         _check_range("adapt_window_s", self.adapt_window_s, 0.0, 60.0)
-        _check_range("outlier_min_offset_m", self.outlier_min_offset_m, 0.0, 10.0)
+        _check_range("pop_min_offset_m", self.pop_min_offset_m, 0.0, 10.0)
+        _check_range("swap_min_offset_m", self.swap_min_offset_m, 0.0, 10.0)
         _check_range("outlier_max_segment_s", self.outlier_max_segment_s, 0.0, 10.0)
         _check_range("outlier_false_alarm", self.outlier_false_alarm, 1e-15, 0.01)
         _check_range("bridge_max_s", self.bridge_max_s, 0.0, 10.0)

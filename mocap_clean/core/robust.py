@@ -161,11 +161,17 @@ def robust_clean(y: np.ndarray, valid: np.ndarray, fps: float, params: Params) -
             steps = residual_steps(resid, usable)
             wres = w[c][:, None] * resid
             cands = candidate_segments(
-                steps, float(r[c]), 0.5 * params.outlier_min_offset_m, max_len, wres
+                steps, float(r[c]), 0.5 * params.pop_min_offset_m, max_len, wres
             )
             info = segment_gram(cands, w[c], lam[c], pad, diagonal=True)
             tested = test_segments(cands, wres, info, float(r[c]), steps)
-            new = select_segments(tested, segments[c], chi2_min, params.outlier_min_offset_m, pad)
+            new = select_segments(
+                tested,
+                segments[c],
+                chi2_min,
+                (params.pop_min_offset_m, params.swap_min_offset_m),
+                pad,
+            )
             # joint GLS update of the offsets this fit was made with: one Newton step is exact
             # (in the adapted phase; the global phase only places the segments)
             kept = [i for i, s in enumerate(segments[c]) if s.length > bridge_len]

@@ -53,7 +53,8 @@ def test_clean_many_validates_shape_and_channels():
     [
         ("noise_m", -0.001),
         ("adapt_window_s", -1.0),
-        ("outlier_min_offset_m", float("nan")),
+        ("pop_min_offset_m", float("nan")),
+        ("swap_min_offset_m", -0.01),
         ("outlier_false_alarm", 0.5),
         ("velocity_limit_m_s", 0.0),
         ("wavelet", "nope"),
