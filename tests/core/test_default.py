@@ -196,3 +196,17 @@ def test_real_take_acceleration_is_usable():
     acc = np.linalg.norm(r.acceleration, axis=1)[5:-5]
     assert raw_acc.max() > 40 and acc.max() < 20
     assert np.abs(r.position - y).max() < 0.002  # and the take is not flattened
+
+
+def test_real_take_spikes_are_pops_not_swaps():
+    """05_20-mb (CMU dance) carries one-frame hip spikes up to ~9 mm and no marker swap."""
+    from pathlib import Path
+
+    from mocap_clean.bvh import read_bvh
+
+    bvh = read_bvh(Path(__file__).resolve().parents[2] / "sample_bvh" / "05_20-mb.bvh")
+    y = bvh.data[:, bvh.root_position_columns()] * (0.0254 / 0.45)
+    rep = clean_positions(y, bvh.fps).report
+    assert 3 <= len(rep.segments) <= 12
+    assert all(b - a <= 4 for a, b, _ in rep.segments)
+    assert 5.0 < rep.largest_correction_mm < 12.0
