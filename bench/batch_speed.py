@@ -11,7 +11,6 @@ from __future__ import annotations
 
 import os
 import shutil
-import statistics
 import subprocess
 import sys
 import tempfile
@@ -20,6 +19,7 @@ from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
+from benchlib import publish, timed  # noqa: E402
 
 from mocap_clean.bvh import read_bvh, write_bvh  # noqa: E402
 from mocap_clean.core import clean_many  # noqa: E402
@@ -71,8 +71,8 @@ def main():
                 b, {c: out.position[0, :, a] / UNIT_METRES["CMU"] for a, c in enumerate(cols)}, dst
             )
 
-        t_plain = statistics.median(_times(plain))
-        t_clean = statistics.median(_times(cleaned))
+        t_plain = timed(plain)
+        t_clean = timed(cleaned)
     lines = [
         "# Batch speed",
         "",
@@ -89,20 +89,7 @@ def main():
         f"write {t_clean * 1e3:.0f} ms against read + write {t_plain * 1e3:.0f} ms "
         f"({t_clean / t_plain:.2f}x).",
     ]
-    txt = "\n".join(lines) + "\n"
-    print(txt)
-    out = ROOT / "bench" / "results"
-    out.mkdir(parents=True, exist_ok=True)
-    (out / "batch_speed.md").write_text(txt)
-
-
-def _times(fn, repeat=5):
-    ts = []
-    for _ in range(repeat):
-        t0 = time.perf_counter()
-        fn()
-        ts.append(time.perf_counter() - t0)
-    return ts
+    publish(lines, "batch_speed.md")
 
 
 if __name__ == "__main__":

@@ -12,7 +12,6 @@ Writes bench/results/blender_speed.md.
 from __future__ import annotations
 
 import os
-import statistics
 import sys
 import tempfile
 import time
@@ -27,6 +26,7 @@ ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 sys.path.insert(0, str(ROOT / "bench"))
 
+from benchlib import publish, timed  # noqa: E402
 from synth import corrupt, walk  # noqa: E402
 
 import mocap_clean  # noqa: E402
@@ -76,15 +76,6 @@ def _first_container(obj):
     cont = compat.fcurve_container(obj)
     cont.fcurves.remove(cont.fcurves[0])
     return cont
-
-
-def timed(fn, repeat=3):
-    ts = []
-    for _ in range(repeat):
-        t0 = time.perf_counter()
-        fn()
-        ts.append(time.perf_counter() - t0)
-    return statistics.median(ts)
 
 
 def main():
@@ -167,11 +158,7 @@ def main():
         f"| Blender's graph.butterworth_smooth (6 Hz, order 4) | {t_bw * 1e3:.0f} ms | {t_bw / t_rt:.1f}x |",
         f"| per-frame keyframe_insert (extrapolated from {k:,} frames) | {t_insert:.1f} s | {t_insert / t_rt:.0f}x |",
     ]
-    txt = "\n".join(lines) + "\n"
-    print(txt)
-    out = ROOT / "bench" / "results"
-    out.mkdir(parents=True, exist_ok=True)
-    (out / "blender_speed.md").write_text(txt)
+    publish(lines, "blender_speed.md")
 
 
 if __name__ == "__main__":

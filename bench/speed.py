@@ -14,9 +14,7 @@ Writes bench/results/speed.md.
 from __future__ import annotations
 
 import math
-import statistics
 import sys
-import time
 from pathlib import Path
 
 import numpy as np
@@ -25,18 +23,10 @@ ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 sys.path.insert(0, str(ROOT / "bench"))
 
+from benchlib import publish, timed  # noqa: E402
 from synth import corrupt, walk  # noqa: E402
 
 from mocap_clean.core import Params, clean_many, clean_positions  # noqa: E402
-
-
-def timed(fn, repeat=5):
-    times = []
-    for _ in range(repeat):
-        t0 = time.perf_counter()
-        fn()
-        times.append(time.perf_counter() - t0)
-    return statistics.median(times)
 
 
 def python_loop_paper(x, fps, p):
@@ -106,11 +96,7 @@ def main():
         f"default / paper2016 on 3 x 40,845: {t_default / t_paper:.1f}x "
         "(the default estimates its noise, finds and repairs swaps, and smooths without lag)."
     )
-    txt = "\n".join(lines) + "\n"
-    print(txt)
-    out = ROOT / "bench" / "results"
-    out.mkdir(parents=True, exist_ok=True)
-    (out / "speed.md").write_text(txt)
+    publish(lines, "speed.md")
 
 
 if __name__ == "__main__":
