@@ -64,6 +64,19 @@ def working_action(obj):
     return compat.assigned_action(obj)
 
 
+def _forget_other_take(obj) -> None:
+    """A different action was assigned since the last clean: it is a new take, with no raw
+    copy yet. (The old raw copy stays in the file, with its fake user.)"""
+    st = _state(obj)
+    current = compat.assigned_action(obj)
+    if st.raw_action is not None and current not in (st.raw_action, st.clean_action):
+        st.raw_action = None
+        st.clean_action = None
+        st.showing_raw = False
+        st.reports.clear()
+        st.summary = ""
+
+
 def _check_object(obj) -> None:
     if obj is None:
         raise CleanError("no active object: select an armature with an imported take")
@@ -143,6 +156,7 @@ def clean_armature(obj, scene, params: Params, unit: str = "AUTO", bones=()) -> 
         With a message for the user; nothing has been changed.
     """
     _check_object(obj)
+    _forget_other_take(obj)
     st = _state(obj)
     target_action = working_action(obj)
     source_action = st.raw_action if st.raw_action is not None else target_action

@@ -192,6 +192,25 @@ def test_toggle_raw_and_save_reload(blank, tmp_path):
     assert obj.mocap_clean.reports[0].bone == "Hips"
 
 
+def test_assigning_another_take_starts_afresh(blank):
+    obj = import_bvh("131_01.bvh")
+    bpy.ops.mocap_clean.clean()
+    first_raw = obj.mocap_clean.raw_action
+    other = import_bvh("05_20-mb.bvh")
+    take = other.animation_data.action
+    before = snapshots(other)
+    bpy.data.objects.remove(other)
+    bpy.context.view_layer.objects.active = obj
+    obj.select_set(True)
+    compat.assign_action(obj, take)  # same rig layout: Hips
+    obj.pose.bones["Hips"].location = (0, 0, 0)
+    bpy.ops.mocap_clean.clean()
+    st = obj.mocap_clean
+    assert st.raw_action is not first_raw and st.raw_action.name == take.name + ".raw"
+    assert same_snapshots(snapshots(obj, action=st.raw_action), before)
+    assert first_raw.use_fake_user  # the first take's raw copy is kept
+
+
 def test_undo_restores(blank):
     obj = import_bvh("131_01.bvh")
     before = snapshots(obj)
