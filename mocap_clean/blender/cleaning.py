@@ -244,6 +244,7 @@ def revert(obj) -> list[str]:
     """Put the raw keys of the cleaned bones back, bit for bit. Returns the bones restored."""
     if obj is None or obj.type != "ARMATURE":
         raise CleanError("select an armature that was cleaned")
+    _forget_other_take(obj)
     st = _state(obj)
     if st.raw_action is None:
         raise CleanError(f"{obj.name} has not been cleaned: nothing to revert")
@@ -272,6 +273,7 @@ def revert(obj) -> list[str]:
 
 def show_raw(obj, raw: bool) -> None:
     """Assign the raw copy (``raw=True``) or the cleaned action, for an A/B look."""
+    _forget_other_take(obj)
     st = _state(obj)
     if st.raw_action is None or st.clean_action is None:
         raise CleanError(f"{obj.name} has not been cleaned: there is no raw copy to show")
