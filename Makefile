@@ -5,12 +5,15 @@ PYTHON ?= python3.11
 VENV   := .venv
 VENV42 := .venv42
 VENVEXT := .venv-ext
+VENV45 := .venv45
+BPY45  ?= 4.5.15
 BPY42  ?= 4.2.23
 PY     := $(VENV)/bin/python
 PY42   := $(VENV42)/bin/python
+PY45   := $(VENV45)/bin/python
 export BLENDER_USER_RESOURCES ?= $(CURDIR)/.blender_user
 
-.PHONY: venv venv42 venv-ext test test-core lint demo bench extension clean
+.PHONY: venv venv42 venv45 venv-ext test test-core lint demo bench extension clean
 
 venv: $(VENV)/.done
 $(VENV)/.done: pyproject.toml
@@ -27,6 +30,15 @@ $(VENV42)/.done: pyproject.toml
 	$(PY42) -m pip install -q -e '.[test]'
 	touch $@
 
+# bpy 4.5: slotted actions with the 4.4/4.5 flavour of the API (fcurves.new without group)
+venv45: $(VENV45)/.done
+$(VENV45)/.done: pyproject.toml
+	$(PYTHON) -m venv $(VENV45)
+	$(PY45) -m pip install -q --upgrade pip
+	$(PY45) -m pip install -q 'numpy<2' 'bpy==$(BPY45)'
+	$(PY45) -m pip install -q -e '.[test]'
+	touch $@
+
 # bpy without PyWavelets: the installed extension must bring its own
 venv-ext: $(VENVEXT)/.done
 $(VENVEXT)/.done: pyproject.toml
@@ -38,10 +50,11 @@ $(VENVEXT)/.done: pyproject.toml
 lint: venv
 	$(VENV)/bin/ruff check .
 
-# The whole suite: lint, every test on bpy 5.0.1, then the Blender tests on bpy 4.2 LTS.
-test: lint venv venv42 venv-ext
+# The whole suite: lint, every test on bpy 5.0.1, then the Blender tests on 4.2 LTS and 4.5.
+test: lint venv venv42 venv45 venv-ext
 	$(PY) -m pytest -q
 	$(PY42) -m pytest -q tests/blender tests/cli tests/package
+	$(PY45) -m pytest -q tests/blender tests/cli tests/package
 
 test-core: venv
 	$(PY) -m pytest -q tests/core
@@ -59,4 +72,4 @@ extension: venv
 	$(PY) tools/build_extension.py
 
 clean:
-	rm -rf $(VENV) $(VENV42) $(VENVEXT) .blender_user build dist out .pytest_cache
+	rm -rf $(VENV) $(VENV42) $(VENV45) $(VENVEXT) .blender_user build dist out .pytest_cache
