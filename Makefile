@@ -22,30 +22,27 @@ $(VENV)/.done: pyproject.toml
 	$(PY) -m pip install -q -e '.[test,dev,blender]'
 	touch $@
 
+# A virtualenv with one bpy release (numpy<2, as Blender ships) and optionally the project.
+# $(1): folder, $(2): bpy version, $(3): extras to install the project with ("" = not at all)
+define bpy_venv
+$(1)/.done: pyproject.toml
+	$(PYTHON) -m venv $(1)
+	$(1)/bin/python -m pip install -q --upgrade pip
+	$(1)/bin/python -m pip install -q 'numpy<2' 'bpy==$(2)'
+	$(if $(3),$(1)/bin/python -m pip install -q -e '.[$(3)]')
+	touch $$@
+endef
+
 venv42: $(VENV42)/.done
-$(VENV42)/.done: pyproject.toml
-	$(PYTHON) -m venv $(VENV42)
-	$(PY42) -m pip install -q --upgrade pip
-	$(PY42) -m pip install -q 'numpy<2' 'bpy==$(BPY42)'
-	$(PY42) -m pip install -q -e '.[test]'
-	touch $@
+$(eval $(call bpy_venv,$(VENV42),$(BPY42),test))
 
 # bpy 4.5: slotted actions with the 4.4/4.5 flavour of the API (fcurves.new without group)
 venv45: $(VENV45)/.done
-$(VENV45)/.done: pyproject.toml
-	$(PYTHON) -m venv $(VENV45)
-	$(PY45) -m pip install -q --upgrade pip
-	$(PY45) -m pip install -q 'numpy<2' 'bpy==$(BPY45)'
-	$(PY45) -m pip install -q -e '.[test]'
-	touch $@
+$(eval $(call bpy_venv,$(VENV45),$(BPY45),test))
 
 # bpy without PyWavelets: the installed extension must bring its own
 venv-ext: $(VENVEXT)/.done
-$(VENVEXT)/.done: pyproject.toml
-	$(PYTHON) -m venv $(VENVEXT)
-	$(VENVEXT)/bin/python -m pip install -q --upgrade pip
-	$(VENVEXT)/bin/python -m pip install -q 'numpy<2' 'bpy==5.0.1'
-	touch $@
+$(eval $(call bpy_venv,$(VENVEXT),5.0.1,))
 
 lint: venv
 	$(VENV)/bin/ruff check .

@@ -81,3 +81,20 @@ def world_track(obj, bone: str, frames) -> np.ndarray:
 
 def key_frames(fc) -> np.ndarray:
     return fcurve_io.key_frames_values(fc)[0]
+
+
+def key_co(fc) -> np.ndarray:
+    """The curve's keys as a (K, 2) float32 array of (frame, value)."""
+    co = np.empty(2 * len(fc.keyframe_points), np.float32)
+    fc.keyframe_points.foreach_get("co", co)
+    return co.reshape(-1, 2)
+
+
+def set_keys(fc, co: np.ndarray) -> None:
+    """Replace the curve's keys by LINEAR keys at ``co`` (K, 2), in bulk."""
+    kp = fc.keyframe_points
+    kp.clear()
+    kp.add(len(co))
+    kp.foreach_set("co", np.ascontiguousarray(co, np.float32).ravel())
+    kp.foreach_set("interpolation", np.full(len(co), compat.LINEAR, np.int32))
+    fc.update()

@@ -6,7 +6,15 @@ import numpy as np
 import pytest
 
 from mocap_clean.blender import compat, rig
-from tests.blender.conftest import bpy, hip_curves, import_bvh, same_snapshots, snapshots
+from tests.blender.conftest import (
+    bpy,
+    hip_curves,
+    import_bvh,
+    key_co,
+    same_snapshots,
+    set_keys,
+    snapshots,
+)
 
 
 def _unchanged(obj, before):
@@ -49,13 +57,7 @@ def test_no_hip_location_curves(blank):
 def test_too_few_frames(blank):
     obj = import_bvh()
     for fc in hip_curves(obj):
-        kp = fc.keyframe_points
-        co = np.empty(2 * len(kp), np.float32)
-        kp.foreach_get("co", co)
-        kp.clear()
-        kp.add(5)
-        kp.foreach_set("co", co[:10])
-        fc.update()
+        set_keys(fc, key_co(fc)[:5])
     before = snapshots(obj)
     with pytest.raises(RuntimeError, match="5 frames; at least 16"):
         bpy.ops.mocap_clean.clean()
@@ -65,11 +67,9 @@ def test_too_few_frames(blank):
 def test_nan_keys(blank):
     obj = import_bvh()
     fc = hip_curves(obj)[1]
-    kp = fc.keyframe_points
-    co = np.empty(2 * len(kp), np.float32)
-    kp.foreach_get("co", co)
-    co[201] = np.nan
-    kp.foreach_set("co", co)
+    co = key_co(fc)
+    co[100, 1] = np.nan
+    fc.keyframe_points.foreach_set("co", co.ravel())
     before = snapshots(obj)
     with pytest.raises(RuntimeError, match="NaN or infinite"):
         bpy.ops.mocap_clean.clean()

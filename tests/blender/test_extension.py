@@ -18,8 +18,10 @@ from tests.blender.conftest import (
     ensure_registered,
     hip_curves,
     import_bvh,
+    key_co,
     key_frames,
     same_snapshots,
+    set_keys,
     snapshots,
     world_track,
 )
@@ -116,16 +118,7 @@ def test_key_reduced_bezier_and_missing_axis(blank):
     obj = import_bvh("131_01.bvh")
     fx, fy, fz = hip_curves(obj)
     # thin x to every third key, make y Bezier, drop z entirely
-    kp = fx.keyframe_points
-    n = len(kp)
-    co = np.empty(2 * n, np.float32)
-    kp.foreach_get("co", co)
-    keep = co.reshape(-1, 2)[::3].ravel()
-    kp.clear()
-    kp.add(len(keep) // 2)
-    kp.foreach_set("co", keep)
-    kp.foreach_set("interpolation", np.full(len(keep) // 2, compat.LINEAR, np.int32))
-    fx.update()
+    set_keys(fx, key_co(fx)[::3])
     bez = bpy.types.Keyframe.bl_rna.properties["interpolation"].enum_items["BEZIER"].value
     fy.keyframe_points.foreach_set("interpolation", np.full(len(fy.keyframe_points), bez, np.int32))
     fy.update()
