@@ -1,19 +1,32 @@
-# All targets build and reuse virtualenvs from nothing.
-#   .venv    bpy 5.0.1 (numpy<2 as bpy requires), PyWavelets, test and dev tools
-#   .venv42  bpy 4.2 LTS with numpy<2, for the Blender tests on the legacy action API
+# All targets build and reuse virtualenvs from nothing (pip's own cache is reused between them).
+#   .venv      bpy 5.0.1 (numpy<2 as bpy requires), PyWavelets, test and dev tools
+#   .venv42    bpy 4.2 LTS with numpy<2 (legacy action API)
+#   .venv45    bpy 4.5 LTS (slotted actions, the 4.4/4.5 flavour)
+#   .venv52    bpy 5.2 LTS on Python 3.13 (numpy 2)
+#   .venv53    bpy 5.3 on Python 3.13 (numpy 2)
+#   .venv-ext, .venv-ext53   bpy 5.0 / 5.3 WITHOUT PyWavelets: the installed zip must bring its own
+# and a Debian 13 chroot with Debian's Blender 4.3.2 binary (tools/debian_blender.sh, cached
+# outside the work tree) for the real-binary and UI tests.
 PYTHON ?= python3.11
+# Python 3.13 for Blender 5.1+: the first one that runs (pyenv's shim fails when 3.13 is not
+# the selected version, so its install folder is tried too)
+PYTHON313 ?= $(shell for p in python3.13 $$HOME/.pyenv/versions/3.13*/bin/python3.13 /usr/bin/python3.13; do $$p -c '' 2>/dev/null && { echo $$p; break; }; done)
 VENV   := .venv
 VENV42 := .venv42
-VENVEXT := .venv-ext
 VENV45 := .venv45
-BPY45  ?= 4.5.15
+VENV52 := .venv52
+VENV53 := .venv53
+VENVEXT := .venv-ext
+VENVEXT53 := .venv-ext53
 BPY42  ?= 4.2.23
+BPY45  ?= 4.5.15
+BPY52  ?= 5.2.4
+BPY53  ?= 5.3.1
 PY     := $(VENV)/bin/python
-PY42   := $(VENV42)/bin/python
-PY45   := $(VENV45)/bin/python
 export BLENDER_USER_RESOURCES ?= $(CURDIR)/.blender_user
 
-.PHONY: venv venv42 venv45 venv-ext test test-core lint demo bench extension clean
+.PHONY: venv venv42 venv45 venv52 venv53 venv-ext venv-ext53 venvs debian-blender test \
+	test-core test-real lint demo bench extension screenshots clean
 
 venv: $(VENV)/.done
 $(VENV)/.done: pyproject.toml
@@ -22,36 +35,57 @@ $(VENV)/.done: pyproject.toml
 	$(PY) -m pip install -q -e '.[test,dev,blender]'
 	touch $@
 
-# A virtualenv with one bpy release (numpy<2, as Blender ships) and optionally the project.
-# $(1): folder, $(2): bpy version, $(3): extras to install the project with ("" = not at all)
+# A virtualenv with one bpy release and optionally the project: the one recipe for them all.
+# $(1): folder, $(2): Python, $(3): bpy version, $(4): numpy requirement,
+# $(5): extras to install the project with ("" = not at all)
 define bpy_venv
 $(1)/.done: pyproject.toml
-	$(PYTHON) -m venv $(1)
+	@test -n "$(2)" || { echo "no working python3.13 found (set PYTHON313=...)"; exit 1; }
+	$(2) -m venv $(1)
 	$(1)/bin/python -m pip install -q --upgrade pip
-	$(1)/bin/python -m pip install -q 'numpy<2' 'bpy==$(2)'
-	$(if $(3),$(1)/bin/python -m pip install -q -e '.[$(3)]')
+	$(1)/bin/python -m pip install -q '$(4)' 'bpy==$(3)'
+	$(if $(5),$(1)/bin/python -m pip install -q -e '.[$(5)]')
 	touch $$@
 endef
 
 venv42: $(VENV42)/.done
-$(eval $(call bpy_venv,$(VENV42),$(BPY42),test))
-
-# bpy 4.5: slotted actions with the 4.4/4.5 flavour of the API (fcurves.new without group)
+$(eval $(call bpy_venv,$(VENV42),$(PYTHON),$(BPY42),numpy<2,test))
 venv45: $(VENV45)/.done
-$(eval $(call bpy_venv,$(VENV45),$(BPY45),test))
-
-# bpy without PyWavelets: the installed extension must bring its own
+$(eval $(call bpy_venv,$(VENV45),$(PYTHON),$(BPY45),numpy<2,test))
+venv52: $(VENV52)/.done
+$(eval $(call bpy_venv,$(VENV52),$(PYTHON313),$(BPY52),numpy>=2,test))
+venv53: $(VENV53)/.done
+$(eval $(call bpy_venv,$(VENV53),$(PYTHON313),$(BPY53),numpy>=2,test))
 venv-ext: $(VENVEXT)/.done
-$(eval $(call bpy_venv,$(VENVEXT),5.0.1,))
+$(eval $(call bpy_venv,$(VENVEXT),$(PYTHON),5.0.1,numpy<2,))
+venv-ext53: $(VENVEXT53)/.done
+$(eval $(call bpy_venv,$(VENVEXT53),$(PYTHON313),$(BPY53),numpy>=2,))
+venvs: venv venv42 venv45 venv52 venv53 venv-ext venv-ext53
+
+# Debian 13 with its own Blender 4.3.2 (Python 3.13, numpy 2.2) in a cached chroot
+debian-blender:
+	bash tools/debian_blender.sh build
 
 lint: venv
 	$(VENV)/bin/ruff check .
 
-# The whole suite: lint, every test on bpy 5.0.1, then the Blender tests on 4.2 LTS and 4.5.
-test: lint venv venv42 venv45 venv-ext
+# The whole suite: lint, every test on bpy 5.0.1 (the real-binary and UI tests included), then
+# the Blender, CLI and package tests on 4.2 LTS, 4.5 LTS, 5.2 LTS and 5.3.
+BLENDER_TESTS := tests/blender tests/cli tests/package
+test: lint venvs debian-blender
 	$(PY) -m pytest -q
-	$(PY42) -m pytest -q tests/blender tests/cli tests/package
-	$(PY45) -m pytest -q tests/blender tests/cli tests/package
+	$(VENV42)/bin/python -m pytest -q $(BLENDER_TESTS)
+	$(VENV45)/bin/python -m pytest -q $(BLENDER_TESTS)
+	$(VENV52)/bin/python -m pytest -q $(BLENDER_TESTS)
+	$(VENV53)/bin/python -m pytest -q $(BLENDER_TESTS)
+
+# Only the tests that drive the real Blender binary (install, batch command, UI under Xvfb)
+test-real: venv debian-blender
+	$(PY) -m pytest -q tests/real_blender
+
+# Refresh the README's screenshots from the UI test's run
+screenshots: venv debian-blender
+	MOCAP_CLEAN_SCREENSHOTS=tests/real_blender/screenshots $(PY) -m pytest -q tests/real_blender -k ui
 
 test-core: venv
 	$(PY) -m pytest -q tests/core
@@ -69,4 +103,5 @@ extension: venv
 	$(PY) tools/build_extension.py
 
 clean:
-	rm -rf $(VENV) $(VENV42) $(VENV45) $(VENVEXT) .blender_user build dist out .pytest_cache
+	rm -rf $(VENV) $(VENV42) $(VENV45) $(VENV52) $(VENV53) $(VENVEXT) $(VENVEXT53) .blender_user \
+		build dist out .pytest_cache

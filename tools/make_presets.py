@@ -25,7 +25,6 @@ def preset_text(preset: str, params: Params) -> str:
         "",
         "settings = bpy.context.scene.mocap_clean",
         "",
-        f"settings.preset = {preset!r}",
     ]
     for f in dataclasses.fields(Params):
         value = getattr(params, f.name)
@@ -33,8 +32,13 @@ def preset_text(preset: str, params: Params) -> str:
             lines.append(f"settings.estimate_noise = {value is None}")
             if value is not None:
                 lines.append(f"settings.noise_m = {value!r}")
+        elif f.name == "outlier_false_alarm":
+            # chosen in decades in the panel (an enum whose items are the values' text)
+            lines.append(f"settings.{f.name} = {f'{value:.0e}'!r}")
         else:
             lines.append(f"settings.{f.name} = {value!r}")
+    # the preset last: each value before it switches the panel's preset to Custom
+    lines.append(f"settings.preset = {preset!r}")
     return "\n".join(lines) + "\n"
 
 

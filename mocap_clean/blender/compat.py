@@ -92,3 +92,15 @@ def action_is_editable(action: bpy.types.Action) -> bool:
     if action.library is not None:
         return False
     return bool(getattr(action, "is_editable", True))
+
+
+#: Blender 5.0 moved the selection state of bones from ``Bone`` to ``PoseBone``.
+_POSE_BONE_SELECT = "select" in bpy.types.PoseBone.bl_rna.properties
+
+
+def select_bone(obj: bpy.types.Object, name: str, select: bool = True) -> None:
+    """Select (or deselect) a bone of an armature object, as clicking it would."""
+    if _POSE_BONE_SELECT:
+        obj.pose.bones[name].select = select
+    else:
+        obj.data.bones[name].select = select

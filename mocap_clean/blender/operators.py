@@ -12,7 +12,8 @@ import bpy
 from bl_operators.presets import AddPresetBase
 from bpy.props import BoolProperty
 
-from . import cleaning, compat, rig
+from . import cleaning, rig, view
+from .panels import CUSTOM_HINT, PARAMETERS
 from .properties import (
     PARAM_NAMES,
     bones_list,
@@ -51,13 +52,17 @@ class MOCAP_CLEAN_OT_clean(bpy.types.Operator):
     def draw(self, context):
         layout = self.layout
         layout.use_property_split = True
+        layout.use_property_decorate = False
         layout.prop(self, "preset")
         layout.prop(self, "unit")
         layout.prop(self, "bones")
-        col = layout.column()
-        col.enabled = self.preset == "CUSTOM"
-        for name in PARAM_NAMES:
-            col.prop(self, name)
+        if self.preset != "CUSTOM":
+            layout.label(text=CUSTOM_HINT, icon="INFO")
+        layout.prop(self, "method")
+        main, advanced = PARAMETERS[self.method]
+        for name in (*main, *advanced):
+            if not (name == "noise_m" and self.estimate_noise):
+                layout.prop(self, name)
 
     def execute(self, context):
         try:
@@ -93,6 +98,10 @@ class MOCAP_CLEAN_OT_clean(bpy.types.Operator):
             return {"CANCELLED"}
         for res in done:
             self.report({"INFO"}, f"{res.summary()} [{res.unit_note}; {res.timing_note}]")
+        # the result on screen: the cleaned hip curves shown and framed in the Graph Editor
+        active = context.active_object
+        shown = next((r for r in done if active is not None and r.name == active.name), done[0])
+        view.show_cleaned(context, bpy.data.objects[shown.name], [b.bone for b in shown.bones])
         return {"FINISHED"}
 
 
@@ -122,7 +131,7 @@ class MOCAP_CLEAN_OT_toggle_raw(bpy.types.Operator):
     """Show the raw take or the cleaned one (A/B comparison in the viewport)"""
 
     bl_idname = "mocap_clean.toggle_raw"
-    bl_label = "Toggle Raw / Clean"
+    bl_label = "Show Raw / Clean"
     bl_options = {"REGISTER", "UNDO"}
 
     def execute(self, context):
@@ -138,20 +147,6 @@ class MOCAP_CLEAN_OT_toggle_raw(bpy.types.Operator):
             {"INFO"}, "showing raw take" if obj.mocap_clean.showing_raw else "showing clean"
         )
         return {"FINISHED"}
-
-
-def _graph_editor(context):
-    """(window, area, region) of a Graph Editor: the current one, or one in the window."""
-    area = context.area
-    if area is not None and area.type == "GRAPH_EDITOR":
-        region = next(r for r in area.regions if r.type == "WINDOW")
-        return context.window, area, region
-    for win in context.window_manager.windows:
-        for area in win.screen.areas:
-            if area.type == "GRAPH_EDITOR":
-                region = next(r for r in area.regions if r.type == "WINDOW")
-                return win, area, region
-    return None
 
 
 class MOCAP_CLEAN_OT_ghost_raw(bpy.types.Operator):
@@ -170,40 +165,16 @@ class MOCAP_CLEAN_OT_ghost_raw(bpy.types.Operator):
         if not self.clear and (st is None or st.raw_action is None or st.clean_action is None):
             self.report({"ERROR"}, "clean an armature first: the ghost shows its raw take")
             return {"CANCELLED"}
-        editor = _graph_editor(context)
-        if editor is None:
-            self.report({"ERROR"}, "open a Graph Editor to see ghost curves")
-            return {"CANCELLED"}
-        win, area, region = editor
-        override = {"window": win, "screen": win.screen, "area": area, "region": region}
         if self.clear:
-            with context.temp_override(**override):
-                bpy.ops.graph.ghost_curves_clear()
-            return {"FINISHED"}
-        hips = [r.bone for r in st.reports]
-        current = compat.assigned_action(obj)
-        try:
-            compat.assign_action(obj, st.raw_action)
-            _select_only(compat.fcurve_container(obj, st.raw_action), hips)
-            context.view_layer.update()
-            with context.temp_override(**override):
-                result = bpy.ops.graph.ghost_curves_create()
-        finally:
-            compat.assign_action(obj, current)
-        if "FINISHED" not in result:
-            self.report({"ERROR"}, "the Graph Editor could not create ghost curves")
+            error = view.clear_ghosts(context)
+        else:
+            error = view.ghost_raw(context, obj, st.raw_action, [r.bone for r in st.reports])
+        if error:
+            self.report({"ERROR"}, error)
             return {"CANCELLED"}
-        self.report({"INFO"}, f"raw curves of {', '.join(hips)} ghosted")
+        if not self.clear:
+            self.report({"INFO"}, f"raw curves of {', '.join(r.bone for r in st.reports)} ghosted")
         return {"FINISHED"}
-
-
-def _select_only(container, bones) -> None:
-    """Select the hip location curves (ghosts are made of the selected visible curves)."""
-    paths = {rig.location_path(b) for b in bones}
-    for fc in container.fcurves:
-        fc.select = fc.data_path in paths
-        if fc.select:
-            fc.hide = False
 
 
 class MOCAP_CLEAN_MT_presets(bpy.types.Menu):
@@ -229,7 +200,8 @@ class MOCAP_CLEAN_OT_preset_add(AddPresetBase, bpy.types.Operator):
     preset_menu = "MOCAP_CLEAN_MT_presets"
     preset_subdir = PRESET_SUBDIR
     preset_defines = ["settings = bpy.context.scene.mocap_clean"]
-    preset_values = [f"settings.{n}" for n in ("preset", "unit", *PARAM_NAMES)]
+    # the preset last: the values before it would each switch it to Custom
+    preset_values = [f"settings.{n}" for n in ("unit", *PARAM_NAMES, "preset")]
 
 
 CLASSES = (

@@ -1,25 +1,140 @@
-"""Sidebar panels: the "Mocap Clean" tab of the Graph Editor and of the 3D Viewport."""
+"""Sidebar panels: the "Mocap Clean" tab of the Graph Editor and of the 3D Viewport.
+
+Each tab has the main panel (preset, unit, bones and the buttons), a Parameters sub-panel with
+the parameters people change, a collapsed Advanced sub-panel with the rest, and a Last Clean
+sub-panel with the report. Every text a panel draws comes from the tables below, so
+:func:`drawn_labels` can list them for the label-width check of the UI test.
+"""
 
 from __future__ import annotations
 
+import textwrap
+
 import bpy
 
-from .properties import PARAM_NAMES
+#: Parameters shown per method: (in the Parameters sub-panel, in the Advanced sub-panel).
+PARAMETERS = {
+    "robust": (
+        ("estimate_noise", "noise_m", "pop_min_offset_m", "swap_min_offset_m"),
+        (
+            "adapt_window_s",
+            "outlier_max_segment_s",
+            "outlier_false_alarm",
+            "bridge_max_s",
+            "holds_are_dropouts",
+        ),
+    ),
+    "wavelet_kalman": (
+        ("velocity_limit_m_s", "wavelet", "wavelet_levels", "kalman_noise_m", "weak_tracking"),
+        ("wavelet_mode", "threshold_scale", "kalman_jerk_variance", "use_wavelet_acceleration"),
+    ),
+}
+MAIN_PROPS = ("preset", "unit", "bones")
+CUSTOM_HINT = "Editing a value switches to Custom"
+PRESETS_MENU = "Presets"
+#: Average width of a character of the UI font, px at UI scale 1 (for wrapping long notes).
+_CHAR_PX = 6.5
 
-_ROBUST = (
-    "estimate_noise",
-    "noise_m",
-    "adapt_window_s",
-    "pop_min_offset_m",
-    "swap_min_offset_m",
-    "outlier_max_segment_s",
-    "outlier_false_alarm",
-    "bridge_max_s",
-    "holds_are_dropouts",
-)
+
+def _toggle_text(obj) -> str:
+    showing_raw = obj is not None and obj.type == "ARMATURE" and obj.mocap_clean.showing_raw
+    return "Show Clean" if showing_raw else "Show Raw"
 
 
-class _MocapCleanPanel:
+def _buttons(obj) -> list[list[tuple[str, str, str]]]:
+    """Rows of (operator, text, icon): a row of two is two half-width buttons."""
+    return [
+        [("mocap_clean.clean", "Clean Hip", "MOD_SMOOTH")],
+        [
+            ("mocap_clean.revert", "Revert", "LOOP_BACK"),
+            ("mocap_clean.toggle_raw", _toggle_text(obj), "HIDE_OFF"),
+        ],
+        [("mocap_clean.ghost_raw", "Ghost Raw Curves", "GHOST_ENABLED")],
+    ]
+
+
+def _wrap(text: str, width_px: float, scale: float) -> list[str]:
+    chars = max(16, int(width_px / (_CHAR_PX * scale)))
+    return textwrap.wrap(text, chars) or [""]
+
+
+def _region_width(context) -> tuple[float, float]:
+    scale = context.preferences.system.ui_scale or 1.0  # 0 in background mode
+    region = getattr(context, "region", None)
+    width = region.width if region is not None and region.width > 1 else 240 * scale
+    return width - 30 * scale, scale  # panel margins
+
+
+def _status_lines(context, obj) -> list[str]:
+    if obj is None or obj.type != "ARMATURE":
+        return ["Select an armature"]
+    st = obj.mocap_clean
+    if st.raw_action is None:
+        return []
+    width, scale = _region_width(context)
+    head = "Showing RAW: " if st.showing_raw else "Raw kept in: "
+    return _wrap(head + st.raw_action.name, width - 25 * scale, scale)
+
+
+def report_lines(context, obj) -> list[tuple[str, str]]:
+    """(text, icon) lines of the Last Clean report, wrapped to the region's width."""
+    if obj is None or obj.type != "ARMATURE" or not obj.mocap_clean.reports:
+        return []
+    st = obj.mocap_clean
+    width, scale = _region_width(context)
+    lines: list[tuple[str, str]] = []
+    for item in st.reports:
+        lines.append((item.bone, "BONE_DATA"))
+        ratio = item.jerk_before / item.jerk_after if item.jerk_after > 0 else 0.0
+        for text in (
+            "Noise: " + " / ".join(f"{v:.2f}" for v in item.noise_mm) + " mm",
+            f"Repaired: {item.frames_repaired} of {item.frames} frames",
+            f"Largest correction: {item.largest_correction_mm:.1f} mm",
+            f"Swaps/pops: {item.segments}; jerk /{ratio:.1f}",
+        ):
+            lines += [(t, "NONE") for t in _wrap(text, width, scale)]
+    for note in (st.unit_note, st.timing_note):
+        if note:
+            lines += [(t, "NONE") for t in _wrap(note, width, scale)]
+    return lines
+
+
+def _param_names(settings, advanced: bool) -> list[str]:
+    names = PARAMETERS[settings.method][1 if advanced else 0]
+    if not advanced:
+        names = ("method", *names)
+    return [n for n in names if not (n == "noise_m" and settings.estimate_noise)]
+
+
+def _slot(data, name: str) -> str:
+    prop = data.bl_rna.properties[name]
+    return "checkbox" if prop.type == "BOOLEAN" else "split_label"
+
+
+def drawn_labels(context, obj=None) -> list[tuple[str, str]]:
+    """Every text the Graph Editor tab draws now, with where it goes.
+
+    Slots: ``split_label`` (the label column of a property row), ``checkbox`` (a checkbox's
+    text, in the value column), ``button`` / ``half_button`` (a full or half-width button),
+    ``line`` (a label across the panel).
+    """
+    settings = context.scene.mocap_clean
+    obj = obj if obj is not None else context.active_object
+    out = [(PRESETS_MENU, "button")]
+    out += [(settings.bl_rna.properties[n].name, "split_label") for n in MAIN_PROPS]
+    for row in _buttons(obj):
+        slot = "button" if len(row) == 1 else "half_button"
+        out += [(text, slot) for _, text, _ in row]
+    out += [(t, "line") for t in _status_lines(context, obj)]
+    for advanced in (False, True):
+        for name in _param_names(settings, advanced):
+            out.append((settings.bl_rna.properties[name].name, _slot(settings, name)))
+    out.append((CUSTOM_HINT, "line"))
+    out += [(t, "line") for t, _ in report_lines(context, obj)]
+    return out
+
+
+class _Main:
     bl_region_type = "UI"
     bl_category = "Mocap Clean"
     bl_label = "Mocap Clean"
@@ -30,73 +145,98 @@ class _MocapCleanPanel:
         obj = context.active_object
 
         row = layout.row(align=True)
-        row.menu("MOCAP_CLEAN_MT_presets", text="Presets")
+        row.menu("MOCAP_CLEAN_MT_presets", text=PRESETS_MENU)
         row.operator("mocap_clean.preset_add", text="", icon="ADD")
         row.operator("mocap_clean.preset_add", text="", icon="REMOVE").remove_active = True
 
         col = layout.column()
         col.use_property_split = True
-        col.prop(settings, "preset")
-        col.prop(settings, "unit")
-        col.prop(settings, "bones", placeholder="auto: root and hips")
+        col.use_property_decorate = False
+        for name in MAIN_PROPS:
+            if name == "bones":
+                col.prop(settings, name, placeholder="auto: root and hips")
+            else:
+                col.prop(settings, name)
 
-        box = layout.box()
-        box.label(text="Parameters")
-        sub = box.column()
-        sub.use_property_split = True
-        sub.enabled = settings.preset == "CUSTOM"
-        sub.prop(settings, "method")
-        names = (
-            _ROBUST
-            if settings.method == "robust"
-            else [n for n in PARAM_NAMES if n not in _ROBUST and n != "method"]
-        )
-        for name in names:
-            if name == "noise_m" and settings.estimate_noise:
-                continue
-            sub.prop(settings, name)
-
-        layout.operator("mocap_clean.clean", icon="MOD_SMOOTH")
-        row = layout.row(align=True)
-        row.operator("mocap_clean.revert", icon="LOOP_BACK")
-        row.operator("mocap_clean.toggle_raw", icon="HIDE_OFF")
-        row = layout.row(align=True)
-        row.operator("mocap_clean.ghost_raw", icon="GHOST_ENABLED")
-        row.operator("mocap_clean.ghost_raw", text="", icon="GHOST_DISABLED").clear = True
-
-        if obj is None or obj.type != "ARMATURE":
-            layout.label(text="Select an armature", icon="INFO")
-            return
-        st = obj.mocap_clean
-        if st.raw_action is not None:
-            layout.label(
-                text=("Showing RAW: " if st.showing_raw else "Raw kept in: ") + st.raw_action.name,
-                icon="ACTION",
-            )
-        if not st.reports:
-            return
-        box = layout.box()
-        box.label(text="Last clean", icon="INFO")
-        for item in st.reports:
-            col = box.column(align=True)
-            col.label(text=item.bone, icon="BONE_DATA")
-            col.label(text="Noise: " + " / ".join(f"{v:.2f}" for v in item.noise_mm) + " mm")
-            col.label(text=f"Frames repaired: {item.frames_repaired} of {item.frames}")
-            col.label(text=f"Largest correction: {item.largest_correction_mm:.1f} mm")
-            ratio = item.jerk_before / item.jerk_after if item.jerk_after > 0 else 0.0
-            col.label(text=f"Jerk reduction: {ratio:.1f}x ({item.segments} swaps/pops)")
-        box.label(text=st.unit_note)
-        box.label(text=st.timing_note)
+        for i, buttons in enumerate(_buttons(obj)):
+            row = layout.row(align=True)
+            if i == 0:
+                row.scale_y = 1.4
+            for idname, text, icon in buttons:
+                row.operator(idname, text=text, icon=icon)
+            if buttons[0][0] == "mocap_clean.ghost_raw":
+                row.operator("mocap_clean.ghost_raw", text="", icon="GHOST_DISABLED").clear = True
+        status = _status_lines(context, obj)
+        icon = "ACTION" if obj is not None and obj.type == "ARMATURE" else "INFO"
+        col = layout.column(align=True)
+        for i, text in enumerate(status):
+            col.label(text=text, icon=icon if i == 0 else "BLANK1")
 
 
-class MOCAP_CLEAN_PT_graph(_MocapCleanPanel, bpy.types.Panel):
-    bl_idname = "MOCAP_CLEAN_PT_graph"
-    bl_space_type = "GRAPH_EDITOR"
+class _Parameters:
+    bl_region_type = "UI"
+    bl_category = "Mocap Clean"
+    bl_label = "Parameters"
+    advanced = False
+
+    def draw(self, context):
+        settings = context.scene.mocap_clean
+        layout = self.layout
+        if not self.advanced and settings.preset != "CUSTOM":
+            layout.label(text=CUSTOM_HINT, icon="INFO")
+        col = layout.column()
+        col.use_property_split = True
+        col.use_property_decorate = False
+        for name in _param_names(settings, self.advanced):
+            col.prop(settings, name)
 
 
-class MOCAP_CLEAN_PT_view3d(_MocapCleanPanel, bpy.types.Panel):
-    bl_idname = "MOCAP_CLEAN_PT_view3d"
-    bl_space_type = "VIEW_3D"
+class _Report:
+    bl_region_type = "UI"
+    bl_category = "Mocap Clean"
+    bl_label = "Last Clean"
+
+    @classmethod
+    def poll(cls, context):
+        obj = context.active_object
+        return obj is not None and obj.type == "ARMATURE" and len(obj.mocap_clean.reports) > 0
+
+    def draw(self, context):
+        col = self.layout.column(align=True)
+        for text, icon in report_lines(context, context.active_object):
+            col.label(text=text, icon=icon)
 
 
-CLASSES = (MOCAP_CLEAN_PT_graph, MOCAP_CLEAN_PT_view3d)
+def _panels(space: str, prefix: str) -> tuple[type, ...]:
+    main_id = f"MOCAP_CLEAN_PT_{prefix}"
+    main = type(main_id, (_Main, bpy.types.Panel), {"bl_idname": main_id, "bl_space_type": space})
+    params = type(
+        f"{main_id}_parameters",
+        (_Parameters, bpy.types.Panel),
+        {
+            "bl_idname": f"{main_id}_parameters",
+            "bl_space_type": space,
+            "bl_parent_id": main_id,
+        },
+    )
+    advanced = type(
+        f"{main_id}_advanced",
+        (_Parameters, bpy.types.Panel),
+        {
+            "bl_idname": f"{main_id}_advanced",
+            "bl_space_type": space,
+            "bl_parent_id": params.bl_idname,
+            "bl_label": "Advanced",
+            "bl_options": {"DEFAULT_CLOSED"},
+            "advanced": True,
+        },
+    )
+    report = type(
+        f"{main_id}_report",
+        (_Report, bpy.types.Panel),
+        {"bl_idname": f"{main_id}_report", "bl_space_type": space, "bl_parent_id": main_id},
+    )
+    return main, params, advanced, report
+
+
+CLASSES = (*_panels("GRAPH_EDITOR", "graph"), *_panels("VIEW_3D", "view3d"))

@@ -8,6 +8,7 @@ table so they cannot drift from the core's fields and defaults.
 from __future__ import annotations
 
 import dataclasses
+import math
 
 import bpy
 from bpy.props import (
@@ -49,6 +50,36 @@ METHOD_ITEMS = [
 
 _D = Params()
 
+#: The false-alarm rate is chosen in decades: a float field would show 1e-7 as "0.000000".
+FALSE_ALARM_ITEMS = [
+    (f"{10.0**-k:.0e}", f"1e-{k}", f"False-alarm probability {10.0**-k:g} per tested segment")
+    for k in range(2, 16)
+]
+
+
+def false_alarm_item(value: float) -> str:
+    """The decade item nearest to ``value`` (log scale)."""
+    return min(
+        (item[0] for item in FALSE_ALARM_ITEMS),
+        key=lambda ident: abs(math.log10(float(ident)) - math.log10(value)),
+    )
+
+
+# Blender's own presets switch to a custom state when a value is edited; so do these.
+# ``_applying`` is set while a preset (or the scene's settings) is being written, so those
+# writes do not count as edits.
+_applying = False
+
+
+def _param_edited(self, context) -> None:
+    if not _applying and self.preset != "CUSTOM":
+        self.preset = "CUSTOM"
+
+
+def _preset_chosen(self, context) -> None:
+    if self.preset != "CUSTOM":
+        write_params(self, preset_params(self.preset))
+
 
 def _float(name, desc, value, unit="NONE", lo=0.0, hi=1e6, soft_hi=None, step=1, precision=4):
     return FloatProperty(
@@ -61,25 +92,30 @@ def _float(name, desc, value, unit="NONE", lo=0.0, hi=1e6, soft_hi=None, step=1,
         soft_max=soft_hi if soft_hi is not None else hi,
         step=step,
         precision=precision,
+        update=_param_edited,
     )
 
 
 def param_properties() -> dict:
     """RNA properties for every core parameter, defaults from ``Params()``.
 
-    Lengths and speeds are stored in metres and m/s (Blender's unit display scales them by
-    the scene's Unit Scale, like every length in Blender).
+    Names are short so they fit the sidebar at its default width; the tooltip (description)
+    starts with the full name. Lengths and speeds are stored in metres and m/s (Blender's
+    unit display scales them by the scene's Unit Scale, like every length in Blender).
     """
     return {
-        "method": EnumProperty(name="Method", items=METHOD_ITEMS, default=_D.method),
+        "method": EnumProperty(
+            name="Method", items=METHOD_ITEMS, default=_D.method, update=_param_edited
+        ),
         "estimate_noise": BoolProperty(
             name="Estimate Noise",
             default=_D.noise_m is None,
             description="Estimate the measurement noise from the take itself",
+            update=_param_edited,
         ),
         "noise_m": _float(
             "Noise",
-            "Measurement noise (standard deviation per axis)",
+            "Measurement noise: standard deviation of each axis",
             0.0052,
             "LENGTH",
             1e-7,
@@ -89,9 +125,9 @@ def param_properties() -> dict:
             5,
         ),
         "adapt_window_s": _float(
-            "Adapt Window",
-            "Blocks over which the smoothing adapts to the "
-            "motion (0: one smoothing for the whole take)",
+            "Adapt",
+            "Adapt window: blocks over which the smoothing adapts to the motion "
+            "(0: one smoothing for the whole take)",
             _D.adapt_window_s,
             "TIME_ABSOLUTE",
             0.0,
@@ -101,8 +137,8 @@ def param_properties() -> dict:
             2,
         ),
         "pop_min_offset_m": _float(
-            "Min Pop Offset",
-            "Smallest one-frame pop that is repaired",
+            "Min Pop",
+            "Smallest pop offset: the smallest one-frame displacement repaired as a pop",
             _D.pop_min_offset_m,
             "LENGTH",
             0.0,
@@ -112,8 +148,8 @@ def param_properties() -> dict:
             4,
         ),
         "swap_min_offset_m": _float(
-            "Min Swap Offset",
-            "Smallest marker-swap (multi-frame) displacement that is repaired",
+            "Min Swap",
+            "Smallest swap offset: the smallest marker-swap (multi-frame) displacement repaired",
             _D.swap_min_offset_m,
             "LENGTH",
             0.0,
@@ -123,8 +159,8 @@ def param_properties() -> dict:
             4,
         ),
         "outlier_max_segment_s": _float(
-            "Max Swap Length",
-            "Longest displaced segment searched",
+            "Max Swap",
+            "Longest swap: the longest displaced segment searched for",
             _D.outlier_max_segment_s,
             "TIME_ABSOLUTE",
             0.0,
@@ -133,21 +169,18 @@ def param_properties() -> dict:
             10,
             2,
         ),
-        "outlier_false_alarm": _float(
-            "False Alarm Rate",
-            "Probability that noise alone is taken for a displaced segment",
-            _D.outlier_false_alarm,
-            "NONE",
-            1e-15,
-            0.01,
-            1e-3,
-            1,
-            9,
+        "outlier_false_alarm": EnumProperty(
+            name="False Alarm",
+            description="False-alarm rate: probability that noise alone is taken for a "
+            "displaced segment",
+            items=FALSE_ALARM_ITEMS,
+            default=false_alarm_item(_D.outlier_false_alarm),
+            update=_param_edited,
         ),
         "bridge_max_s": _float(
-            "Bridge Up To",
-            "Displaced segments up to this long are left out "
-            "and bridged; longer ones keep their frames with a fitted offset",
+            "Bridge",
+            "Bridge up to: displaced segments up to this long are left out and bridged; "
+            "longer ones keep their frames with a fitted offset",
             _D.bridge_max_s,
             "TIME_ABSOLUTE",
             0.0,
@@ -157,13 +190,15 @@ def param_properties() -> dict:
             3,
         ),
         "holds_are_dropouts": BoolProperty(
-            name="Holds Are Dropouts",
+            name="Holds Are Gaps",
             default=_D.holds_are_dropouts,
-            description="Frames exactly repeating the previous one are treated as missing",
+            description="Holds are dropouts: frames exactly repeating the previous one are "
+            "treated as missing",
+            update=_param_edited,
         ),
         "velocity_limit_m_s": _float(
-            "Velocity Limit",
-            "V1 of the paper's error-point rejection",
+            "Speed Limit",
+            "Velocity limit V1 of the paper's error-point rejection",
             _D.velocity_limit_m_s,
             "VELOCITY",
             1e-6,
@@ -173,19 +208,28 @@ def param_properties() -> dict:
             3,
         ),
         "wavelet": StringProperty(
-            name="Wavelet", default=_D.wavelet, description="PyWavelets discrete wavelet name"
+            name="Wavelet",
+            default=_D.wavelet,
+            description="PyWavelets discrete wavelet name",
+            update=_param_edited,
         ),
         "wavelet_levels": IntProperty(
-            name="Wavelet Levels", default=_D.wavelet_levels, min=1, max=12
+            name="Levels",
+            description="Wavelet decomposition levels",
+            default=_D.wavelet_levels,
+            min=1,
+            max=12,
+            update=_param_edited,
         ),
         "wavelet_mode": StringProperty(
-            name="Wavelet Mode",
+            name="Extension",
             default=_D.wavelet_mode,
-            description="PyWavelets signal extension mode",
+            description="Wavelet mode: PyWavelets signal extension mode",
+            update=_param_edited,
         ),
         "threshold_scale": _float(
-            "Threshold Scale",
-            "Multiplier of the universal threshold",
+            "Threshold",
+            "Threshold scale: multiplier of the universal threshold",
             _D.threshold_scale,
             "NONE",
             0.0,
@@ -195,8 +239,8 @@ def param_properties() -> dict:
             3,
         ),
         "kalman_jerk_variance": _float(
-            "Jerk Variance",
-            "Q of the Kalman filter, (m/s^3)^2",
+            "Jerk Q",
+            "Jerk variance Q of the Kalman filter, (m/s^3)^2",
             _D.kalman_jerk_variance,
             "NONE",
             1e-12,
@@ -206,8 +250,8 @@ def param_properties() -> dict:
             2,
         ),
         "kalman_noise_m": _float(
-            "Measurement Noise",
-            "R = this squared",
+            "Noise",
+            "Measurement noise of the Kalman filter (R is its square)",
             _D.kalman_noise_m,
             "LENGTH",
             1e-9,
@@ -217,18 +261,41 @@ def param_properties() -> dict:
             5,
         ),
         "weak_tracking": _float(
-            "Weak Tracking", "Gain factor beta", _D.weak_tracking, "NONE", 1e-6, 1.0, 1.0, 1, 3
+            "Beta",
+            "Weak-tracking gain factor beta",
+            _D.weak_tracking,
+            "NONE",
+            1e-6,
+            1.0,
+            1.0,
+            1,
+            3,
         ),
         "use_wavelet_acceleration": BoolProperty(
-            name="Wavelet Acceleration", default=_D.use_wavelet_acceleration
+            name="Wavelet Accel",
+            description="Wavelet acceleration: substitute the wavelet-denoised acceleration "
+            "into the filter's state",
+            default=_D.use_wavelet_acceleration,
+            update=_param_edited,
         ),
     }
 
 
 def common_properties() -> dict:
     return {
-        "preset": EnumProperty(name="Preset", items=PRESET_ITEMS, default="DEFAULT"),
-        "unit": EnumProperty(name="Take Unit", items=UNIT_ITEMS, default="AUTO"),
+        "preset": EnumProperty(
+            name="Preset",
+            items=PRESET_ITEMS,
+            default="DEFAULT",
+            description="Parameter set; editing a parameter switches to Custom",
+            update=_preset_chosen,
+        ),
+        "unit": EnumProperty(
+            name="Unit",
+            items=UNIT_ITEMS,
+            default="AUTO",
+            description="Take unit: the length unit the take's values are in",
+        ),
         "bones": StringProperty(
             name="Bones",
             default="",
@@ -240,36 +307,64 @@ def common_properties() -> dict:
 PARAM_NAMES = tuple(param_properties())
 
 
+def preset_params(preset: str) -> Params:
+    """Core ``Params`` of a bundled preset ('DEFAULT' or 'PAPER2016')."""
+    return Params.paper2016() if preset == "PAPER2016" else Params()
+
+
 def params_from(props) -> Params:
     """Core ``Params`` for a preset, or from the properties for 'CUSTOM'."""
-    if props.preset == "DEFAULT":
-        return Params()
-    if props.preset == "PAPER2016":
-        return Params.paper2016()
+    if props.preset != "CUSTOM":
+        return preset_params(props.preset)
     values = {}
     for f in dataclasses.fields(Params):
         if f.name == "noise_m":
             values["noise_m"] = None if props.estimate_noise else props.noise_m
+        elif f.name == "outlier_false_alarm":
+            values[f.name] = float(props.outlier_false_alarm)
         else:
-            values[f.name] = getattr(props, f.name)
+            values[f.name] = _from_float32(getattr(props, f.name))
+    if values["noise_m"] is not None:
+        values["noise_m"] = _from_float32(values["noise_m"])
     return Params(**values)
 
 
+def _from_float32(value):
+    """The decimal a user typed, from Blender's float32 storage (0.005 is kept as
+    0.0050000002): 7 significant digits are what float32 holds."""
+    if isinstance(value, float):
+        return float(f"{value:.7g}")
+    return value
+
+
 def write_params(props, params: Params) -> None:
-    """Show ``params`` in the properties (the redo panel then starts Custom from them)."""
-    for f in dataclasses.fields(Params):
-        value = getattr(params, f.name)
-        if f.name == "noise_m":
-            props.estimate_noise = value is None
-            if value is not None:
-                props.noise_m = value
-        else:
-            setattr(props, f.name, value)
+    """Show ``params`` in the properties, without switching the preset to Custom."""
+    global _applying
+    was, _applying = _applying, True
+    try:
+        for f in dataclasses.fields(Params):
+            value = getattr(params, f.name)
+            if f.name == "noise_m":
+                props.estimate_noise = value is None
+                if value is not None:
+                    props.noise_m = value
+            elif f.name == "outlier_false_alarm":
+                props.outlier_false_alarm = false_alarm_item(value)
+            else:
+                setattr(props, f.name, value)
+    finally:
+        _applying = was
 
 
 def copy_settings(src, dst) -> None:
-    for name in ("preset", "unit", "bones", *PARAM_NAMES):
-        setattr(dst, name, getattr(src, name))
+    """Copy every setting from ``src`` to ``dst`` (the preset too, not as an edit)."""
+    global _applying
+    was, _applying = _applying, True
+    try:
+        for name in ("unit", "bones", *PARAM_NAMES, "preset"):
+            setattr(dst, name, getattr(src, name))
+    finally:
+        _applying = was
 
 
 def bones_list(text: str) -> list[str]:

@@ -28,6 +28,7 @@ found["install"] = sorted(
 import pywt  # noqa: E402
 
 found["pywt_file"] = pywt.__file__
+found["pywt_binary"] = pywt._extensions._pywt.__file__
 bpy.ops.import_anim.bvh(filepath=take, update_scene_fps=True)
 obj = bpy.context.active_object
 found["clean"] = sorted(bpy.ops.mocap_clean.clean())

@@ -19,13 +19,24 @@ pytest.importorskip("bpy")
 
 import build_extension  # noqa: E402
 
-PLATFORM_WHEEL = {
-    "linux_x64": "manylinux_2_28_x86_64",
-    "macos_arm64": "macosx_11_0_arm64",
-    "macos_x64": "macosx_10_9_x86_64",
-    "windows_x64": "win_amd64",
+#: per platform zip: the PyWavelets wheel for Python 3.11 (Blender 4.2-5.0) and for 3.13 (5.1+)
+PLATFORM_WHEELS = {
+    "linux_x64": {
+        "cp311": "manylinux_2_28_x86_64",
+        "cp313": "manylinux_2_28_x86_64",
+    },
+    "macos_arm64": {"cp311": "macosx_11_0_arm64", "cp313": "macosx_11_0_arm64"},
+    "macos_x64": {"cp311": "macosx_10_9_x86_64", "cp313": "macosx_10_13_x86_64"},
+    "windows_x64": {"cp311": "win_amd64", "cp313": "win_amd64"},
 }
-NO_PYWT_PYTHON = ROOT / ".venv-ext" / "bin" / "python"
+#: bpy without PyWavelets on the running Python (3.11: Blender 4.2-5.0; 3.13: Blender 5.1+), so
+#: the zip's own wheel for that Python must load
+NO_PYWT_PYTHON = (
+    ROOT
+    / {(3, 11): ".venv-ext", (3, 13): ".venv-ext53"}.get(sys.version_info[:2], ".venv-ext-none")
+    / "bin"
+    / "python"
+)
 
 
 @pytest.fixture(scope="module")
@@ -36,21 +47,27 @@ def zips(tmp_path_factory):
 def test_one_valid_zip_per_platform_with_only_the_addon(zips):
     version = tomllib.loads((ROOT / "blender_manifest.toml").read_text())["version"]
     assert sorted(z.name for z in zips) == sorted(
-        f"mocap_clean-{version}-{p}.zip" for p in PLATFORM_WHEEL
+        f"mocap_clean-{version}-{p}.zip" for p in PLATFORM_WHEELS
     )
     for z in zips:
         platform = z.stem.rsplit("-", 1)[1]
         names = zipfile.ZipFile(z).namelist()
-        wheels = [n for n in names if n.endswith(".whl")]
-        assert len(wheels) == 1 and PLATFORM_WHEEL[platform] in wheels[0], (z, wheels)
-        assert "pywavelets-1.9.0-cp311" in wheels[0]
+        wheels = sorted(n for n in names if n.endswith(".whl"))
+        want = PLATFORM_WHEELS[platform]
+        assert len(wheels) == len(want), (z, wheels)
+        for wheel, (py, tag) in zip(wheels, sorted(want.items()), strict=True):
+            assert f"pywavelets-1.9.0-{py}-{py}-" in wheel and tag in wheel, (z, wheel)
+        # Blender refuses a zip on a Python its wheels do not cover: both must be declared
+        generated = tomllib.loads(zipfile.ZipFile(z).read("blender_manifest.toml").decode())
+        pythons = generated.get("build", {}).get("generated", {}).get("python_versions")
+        assert pythons is None or set(pythons) >= {"3.11", "3.13"}, pythons
         assert not [n for n in names if "numpy" in n.lower()]
         assert "__init__.py" in names and "blender_manifest.toml" in names
         for junk in ("tests/", "sample_bvh/", "bench/", ".ci/", "__pycache__", ".pyc", "tools/"):
             assert not [n for n in names if junk in n], (z, junk)
 
 
-@pytest.mark.skipif(not NO_PYWT_PYTHON.exists(), reason="make venv-ext builds it")
+@pytest.mark.skipif(not NO_PYWT_PYTHON.exists(), reason="make venv-ext / venv-ext53 build it")
 def test_install_where_pywavelets_is_absent(zips, tmp_path):
     linux = next(z for z in zips if z.name.endswith("linux_x64.zip"))
     env = {k: v for k, v in os.environ.items() if k != "PYTHONPATH"}
@@ -74,6 +91,9 @@ def test_install_where_pywavelets_is_absent(zips, tmp_path):
     assert found["pywt_before"] is False
     assert found["install"] == ["FINISHED"]
     assert "extensions" in found["pywt_file"] and ".local" in found["pywt_file"]
+    # the compiled part of the wheel for this very Python (cp311 or cp313) was loaded
+    tag = f"cpython-{sys.version_info.major}{sys.version_info.minor}"
+    assert tag in found["pywt_binary"], found["pywt_binary"]
     assert found["clean"] == ["FINISHED"] and found["raw_action"] == "131_01.raw"
     assert found["report_bone"] == "Hips"
     assert found["cli_code"] == 0 and (tmp_path / "out" / "131_01.bvh").is_file()

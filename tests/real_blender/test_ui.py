@@ -1,0 +1,143 @@
+"""The panel as a person sees it: a real Blender 4.3.2 window under Xvfb (1600x900), the zip
+installed, a noisy take imported, Clean / Ghost Raw / Toggle pressed in the Graph Editor's
+sidebar, and the X screen grabbed after each step.
+
+Set MOCAP_CLEAN_SCREENSHOTS=DIR (``make screenshots``) to keep the screenshots there.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import shutil
+
+import numpy as np
+import pytest
+
+from mocap_clean.bvh import read_bvh, write_bvh
+from tests.ui_layout import slot_px
+
+from .conftest import ROOT
+
+WIDTH, HEIGHT = 1600, 900
+CMU_M = 0.0254 / 0.45  # metres per unit of the CMU BVH conversion
+
+
+def noisy_take(path) -> None:
+    """131_01 with 5 mm noise and three 40-60 mm pops on the hip: what cleaning is for."""
+    bvh = read_bvh(str(ROOT / "sample_bvh" / "131_01.bvh"))
+    rng = np.random.default_rng(2016)
+    cols = bvh.position_columns(0)
+    hip = bvh.data[:, cols].copy()
+    hip += rng.normal(0.0, 0.005 / CMU_M, hip.shape)
+    for frame, mm in ((250, 60.0), (520, 45.0), (760, 50.0)):
+        hip[frame] += (mm / 1000 / CMU_M) * np.array([0.6, 0.64, -0.48])
+    write_bvh(bvh, {c: hip[:, i] for i, c in enumerate(cols)}, path)
+
+
+def _png_stats(path) -> tuple[int, float]:
+    """(distinct colours, mean brightness 0-255) of a PNG, by ImageMagick in the chroot's
+    absence: decoded here with matplotlib (a test dependency)."""
+    import matplotlib.image as mpimg
+
+    img = mpimg.imread(str(path))[..., :3]
+    flat = (img.reshape(-1, 3) * 255).astype(np.uint8)
+    colours = len(np.unique(flat.view([("r", "u1"), ("g", "u1"), ("b", "u1")])))
+    return colours, float(flat.mean())
+
+
+def _region_pixels(path, box) -> np.ndarray:
+    import matplotlib.image as mpimg
+
+    img = mpimg.imread(str(path))[..., :3]
+    x0, y0, x1, y1 = box
+    return img[y0:y1, x0:x1]
+
+
+@pytest.fixture(scope="module")
+def session(debian, installed):
+    work = f"{debian.work}/ui"
+    debian.host(work).mkdir(parents=True, exist_ok=True)
+    noisy_take(debian.host(work + "/noisy_131_01.bvh"))
+    script = debian.put(ROOT / "tests" / "real_blender" / "ui_session.py", work + "/ui_session.py")
+    # the splash screen covers the middle of the window: off in this home's preferences
+    pref = debian.run(
+        "blender", "-b", "--python-expr",
+        "import bpy; bpy.context.preferences.view.show_splash = False; "
+        "bpy.ops.wm.save_userpref()",
+    )  # fmt: skip
+    assert pref.returncode == 0, pref.stdout + pref.stderr
+    res = debian.run(
+        "xvfb-run", "-a", "-s", f"-screen 0 {WIDTH}x{HEIGHT}x24",
+        "blender", "-noaudio", "--python", script, "--", work + "/noisy_131_01.bvh", work,
+        timeout=600,
+    )  # fmt: skip
+    found_path = debian.host(work + "/found.json")
+    assert found_path.is_file(), res.stdout[-4000:] + res.stderr[-4000:]
+    found = json.loads(found_path.read_text())
+    keep = os.environ.get("MOCAP_CLEAN_SCREENSHOTS")
+    if keep:
+        dest = ROOT / keep
+        dest.mkdir(parents=True, exist_ok=True)
+        for name in found["steps"]:
+            shutil.copy2(debian.host(f"{work}/{name}.png"), dest / f"{name}.png")
+    return found, lambda name: debian.host(f"{work}/{name}.png"), res
+
+
+def test_ui_runs_without_errors(session):
+    found, _, res = session
+    assert found["errors"] == [], found["errors"]
+    assert found["steps"] == [
+        "01_panel",
+        "02_cleaned",
+        "03_ghost",
+        "05_ghost_zoom",
+        "06_zoom_no_ghost",
+        "04_showing_raw",
+    ]
+    assert found["clean"] == ["FINISHED"] and found["ghost"] == ["FINISHED"]
+    assert found["toggle"] == ["FINISHED"] and found["showing_raw"] is True
+    assert found["raw_action"] == "noisy_131_01.raw" and found["report_bones"] == ["Hips"]
+
+
+def test_ui_sidebar_shows_the_tab_and_labels_fit(session):
+    found, _, _ = session
+    assert found["tab"] == "Mocap Clean"
+    assert len(found["label_widths"]) > 30, "the panel drew few labels"
+    # at the default sidebar width, a text wider than its slot is cut off with an ellipsis
+    width, scale = found["sidebar_width"], found["ui_scale"]
+    too_wide = [
+        (text, slot, round(px))
+        for text, slot, px in found["label_widths"]
+        if px > slot_px(slot, width, scale)
+    ]
+    assert not too_wide, f"texts too wide for a {width} px sidebar: {too_wide}"
+
+
+def test_ui_cleaned_hip_curves_are_shown(session):
+    found, _, _ = session
+    hips = [f'pose.bones["Hips"].location[{i}]' for i in range(3)]
+    # an imported armature in Object mode: Only Show Selected hides bone curves; after Clean
+    # the hip curves are shown (and selected) so the result is on screen
+    assert set(hips) <= set(found["visible_after_clean"]), found["visible_after_clean"]
+    assert set(found["selected_after_clean"]) == set(hips), found["selected_after_clean"]
+
+
+def test_ui_screenshots_are_not_blank_and_the_ghost_is_drawn(session):
+    found, png, _ = session
+    for name in found["steps"]:
+        colours, brightness = _png_stats(png(name))
+        assert colours > 200 and 10 < brightness < 245, (name, colours, brightness)
+    assert found["has_ghost_curves"] is True and found["ghost_clear"] == ["FINISHED"]
+    assert found["has_ghost_after_clear"] is False
+    # the same zoomed view with and without the ghost: the ghost's pixels are neutral grey,
+    # unlike the cleaned X curve (red), so the two can be told apart
+    x, y, w, h = found["graph_region"]  # Blender's origin is the window's bottom left
+    box = (x, HEIGHT - (y + h), x + w, HEIGHT - y)
+    with_ghost = _region_pixels(png("05_ghost_zoom"), box)
+    without = _region_pixels(png("06_zoom_no_ghost"), box)
+    changed = np.any(np.abs(with_ghost - without) > 0.1, axis=-1)
+    assert changed.mean() > 0.003, changed.mean()
+    ghost = with_ghost[changed]
+    grey = (ghost.max(axis=-1) - ghost.min(axis=-1) < 0.12) & (ghost.mean(axis=-1) > 0.35)
+    assert grey.mean() > 0.5, grey.mean()

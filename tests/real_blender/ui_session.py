@@ -1,0 +1,215 @@
+"""Drive a real Blender window the way an animator would; run by tests/real_blender/test_ui.py.
+
+    xvfb-run -s '-screen 0 1600x900x24' blender -noaudio --python ui_session.py -- TAKE OUTDIR
+
+Imports TAKE, turns the largest area into a Graph Editor with its sidebar on the Mocap Clean
+tab, presses Clean, Ghost Raw and Toggle as buttons of that sidebar would (operator calls with
+the sidebar's context), and grabs the X screen after each step (``bpy.ops.screen.screenshot``
+is black under Xvfb). Writes OUTDIR/found.json with what it saw for the test to assert on.
+Every step runs from a timer so the window exists and is redrawn between steps.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import subprocess
+import sys
+import traceback
+
+import blf
+import bpy
+
+TAKE, OUT = sys.argv[sys.argv.index("--") + 1 :][:2]
+found: dict = {"steps": [], "errors": []}
+
+
+def shot(name: str) -> None:
+    path = os.path.join(OUT, name + ".png")
+    subprocess.run(
+        ["sh", "-c", f"xwd -root -display $DISPLAY | convert xwd:- '{path}'"], check=True
+    )
+    found["steps"].append(name)
+
+
+def graph_area():
+    win = bpy.context.window_manager.windows[0]
+    for area in win.screen.areas:
+        if area.type == "GRAPH_EDITOR":
+            return win, area
+    area = max(win.screen.areas, key=lambda a: a.width * a.height)
+    area.type = "GRAPH_EDITOR"
+    return win, area
+
+
+def region(area, kind):
+    return next(r for r in area.regions if r.type == kind)
+
+
+def sidebar_override():
+    win, area = graph_area()
+    return {"window": win, "screen": win.screen, "area": area, "region": region(area, "UI")}
+
+
+def curve_names(kind: str) -> list[str]:
+    """F-curves the Graph Editor lists as ``kind`` (visible_fcurves, selected_visible_...)."""
+    win, area = graph_area()
+    with bpy.context.temp_override(
+        window=win, screen=win.screen, area=area, region=region(area, "WINDOW")
+    ):
+        curves = getattr(bpy.context, kind, None) or []
+        return sorted(f"{fc.data_path}[{fc.array_index}]" for fc in curves)
+
+
+def label_widths() -> list:
+    """[text, slot, px] of every text the tab draws (both methods), in the UI font at the
+    current UI scale."""
+    from bl_ext.user_default.mocap_clean.blender import panels
+
+    scale = bpy.context.preferences.system.ui_scale
+    blf.size(0, 11 * scale)
+    settings = bpy.context.scene.mocap_clean
+    out = []
+    with bpy.context.temp_override(**sidebar_override()):
+        for method in ("wavelet_kalman", "robust"):
+            settings.method = method
+            for text, slot in panels.drawn_labels(bpy.context):
+                out.append([text, slot, blf.dimensions(0, text)[0]])
+    settings.preset = "DEFAULT"
+    return out
+
+
+def step_setup():
+    bpy.ops.import_anim.bvh(filepath=TAKE, update_scene_fps=True, update_scene_duration=True)
+    obj = bpy.context.active_object
+    found["object"] = obj.name
+    win, area = graph_area()
+    space = area.spaces.active
+    space.show_region_ui = True
+    return 1.0
+
+
+def step_tab():
+    win, area = graph_area()
+    ui = region(area, "UI")
+    try:
+        ui.active_panel_category = "Mocap Clean"
+    except (TypeError, AttributeError, ValueError) as exc:
+        found["errors"].append(f"set tab: {exc}")
+    return 1.0
+
+
+def step_panel():
+    win, area = graph_area()
+    ui = region(area, "UI")
+    found["tab"] = ui.active_panel_category
+    found["sidebar_width"] = ui.width
+    found["ui_scale"] = bpy.context.preferences.system.ui_scale
+    found["window"] = [win.x, win.y, win.width, win.height]
+    wr = region(area, "WINDOW")
+    found["graph_region"] = [wr.x, wr.y, wr.width, wr.height]
+    found["ui_region"] = [ui.x, ui.y, ui.width, ui.height]
+    found["visible_before"] = curve_names("visible_fcurves")
+    shot("01_panel")
+    with bpy.context.temp_override(**sidebar_override()):
+        found["clean"] = sorted(bpy.ops.mocap_clean.clean("INVOKE_DEFAULT"))
+    return 1.5
+
+
+def step_cleaned():
+    obj = bpy.context.active_object
+    st = obj.mocap_clean
+    found["label_widths"] = label_widths()  # with the report and the raw-copy line
+    found["raw_action"] = st.raw_action.name if st.raw_action else None
+    found["report_bones"] = [r.bone for r in st.reports]
+    found["visible_after_clean"] = curve_names("visible_fcurves")
+    found["selected_after_clean"] = curve_names("selected_visible_fcurves")
+    shot("02_cleaned")
+    with bpy.context.temp_override(**sidebar_override()):
+        found["ghost"] = sorted(bpy.ops.mocap_clean.ghost_raw())
+    return 1.5
+
+
+def zoom_on(frame_lo: float, frame_hi: float, axis: int) -> None:
+    """Frame one hip curve between two frames, as an animator zooming in on a pop would."""
+    obj = bpy.context.active_object
+    win, area = graph_area()
+    action = obj.animation_data.action
+    curves = [fc for fc in action_fcurves(obj, action) if fc.data_path.endswith(".location")]
+    for fc in curves:
+        for k in fc.keyframe_points:
+            k.select_control_point = fc.array_index == axis and frame_lo <= k.co[0] <= frame_hi
+    with bpy.context.temp_override(
+        window=win, screen=win.screen, area=area, region=region(area, "WINDOW")
+    ):
+        bpy.ops.graph.view_selected()
+    for fc in curves:
+        for k in fc.keyframe_points:
+            k.select_control_point = False
+
+
+def action_fcurves(obj, action):
+    from bl_ext.user_default.mocap_clean.blender import compat
+
+    return compat.fcurve_container(obj, action).fcurves
+
+
+def step_ghost():
+    win, area = graph_area()
+    found["has_ghost_curves"] = area.spaces.active.has_ghost_curves
+    shot("03_ghost")
+    zoom_on(200, 300, 0)  # the 60 mm pop at frame 250 (file frame 249)
+    return 1.0
+
+
+def step_zoomed():
+    shot("05_ghost_zoom")
+    with bpy.context.temp_override(**sidebar_override()):
+        found["ghost_clear"] = sorted(bpy.ops.mocap_clean.ghost_raw(clear=True))
+    win, area = graph_area()
+    found["has_ghost_after_clear"] = area.spaces.active.has_ghost_curves
+    area.tag_redraw()
+    return 1.0
+
+
+def step_zoomed_no_ghost():
+    shot("06_zoom_no_ghost")
+    with bpy.context.temp_override(**sidebar_override()):
+        found["toggle"] = sorted(bpy.ops.mocap_clean.toggle_raw())
+    return 1.5
+
+
+def step_raw():
+    found["showing_raw"] = bpy.context.active_object.mocap_clean.showing_raw
+    shot("04_showing_raw")
+    return None
+
+
+STEPS = [
+    step_setup,
+    step_tab,
+    step_panel,
+    step_cleaned,
+    step_ghost,
+    step_zoomed,
+    step_zoomed_no_ghost,
+    step_raw,
+]
+
+
+def run():
+    try:
+        step = STEPS.pop(0)
+        delay = step()
+    except Exception:
+        found["errors"].append(traceback.format_exc())
+        delay = None
+    if delay is not None and STEPS:
+        return delay
+    with open(os.path.join(OUT, "found.json"), "w") as fh:
+        json.dump(found, fh, indent=1)
+    bpy.ops.wm.quit_blender()
+    return None
+
+
+bpy.app.timers.register(run, first_interval=2.0)
