@@ -9,7 +9,10 @@ import numpy as np
 
 from .paper2016 import wavelet_kalman
 from .params import MIN_FRAMES, Params
-from .robust import robust_clean
+from .robust import MEASURABLE_NOISE_M, robust_clean
+
+#: A take whose largest correction exceeds this, mm, gets a warning: check it.
+WARN_CORRECTION_MM = 50.0
 
 
 @dataclass(frozen=True)
@@ -39,7 +42,13 @@ class CleanReport:
     segments : tuple of (start, stop, offset_mm)
         Displaced segments found (robust method): frames start..stop-1, offset in mm.
     warnings : tuple of str
-        Anything the caller should tell the user.
+        What the user should check: a correction over :data:`WARN_CORRECTION_MM`, a fill
+        longer than ``bridge_max_s``, frames the safety net kept raw.
+    frames_kept_raw : int
+        Frames the robust method kept at their raw value because the model wanted to move
+        them further than its safety bound (see ``notes``).
+    notes : tuple of str
+        How the take was treated (no measurable noise, holds kept, duplicated frames).
     """
 
     method: str
@@ -53,6 +62,8 @@ class CleanReport:
     rms_jerk_after: float
     segments: tuple[tuple[int, int, tuple[float, float, float]], ...] = ()
     warnings: tuple[str, ...] = ()
+    frames_kept_raw: int = 0
+    notes: tuple[str, ...] = ()
 
     @property
     def jerk_reduction(self) -> float:
@@ -76,6 +87,8 @@ class CleanReport:
             "jerk_reduction": self.jerk_reduction,
             "segments": [[a, b, list(o)] for a, b, o in self.segments],
             "warnings": list(self.warnings),
+            "frames_kept_raw": self.frames_kept_raw,
+            "notes": list(self.notes),
         }
 
 
@@ -151,15 +164,20 @@ def _run(arr: np.ndarray, fps: float, params: Params) -> tuple[dict, list[CleanR
         centre = np.array([arr[c, valid[c]].mean(axis=0) for c in range(c_)])
     y = arr - centre[:, None, :]
     warnings: list[list[str]] = [[] for _ in range(c_)]
+    notes: list[list[str]] = [[] for _ in range(c_)]
     seg_lists: list[list] = [[] for _ in range(c_)]
+    kept_raw = np.zeros(c_, int)
     if params.method == "robust":
         fit = robust_clean(y, valid, fps, params)
         pos, vel, acc, rep = fit.position, fit.velocity, fit.acceleration, fit.repaired
         noise_m = fit.noise_axis_m
+        kept_raw = fit.kept_raw.sum(axis=1)
         for c in range(c_):
             seg_lists[c] = [
                 (s.start, s.stop, tuple(1e3 * v for v in s.offset)) for s in fit.segments[c]
             ]
+            _robust_notes(fit, c, fps, params, warnings[c], notes[c])
+        _hold_missing_ends(pos, vel, acc, valid, int(params.bridge_max_s * fps))
     else:
         pos, vel, acc, rep, noise_m, lv = _paper(y, valid, fps, params)
         if lv < params.wavelet_levels:
@@ -170,8 +188,21 @@ def _run(arr: np.ndarray, fps: float, params: Params) -> tuple[dict, list[CleanR
     for c in range(c_):
         if not valid[c].all():
             warnings[c].append(f"{int((~valid[c]).sum())} missing frames (NaN rows) filled")
+            longest = _longest_run(~valid[c])
+            if longest > params.bridge_max_s * fps:
+                warnings[c].append(
+                    f"a gap of {longest} frames ({longest / fps:.2f} s) is longer than "
+                    f"bridge_max_s ({params.bridge_max_s:g} s): its fill is a guess"
+                )
     dist = np.sqrt(np.sum((pos - arr) ** 2, axis=-1))
     largest = np.where(valid, dist, 0.0).max(axis=1)
+    for c in range(c_):
+        if largest[c] * 1e3 > WARN_CORRECTION_MM:
+            frame = int(np.argmax(np.where(valid[c], dist[c], -1.0)))
+            warnings[c].append(
+                f"largest correction {largest[c] * 1e3:.1f} mm at frame {frame} "
+                f"(over {WARN_CORRECTION_MM:g} mm): check the take there"
+            )
     jb = _rms_jerk(arr, valid, fps)
     ja = _rms_jerk(pos, None, fps)
     reports = [
@@ -187,10 +218,57 @@ def _run(arr: np.ndarray, fps: float, params: Params) -> tuple[dict, list[CleanR
             rms_jerk_after=float(ja[c]),
             segments=tuple(seg_lists[c]),
             warnings=tuple(warnings[c]),
+            frames_kept_raw=int(kept_raw[c]),
+            notes=tuple(notes[c]),
         )
         for c in range(c_)
     ]
     return {"position": pos, "velocity": vel, "acceleration": acc, "repaired": rep}, reports
+
+
+def _longest_run(mask: np.ndarray) -> int:
+    """Length of the longest run of True in a 1-D bool array."""
+    if not mask.any():
+        return 0
+    edges = np.diff(np.concatenate([[0], mask.astype(np.int8), [0]]))
+    return int((np.flatnonzero(edges == -1) - np.flatnonzero(edges == 1)).max())
+
+
+def _robust_notes(fit, c: int, fps: float, params: Params, warnings: list, notes: list) -> None:
+    """What the robust cleaner decided about channel c, in words."""
+    if not fit.measurable[c]:
+        notes.append(
+            f"no measurable noise (below {MEASURABLE_NOISE_M * 1e3:g} mm: keyed, synthetic or "
+            "already cleaned): kept as it is, except repaired frames"
+        )
+    held = fit.holds_missing[c]
+    if held.any():
+        longest = _longest_run(held)
+        notes.append(f"{int(held.sum())} held frames treated as dropout fills")
+        if longest > params.bridge_max_s * fps:
+            warnings.append(
+                f"a hold of {longest} frames ({longest / fps:.2f} s) was treated as a dropout "
+                f"and filled, longer than bridge_max_s ({params.bridge_max_s:g} s)"
+            )
+    kept = int(fit.kept_raw[c].sum())
+    if kept:
+        warnings.append(
+            f"{kept} frames kept raw: the smoother would have moved them more than "
+            f"{fit.safety_bound_m[c] * 1e3:.0f} mm (the safety bound, max(8 x noise, 30 mm))"
+        )
+
+
+def _hold_missing_ends(pos, vel, acc, valid, reach: int) -> None:
+    """Missing frames at a take's start or end are extrapolated by the model for at most
+    ``reach`` frames (bridge_max_s); beyond that the position is held, at rest."""
+    for c in range(valid.shape[0]):
+        idx = np.flatnonzero(valid[c])
+        first, last = idx[0], idx[-1]
+        lo, hi = max(first - reach, 0), min(last + reach, valid.shape[1] - 1)
+        for sl, edge in ((slice(0, lo), lo), (slice(hi + 1, None), hi)):
+            pos[c, sl] = pos[c, edge]
+            vel[c, sl] = 0.0
+            acc[c, sl] = 0.0
 
 
 def _paper(y: np.ndarray, valid: np.ndarray, fps: float, params: Params):

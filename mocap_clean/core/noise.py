@@ -77,6 +77,23 @@ def clip_norm(z: np.ndarray, factor: float = 4.0) -> np.ndarray:
     return z * scale
 
 
+def high_band_noise(z: np.ndarray) -> np.ndarray:
+    """White-noise level from the top quarter of the spectrum of third differences, (C,) m.
+
+    There white noise is strongest (c(w) peaks at Nyquist) and human motion has next to no
+    power, so this tells measurement noise from motion even where the likelihood fit cannot
+    (at a few micrometres): a keyed, synthetic or already cleaned take shows the level of its
+    number formatting (6 decimals, float32: about 1 micrometre or less). ``z`` should have its
+    pops shrunk (:func:`clip_norm`).
+    """
+    m = z.shape[-2]
+    per = _periodogram(z - z.mean(axis=-2, keepdims=True), None).sum(axis=-1) / 3.0
+    w = 2.0 * np.pi * np.arange(1, m // 2 + 1) / m
+    c = (2.0 - 2.0 * np.cos(w)) ** ORDER
+    band = w >= 0.75 * np.pi
+    return np.sqrt(np.median(per[..., band] / c[band], axis=-1))
+
+
 def estimate_global(
     z: np.ndarray, noise_m: float | None
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:

@@ -40,17 +40,53 @@ def chi2_3dof_quantile(p: float) -> float:
     return 0.5 * (lo + hi)
 
 
-def held_frames(y: np.ndarray, valid: np.ndarray) -> np.ndarray:
-    """Frames that repeat the previous valid frame exactly on all axes, (C, N) bool.
-
-    Channels where most frames repeat are noise-free takes: their repeats are real poses and
-    are not flagged.
-    """
+def repeated_frames(y: np.ndarray, valid: np.ndarray) -> np.ndarray:
+    """Frames that repeat the previous frame exactly on all three axes, (C, N) bool."""
     same = np.zeros(valid.shape, bool)
     same[:, 1:] = valid[:, 1:] & valid[:, :-1] & np.all(y[:, 1:] == y[:, :-1], axis=-1)
-    mostly = same.sum(axis=1) > 0.5 * np.maximum(valid.sum(axis=1), 1)
-    same[mostly] = False
     return same
+
+
+def dropout_holds(
+    y: np.ndarray, valid: np.ndarray, sigma: np.ndarray, measurable: np.ndarray
+) -> np.ndarray:
+    """Repeated frames that are dropout fills, to be treated as missing, (C, N) bool.
+
+    A run of exactly repeated frames is a fill (the capture held the last value while the
+    marker was lost) only where the evidence says so: the take has measurable noise (in a
+    noise-free take, keyed, synthetic or already cleaned, repeats are real poses), the run is
+    inside the take (a hold at the start or the end is the performer waiting, or a take
+    trimmed there), and its end jumps back onto the motion: the next frame is further from
+    the held value than noise alone explains (3-D, false-alarm rate 1e-4).
+
+    Parameters
+    ----------
+    y : ndarray, shape (C, N, 3)
+        Positions, m.
+    valid : ndarray of bool, shape (C, N)
+    sigma : ndarray, shape (C,)
+        Noise standard deviation per axis, m.
+    measurable : ndarray of bool, shape (C,)
+        Channels whose noise is above the level of number formatting.
+    """
+    rep = repeated_frames(y, valid)
+    out = np.zeros_like(rep)
+    limit = np.sqrt(2.0 * chi2_3dof_quantile(1e-4)) * sigma  # |difference of two samples|
+    for c in range(y.shape[0]):
+        if not measurable[c] or not rep[c].any():
+            continue
+        idx = np.flatnonzero(valid[c])
+        first, last = idx[0], idx[-1]
+        r = np.concatenate([[False], rep[c], [False]])
+        starts = np.flatnonzero(r[1:-1] & ~r[:-2])  # first repeated frame of each run
+        stops = np.flatnonzero(r[1:-1] & ~r[2:]) + 1  # frame after the run
+        for a, b in zip(starts, stops, strict=True):
+            source = a - 1
+            if source <= first or b > last or not valid[c, b]:
+                continue  # a hold at the take's start or end is kept
+            if np.linalg.norm(y[c, b] - y[c, source]) > limit[c]:
+                out[c, a:b] = True
+    return out
 
 
 @dataclass(frozen=True)
@@ -136,132 +172,176 @@ def candidate_segments(
     return [pairs[i] for i in np.flatnonzero(keep)]
 
 
-def segment_gram(
-    spans: list[tuple[int, int]],
-    weights: np.ndarray,
-    lam: np.ndarray,
-    pad: int,
-    diagonal: bool = False,
-) -> np.ndarray:
-    """G[i, j] = e_i^T W (I - S) e_j for segment indicators e_i, from local smoother solves.
+@dataclass(frozen=True)
+class StepResponses:
+    """Residual responses (I - S) u_j of the smoother to unit steps u_j = 1[frames >= j].
 
-    The smoother's response to a segment's indicator dies out within a few smoothing lengths,
-    so each segment is solved on a window of ``pad`` frames either side, all windows in
-    batched solves; segments outside each other's windows do not interact.
+    Any segment's indicator is a difference of two steps, e_[a, b) = u_a - u_b, so its
+    residual response is h_a - h_b: one local solve per distinct edge frame serves every
+    candidate segment between those edges (instead of one solve per segment). The smoother
+    reproduces constants, so h_j dies out within a few smoothing lengths of j and is zero for
+    j = 0 and j = N; each is solved on a window of ``reach + pad`` frames either side of j and
+    taken as zero outside it.
+
+    Attributes
+    ----------
+    edges : ndarray of int, shape (E,)
+        Sorted edge frames j (0 <= j <= N).
+    start : ndarray of int, shape (E,)
+        First frame of each window.
+    h : ndarray, shape (E, L)
+        (I - S) u_j on the window's frames (dimensionless).
+    cum : ndarray, shape (E, L + 1)
+        Cumulative sums of w * h along each window (for sums over frame ranges).
+    """
+
+    edges: np.ndarray
+    start: np.ndarray
+    h: np.ndarray
+    cum: np.ndarray
+
+    def rows(self, frames: np.ndarray) -> np.ndarray:
+        """Row of each edge frame in ``frames`` (all must be edges)."""
+        return np.searchsorted(self.edges, frames)
+
+    def at(self, rows: np.ndarray, frames: np.ndarray) -> np.ndarray:
+        """h of ``rows`` at absolute ``frames`` (0 outside their windows)."""
+        length = self.h.shape[1]
+        rel = frames - self.start[rows]
+        inside = (rel >= 0) & (rel < length)
+        return np.where(inside, self.h[rows, np.clip(rel, 0, length - 1)], 0.0)
+
+    def weighted_sum(self, rows: np.ndarray, a: np.ndarray, b: np.ndarray) -> np.ndarray:
+        """sum over frames a..b-1 of w * h of ``rows`` (the part inside their windows)."""
+        length = self.h.shape[1]
+        lo = np.clip(a - self.start[rows], 0, length)
+        hi = np.clip(b - self.start[rows], 0, length)
+        return self.cum[rows, hi] - self.cum[rows, lo]
+
+
+def step_responses(
+    edges: np.ndarray, weights: np.ndarray, lam: np.ndarray, reach: int, pad: int
+) -> StepResponses:
+    """:class:`StepResponses` for the given edge frames.
 
     Parameters
     ----------
-    spans : list of (start, stop)
+    edges : array of int
+        Edge frames (any order, repeats allowed), 0 <= j <= N.
     weights : ndarray, shape (N,)
     lam : ndarray, shape (N - 1,)
         Smoothing of each interval (see :mod:`mocap_clean.core.smoother`).
+    reach : int
+        Frames either side of an edge where its response is needed (the longest segment).
     pad : int
-        Frames of context either side of a segment.
-    diagonal : bool
-        Return only the diagonal, each segment's information g, shape (K,).
-
-    Returns
-    -------
-    ndarray, shape (K, K) (symmetric) or (K,)
+        Further frames of context, so the window's own ends do not matter there.
     """
     n = len(weights)
-    k = len(spans)
-    if k == 0:
-        return np.empty(0 if diagonal else (0, 0))
-    seg = np.array(spans)
-    # batches of similar length keep the windows short
-    order = np.argsort(seg[:, 1] - seg[:, 0], kind="stable")
-    out = np.empty(k) if diagonal else np.empty((k, k))
-    for lo in range(0, k, _BATCH):
-        sl = order[lo : lo + _BATCH]
-        length = int(min(n, (seg[sl, 1] - seg[sl, 0]).max() + 2 * pad))
-        w0 = np.clip(seg[:, 0] - pad, 0, n - length)
-        frames = w0[sl, None] + np.arange(length)[None, :]
-        e = ((frames >= seg[sl, :1]) & (frames < seg[sl, 1:])).astype(float)
-        w = weights[frames]
-        # indicators are O(1): the one-step solve is accurate enough for a significance test
-        se = smooth(e[:, :, None], w, lam[frames[:, :-1]], precise=False)[:, :, 0, 0]
-        resid = w * (e - se)
-        if diagonal:
-            out[sl] = np.sum(resid * e, axis=1)
-            continue
-        cs = np.concatenate([np.zeros((len(e), 1)), np.cumsum(resid, axis=1)], axis=1)
-        rel_a = np.clip(seg[None, :, 0] - w0[sl, None], 0, length)  # all segments vs window
-        rel_b = np.clip(seg[None, :, 1] - w0[sl, None], 0, length)
-        rows = np.arange(len(e))[:, None]
-        out[sl] = cs[rows, rel_b] - cs[rows, rel_a]  # out[j, i]: segment i in window j
-    return out if diagonal else 0.5 * (out + out.T)
+    edges = np.unique(np.asarray(edges, dtype=np.int64))
+    length = int(min(n, 2 * (reach + pad) + 2))
+    start = np.clip(edges - reach - pad - 1, 0, n - length)
+    h = np.zeros((len(edges), length))
+    inner = np.flatnonzero((edges > 0) & (edges < n))  # u_0 = 1 and u_N = 0: h = 0 exactly
+    for lo in range(0, len(inner), _BATCH):
+        sl = inner[lo : lo + _BATCH]
+        frames = start[sl, None] + np.arange(length)[None, :]
+        u = (frames >= edges[sl, None]).astype(float)
+        # steps are O(1): the one-step solve is accurate enough for a significance test
+        su = smooth(u[:, :, None], weights[frames], lam[frames[:, :-1]], precise=False)
+        h[sl] = u - su[:, :, 0, 0]
+    w = weights[start[:, None] + np.arange(length)[None, :]]
+    cum = np.zeros((len(edges), length + 1))
+    np.cumsum(w * h, axis=1, out=cum[:, 1:])
+    return StepResponses(edges, start, h, cum)
 
 
-def test_segments(
-    candidates: list[tuple[int, int]],
+def segment_gram(spans: np.ndarray, resp: StepResponses) -> np.ndarray:
+    """G[i, j] = e_i^T W (I - S) e_j for segment indicators e_i, shape (K, K), symmetric.
+
+    ``resp`` must hold the responses of every span's two edges.
+    """
+    spans = np.asarray(spans, dtype=np.int64).reshape(-1, 2)
+    a, b = spans[:, 0], spans[:, 1]
+    ra, rb = resp.rows(a), resp.rows(b)
+    # out[i, j]: segment i's frames against segment j's response h_{a_j} - h_{b_j}
+    ai, bi = a[:, None], b[:, None]
+    out = resp.weighted_sum(ra[None, :], ai, bi) - resp.weighted_sum(rb[None, :], ai, bi)
+    return 0.5 * (out + out.T)
+
+
+def score_segments(
+    candidates: np.ndarray,
     weighted_resid: np.ndarray,
-    info: np.ndarray,
+    resp: StepResponses,
     r: float,
-    steps: np.ndarray | None = None,
+    steps: np.ndarray,
 ) -> list[tuple[int, int, np.ndarray, float]]:
-    """GLS offset and chi-square (3 dof) of every candidate segment.
+    """GLS offset and chi-square (3 dof) of every candidate segment that is step-shaped.
 
     Parameters
     ----------
-    candidates : list of (start, stop)
+    candidates : ndarray of int, shape (K, 2)
+        (start, stop) of each candidate.
     weighted_resid : ndarray, shape (N, 3)
         w * (observation - smooth fit), m.
-    info : ndarray, shape (K,)
-        g of each candidate (the diagonal of :func:`segment_gram`).
+    resp : StepResponses
+        Responses of every candidate's edges.
     r : float
         Noise variance per axis, m^2.
-    steps : ndarray, shape (N, 3), optional
-        Residual steps (:func:`residual_steps`). When given, a segment must jump out at its
-        start and back at its stop by at least half its offset each (take ends excepted), so a
-        noise step far from a real swap cannot borrow that swap's significance, and neither
-        edge may be a one-frame spike (out and straight back).
+    steps : ndarray, shape (N, 3)
+        Residual steps (:func:`residual_steps`).
 
     Returns
     -------
     list of (start, stop, offset (3,) m, chi2)
+
+    Notes
+    -----
+    A segment displaced by delta leaves the residual (h_a - h_b) delta: near a take's end,
+    or where the smoothing is light, the fit follows part of the offset and the residual
+    jumps by only a fraction of it, and with light smoothing the residual rings around the
+    edges. Each edge must jump (out at ``start``, back at ``stop``) by at least half of what
+    the offset predicts there, so a noise step far from a real swap cannot borrow that swap's
+    significance; and next to an edge, no step the offset does not explain may undo half of
+    it (a one-frame spike: out and straight back).
     """
+    if len(candidates) == 0:
+        return []
     n = len(weighted_resid)
+    cand = np.asarray(candidates, dtype=np.int64)
+    a, b = cand[:, 0], cand[:, 1]
+    ra, rb = resp.rows(a), resp.rows(b)
+    g = resp.weighted_sum(ra, a, b) - resp.weighted_sum(rb, a, b)
     cw = np.concatenate([np.zeros((1, 3)), np.cumsum(weighted_resid, axis=0)])
-    out = []
-    for (a, b), g in zip(candidates, info, strict=True):
-        if g <= 1e-9:
-            continue
-        total = cw[b] - cw[a]
-        delta = total / g
-        if steps is not None:
-            size = math.sqrt(float(np.dot(delta, delta)))
-            unit = delta / max(size, 1e-300)
-            if a > 0 and float(np.dot(steps[a], unit)) < 0.5 * size:
-                continue
-            if b < n and float(-np.dot(steps[b], unit)) < 0.5 * size:
-                continue
-            if not _step_shaped(steps, a, b, unit, size):
-                continue
-        out.append((a, b, delta, float(np.dot(total, total) / (g * r))))
-    return out
+    total = cw[b] - cw[a]
+    ok = g > 1e-9
+    delta = total / np.where(ok, g, 1.0)[:, None]
+    size = np.linalg.norm(delta, axis=1)
+    unit = delta / np.maximum(size, 1e-300)[:, None]
 
+    def u(k: np.ndarray) -> np.ndarray:  # the segment's residual response at frames k
+        return resp.at(ra, k) - resp.at(rb, k)
 
-def _step_shaped(steps, a, b, unit, size) -> bool:
-    """Neither edge of the segment belongs to a one-frame spike (out and straight back).
+    def along(k: np.ndarray) -> np.ndarray:  # residual step into frame k along the offset
+        ext = np.concatenate([steps, np.zeros((1, 3))])
+        return np.sum(ext[np.clip(k, 0, n)] * unit, axis=1)
 
-    The jump out at ``a`` must stay out (no jump back at a+1) and must not be the return of
-    a spike just before it; likewise the jump back at ``b``. Two spikes must not bound a
-    segment.
-    """
-    n = len(steps)
-    half = 0.5 * size
-    if a > 0:
-        if b - a >= 2 and float(-steps[a + 1] @ unit) >= half:
-            return False
-        if a >= 2 and float(-steps[a - 1] @ unit) >= half:
-            return False
-    if b < n:
-        if b - a >= 2 and float(steps[b - 1] @ unit) >= half:
-            return False
-        if b + 1 < n and float(steps[b + 1] @ unit) >= half:
-            return False
-    return True
+    def unexplained(k: np.ndarray) -> np.ndarray:  # the step at k less the offset's own
+        k = np.clip(k, 1, n - 1)
+        return along(k) - size * (u(k) - u(k - 1))
+
+    inner_a, inner_b = a > 0, b < n
+    half_out = 0.5 * size * (u(a) - u(np.maximum(a - 1, 0)))
+    half_back = 0.5 * size * (u(b - 1) - u(np.minimum(b, n - 1)))
+    ok &= ~inner_a | (along(a) >= half_out)
+    ok &= ~inner_b | (-along(b) >= half_back)
+    long_ = b - a >= 2
+    ok &= ~(inner_a & long_) | (-unexplained(a + 1) < half_out)  # the jump out stays out
+    ok &= ~(inner_a & (a >= 2)) | (-unexplained(a - 1) < half_out)  # not a spike's return
+    ok &= ~(inner_b & long_) | (unexplained(b - 1) < half_back)
+    ok &= ~(inner_b & (b + 1 < n)) | (unexplained(b + 1) < half_back)
+    chi2 = np.sum(total * total, axis=1) / (np.where(ok, g, 1.0) * r)
+    return [(int(a[i]), int(b[i]), delta[i], float(chi2[i])) for i in np.flatnonzero(ok)]
 
 
 def select_segments(
@@ -270,10 +350,19 @@ def select_segments(
     chi2_min: float,
     offset_min: tuple[float, float],
     separation: int,
+    n: int,
+    end_first: int = 0,
 ) -> list[Segment]:
     """Greedy choice, most significant first, of segments that do not cross accepted ones.
 
-    ``offset_min`` is (one frame, longer segment): the smallest offsets accepted, m.
+    ``offset_min`` is (one frame, longer segment): the smallest offsets accepted, m. ``n`` is
+    the number of frames.
+
+    Segments of up to ``end_first`` frames that run into a take's end go first: at an end
+    the fit bends toward a bad frame (a reference pose on frame 0, a cut mid-glitch), so its
+    neighbour looks displaced too, and taking the neighbour first would leave the bad frame
+    as the anchor of the motion. (Longer end segments compete on significance: next to a
+    swap, the frames after it would look displaced too.)
 
     Segments chosen in one round are at least ``separation`` frames apart: a large offset
     drags the smooth fit, which makes its neighbours look displaced until it is repaired. A
@@ -282,7 +371,11 @@ def select_segments(
     """
     new: list[Segment] = []
     deferred: list[tuple[int, int]] = []
-    for a, b, delta, chi2 in sorted(tested, key=lambda t: -t[3]):
+
+    def at_end(a: int, b: int) -> bool:
+        return (a == 0 or b == n) and b - a <= end_first
+
+    for a, b, delta, chi2 in sorted(tested, key=lambda t: (not at_end(t[0], t[1]), -t[3])):
         need = offset_min[0] if b - a == 1 else offset_min[1]
         if chi2 < chi2_min or math.sqrt(float(np.dot(delta, delta))) < need:
             continue

@@ -26,16 +26,34 @@ from .outliers import (
     Segment,
     candidate_segments,
     chi2_3dof_quantile,
-    held_frames,
+    dropout_holds,
+    repeated_frames,
     residual_steps,
+    score_segments,
     segment_gram,
     select_segments,
-    test_segments,
+    step_responses,
 )
 from .params import Params
 from .smoother import ORDER, smooth
 
 _MAX_ROUNDS = 12
+
+#: Noise below this (per axis, m, from the top of the spectrum: noise.high_band_noise) is at
+#: the level of number formatting: BVH files carry 6 decimals (1e-6 m in a metre take),
+#: Blender stores keys as float32 (1.4e-6 m of rounding noise at 50 m from the origin). A take
+#: that quiet (keyed, synthetic) is returned unchanged except for repairs. Real captures
+#: measure 0.02-1 mm here (CMU 94_01: 0.019 mm).
+MEASURABLE_NOISE_M = 2e-6
+
+#: The safety net: outside repaired frames, the result stays within max(this x the noise,
+#: SAFETY_MIN_M) of the raw take; frames the model wants to move further are kept raw.
+SAFETY_SIGMAS = 8.0
+SAFETY_MIN_M = 0.030
+_PIN_WEIGHT = 1e4  # weight that holds a kept-raw frame to its measurement
+#: A bad first or last frame (or frames, up to this long, s) is repaired before anything
+#: next to it: a reference pose on frame 0, a take cut in a glitch.
+_END_FRAMES_S = 0.02
 
 
 @dataclass
@@ -48,6 +66,10 @@ class RobustFit:
     repaired: np.ndarray  # (C, N) bool
     noise_axis_m: np.ndarray  # (C, 3) m
     segments: list[list[Segment]] = field(default_factory=list)
+    measurable: np.ndarray | None = None  # (C,) bool: noise above number formatting
+    holds_missing: np.ndarray | None = None  # (C, N) bool: holds treated as dropout fills
+    kept_raw: np.ndarray | None = None  # (C, N) bool: frames the safety net kept raw
+    safety_bound_m: np.ndarray | None = None  # (C,) m
 
 
 def _fill_linear(y: np.ndarray, w: np.ndarray) -> np.ndarray:
@@ -132,14 +154,25 @@ def robust_clean(y: np.ndarray, valid: np.ndarray, fps: float, params: Params) -
     c_, n, _ = y.shape
     dt = 1.0 / fps
     y = np.where(valid[..., None], y, 0.0)
-    held = held_frames(y, valid) if params.holds_are_dropouts else np.zeros_like(valid)
+    # the noise first, with exact repeats left out (a repeated value carries no new noise);
+    # it decides whether repeats can be dropout fills at all
+    est = ~repeated_frames(y, valid)
+    _, r0, r_axis0 = _smoothing(y, (valid & est).astype(float), None, params, fps, local=False)
+    sigma0 = np.sqrt(r_axis0.max(axis=1))
+    z = noise.clip_norm(noise.differences(_fill_linear(y, (valid & est).astype(float))))
+    measurable = noise.high_band_noise(z) > MEASURABLE_NOISE_M
+    if params.holds_are_dropouts:
+        held = dropout_holds(y, valid, sigma0, measurable)
+    else:
+        held = np.zeros_like(valid)
     base_w = (valid & ~held).astype(float)
     max_len = max(1, int(round(params.outlier_max_segment_s * fps)))
     bridge_len = params.bridge_max_s * fps
     chi2_min = chi2_3dof_quantile(params.outlier_false_alarm)
+    end_first = max(1, int(round(_END_FRAMES_S * fps)))
     segments: list[list[Segment]] = [[] for _ in range(c_)]
 
-    lam, r, r_axis = _smoothing(y, base_w, None, params, fps, local=False)
+    lam, r, r_axis = _smoothing(y, base_w * est, None, params, fps, local=False)
     yw, w = y, base_w
     local = False  # detect with one global smoothing first, then with the adapted one
     scale = np.maximum(np.abs(y).max(axis=(1, 2)), 1.0)
@@ -160,24 +193,31 @@ def robust_clean(y: np.ndarray, valid: np.ndarray, fps: float, params: Params) -
             pad = _pad_frames(lam[c])
             steps = residual_steps(resid, usable)
             wres = w[c][:, None] * resid
-            cands = candidate_segments(
-                steps, float(r[c]), 0.5 * params.pop_min_offset_m, max_len, wres
-            )
-            info = segment_gram(cands, w[c], lam[c], pad, diagonal=True)
-            tested = test_segments(cands, wres, info, float(r[c]), steps)
+            cands = np.array(
+                candidate_segments(
+                    steps, float(r[c]), 0.5 * params.pop_min_offset_m, max_len, wres
+                ),
+                dtype=np.int64,
+            ).reshape(-1, 2)
+            resp = step_responses(cands.ravel(), w[c], lam[c], max_len, pad)
+            tested = score_segments(cands, wres, resp, float(r[c]), steps)
             new = select_segments(
                 tested,
                 segments[c],
                 chi2_min,
                 (params.pop_min_offset_m, params.swap_min_offset_m),
                 pad,
+                n,
+                end_first,
             )
             # joint GLS update of the offsets this fit was made with: one Newton step is exact
             # (in the adapted phase; the global phase only places the segments)
             kept = [i for i, s in enumerate(segments[c]) if s.length > bridge_len]
             if kept and (local or params.adapt_window_s == 0):
-                spans = [(segments[c][i].start, segments[c][i].stop) for i in kept]
-                gram = segment_gram(spans, w[c], lam[c], pad)
+                spans = np.array([(segments[c][i].start, segments[c][i].stop) for i in kept])
+                gram = segment_gram(
+                    spans, step_responses(spans.ravel(), w[c], lam[c], max_len, pad)
+                )
                 wr = np.concatenate([np.zeros((1, 3)), np.cumsum(w[c][:, None] * resid, 0)])
                 rhs = np.array([wr[b] - wr[a] for a, b in spans])
                 step = np.linalg.lstsq(gram, rhs, rcond=1e-10)[0]
@@ -193,20 +233,47 @@ def robust_clean(y: np.ndarray, valid: np.ndarray, fps: float, params: Params) -
                 break
             local = True
         yw, w = _apply_segments(y, base_w, segments, bridge_len)
-        lam, r, r_axis = _smoothing(yw, w, fit, params, fps, local=local)
+        lam, r, r_axis = _smoothing(yw, w * est, fit, params, fps, local=local)
     # the result: with the last Newton step the offsets are the joint least-squares optimum
     # for the final smoothing; solved precisely
     yw, w = _apply_segments(y, base_w, segments, bridge_len)
-    states = smooth(yw, w, lam)
     repaired = w == 0
     for c, segs in enumerate(segments):
         for s in segs:
             repaired[c, s.start : s.stop] = True
+    sigma = np.sqrt(np.maximum(r_axis.max(axis=1), r_axis0.max(axis=1)))
+    bound = np.maximum(SAFETY_SIGMAS * sigma, SAFETY_MIN_M)
+    states, kept_raw = _solve_within_bound(y, yw, w, lam, repaired, bound)
+    position = states[:, :, 0, :].copy()
+    # no measurable noise: nothing to smooth; the take comes back as it was, repairs aside
+    for c in np.flatnonzero(~measurable):
+        keep = valid[c] & ~repaired[c]
+        position[c, keep] = y[c, keep]
     return RobustFit(
-        position=states[:, :, 0, :].copy(),
+        position=position,
         velocity=states[:, :, 1, :] / dt,
         acceleration=states[:, :, 2, :] / dt**2,
         repaired=repaired,
         noise_axis_m=np.sqrt(r_axis),
         segments=segments,
+        measurable=measurable,
+        holds_missing=held,
+        kept_raw=kept_raw,
+        safety_bound_m=bound,
     )
+
+
+def _solve_within_bound(y, yw, w, lam, repaired, bound, rounds: int = 4):
+    """The final precise solve, with the safety net: frames that are not repairs and that the
+    fit would move more than ``bound`` (C,) m from the raw take are held to it (a heavy
+    weight) and the take solved again; returns (states, kept_raw (C, N) bool)."""
+    kept = np.zeros(w.shape, bool)
+    states = smooth(yw, w, lam)
+    for _ in range(rounds):
+        dev = np.linalg.norm(states[:, :, 0, :] - y, axis=-1)
+        over = (dev > bound[:, None]) & ~repaired & ~kept
+        if not over.any():
+            break
+        kept |= over
+        states = smooth(yw, np.where(kept, _PIN_WEIGHT, w), lam)
+    return states, kept
