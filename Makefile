@@ -95,6 +95,7 @@ demo: venv
 
 bench: venv
 	$(PY) bench/quality.py
+	$(PY) bench/field.py
 	$(PY) bench/speed.py
 	$(PY) bench/blender_speed.py
 	$(PY) bench/batch_speed.py

@@ -3,8 +3,10 @@
     .venv/bin/python bench/speed.py
 
 Cases: 3 channels x 40,845 frames (the paper's take, 100 fps walk with 5.2 mm noise, marker
-swaps and pops) and 420 channels x 40,000 frames (a full body, for the per-channel paper
-filter). Each time is the median of several runs and is compared with
+swaps and pops), a real glitchy take (CMU 01_01 at 120 fps, continued by its time reverse to
+4,511 frames, with 150 injected 1-3-frame glitches of 3-8 mm; and the same 4x longer, for
+linearity) and 420 channels x 40,000 frames (a full body, for the per-channel paper filter).
+Each time is the median of several runs and is compared with
 - the memory floor: numpy copying the same float64 data once;
 - a plain per-sample Python loop of the paper's filter (steps 1, 2 and 4; timed on a slice
   and scaled linearly, it is linear in N).
@@ -26,7 +28,27 @@ sys.path.insert(0, str(ROOT / "bench"))
 from benchlib import publish, timed  # noqa: E402
 from synth import corrupt, walk  # noqa: E402
 
+from mocap_clean.bvh import read_bvh  # noqa: E402
 from mocap_clean.core import Params, clean_many, clean_positions  # noqa: E402
+from mocap_clean.units import UNIT_METRES  # noqa: E402
+
+
+def glitchy_take(frames: int = 4511, glitches: int = 150, seed: int = 11) -> np.ndarray:
+    """A real take with many small glitches: CMU 01_01's hip (m), continued by its time
+    reverse (continuous) to ``frames``, with 1-3-frame offsets of 3-8 mm injected."""
+    shared = ROOT.parent / "shared" / "mocap" / "bvh" / "01_01.bvh"
+    path = shared if shared.is_file() else ROOT / "sample_bvh" / "05_20-mb.bvh"
+    b = read_bvh(path)
+    hip = b.data[:, b.root_position_columns()] * UNIT_METRES["CMU"]
+    y = hip
+    while len(y) < frames:
+        y = np.concatenate([y, y[::-1][1:]])
+    y = y[:frames].copy()
+    rng = np.random.default_rng(seed)
+    for k in rng.choice(np.arange(10, frames - 10), glitches, replace=False):
+        d = rng.normal(size=3)
+        y[k : k + int(rng.integers(1, 4))] += rng.uniform(0.003, 0.008) * d / np.linalg.norm(d)
+    return y
 
 
 def python_loop_paper(x, fps, p):
@@ -71,6 +93,19 @@ def main():
     rows.append(("paper2016", "3 x 40,845", t_paper, floor, t_loop))
     rows.append(("default", "3 x 40,845", t_default, floor, t_loop))
 
+    # a real take with many small glitches, and the same four times as long
+    g = glitchy_take()
+    g4 = np.concatenate([g, g[::-1][1:], g[1:], g[::-1][1:]])
+    t_gp = timed(lambda: clean_positions(g, 120, Params.paper2016()), 7)
+    t_gd = timed(lambda: clean_positions(g, 120), 5)
+    t_g4 = timed(lambda: clean_positions(g4, 120), 3)
+    segs = len(clean_positions(g, 120).report.segments)
+    glitchy = [
+        ("paper2016", f"3 x {len(g):,}", t_gp),
+        ("default", f"3 x {len(g):,}", t_gd),
+        ("default", f"3 x {len(g4):,}", t_g4),
+    ]
+
     # full body: 140 three-axis channels (420 curves) x 40,000 frames, paper filter per curve
     body = np.stack([y[:40000] + 0.1 * k for k in range(140)])
     floor_b = timed(lambda: body.copy(), 5)
@@ -96,6 +131,17 @@ def main():
         f"default / paper2016 on 3 x 40,845: {t_default / t_paper:.1f}x "
         "(the default estimates its noise, finds and repairs swaps, and smooths without lag)."
     )
+    lines += [
+        "",
+        f"Real glitchy take (CMU 01_01, 120 fps, 150 injected glitches; {segs} segments repaired):",
+        "",
+        "| method | channels x frames | time | / paper2016 on the same take |",
+        "|---|---|---|---|",
+    ]
+    for name, size, t in glitchy:
+        lines.append(f"| {name} | {size} | {t * 1e3:.1f} ms | {t / t_gp:.1f}x |")
+    lines.append("")
+    lines.append(f"4x the take: {t_g4 / t_gd:.2f}x the time (linear in length: 4x).")
     publish(lines, "speed.md")
 
 

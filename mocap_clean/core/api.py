@@ -7,6 +7,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from .duplicates import quintic_fill, repeat_pattern
 from .paper2016 import wavelet_kalman
 from .params import MIN_FRAMES, Params
 from .robust import MEASURABLE_NOISE_M, robust_clean
@@ -168,15 +169,9 @@ def _run(arr: np.ndarray, fps: float, params: Params) -> tuple[dict, list[CleanR
     seg_lists: list[list] = [[] for _ in range(c_)]
     kept_raw = np.zeros(c_, int)
     if params.method == "robust":
-        fit = robust_clean(y, valid, fps, params)
-        pos, vel, acc, rep = fit.position, fit.velocity, fit.acceleration, fit.repaired
-        noise_m = fit.noise_axis_m
-        kept_raw = fit.kept_raw.sum(axis=1)
-        for c in range(c_):
-            seg_lists[c] = [
-                (s.start, s.stop, tuple(1e3 * v for v in s.offset)) for s in fit.segments[c]
-            ]
-            _robust_notes(fit, c, fps, params, warnings[c], notes[c])
+        pos, vel, acc, rep, noise_m, kept_raw = _robust(
+            y, valid, fps, params, warnings, notes, seg_lists
+        )
         _hold_missing_ends(pos, vel, acc, valid, int(params.bridge_max_s * fps))
     else:
         pos, vel, acc, rep, noise_m, lv = _paper(y, valid, fps, params)
@@ -224,6 +219,53 @@ def _run(arr: np.ndarray, fps: float, params: Params) -> tuple[dict, list[CleanR
         for c in range(c_)
     ]
     return {"position": pos, "velocity": vel, "acceleration": acc, "repaired": rep}, reports
+
+
+def _robust(y, valid, fps, params, warnings, notes, seg_lists):
+    """The robust cleaner on every channel: the channels in one vectorised call, except those
+    whose frames repeat in a regular pattern, each cleaned at its true rate and filled in."""
+    c_, n, _ = y.shape
+    pos, vel, acc = np.empty_like(y), np.empty_like(y), np.empty_like(y)
+    rep = np.zeros((c_, n), bool)
+    noise_m = np.empty((c_, 3))
+    kept_raw = np.zeros(c_, int)
+    patterns = [repeat_pattern(y[c], valid[c]) for c in range(c_)]
+    plain = [c for c in range(c_) if patterns[c] is None]
+    groups = [(plain, None)] if plain else []
+    groups += [([c], patterns[c]) for c in range(c_) if patterns[c] is not None]
+    for chans, pattern in groups:
+        if pattern is None:
+            fit = robust_clean(y[chans], valid[chans], fps, params)
+            f = fps
+        else:
+            f = fps / pattern.k
+            sub = y[chans][:, pattern.source]
+            fit = robust_clean(sub, np.ones(sub.shape[:2], bool), f, params)
+        for i, c in enumerate(chans):
+            segs = [(s.start, s.stop, tuple(1e3 * v for v in s.offset)) for s in fit.segments[i]]
+            _robust_notes(fit, i, f, params, warnings[c], notes[c])
+            noise_m[c] = fit.noise_axis_m[i]
+            if pattern is None:
+                pos[c], vel[c], acc[c] = fit.position[i], fit.velocity[i], fit.acceleration[i]
+                rep[c] = fit.repaired[i]
+                kept_raw[c] = int(fit.kept_raw[i].sum())
+                seg_lists[c] = segs
+                continue
+            pos[c], vel[c], acc[c] = quintic_fill(
+                pattern, n, fps, fit.position[i], fit.velocity[i], fit.acceleration[i]
+            )
+            # frames follow their sample: a repaired sample's frames are repaired
+            sample = np.clip(np.searchsorted(pattern.grid, np.arange(n), side="right") - 1, 0, None)
+            rep[c] = fit.repaired[i][sample]
+            kept_raw[c] = int(fit.kept_raw[i][sample].sum())
+            frame_of = np.append(np.maximum(pattern.grid, 0), n)
+            seg_lists[c] = [(int(frame_of[a]), int(frame_of[b]), o) for a, b, o in segs]
+            notes[c].insert(
+                0,
+                f"every sample is held for {pattern.k} frames (a {f:.4g} fps take re-timed to "
+                f"{fps:.4g} fps): cleaned at {f:.4g} fps, the frames in between filled smoothly",
+            )
+    return pos, vel, acc, rep, noise_m, kept_raw
 
 
 def _longest_run(mask: np.ndarray) -> int:

@@ -232,7 +232,8 @@ def step_responses(
     lam : ndarray, shape (N - 1,)
         Smoothing of each interval (see :mod:`mocap_clean.core.smoother`).
     reach : int
-        Frames either side of an edge where its response is needed (the longest segment).
+        Frames either side of an edge where its response is needed: where it has not died
+        out (a few smoothing lengths; beyond, it is taken as zero).
     pad : int
         Further frames of context, so the window's own ends do not matter there.
     """
@@ -275,6 +276,7 @@ def score_segments(
     resp: StepResponses,
     r: float,
     steps: np.ndarray,
+    hits: np.ndarray | None = None,
 ) -> list[tuple[int, int, np.ndarray, float]]:
     """GLS offset and chi-square (3 dof) of every candidate segment that is step-shaped.
 
@@ -290,6 +292,10 @@ def score_segments(
         Noise variance per axis, m^2.
     steps : ndarray, shape (N, 3)
         Residual steps (:func:`residual_steps`).
+    hits : ndarray of int, optional
+        Sorted frames of the large residual steps (the candidates' edges); none of them may
+        lie inside a segment with a step there that its offset does not explain (two swaps
+        are not one segment from the first's start to the second's).
 
     Returns
     -------
@@ -340,8 +346,35 @@ def score_segments(
     ok &= ~(inner_a & (a >= 2)) | (-unexplained(a - 1) < half_out)  # not a spike's return
     ok &= ~(inner_b & long_) | (unexplained(b - 1) < half_back)
     ok &= ~(inner_b & (b + 1 < n)) | (unexplained(b + 1) < half_back)
+    if hits is not None and len(hits):
+        ok &= ~_step_inside(hits, a, b, n, ok, resp, ra, rb, steps, unit, size, half_out, half_back)
     chi2 = np.sum(total * total, axis=1) / (np.where(ok, g, 1.0) * r)
     return [(int(a[i]), int(b[i]), delta[i], float(chi2[i])) for i in np.flatnonzero(ok)]
+
+
+def _step_inside(hits, a, b, n, ok, resp, ra, rb, steps, unit, size, half_out, half_back):
+    """Candidates with a large step inside them (a < k < b) that their offset does not
+    explain by half of its edge jump, (K,) bool."""
+    lo = np.searchsorted(hits, a + 1)
+    hi = np.searchsorted(hits, b - 1, side="right")
+    count = np.where(ok, np.maximum(hi - lo, 0), 0)
+    bad = np.zeros(len(a), bool)
+    if not count.any():
+        return bad
+    cand = np.repeat(np.arange(len(a)), count)
+    offs = np.arange(count.sum()) - np.repeat(np.cumsum(count) - count, count)
+    k = hits[lo[cand] + offs]
+    expect = size[cand] * (
+        resp.at(ra[cand], k)
+        - resp.at(rb[cand], k)
+        - resp.at(ra[cand], k - 1)
+        + resp.at(rb[cand], k - 1)
+    )
+    extra = np.abs(np.sum(steps[k] * unit[cand], axis=1) - expect)
+    edge = np.where(a[cand] > 0, half_out[cand], half_back[cand])
+    edge = np.where(b[cand] < n, np.minimum(edge, half_back[cand]), edge)
+    np.logical_or.at(bad, cand, extra >= edge)
+    return bad
 
 
 def select_segments(
@@ -367,10 +400,10 @@ def select_segments(
     Segments chosen in one round are at least ``separation`` frames apart: a large offset
     drags the smooth fit, which makes its neighbours look displaced until it is repaired. A
     segment held back for that reason also holds back the weaker candidates near it (they
-    are mostly its drag), until the next round.
+    are mostly its drag), and they theirs, until the next round.
     """
     new: list[Segment] = []
-    deferred: list[tuple[int, int]] = []
+    deferred: list[tuple[int, int, int]] = []  # (start, stop, how near it holds others back)
 
     def at_end(a: int, b: int) -> bool:
         return (a == 0 or b == n) and b - a <= end_first
@@ -384,9 +417,10 @@ def select_segments(
         if any(_crosses(a, b, s) or (a == s.start and b == s.stop) for s in accepted):
             continue
         if any(a < s.stop + separation and s.start < b + separation for s in new):
-            deferred.append((a, b))
+            deferred.append((a, b, separation))
             continue
-        if any(a < e + separation and s < b + separation for s, e in deferred):
+        if any(a < e + m and s < b + m for s, e, m in deferred):
+            deferred.append((a, b, 1))  # and the weaker ones touching it wait with it
             continue
         new.append(Segment(a, b, tuple(float(v) for v in delta), chi2))
     return new

@@ -131,6 +131,27 @@ def _smoothing(
     return lam, r, r_axis
 
 
+def _retest(segments, chi2_kept, resid, r, chi2_min, need) -> list[Segment]:
+    """The accepted segments that are still significant and large enough.
+
+    Kept segments (``chi2_kept``: index -> chi-square from the joint offset covariance) are
+    judged on their jointly fitted offsets; bridged ones on their deleted residual (their
+    frames are left out of the fit), whose variance is at most R (1 + 1/L) per axis.
+    """
+    out = []
+    for i, s in enumerate(segments):
+        if i in chi2_kept:
+            off = np.asarray(s.offset)
+            chi2 = chi2_kept[i]
+        else:
+            off = resid[s.start : s.stop].mean(axis=0)
+            chi2 = float(off @ off) / (r * (1.0 + 1.0 / s.length))
+        small = math.sqrt(float(off @ off)) < (need[0] if s.length == 1 else need[1])
+        if chi2 >= chi2_min and not small:
+            out.append(s)
+    return out
+
+
 def _pad_frames(lam: np.ndarray) -> int:
     """Context for local solves: several smoothing lengths (lam^(1/2p) frames) either side."""
     length = float(np.max(lam)) ** (1.0 / (2 * ORDER))
@@ -171,6 +192,8 @@ def robust_clean(y: np.ndarray, valid: np.ndarray, fps: float, params: Params) -
     chi2_min = chi2_3dof_quantile(params.outlier_false_alarm)
     end_first = max(1, int(round(_END_FRAMES_S * fps)))
     segments: list[list[Segment]] = [[] for _ in range(c_)]
+    dropped: list[set[tuple[int, int]]] = [set() for _ in range(c_)]
+    need = (params.pop_min_offset_m, params.swap_min_offset_m)
 
     lam, r, r_axis = _smoothing(y, base_w * est, None, params, fps, local=False)
     yw, w = y, base_w
@@ -199,32 +222,39 @@ def robust_clean(y: np.ndarray, valid: np.ndarray, fps: float, params: Params) -
                 ),
                 dtype=np.int64,
             ).reshape(-1, 2)
-            resp = step_responses(cands.ravel(), w[c], lam[c], max_len, pad)
-            tested = score_segments(cands, wres, resp, float(r[c]), steps)
-            new = select_segments(
-                tested,
-                segments[c],
-                chi2_min,
-                (params.pop_min_offset_m, params.swap_min_offset_m),
-                pad,
-                n,
-                end_first,
-            )
+            resp = step_responses(cands.ravel(), w[c], lam[c], pad + 2, pad)
+            hits = np.unique(cands[(cands > 0) & (cands < n)])
+            tested = score_segments(cands, wres, resp, float(r[c]), steps, hits)
+            tested = [t for t in tested if (t[0], t[1]) not in dropped[c]]
+            new = select_segments(tested, segments[c], chi2_min, need, pad, n, end_first)
             # joint GLS update of the offsets this fit was made with: one Newton step is exact
             # (in the adapted phase; the global phase only places the segments)
             kept = [i for i, s in enumerate(segments[c]) if s.length > bridge_len]
-            if kept and (local or params.adapt_window_s == 0):
+            adapted = local or params.adapt_window_s == 0
+            chi2_now = {}
+            if kept and adapted:
                 spans = np.array([(segments[c][i].start, segments[c][i].stop) for i in kept])
                 gram = segment_gram(
-                    spans, step_responses(spans.ravel(), w[c], lam[c], max_len, pad)
+                    spans, step_responses(spans.ravel(), w[c], lam[c], pad + 2, pad)
                 )
                 wr = np.concatenate([np.zeros((1, 3)), np.cumsum(w[c][:, None] * resid, 0)])
                 rhs = np.array([wr[b] - wr[a] for a, b in spans])
                 step = np.linalg.lstsq(gram, rhs, rcond=1e-10)[0]
-                for i, d in zip(kept, step, strict=True):
+                # the offsets' joint covariance is R G^-1
+                var = np.diag(np.linalg.pinv(gram, rcond=1e-10)) * float(r[c])
+                for i, d, v in zip(kept, step, var, strict=True):
                     old = segments[c][i]
-                    off = tuple(float(v) for v in np.asarray(old.offset) + d)
-                    segments[c][i] = Segment(old.start, old.stop, off, old.chi2)
+                    off = np.asarray(old.offset) + d
+                    segments[c][i] = Segment(old.start, old.stop, tuple(map(float, off)), old.chi2)
+                    chi2_now[i] = float(off @ off) / max(v, 1e-300)
+            if adapted and segments[c]:
+                # re-test every accepted segment now that its neighbours are repaired too: a
+                # segment accepted next to an unrepaired swap may have been that swap's drag
+                keep = _retest(segments[c], chi2_now, resid, float(r[c]), chi2_min, need)
+                if len(keep) < len(segments[c]):
+                    dropped[c] |= {(s.start, s.stop) for s in segments[c] if s not in keep}
+                    segments[c] = keep
+                    found = True
             if new:
                 segments[c] = segments[c] + new
                 found = True
