@@ -277,6 +277,7 @@ def score_segments(
     r: float,
     steps: np.ndarray,
     hits: np.ndarray | None = None,
+    data: tuple[np.ndarray, np.ndarray, float] | None = None,
 ) -> list[tuple[int, int, np.ndarray, float]]:
     """GLS offset and chi-square (3 dof) of every candidate segment that is step-shaped.
 
@@ -296,6 +297,13 @@ def score_segments(
         Sorted frames of the large residual steps (the candidates' edges); none of them may
         lie inside a segment with a step there that its offset does not explain (two swaps
         are not one segment from the first's start to the second's).
+    data : (observations (N, 3) m, usable (N,) bool, noise sigma m), optional
+        When given, the observations themselves must jump at each edge: their second
+        difference there (out of the motion before ``start``, back onto the motion after
+        ``stop``) carries at least a quarter of the offset, less three of its noise
+        deviations. Where the fit rounds off a real step in the motion (a keyed jump, a
+        marker re-attached for good), the frames next to the step look displaced against the
+        fit, but nothing happens in the data at their other end.
 
     Returns
     -------
@@ -348,8 +356,27 @@ def score_segments(
     ok &= ~(inner_b & (b + 1 < n)) | (unexplained(b + 1) < half_back)
     if hits is not None and len(hits):
         ok &= ~_step_inside(hits, a, b, n, ok, resp, ra, rb, steps, unit, size, half_out, half_back)
+    if data is not None:
+        ok &= _data_jumps(data, a, b, n, unit, size)
     chi2 = np.sum(total * total, axis=1) / (np.where(ok, g, 1.0) * r)
     return [(int(a[i]), int(b[i]), delta[i], float(chi2[i])) for i in np.flatnonzero(ok)]
+
+
+def _data_jumps(data, a, b, n, unit, size) -> np.ndarray:
+    """Candidates whose observations jump out at ``a`` and back at ``b`` (see score_segments)."""
+    obs, usable, sigma = data
+    need = 0.25 * size - 3.0 * np.sqrt(6.0) * sigma  # sd of a second difference: sqrt(6) sigma
+    ok = np.ones(len(a), bool)
+    # out at a: against the motion just before it; back at b: against the motion just after
+    k = np.clip(a, 2, n - 1)
+    have = (a >= 2) & usable[k] & usable[k - 1] & usable[k - 2]
+    d2 = obs[k] - 2.0 * obs[k - 1] + obs[k - 2]
+    ok &= ~have | (np.sum(d2 * unit, axis=1) >= need)
+    k = np.clip(b, 1, n - 2)
+    have = (b <= n - 2) & usable[k - 1] & usable[k] & usable[k + 1]
+    d2 = obs[k - 1] - 2.0 * obs[k] + obs[k + 1]
+    ok &= ~have | (np.sum(d2 * unit, axis=1) >= need)
+    return ok
 
 
 def _step_inside(hits, a, b, n, ok, resp, ra, rb, steps, unit, size, half_out, half_back):

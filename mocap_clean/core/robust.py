@@ -224,7 +224,8 @@ def robust_clean(y: np.ndarray, valid: np.ndarray, fps: float, params: Params) -
             ).reshape(-1, 2)
             resp = step_responses(cands.ravel(), w[c], lam[c], pad + 2, pad)
             hits = np.unique(cands[(cands > 0) & (cands < n)])
-            tested = score_segments(cands, wres, resp, float(r[c]), steps, hits)
+            data = (yw[c], usable, float(np.sqrt(r[c])))
+            tested = score_segments(cands, wres, resp, float(r[c]), steps, hits, data)
             tested = [t for t in tested if (t[0], t[1]) not in dropped[c]]
             new = select_segments(tested, segments[c], chi2_min, need, pad, n, end_first)
             # joint GLS update of the offsets this fit was made with: one Newton step is exact
