@@ -216,7 +216,8 @@ def clean_armature(obj, scene, params: Params, unit: str = "AUTO", bones=()) -> 
             fc = existing[i] or compat.new_fcurve(target, rig.location_path(bone), i, bone)
             fcurve_io.write_baked(fc, frames, local[:, i])
     timing = "; ".join(dict.fromkeys(g[3] for g in gathered))
-    result = ObjectResult(obj.name, results, unit_note, timing)
+    warnings = [f"{obj.name} {b.bone}: {w}" for b in results for w in b.report.warnings]
+    result = ObjectResult(obj.name, results, unit_note, timing, warnings)
     _store_report(obj, result, fps)
     return result
 
@@ -235,6 +236,9 @@ def _store_report(obj, result: ObjectResult, fps: float) -> None:
         item.jerk_before = r.rms_jerk_before
         item.jerk_after = r.rms_jerk_after
         item.segments = len(r.segments)
+        item.frames_kept_raw = r.frames_kept_raw
+        item.warnings = "\n".join(r.warnings)
+        item.notes = "\n".join(r.notes)
     st.unit_note = result.unit_note
     st.timing_note = f"{result.timing_note}; {fps:g} fps scene"
     st.summary = result.summary()

@@ -98,6 +98,8 @@ class MOCAP_CLEAN_OT_clean(bpy.types.Operator):
             return {"CANCELLED"}
         for res in done:
             self.report({"INFO"}, f"{res.summary()} [{res.unit_note}; {res.timing_note}]")
+            for warning in res.warnings:
+                self.report({"WARNING"}, warning)
         # the result on screen: the cleaned hip curves shown and framed in the Graph Editor
         active = context.active_object
         shown = next((r for r in done if active is not None and r.name == active.name), done[0])

@@ -93,6 +93,12 @@ def report_lines(context, obj) -> list[tuple[str, str]]:
             f"Swaps/pops: {item.segments}; jerk /{ratio:.1f}",
         ):
             lines += [(t, "NONE") for t in _wrap(text, width, scale)]
+        for text in filter(None, item.warnings.split("\n")):
+            wrapped = _wrap(text, width - 25 * scale, scale)
+            lines += [(t, "ERROR" if i == 0 else "BLANK1") for i, t in enumerate(wrapped)]
+        for text in filter(None, item.notes.split("\n")):
+            wrapped = _wrap(text, width - 25 * scale, scale)
+            lines += [(t, "INFO" if i == 0 else "BLANK1") for i, t in enumerate(wrapped)]
     for note in (st.unit_note, st.timing_note):
         if note:
             lines += [(t, "NONE") for t in _wrap(note, width, scale)]

@@ -386,6 +386,9 @@ class MOCAP_CLEAN_PG_bone_report(bpy.types.PropertyGroup):
     jerk_before: FloatProperty(name="RMS Jerk Before (m/s^3)")
     jerk_after: FloatProperty(name="RMS Jerk After (m/s^3)")
     segments: IntProperty(name="Swaps/Pops Found")
+    frames_kept_raw: IntProperty(name="Frames Kept Raw")
+    warnings: StringProperty(name="Warnings", description="What to check, one per line")
+    notes: StringProperty(name="Notes", description="How the take was treated, one per line")
 
 
 class MOCAP_CLEAN_PG_object(bpy.types.PropertyGroup):

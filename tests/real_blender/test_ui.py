@@ -21,6 +21,7 @@ from .conftest import ROOT
 
 WIDTH, HEIGHT = 1600, 900
 CMU_M = 0.0254 / 0.45  # metres per unit of the CMU BVH conversion
+KEEP = ("01_panel", "02_cleaned", "05_ghost_zoom")  # the screenshots the README shows
 
 
 def noisy_take(path) -> None:
@@ -79,7 +80,7 @@ def session(debian, installed):
     if keep:
         dest = ROOT / keep
         dest.mkdir(parents=True, exist_ok=True)
-        for name in found["steps"]:
+        for name in KEEP:
             shutil.copy2(debian.host(f"{work}/{name}.png"), dest / f"{name}.png")
     return found, lambda name: debian.host(f"{work}/{name}.png"), res
 

@@ -1,0 +1,88 @@
+"""What the animator sees after Clean: the hip curves shown, warnings in the report and the
+status bar, ghosts that leave the raw copy exactly as it was."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from mocap_clean.blender import compat, panels, rig
+from tests.blender.conftest import (
+    bpy,
+    hip_curves,
+    import_bvh,
+    key_co,
+    same_snapshots,
+    set_keys,
+    snapshots,
+)
+
+
+def graph_editor():
+    win = bpy.context.window_manager.windows[0]
+    area = max(win.screen.areas, key=lambda a: a.width * a.height)
+    area.type = "GRAPH_EDITOR"
+    region = next(r for r in area.regions if r.type == "WINDOW")
+    return win, area, region
+
+
+def bone_selected(obj, name: str) -> bool:
+    if "select" in bpy.types.PoseBone.bl_rna.properties:
+        return obj.pose.bones[name].select
+    return obj.data.bones[name].select
+
+
+def test_clean_shows_the_hip_curves(blank):
+    obj = import_bvh()
+    assert not bone_selected(obj, "Hips")
+    win, area, region = graph_editor()
+    with bpy.context.temp_override(window=win, screen=win.screen, area=area, region=region):
+        assert len(bpy.context.visible_fcurves or []) == 0  # Only Show Selected, Object mode
+        bpy.ops.mocap_clean.clean()
+        visible = {(fc.data_path, fc.array_index) for fc in bpy.context.visible_fcurves}
+        selected = {(fc.data_path, fc.array_index) for fc in bpy.context.selected_visible_fcurves}
+    hips = {(rig.location_path("Hips"), i) for i in range(3)}
+    assert bone_selected(obj, "Hips") and obj.data.bones.active.name == "Hips"
+    assert visible == hips and selected == hips  # the hip's rotation curves hidden
+    for fc in hip_curves(obj):
+        sel = np.empty(len(fc.keyframe_points), bool)
+        fc.keyframe_points.foreach_get("select_control_point", sel)
+        assert not sel.any()  # each curve draws in its own colour
+
+
+def test_large_correction_is_reported_in_panel_and_status_bar(blank):
+    obj = import_bvh()
+    fc = hip_curves(obj)[1]
+    co = key_co(fc)
+    co[400, 1] += 3.0  # ~170 mm in CMU units: a pop the report must flag
+    set_keys(fc, co)
+    bpy.ops.mocap_clean.clean()
+    item = obj.mocap_clean.reports[0]
+    assert "largest correction" in item.warnings
+    ctx = type("C", (), {})()
+    ctx.preferences, ctx.region, ctx.scene = bpy.context.preferences, None, bpy.context.scene
+    lines = panels.report_lines(ctx, obj)
+    assert any(icon == "ERROR" and text.startswith("largest correction") for text, icon in lines)
+    # the operator reports it as a warning too (its messages go to the status bar / log)
+    from mocap_clean.blender.cleaning import clean_armature
+    from mocap_clean.core import Params
+
+    res = clean_armature(obj, bpy.context.scene, Params())
+    assert any("largest correction" in w for w in res.warnings)
+
+
+def test_ghost_leaves_the_raw_copy_as_it_was(blank):
+    obj = import_bvh()
+    bpy.ops.mocap_clean.clean()
+    raw = obj.mocap_clean.raw_action
+    before = snapshots(obj, action=raw)
+    looks = [(fc.color_mode, tuple(fc.color)) for fc in compat.fcurve_container(obj, raw).fcurves]
+    win, area, region = graph_editor()
+    with bpy.context.temp_override(window=win, screen=win.screen, area=area, region=region):
+        assert bpy.ops.mocap_clean.ghost_raw() == {"FINISHED"}
+        assert bpy.context.space_data.has_ghost_curves
+        assert bpy.ops.mocap_clean.ghost_raw(clear=True) == {"FINISHED"}
+        assert not bpy.context.space_data.has_ghost_curves
+    assert same_snapshots(snapshots(obj, action=raw), before)
+    after = [(fc.color_mode, tuple(fc.color)) for fc in compat.fcurve_container(obj, raw).fcurves]
+    assert after == looks
+    assert compat.assigned_action(obj) == obj.mocap_clean.clean_action
