@@ -14,11 +14,15 @@ from __future__ import annotations
 import argparse
 import concurrent.futures as cf
 import dataclasses
+import errno
 import glob
 import json
 import multiprocessing
+import multiprocessing.connection
 import os
+import stat
 import sys
+import threading
 import time
 import traceback
 from pathlib import Path
@@ -58,6 +62,10 @@ _PARAM_HELP = {
 
 class UsageError(Exception):
     pass
+
+
+#: The temporary file this process is writing (for the parent-death watchdog of workers).
+_CURRENT_TMP: dict[str, str] = {}
 
 
 def build_parser(prog: str = "python -m mocap_clean") -> argparse.ArgumentParser:
@@ -158,7 +166,7 @@ def find_takes(inputs: list[str], recursive: bool) -> list[tuple[str, str | None
             if not files:
                 found.append((arg, None, "no .bvh, .fbx or .blend takes in this folder"))
             found += [(str(p), str(p.relative_to(base)), None) for p in files]
-        elif os.path.exists(arg):
+        elif os.path.lexists(arg):
             found.append(_file_take(arg))
         else:
             found.append((arg, None, "no such file or folder"))
@@ -166,9 +174,56 @@ def find_takes(inputs: list[str], recursive: bool) -> list[tuple[str, str | None
 
 
 def _file_take(path: str) -> tuple[str, str | None, str | None]:
+    try:
+        mode = os.stat(path).st_mode
+    except OSError as exc:
+        if exc.errno == errno.ELOOP:
+            return path, None, "a symbolic link loop: it points back to itself"
+        if os.path.islink(path):
+            return path, None, "a broken symbolic link: its target does not exist"
+        return path, None, f"cannot read it: {exc.strerror}"
+    if not stat.S_ISREG(mode):
+        kind = (
+            "a FIFO"
+            if stat.S_ISFIFO(mode)
+            else "a socket"
+            if stat.S_ISSOCK(mode)
+            else ("a device" if stat.S_ISCHR(mode) or stat.S_ISBLK(mode) else "not a file")
+        )
+        return path, None, f"not a regular file ({kind}): only take files are read"
     if Path(path).suffix.lower() not in TAKE_EXTS:
         return path, None, "not a .bvh, .fbx or .blend file"
     return path, Path(path).name, None
+
+
+def output_conflicts(jobs: list[dict]) -> list[str]:
+    """What is wrong with the outputs before anything is cleaned: an output that is an input
+    (after following symbolic links), or two inputs written to the same output."""
+    problems = []
+    inputs = {}
+    for job in jobs:
+        if job["output"] is not None:
+            inputs[os.path.realpath(job["input"])] = job["input"]
+    seen: dict[str, str] = {}
+    for job in jobs:
+        if job["output"] is None:
+            continue
+        real = os.path.realpath(job["output"])
+        if real in inputs:
+            problems.append(
+                f"{job['input']}: its output {job['output']} is the input "
+                f"{inputs[real]} (through --out {os.path.dirname(job['output']) or '.'}): "
+                "choose an --out folder apart from the inputs"
+            )
+        elif real in seen:
+            problems.append(
+                f"{seen[real]} and {job['input']} would both be written to {job['output']}: "
+                "give the takes different names, or pass their folder (the folder structure "
+                "is kept under --out)"
+            )
+        else:
+            seen[real] = job["input"]
+    return problems
 
 
 # --------------------------------------------------------------------------- one take
@@ -292,13 +347,16 @@ def process_take(job: dict) -> dict:
     try:
         if job.get("error"):
             raise BVHError(job["error"])
-        if os.path.exists(dst) and not job["overwrite"]:
+        if os.path.lexists(dst) and not job["overwrite"]:
             raise BVHError(f"output {dst} exists (use --overwrite to replace it)")
-        if os.path.abspath(dst) == os.path.abspath(src):
+        if os.path.realpath(dst) == os.path.realpath(src) or (
+            os.path.exists(dst) and os.path.samefile(dst, src)
+        ):
             raise BVHError("the output would overwrite the input")
         os.makedirs(os.path.dirname(dst) or ".", exist_ok=True)
         root, ext = os.path.splitext(os.path.basename(dst))
         tmp = os.path.join(os.path.dirname(dst), f".{root}.partial{os.getpid()}{ext}")
+        _CURRENT_TMP["path"] = tmp
         params = Params(**job["params"])
         in_ext = os.path.splitext(src)[1].lower()
         if in_ext == ".bvh" and job["format"] == "bvh":
@@ -307,7 +365,7 @@ def process_take(job: dict) -> dict:
             tracks = _clean_blender(
                 src, tmp, job["format"], params, job["unit"], job["bones"], entry
             )
-        os.replace(tmp, dst)  # complete outputs only
+        _publish(tmp, dst, job["overwrite"])  # complete outputs only
         tmp = None
         entry["status"] = "ok"
         if job.get("plot"):
@@ -318,10 +376,30 @@ def process_take(job: dict) -> dict:
         entry["error"] = f"{type(exc).__name__}: {exc}"
         entry["warnings"].append(traceback.format_exc(limit=3))
     finally:
+        _CURRENT_TMP.pop("path", None)
         if tmp and os.path.exists(tmp):
             os.remove(tmp)
     entry["seconds"] = round(time.perf_counter() - t0, 4)
     return entry
+
+
+def _publish(tmp: str, dst: str, overwrite: bool) -> None:
+    """Move the finished temporary file to ``dst``; without ``overwrite``, only if ``dst``
+    does not exist at that moment (a hard link is created exclusively: two runs writing the
+    same output cannot both succeed)."""
+    if overwrite:
+        os.replace(tmp, dst)
+        return
+    try:
+        os.link(tmp, dst)
+    except FileExistsError:
+        raise BVHError(f"output {dst} exists (use --overwrite to replace it)") from None
+    except OSError:  # no hard links here (some network or FAT file systems): reserve it
+        fd = os.open(dst, os.O_CREAT | os.O_EXCL | os.O_WRONLY)
+        os.close(fd)
+        os.replace(tmp, dst)
+        return
+    os.remove(tmp)
 
 
 def _plot(tracks, folder: str, stem: str) -> list[str]:
@@ -406,7 +484,25 @@ def main(argv: list[str] | None = None, prog: str = "python -m mocap_clean") -> 
                 "plot": args.plot,
             }
         )
-    entries = _run_jobs(jobs, args.jobs, quiet=args.quiet)
+    conflicts = output_conflicts(jobs)
+    if conflicts:
+        parser.print_usage(sys.stderr)
+        for msg in conflicts:
+            print(f"{parser.prog}: error: {msg}", file=sys.stderr)
+        print(f"{parser.prog}: nothing was cleaned or written", file=sys.stderr)
+        return 2
+    entries: list[dict] = []
+    try:
+        _run_jobs(jobs, args.jobs, quiet=args.quiet, out=entries)
+    except KeyboardInterrupt:
+        done = [e for e in entries if e["status"] == "ok"]
+        print(
+            f"\ninterrupted: {len(done)} of {len(jobs)} takes were written "
+            f"({', '.join(e['output'] for e in done) or 'none'}); the rest were not "
+            "(no partial files are left)",
+            file=sys.stderr,
+        )
+        return 130
     if args.report:
         try:
             os.makedirs(os.path.dirname(os.path.abspath(args.report)), exist_ok=True)
@@ -428,7 +524,9 @@ def main(argv: list[str] | None = None, prog: str = "python -m mocap_clean") -> 
     return 0 if all(e["status"] == "ok" for e in entries) else 1
 
 
-def _run_jobs(jobs: list[dict], n_jobs: int, quiet: bool) -> list[dict]:
+def _run_jobs(jobs: list[dict], n_jobs: int, quiet: bool, out: list[dict]) -> list[dict]:
+    """Clean every job; ``out`` receives each entry as it finishes (what was done so far
+    stays known when the run is interrupted). Returns the entries in the jobs' order."""
     results: list[dict | None] = [None] * len(jobs)
     bar = _Progress(len(jobs), enabled=not quiet and sys.stderr.isatty())
 
@@ -441,16 +539,43 @@ def _run_jobs(jobs: list[dict], n_jobs: int, quiet: bool) -> list[dict]:
     pooled = [i for i in range(len(jobs)) if i not in set(local)]
     for i in local:
         results[i] = process_take(jobs[i])
+        out.append(results[i])
         bar.step()
     if pooled:
         ctx = multiprocessing.get_context("spawn")
-        with cf.ProcessPoolExecutor(max_workers=min(n_jobs, len(pooled)), mp_context=ctx) as ex:
+        ex = cf.ProcessPoolExecutor(
+            max_workers=min(n_jobs, len(pooled)), mp_context=ctx, initializer=_die_with_parent
+        )
+        try:
             futures = {ex.submit(process_take, jobs[i]): i for i in pooled}
             for fut in cf.as_completed(futures):
                 results[futures[fut]] = fut.result()
+                out.append(results[futures[fut]])
                 bar.step()
+        except KeyboardInterrupt:
+            ex.shutdown(wait=True, cancel_futures=True)  # workers finish or clean up their take
+            raise
+        ex.shutdown(wait=True)
     bar.done()
-    return [r for r in results if r is not None]
+    out[:] = [r for r in results if r is not None]
+    return out
+
+
+def _die_with_parent() -> None:
+    """In a worker: exit as soon as the parent process is gone (even killed with SIGKILL),
+    removing the take being written, so no worker goes on writing outputs on its own."""
+    parent = multiprocessing.parent_process()
+    if parent is None:
+        return
+
+    def watch() -> None:
+        multiprocessing.connection.wait([parent.sentinel])
+        tmp = _CURRENT_TMP.get("path")
+        if tmp and os.path.exists(tmp):
+            os.remove(tmp)
+        os._exit(1)
+
+    threading.Thread(target=watch, daemon=True).start()
 
 
 class _Progress:

@@ -104,3 +104,14 @@ def select_bone(obj: bpy.types.Object, name: str, select: bool = True) -> None:
         obj.pose.bones[name].select = select
     else:
         obj.data.bones[name].select = select
+
+
+#: The bpy *module* 4.2 (PyPI) crashes at interpreter exit once any property has had a Python
+#: update callback, even after unregistering (exit code 139; the Blender 4.2 application does
+#: not). There properties get no update callbacks: a window-less process edits nothing.
+UPDATE_CALLBACKS = bpy.app.version >= (4, 3, 0) or bool(bpy.app.binary_path)
+
+
+def update_callback(fn):
+    """``fn`` as a property's ``update=``, or None where update callbacks crash (see above)."""
+    return fn if UPDATE_CALLBACKS else None

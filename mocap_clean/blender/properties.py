@@ -23,6 +23,7 @@ from bpy.props import (
 )
 
 from ..core import Params
+from . import compat
 
 PRESET_ITEMS = [
     ("DEFAULT", "Default", "Robust zero-lag smoother with pop and marker-swap repair"),
@@ -92,7 +93,7 @@ def _float(name, desc, value, unit="NONE", lo=0.0, hi=1e6, soft_hi=None, step=1,
         soft_max=soft_hi if soft_hi is not None else hi,
         step=step,
         precision=precision,
-        update=_param_edited,
+        update=compat.update_callback(_param_edited),
     )
 
 
@@ -105,13 +106,16 @@ def param_properties() -> dict:
     """
     return {
         "method": EnumProperty(
-            name="Method", items=METHOD_ITEMS, default=_D.method, update=_param_edited
+            name="Method",
+            items=METHOD_ITEMS,
+            default=_D.method,
+            update=compat.update_callback(_param_edited),
         ),
         "estimate_noise": BoolProperty(
             name="Estimate Noise",
             default=_D.noise_m is None,
             description="Estimate the measurement noise from the take itself",
-            update=_param_edited,
+            update=compat.update_callback(_param_edited),
         ),
         "noise_m": _float(
             "Noise",
@@ -175,7 +179,7 @@ def param_properties() -> dict:
             "displaced segment",
             items=FALSE_ALARM_ITEMS,
             default=false_alarm_item(_D.outlier_false_alarm),
-            update=_param_edited,
+            update=compat.update_callback(_param_edited),
         ),
         "bridge_max_s": _float(
             "Bridge",
@@ -194,7 +198,7 @@ def param_properties() -> dict:
             default=_D.holds_are_dropouts,
             description="Holds are dropouts: frames exactly repeating the previous one are "
             "treated as missing",
-            update=_param_edited,
+            update=compat.update_callback(_param_edited),
         ),
         "velocity_limit_m_s": _float(
             "Speed Limit",
@@ -211,7 +215,7 @@ def param_properties() -> dict:
             name="Wavelet",
             default=_D.wavelet,
             description="PyWavelets discrete wavelet name",
-            update=_param_edited,
+            update=compat.update_callback(_param_edited),
         ),
         "wavelet_levels": IntProperty(
             name="Levels",
@@ -219,13 +223,13 @@ def param_properties() -> dict:
             default=_D.wavelet_levels,
             min=1,
             max=12,
-            update=_param_edited,
+            update=compat.update_callback(_param_edited),
         ),
         "wavelet_mode": StringProperty(
             name="Extension",
             default=_D.wavelet_mode,
             description="Wavelet mode: PyWavelets signal extension mode",
-            update=_param_edited,
+            update=compat.update_callback(_param_edited),
         ),
         "threshold_scale": _float(
             "Threshold",
@@ -276,7 +280,7 @@ def param_properties() -> dict:
             description="Wavelet acceleration: substitute the wavelet-denoised acceleration "
             "into the filter's state",
             default=_D.use_wavelet_acceleration,
-            update=_param_edited,
+            update=compat.update_callback(_param_edited),
         ),
     }
 
@@ -288,7 +292,7 @@ def common_properties() -> dict:
             items=PRESET_ITEMS,
             default="DEFAULT",
             description="Parameter set; editing a parameter switches to Custom",
-            update=_preset_chosen,
+            update=compat.update_callback(_preset_chosen),
         ),
         "unit": EnumProperty(
             name="Unit",

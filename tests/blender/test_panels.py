@@ -7,7 +7,7 @@ from __future__ import annotations
 import blf
 import pytest
 
-from mocap_clean.blender import panels, properties
+from mocap_clean.blender import compat, panels, properties
 from mocap_clean.core import Params
 from tests.blender.conftest import bpy, import_bvh
 from tests.ui_layout import slot_px
@@ -147,6 +147,9 @@ def test_labels_fit_the_default_sidebar(blank):
     assert set(too_wide(old, DEFAULT_SIDEBAR_PX)) == set(old)
 
 
+@pytest.mark.skipif(
+    not compat.UPDATE_CALLBACKS, reason="bpy 4.2 module: no update callbacks (they crash it)"
+)
 def test_presets_switch_to_custom_when_a_value_is_edited(blank):
     s = bpy.context.scene.mocap_clean
     assert s.preset == "DEFAULT" and properties.params_from(s) == Params()

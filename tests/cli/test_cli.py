@@ -165,8 +165,10 @@ def test_no_overwrite_without_flag(tmp_path):
     work = tmp_path / "w"
     work.mkdir()
     shutil.copy(src, work / "131_01.bvh")
+    before = (work / "131_01.bvh").read_bytes()
     res = run_cli(work / "131_01.bvh", "--out", work, "--overwrite", "--jobs", "1")
-    assert res.returncode == 1 and "overwrite the input" in res.stderr
+    assert res.returncode == 2 and "is the input" in res.stderr
+    assert (work / "131_01.bvh").read_bytes() == before
 
 
 def test_jobs_2_equals_jobs_1(tmp_path):

@@ -1,0 +1,180 @@
+"""The batch command never loses data: inputs are never overwritten (symbolic links followed),
+two takes never share an output, outputs are created exclusively, workers die with their
+parent, special files are refused, and Ctrl-C stops cleanly (issue 10)."""
+
+from __future__ import annotations
+
+import os
+import shutil
+import signal
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+import pytest
+
+from mocap_clean import cli
+from mocap_clean.bvh import BVHError
+from tests.cli.test_cli import ROOT, SAMPLES, run_cli
+
+pytestmark = pytest.mark.skipif(sys.platform == "win32", reason="POSIX process control")
+
+
+def _start(*args) -> subprocess.Popen:
+    env = dict(os.environ)
+    env["BLENDER_USER_RESOURCES"] = tempfile.mkdtemp(prefix="mocap_clean_bur_")
+    return subprocess.Popen(
+        [sys.executable, "-m", "mocap_clean", *map(str, args)],
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+        cwd=ROOT,
+        env=env,
+    )
+
+
+def _many_takes(folder: Path, count: int) -> list[Path]:
+    folder.mkdir()
+    out = []
+    for i in range(count):
+        p = folder / f"take_{i:02d}.bvh"
+        shutil.copy(SAMPLES / "05_20-mb.bvh", p)
+        out.append(p)
+    return out
+
+
+def test_out_through_a_symlink_to_the_inputs_never_replaces_them(tmp_path):
+    takes = tmp_path / "takes"
+    takes.mkdir()
+    shutil.copy(SAMPLES / "131_01.bvh", takes / "131_01.bvh")
+    before = (takes / "131_01.bvh").read_bytes()
+    (tmp_path / "link").symlink_to(takes, target_is_directory=True)
+    res = run_cli(takes, "--out", tmp_path / "link", "--overwrite", "--jobs", "1")
+    assert res.returncode == 2, res.stderr
+    assert "is the input" in res.stderr and "nothing was cleaned" in res.stderr
+    assert (takes / "131_01.bvh").read_bytes() == before
+
+
+@pytest.mark.parametrize("extra", [[], ["--overwrite", "--jobs", "1"]])
+def test_two_inputs_with_one_name_are_refused_before_anything_is_written(tmp_path, extra):
+    for sub in ("a", "b"):
+        (tmp_path / sub).mkdir()
+    shutil.copy(SAMPLES / "131_01.bvh", tmp_path / "a" / "take.bvh")
+    shutil.copy(SAMPLES / "05_20-mb.bvh", tmp_path / "b" / "take.bvh")
+    out = tmp_path / "o"
+    res = run_cli(tmp_path / "a" / "take.bvh", tmp_path / "b" / "take.bvh", "--out", out, *extra)
+    assert res.returncode == 2, res.stderr
+    assert "would both be written to" in res.stderr
+    assert not out.exists() or not list(out.iterdir())
+    # their folders keep the structure under --out: no collision
+    res = run_cli(tmp_path / "a", tmp_path / "b", "--out", out, "--jobs", "1")
+    assert res.returncode == 2  # both folders hold take.bvh at the top: still the same output
+    res = run_cli(tmp_path, "--recursive", "--out", out, "--jobs", "1")
+    assert res.returncode == 0, res.stderr
+    assert (out / "a" / "take.bvh").is_file() and (out / "b" / "take.bvh").is_file()
+
+
+def test_outputs_are_created_exclusively(tmp_path):
+    tmp = tmp_path / ".t.partial.bvh"
+    dst = tmp_path / "t.bvh"
+    dst.write_text("the other run's result")
+    tmp.write_text("ours")
+    with pytest.raises(BVHError, match="exists"):
+        cli._publish(str(tmp), str(dst), overwrite=False)
+    assert dst.read_text() == "the other run's result"
+    (tmp_path / "new.bvh").exists() and pytest.fail("nothing else written")
+    cli._publish(str(tmp), str(tmp_path / "new.bvh"), overwrite=False)
+    assert (tmp_path / "new.bvh").read_text() == "ours" and not tmp.exists()
+
+
+def test_two_runs_on_one_output_cannot_both_succeed(tmp_path):
+    src = SAMPLES / "94_01.bvh" if (SAMPLES / "94_01.bvh").exists() else SAMPLES / "05_20-mb.bvh"
+    runs = [_start(src, "--out", tmp_path / "o", "--jobs", "1") for _ in range(2)]
+    codes = sorted(p.wait(timeout=120) for p in runs)
+    assert codes == [0, 1]
+    assert len(list((tmp_path / "o").iterdir())) == 1  # no partial file left behind
+
+
+def _children(pid: int) -> list[int]:
+    kids = []
+    for status in Path("/proc").glob("[0-9]*/status"):
+        try:
+            text = status.read_text()
+        except OSError:
+            continue
+        ppid = next((ln.split()[1] for ln in text.splitlines() if ln.startswith("PPid:")), "")
+        if ppid == str(pid):
+            kids.append(int(status.parent.name))
+    return kids
+
+
+@pytest.mark.skipif(not Path("/proc/self/status").exists(), reason="needs /proc")
+def test_workers_die_with_their_parent(tmp_path):
+    _many_takes(tmp_path / "in", 16)
+    out = tmp_path / "o"
+    proc = _start(tmp_path / "in", "--out", out, "--jobs", "2")
+    deadline = time.time() + 60
+    workers: list[int] = []
+    while time.time() < deadline and len(workers) < 2:
+        workers = [k for k in _children(proc.pid) if "spawn_main" in _cmdline(k)]
+        time.sleep(0.1)
+    assert len(workers) == 2, "no workers seen"
+    proc.send_signal(signal.SIGKILL)
+    proc.wait(timeout=10)
+    deadline = time.time() + 15
+    while time.time() < deadline and any(_alive(w) for w in workers):
+        time.sleep(0.1)
+    assert not any(_alive(w) for w in workers)
+    written = sorted(p.name for p in out.iterdir()) if out.exists() else []
+    time.sleep(1.0)
+    assert (sorted(p.name for p in out.iterdir()) if out.exists() else []) == written
+    assert not [n for n in written if ".partial" in n]
+
+
+def _cmdline(pid: int) -> str:
+    try:
+        return Path(f"/proc/{pid}/cmdline").read_text().replace("\0", " ")
+    except OSError:
+        return ""
+
+
+def _alive(pid: int) -> bool:
+    try:
+        state = Path(f"/proc/{pid}/status").read_text()
+    except OSError:
+        return False
+    return "State:\tZ" not in state
+
+
+def test_special_files_and_symlink_loops_are_refused(tmp_path):
+    fifo = tmp_path / "pipe.bvh"
+    os.mkfifo(fifo)
+    loop = tmp_path / "loop.bvh"
+    loop.symlink_to(loop)
+    res = subprocess.run(
+        [sys.executable, "-m", "mocap_clean", str(fifo), str(loop), "--out", str(tmp_path / "o")],
+        capture_output=True,
+        text=True,
+        timeout=60,  # a FIFO used to hang forever
+        cwd=ROOT,
+    )
+    assert res.returncode == 1
+    assert "not a regular file (a FIFO)" in res.stderr
+    assert "symbolic link loop" in res.stderr
+
+
+@pytest.mark.parametrize("jobs", ["1", "2"])
+def test_ctrl_c_stops_cleanly(tmp_path, jobs):
+    _many_takes(tmp_path / "in", 24)
+    out = tmp_path / "o"
+    proc = _start(tmp_path / "in", "--out", out, "--jobs", jobs)
+    deadline = time.time() + 60
+    while time.time() < deadline and not (out.exists() and any(out.iterdir())):
+        time.sleep(0.05)
+    proc.send_signal(signal.SIGINT)
+    _, err = proc.communicate(timeout=60)
+    assert proc.returncode == 130, err
+    assert "interrupted:" in err and "Traceback" not in err
+    assert not [p for p in out.iterdir() if ".partial" in p.name]
