@@ -64,6 +64,7 @@ class BVH:
     endings: list[str]
     tail: str = ""
     warnings: list[str] = field(default_factory=list)
+    encoding: str = "utf-8"  # the file's text encoding, kept for writing it back
 
     @property
     def fps(self) -> float:
@@ -72,12 +73,13 @@ class BVH:
     def position_columns(self, joint: int = 0) -> list[int] | None:
         """Columns of a joint's X/Y/Z position channels, or None if it lacks one."""
         j = self.joints[joint]
+        lower = [c.lower() for c in j.channels]  # Blender's importer reads "xposition" too
         cols = []
-        for axis in "XYZ":
+        for axis in "xyz":
             name = f"{axis}position"
-            if name not in j.channels:
+            if name not in lower:
                 return None
-            cols.append(j.first_column + j.channels.index(name))
+            cols.append(j.first_column + lower.index(name))
         return cols
 
     def root_position_columns(self) -> list[int] | None:
@@ -104,11 +106,22 @@ def read_bvh(path: str | os.PathLike) -> BVH:
         frame time that is not > 0, or no complete motion row. A ``Frames:`` count that
         disagrees with the rows, or a last row cut short, is a warning (complete rows kept).
     """
+    encoding = "utf-8"
     try:
-        with open(path, encoding="utf-8", errors="strict", newline="") as f:
-            text = f.read()
-    except (OSError, UnicodeDecodeError) as exc:
-        raise BVHError(f"cannot read {os.fspath(path)!r}: {exc}") from exc
+        with open(path, "rb") as f:
+            raw = f.read()
+    except OSError as exc:
+        raise BVHError(f"cannot read the file: {exc.strerror}") from exc
+    if b"\x00" in raw[:4096]:
+        raise BVHError("not a BVH text file: it holds binary data")
+    try:
+        text = raw.decode("utf-8")
+    except UnicodeDecodeError:
+        # joint names from older tools are often Latin-1; every byte decodes, and writing
+        # back in the same encoding keeps the file byte for byte
+        text, encoding = raw.decode("latin-1"), "latin-1"
+    if not text.strip():
+        raise BVHError("the file is empty")
     with_ends = text.splitlines(keepends=True)
     lines = [ln.rstrip("\r\n") for ln in with_ends]
     joints: list[Joint] = []
@@ -151,9 +164,11 @@ def read_bvh(path: str | os.PathLike) -> BVH:
             try:
                 off = tuple(float(v) for v in tok[1:4])
             except ValueError as exc:
-                raise BVHError(f"line {i}: non-numeric OFFSET") from exc
+                raise BVHError(f"line {i}: OFFSET needs 3 numbers, got {tok[1:4]}") from exc
             if len(off) != 3 or not joints or not stack:
-                raise BVHError(f"line {i}: malformed OFFSET")
+                raise BVHError(f"line {i}: OFFSET needs 3 numbers inside a joint, got {tok[1:]}")
+            if not all(math.isfinite(v) and abs(v) < _MAX_VALUE for v in off):
+                raise BVHError(f"line {i}: OFFSET {' '.join(tok[1:4])} is not a finite length")
             if in_end_site:
                 owner = next(k for k in reversed(stack) if k >= 0)
                 end_sites.append(EndSite(owner, off))  # type: ignore[arg-type]
@@ -165,10 +180,13 @@ def read_bvh(path: str | os.PathLike) -> BVH:
             try:
                 count = int(tok[1])
             except (IndexError, ValueError) as exc:
-                raise BVHError(f"line {i}: malformed CHANNELS") from exc
+                got = tok[1] if len(tok) > 1 else "nothing"
+                raise BVHError(f"line {i}: CHANNELS needs a channel count, got {got!r}") from exc
+            if count < 0:
+                raise BVHError(f"line {i}: CHANNELS needs a count of 0 or more, got {count}")
             names = tok[2 : 2 + count]
             if len(names) != count:
-                raise BVHError(f"line {i}: CHANNELS lists fewer names than {count}")
+                raise BVHError(f"line {i}: CHANNELS says {count} channels but names {len(names)}")
             j = joints[stack[-1]]
             j.channels = names
             j.first_column = column
@@ -187,20 +205,29 @@ def read_bvh(path: str | os.PathLike) -> BVH:
         j += 1
         if not s:
             continue
-        low = s.lower()
+        m = _HEADER_LINE.match(s)  # "Frames:", "Frame Time:", "Frame\tTime:" as Blender reads
+        if m is None:
+            missing = " and ".join(
+                f"'{name}'"
+                for name, have in (("Frames:", frames_declared), ("Frame Time:", frame_time))
+                if have is None
+            )
+            raise BVHError(f"line {j}: expected {missing} after MOTION, found {s[:40]!r}")
+        key, value = m.group(1).lower(), m.group(2)
         try:
-            if low.startswith("frames:"):
-                frames_declared = int(s.split(":", 1)[1])
-            elif low.startswith("frame time:"):
-                frame_time = float(s.split(":", 1)[1])
+            if key.startswith("frames"):
+                frames_declared = int(float(value))
             else:
-                raise BVHError(f"line {j}: expected 'Frames:' and 'Frame Time:' after MOTION")
-        except ValueError as exc:
-            raise BVHError(f"line {j}: non-numeric {s.split(':')[0]!r}") from exc
+                frame_time = float(value)
+        except (ValueError, OverflowError) as exc:
+            raise BVHError(f"line {j}: {m.group(1)!r} needs a number, got {value!r}") from exc
     if frames_declared is None or frame_time is None:
         raise BVHError("MOTION section without 'Frames:' and 'Frame Time:'")
-    if not math.isfinite(frame_time) or frame_time <= 0:
-        raise BVHError(f"frame time must be > 0 s, got {frame_time}")
+    if not math.isfinite(frame_time) or not _MIN_FRAME_TIME <= frame_time <= _MAX_FRAME_TIME:
+        raise BVHError(
+            f"'Frame Time: {frame_time:g}' is not a usable frame time: expected seconds per "
+            f"frame between {_MIN_FRAME_TIME:g} and {_MAX_FRAME_TIME:g} (0.0083333 is 120 fps)"
+        )
     header = "".join(with_ends[:j])
     row_at = [k for k in range(j, len(lines)) if lines[k].strip()]
     rows = [lines[k] for k in row_at]
@@ -219,18 +246,41 @@ def read_bvh(path: str | os.PathLike) -> BVH:
         try:
             values.append([float(v) for v in parts])
         except ValueError as exc:
-            raise BVHError(f"motion row {k + 1}: non-numeric value") from exc
+            bad = next(v for v in parts if not _is_number(v))
+            raise BVHError(
+                f"line {row_at[k] + 1} (motion row {k + 1}): {bad!r} is not a number"
+            ) from exc
     if not values:
         raise BVHError("no complete motion rows")
     if frames_declared != len(values):
         warnings.append(f"'Frames: {frames_declared}' but the file has {len(values)} complete rows")
     data = np.array(values, dtype=np.float64)
-    if not np.isfinite(data).all():
-        raise BVHError("motion data contains NaN or inf")
-    return BVH(joints, end_sites, frame_time, data, header, rows, endings, tail, warnings)
+    bad = ~np.isfinite(data) | (np.abs(data) >= _MAX_VALUE)
+    if bad.any():
+        r, c = (int(v) for v in np.argwhere(bad)[0])
+        owner = next(jt for jt in reversed(joints) if jt.first_column <= c)
+        channel = owner.channels[c - owner.first_column]
+        raise BVHError(
+            f"line {row_at[r] + 1} (motion row {r + 1}): {owner.name} {channel} is "
+            f"{data[r, c]:g}, not a usable value (finite, below {_MAX_VALUE:g})"
+        )
+    return BVH(joints, end_sites, frame_time, data, header, rows, endings, tail, warnings, encoding)
+
+
+def _is_number(text: str) -> bool:
+    try:
+        float(text)
+    except ValueError:
+        return False
+    return True
 
 
 _NUMBER = re.compile(r"\S+")
+_HEADER_LINE = re.compile(r"^(frames|frame\s+time)\s*:\s*(\S*)", re.IGNORECASE)
+#: Frame times a take can have, s (10 kHz to 0.1 Hz), and the largest value in a file: beyond
+#: these a number is a corruption, not a take (1e300 overflows every later computation).
+_MIN_FRAME_TIME, _MAX_FRAME_TIME = 1e-4, 10.0
+_MAX_VALUE = 1e9
 _FRAMES_LINE = re.compile(r"^(\s*Frames:\s*)(\S+)(.*)$", re.IGNORECASE | re.MULTILINE)
 
 
@@ -263,5 +313,5 @@ def write_bvh(bvh: BVH, columns: dict[int, np.ndarray], path: str | os.PathLike)
         pieces.append(row[last:])
         out.append("".join(pieces) + (bvh.endings[k] or "\n"))
     out.append(bvh.tail)
-    with open(path, "w", encoding="utf-8", newline="") as f:
+    with open(path, "w", encoding=bvh.encoding, newline="") as f:
         f.write("".join(out))

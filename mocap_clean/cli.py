@@ -22,6 +22,7 @@ import multiprocessing.connection
 import os
 import stat
 import sys
+import tempfile
 import threading
 import time
 import traceback
@@ -315,6 +316,67 @@ def _clean_bvh(src: str, tmp: str, params: Params, unit: str, bones: list[str], 
     ]
 
 
+#: How the files Blender reads begin (a .blend may be gzip- or zstd-compressed).
+_BLEND_MAGIC = (b"BLENDER", b"\x1f\x8b", b"\x28\xb5\x2f\xfd")
+_FBX_MAGIC = b"Kaydara FBX Binary"
+
+
+def check_take_file(path: str) -> None:
+    """Refuse, with a message saying why, FBX and .blend files that Blender cannot read
+    (BVH files are checked by the reader itself)."""
+    ext = os.path.splitext(path)[1].lower()
+    if ext not in (".fbx", ".blend"):
+        return
+    with open(path, "rb") as f:
+        head = f.read(64)
+    if not head:
+        raise BVHError("the file is empty")
+    if ext == ".fbx" and not head.startswith(_FBX_MAGIC):
+        text = head.lstrip()
+        if text.startswith((b";", b"FBXHeaderExtension")):
+            raise BVHError(
+                "an ASCII FBX file: Blender reads binary FBX only (export it as binary FBX)"
+            )
+        raise BVHError("not an FBX file: it does not start with the 'Kaydara FBX Binary' header")
+    if ext == ".blend" and not head.startswith(_BLEND_MAGIC):
+        raise BVHError("not a .blend file: it does not start with a Blender file header")
+
+
+def _writable_folder(folder: str) -> str | None:
+    """None if files can be created in ``folder`` (made if missing), else why not."""
+    try:
+        os.makedirs(folder, exist_ok=True)
+        with tempfile.NamedTemporaryFile(dir=folder, prefix=".mocap_clean_check_"):
+            pass
+    except OSError as exc:
+        return exc.strerror or str(exc)
+    return None
+
+
+def _check_outputs(args) -> list[str]:
+    """What makes --out, --report or --plot unusable, found before anything is cleaned."""
+    problems = []
+    if os.path.lexists(args.out) and not os.path.isdir(args.out):
+        problems.append(f"--out {args.out} is a file, not a folder: give a folder for the outputs")
+    if args.report:
+        if os.path.isdir(args.report):
+            problems.append(f"--report {args.report} is a folder: give a file name (.json)")
+        else:
+            why = _writable_folder(os.path.dirname(os.path.abspath(args.report)))
+            if why:
+                problems.append(f"--report {args.report} cannot be written: {why}")
+    if args.plot:
+        why = _writable_folder(args.plot)
+        if why:
+            problems.append(f"--plot {args.plot} cannot be written to: {why}")
+        else:
+            try:
+                import matplotlib  # noqa: F401
+            except ImportError:
+                problems.append("--plot needs matplotlib (pip install matplotlib)")
+    return problems
+
+
 def _clean_blender(src, tmp, fmt, params, unit, bones, entry):
     try:
         from .blender import batch
@@ -359,6 +421,7 @@ def process_take(job: dict) -> dict:
         _CURRENT_TMP["path"] = tmp
         params = Params(**job["params"])
         in_ext = os.path.splitext(src)[1].lower()
+        check_take_file(src)
         if in_ext == ".bvh" and job["format"] == "bvh":
             tracks = _clean_bvh(src, tmp, params, job["unit"], job["bones"], entry)
         else:
@@ -484,7 +547,7 @@ def main(argv: list[str] | None = None, prog: str = "python -m mocap_clean") -> 
                 "plot": args.plot,
             }
         )
-    conflicts = output_conflicts(jobs)
+    conflicts = _check_outputs(args) + output_conflicts(jobs)
     if conflicts:
         parser.print_usage(sys.stderr)
         for msg in conflicts:

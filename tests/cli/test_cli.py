@@ -49,11 +49,11 @@ def _broken_takes(folder: Path) -> dict[str, str]:
             + "\n"
             + rows[1]
             + "\n",
-            "non-numeric",
+            "'abc' is not a number",
         ),
         "zero_time.bvh": (
             head + "MOTION\nFrames: 20\nFrame Time: 0\n" + "\n".join(rows[:20]) + "\n",
-            "frame time must be > 0",
+            "not a usable frame time",
         ),
         "too_short.bvh": (
             head + "MOTION\nFrames: 5\nFrame Time: 0.0083333\n" + "\n".join(rows[:5]) + "\n",
@@ -63,7 +63,7 @@ def _broken_takes(folder: Path) -> dict[str, str]:
     for name, (text, _) in cases.items():
         (folder / name).write_text(text)
     (folder / "binary.bvh").write_bytes(b"\xff\xfe\x00garbage")
-    return {**{k: v[1] for k, v in cases.items()}, "binary.bvh": "cannot read"}
+    return {**{k: v[1] for k, v in cases.items()}, "binary.bvh": "binary data"}
 
 
 def test_folder_with_good_and_broken_takes(tmp_path):

@@ -1,0 +1,134 @@
+"""Every refusal says what is wrong, where, and what was expected; what Blender's own BVH
+importer reads, the batch command reads too (issue 10)."""
+
+from __future__ import annotations
+
+import json
+
+import numpy as np
+import pytest
+
+from mocap_clean.bvh import BVHError, read_bvh
+from tests.cli.test_cli import SAMPLES, run_cli
+
+GOOD = (SAMPLES / "131_01.bvh").read_text()
+HEAD, _MOTION = GOOD.split("MOTION", 1)
+ROWS = _MOTION.strip().splitlines()[2:]
+
+
+def take(header: str = "Frames: 40\nFrame Time: 0.0083333\n", rows=None, head=HEAD) -> str:
+    rows = ROWS[:40] if rows is None else rows
+    return head + "MOTION\n" + header + "\n".join(rows) + "\n"
+
+
+BROKEN = {
+    "no_frames_line": (take("Frame Time: 0.0083333\n"), "line 1", "expected 'Frames:'"),
+    "no_frame_time_line": (take("Frames: 40\n"), "expected 'Frame Time:'", "after MOTION"),
+    "huge_frame_time": (take("Frames: 40\nFrame Time: 1e300\n"), "not a usable frame time", ""),
+    "text_frame_time": (take("Frames: 40\nFrame Time: fast\n"), "needs a number", "'fast'"),
+    "huge_hip_value": (
+        take(rows=[ROWS[0].replace(ROWS[0].split()[0], "1e300", 1), *ROWS[1:40]]),
+        "Hips Xposition is 1e+300",
+        "not a usable value",
+    ),
+    "negative_channels": (
+        GOOD.replace("CHANNELS 6", "CHANNELS -1", 1),
+        "CHANNELS needs a count of 0 or more, got -1",
+        "line ",
+    ),
+    "nan_offset": (
+        GOOD.replace("OFFSET", "OFFSET nan nan nan #", 1),
+        "is not a finite length",
+        "line ",
+    ),
+    "binary": (None, "binary data", ""),
+    "empty": ("", "empty", ""),
+}
+
+
+@pytest.mark.parametrize("name", sorted(BROKEN))
+def test_broken_bvh_is_refused_with_a_message_that_says_why(tmp_path, name):
+    text, fragment, where = BROKEN[name]
+    path = tmp_path / f"{name}.bvh"
+    if text is None:
+        path.write_bytes(b"HIERARCHY\x00\xff\xfe garbage")
+    else:
+        path.write_text(text)
+    with pytest.raises(BVHError) as err:
+        read_bvh(path)
+    assert fragment in str(err.value) and where in str(err.value), str(err.value)
+    res = run_cli(path, "--out", tmp_path / "o", "--jobs", "1", "--report", tmp_path / "r.json")
+    assert res.returncode == 1
+    assert f"FAILED  {path}: " in res.stderr and fragment in res.stderr
+    assert "Traceback" not in res.stderr
+    entry = json.loads((tmp_path / "r.json").read_text())["takes"][0]
+    assert fragment in entry["error"] and not entry["warnings"]
+
+
+@pytest.mark.parametrize(
+    ("name", "edit"),
+    [
+        ("tab_frame_time", lambda t: t.replace("Frame Time:", "Frame\tTime:", 1)),
+        ("spaced_frame_time", lambda t: t.replace("Frame Time:", "Frame   Time:", 1)),
+        ("lower_case_channels", lambda t: t.replace("Xposition Yposition Zposition",
+                                                    "xposition yposition zposition", 1)),
+    ],
+)  # fmt: skip
+def test_what_blender_reads_is_read(tmp_path, name, edit):
+    src = tmp_path / f"{name}.bvh"
+    src.write_text(edit(GOOD))
+    res = run_cli(src, "--out", tmp_path / "o", "--jobs", "1")
+    assert res.returncode == 0, res.stderr
+    raw, out = read_bvh(src), read_bvh(tmp_path / "o" / src.name)
+    hip = raw.position_columns(0)
+    assert hip is not None and raw.fps == pytest.approx(120, rel=1e-4)
+    others = np.ones(raw.data.shape[1], bool)
+    others[hip] = False
+    assert np.array_equal(raw.data[:, others], out.data[:, others])
+
+
+def test_latin1_joint_names_round_trip_byte_for_byte(tmp_path):
+    src = tmp_path / "latin1.bvh"
+    text = GOOD.replace("JOINT LHipJoint", "JOINT Cuisse_Gauche_\xe9", 1)
+    src.write_bytes(text.encode("latin-1"))
+    res = run_cli(src, "--out", tmp_path / "o", "--jobs", "1")
+    assert res.returncode == 0, res.stderr
+    out = (tmp_path / "o" / "latin1.bvh").read_bytes()
+    assert b"Cuisse_Gauche_\xe9" in src.read_bytes()
+    assert b"Cuisse_Gauche_\xe9" in out  # the same bytes, not re-encoded
+    head_in = src.read_bytes().split(b"MOTION")[0]
+    assert out.split(b"MOTION")[0] == head_in
+
+
+@pytest.mark.parametrize(
+    ("args", "fragment"),
+    [
+        (["--out", "{file}"], "is a file, not a folder"),
+        (["--out", "{tmp}/o", "--report", "{file}/r.json"], "cannot be written"),
+        (["--out", "{tmp}/o", "--report", "{tmp}"], "is a folder"),
+        (["--out", "{tmp}/o", "--plot", "{file}/plots"], "cannot be written to"),
+    ],
+)
+def test_unusable_outputs_are_refused_before_cleaning(tmp_path, args, fragment):
+    afile = tmp_path / "a_file.txt"
+    afile.write_text("x")
+    args = [a.format(file=afile, tmp=tmp_path) for a in args]
+    res = run_cli(SAMPLES / "131_01.bvh", *args, "--jobs", "1")
+    assert res.returncode == 2, res.stderr
+    assert fragment in res.stderr and "nothing was cleaned" in res.stderr
+    assert not (tmp_path / "o").exists()
+
+
+@pytest.mark.parametrize(
+    ("content", "fragment"),
+    [
+        (b"", "the file is empty"),
+        (b"; FBX 7.4.0 project file\nFBXHeaderExtension:  {\n", "an ASCII FBX file"),
+        (b"garbage garbage", "'Kaydara FBX Binary' header"),
+    ],
+)
+def test_fbx_that_blender_cannot_read_is_named(tmp_path, content, fragment):
+    path = tmp_path / "take.fbx"
+    path.write_bytes(content)
+    res = run_cli(path, "--out", tmp_path / "o", "--jobs", "1")
+    assert res.returncode == 1 and fragment in res.stderr, res.stderr
