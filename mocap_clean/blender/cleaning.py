@@ -64,17 +64,32 @@ def working_action(obj):
     return compat.assigned_action(obj)
 
 
-def _forget_other_take(obj) -> None:
+def _forget_other_take(obj) -> str | None:
     """A different action was assigned since the last clean: it is a new take, with no raw
-    copy yet. (The old raw copy stays in the file, with its fake user.)"""
+    copy yet. (The old raw copy stays in the file, with its fake user.) Returns the name of
+    the old raw copy when that happened."""
     st = _state(obj)
     current = compat.assigned_action(obj)
     if st.raw_action is not None and current not in (st.raw_action, st.clean_action):
+        old = st.raw_action.name
         st.raw_action = None
         st.clean_action = None
         st.showing_raw = False
         st.reports.clear()
         st.summary = ""
+        return old
+    return None
+
+
+def _not_cleaned(obj, forgotten: str | None, what: str) -> CleanError:
+    current = compat.assigned_action(obj)
+    if forgotten is not None:
+        return CleanError(
+            f"{obj.name}: its action {current.name if current else '(none)'} was assigned after "
+            f"the last clean, so it has no raw copy yet ({forgotten}, the earlier take's, is "
+            f"kept in the file): clean it first"
+        )
+    return CleanError(f"{obj.name} has not been cleaned: {what}")
 
 
 def _check_object(obj) -> None:
@@ -135,7 +150,9 @@ def _read_bone(obj, curves: list, keys: list, frames: np.ndarray, bone: str) -> 
     return loc
 
 
-def clean_armature(obj, scene, params: Params, unit: str = "AUTO", bones=()) -> ObjectResult:
+def clean_armature(
+    obj, scene, params: Params, unit: str = "AUTO", bones=(), fps: float = 0.0
+) -> ObjectResult:
     """Clean the hip of one armature in place (see the module docstring).
 
     Parameters
@@ -149,6 +166,12 @@ def clean_armature(obj, scene, params: Params, unit: str = "AUTO", bones=()) -> 
         'AUTO', 'SCENE' or a key of :data:`rig.UNIT_METRES`.
     bones : sequence of str
         Bones to clean; empty: the root and hip/pelvis bones with location curves.
+    fps : float
+        The take's frame rate, Hz; 0: the scene's. (Takes of different rates can sit in one
+        scene: Blender keeps no frame rate per action.)
+
+    Location axes whose pose bone has the axis locked, or whose curve is muted, are left as
+    they are (their raw values still inform the 3-D clean); the result says so.
 
     Raises
     ------
@@ -171,8 +194,24 @@ def clean_armature(obj, scene, params: Params, unit: str = "AUTO", bones=()) -> 
         for fc in target_curves.get(bone, []):
             if fc is not None and fc.lock:
                 raise CleanError(f"{fc.data_path}[{fc.array_index}] is locked: unlock it to clean")
-    fps = scene.render.fps / scene.render.fps_base
+    scene_fps = scene.render.fps / scene.render.fps_base
+    fps_note = "the scene's" if not fps else "set for the clean"
+    fps = float(fps) if fps else scene_fps
     m_per_bu, unit_note = rig.metres_per_unit(obj, scene, unit)
+    skipped: dict[str, list[str]] = {}
+    for bone in names:
+        pb = obj.pose.bones[bone]
+        for i, fc in enumerate(curves[bone]):
+            if pb.lock_location[i]:
+                skipped.setdefault(bone, []).append(f"{'XYZ'[i]} (locked)")
+            elif fc is not None and fc.mute:
+                skipped.setdefault(bone, []).append(f"{'XYZ'[i]} (muted curve)")
+    names = [b for b in names if len(skipped.get(b, ())) < 3]
+    if not names:
+        raise CleanError(
+            f"{obj.name}: every location axis of {', '.join(skipped)} is locked or muted: "
+            "nothing to clean (unlock or unmute an axis)"
+        )
 
     # gather everything first: any error below leaves the file untouched
     gathered = []
@@ -212,17 +251,24 @@ def clean_armature(obj, scene, params: Params, unit: str = "AUTO", bones=()) -> 
     path_curves = rig.location_curves(target)
     for bone, frames, local in baked:
         existing = path_curves.get(bone, [None, None, None])
+        keep = {s.split()[0] for s in skipped.get(bone, ())}
         for i in range(3):
+            if "XYZ"[i] in keep:
+                continue
             fc = existing[i] or compat.new_fcurve(target, rig.location_path(bone), i, bone)
             fcurve_io.write_baked(fc, frames, local[:, i])
     timing = "; ".join(dict.fromkeys(g[3] for g in gathered))
     warnings = [f"{obj.name} {b.bone}: {w}" for b in results for w in b.report.warnings]
+    warnings += [
+        f"{obj.name} {bone}: location {', '.join(axes)} left as it was"
+        for bone, axes in skipped.items()
+    ]
     result = ObjectResult(obj.name, results, unit_note, timing, warnings)
-    _store_report(obj, result, fps)
+    _store_report(obj, result, fps, fps_note, skipped)
     return result
 
 
-def _store_report(obj, result: ObjectResult, fps: float) -> None:
+def _store_report(obj, result: ObjectResult, fps: float, fps_note: str, skipped: dict) -> None:
     st = _state(obj)
     st.reports.clear()
     for b in result.bones:
@@ -238,9 +284,11 @@ def _store_report(obj, result: ObjectResult, fps: float) -> None:
         item.segments = len(r.segments)
         item.frames_kept_raw = r.frames_kept_raw
         item.warnings = "\n".join(r.warnings)
-        item.notes = "\n".join(r.notes)
+        item.notes = "\n".join(
+            [*r.notes, *(f"location {a} left as it was" for a in skipped.get(b.bone, ()))]
+        )
     st.unit_note = result.unit_note
-    st.timing_note = f"{result.timing_note}; {fps:g} fps scene"
+    st.timing_note = f"{result.timing_note}; cleaned at {fps:g} fps ({fps_note})"
     st.summary = result.summary()
 
 
@@ -248,10 +296,10 @@ def revert(obj) -> list[str]:
     """Put the raw keys of the cleaned bones back, bit for bit. Returns the bones restored."""
     if obj is None or obj.type != "ARMATURE":
         raise CleanError("select an armature that was cleaned")
-    _forget_other_take(obj)
+    forgotten = _forget_other_take(obj)
     st = _state(obj)
     if st.raw_action is None:
-        raise CleanError(f"{obj.name} has not been cleaned: nothing to revert")
+        raise _not_cleaned(obj, forgotten, "nothing to revert")
     target_action = working_action(obj)
     if not compat.action_is_editable(target_action):
         raise CleanError(f"action {target_action.name} is linked and cannot be edited")
@@ -277,9 +325,9 @@ def revert(obj) -> list[str]:
 
 def show_raw(obj, raw: bool) -> None:
     """Assign the raw copy (``raw=True``) or the cleaned action, for an A/B look."""
-    _forget_other_take(obj)
+    forgotten = _forget_other_take(obj)
     st = _state(obj)
     if st.raw_action is None or st.clean_action is None:
-        raise CleanError(f"{obj.name} has not been cleaned: there is no raw copy to show")
+        raise _not_cleaned(obj, forgotten, "there is no raw copy to show")
     compat.assign_action(obj, st.raw_action if raw else st.clean_action)
     st.showing_raw = raw

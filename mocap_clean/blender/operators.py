@@ -55,6 +55,7 @@ class MOCAP_CLEAN_OT_clean(bpy.types.Operator):
         layout.use_property_decorate = False
         layout.prop(self, "preset")
         layout.prop(self, "unit")
+        layout.prop(self, "fps")
         layout.prop(self, "bones")
         if self.preset != "CUSTOM":
             layout.label(text=CUSTOM_HINT, icon="INFO")
@@ -84,7 +85,12 @@ class MOCAP_CLEAN_OT_clean(bpy.types.Operator):
                 try:
                     done.append(
                         cleaning.clean_armature(
-                            obj, context.scene, params, self.unit, bones_list(self.bones)
+                            obj,
+                            context.scene,
+                            params,
+                            self.unit,
+                            bones_list(self.bones),
+                            self.fps,
                         )
                     )
                 except rig.RigError as exc:

@@ -29,11 +29,16 @@ PARAMETERS = {
         ("wavelet_mode", "threshold_scale", "kalman_jerk_variance", "use_wavelet_acceleration"),
     ),
 }
-MAIN_PROPS = ("preset", "unit", "bones")
+MAIN_PROPS = ("preset", "unit", "fps", "bones")
 CUSTOM_HINT = "Editing a value switches to Custom"
 PRESETS_MENU = "Presets"
 #: Average width of a character of the UI font, px at UI scale 1 (for wrapping long notes).
 _CHAR_PX = 6.5
+
+
+def _scene_fps_text(context) -> str:
+    r = context.scene.render
+    return f"0 = scene: {r.fps / r.fps_base:.4g} fps"
 
 
 def _toggle_text(obj) -> str:
@@ -128,6 +133,8 @@ def drawn_labels(context, obj=None) -> list[tuple[str, str]]:
     obj = obj if obj is not None else context.active_object
     out = [(PRESETS_MENU, "button")]
     out += [(settings.bl_rna.properties[n].name, "split_label") for n in MAIN_PROPS]
+    if not settings.fps:
+        out.append((_scene_fps_text(context), "checkbox"))  # in the value column
     for row in _buttons(obj):
         slot = "button" if len(row) == 1 else "half_button"
         out += [(text, slot) for _, text, _ in row]
@@ -163,6 +170,8 @@ class _Main:
                 col.prop(settings, name, placeholder="auto: root and hips")
             else:
                 col.prop(settings, name)
+            if name == "fps" and not settings.fps:
+                col.label(text=_scene_fps_text(context))
 
         for i, buttons in enumerate(_buttons(obj)):
             row = layout.row(align=True)

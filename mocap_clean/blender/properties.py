@@ -300,6 +300,17 @@ def common_properties() -> dict:
             default="AUTO",
             description="Take unit: the length unit the take's values are in",
         ),
+        "fps": FloatProperty(
+            name="Frame Rate",
+            description="The take's frame rate, Hz; 0: the scene's (Output Properties > Frame "
+            "Rate). Blender keeps no frame rate per action: set it for a take of another rate",
+            default=0.0,
+            min=0.0,
+            max=1000.0,
+            soft_max=240.0,
+            step=100,
+            precision=3,
+        ),
         "bones": StringProperty(
             name="Bones",
             default="",
@@ -365,7 +376,7 @@ def copy_settings(src, dst) -> None:
     global _applying
     was, _applying = _applying, True
     try:
-        for name in ("unit", "bones", *PARAM_NAMES, "preset"):
+        for name in ("unit", "fps", "bones", *PARAM_NAMES, "preset"):
             setattr(dst, name, getattr(src, name))
     finally:
         _applying = was

@@ -197,7 +197,7 @@ def test_assigning_another_take_starts_afresh(blank):
     obj.select_set(True)
     compat.assign_action(obj, take)  # same rig layout: Hips
     obj.pose.bones["Hips"].location = (0, 0, 0)
-    with pytest.raises(RuntimeError, match="nothing to revert"):
+    with pytest.raises(RuntimeError, match="was assigned after the last clean"):
         bpy.ops.mocap_clean.revert()  # the first take's raw keys must not land in this one
     assert same_snapshots(snapshots(obj), before)
     bpy.ops.mocap_clean.clean()
