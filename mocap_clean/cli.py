@@ -244,6 +244,9 @@ def _report_entry(src: str, dst: str | None) -> dict:
         "largest_correction_mm": None,
         "jerk_before": None,
         "jerk_after": None,
+        "segments": None,
+        "frames_kept_raw": None,
+        "notes": None,
         "timing": None,
         "seconds": None,
     }
@@ -260,6 +263,12 @@ def _fill(entry: dict, bones: list[str], reports: list[CleanReport]) -> None:
     }
     entry["jerk_before"] = {b: r.rms_jerk_before for b, r in zip(bones, reports, strict=True)}
     entry["jerk_after"] = {b: r.rms_jerk_after for b, r in zip(bones, reports, strict=True)}
+    entry["segments"] = {
+        b: [[s0, s1, list(off)] for s0, s1, off in r.segments]
+        for b, r in zip(bones, reports, strict=True)
+    }
+    entry["frames_kept_raw"] = {b: r.frames_kept_raw for b, r in zip(bones, reports, strict=True)}
+    entry["notes"] = {b: list(r.notes) for b, r in zip(bones, reports, strict=True)}
     for b, r in zip(bones, reports, strict=True):
         entry["warnings"] += [f"{b}: {w}" for w in r.warnings]
 
@@ -432,7 +441,7 @@ def process_take(job: dict) -> dict:
         tmp = None
         entry["status"] = "ok"
         if job.get("plot"):
-            entry["warnings"] += _plot(tracks, job["plot"], Path(src).stem)
+            entry["warnings"] += _plot(tracks, job["plot"], job["plot_name"])
     except (BVHError, OSError, ValueError) as exc:
         entry["error"] = str(exc)
     except Exception as exc:  # a bug must not stop the batch: report it with its trace
@@ -465,7 +474,30 @@ def _publish(tmp: str, dst: str, overwrite: bool) -> None:
     os.remove(tmp)
 
 
-def _plot(tracks, folder: str, stem: str) -> list[str]:
+def zoom_windows(correction_mm: np.ndarray, fps: float, count: int = 2) -> list[tuple]:
+    """Frame windows worth a close look: the take's start and end (0.5 s each) and around its
+    ``count`` largest corrections (0.25 s each, apart from each other), as
+    (title, first frame, stop frame)."""
+    n = len(correction_mm)
+    end = max(4, int(round(0.5 * fps)))
+    half = max(2, int(round(0.125 * fps)))
+    out = [("start", 0, min(n, end)), ("end", max(0, n - end), n)]
+    order = np.argsort(-correction_mm, kind="stable")
+    taken: list[int] = []
+    for k in order:
+        if len(taken) == count or correction_mm[k] <= 0:
+            break
+        if all(abs(int(k) - t) > 2 * half for t in taken):
+            taken.append(int(k))
+            lo = max(0, int(k) - half)
+            out.append((f"frame {int(k)}: {correction_mm[k]:.1f} mm", lo, min(n, lo + 2 * half)))
+    return out
+
+
+def _plot(tracks, folder: str, name: str) -> list[str]:
+    """One PNG per bone: the 3-D correction over the whole take, and zoomed raw-vs-clean
+    panels at both ends and at the largest corrections (where a 20 mm pop or a bad first
+    frame can be seen). ``name`` is the take's path under --out without its suffix."""
     try:
         import matplotlib
 
@@ -473,25 +505,32 @@ def _plot(tracks, folder: str, stem: str) -> list[str]:
         import matplotlib.pyplot as plt
     except ImportError:
         return ["--plot: matplotlib is not installed, no plot written (pip install matplotlib)"]
-    os.makedirs(folder, exist_ok=True)
-    for bone, raw, clean, acc, fps in tracks:
-        t = np.arange(len(raw)) / fps
-        fig, ax = plt.subplots(2, 1, figsize=(10, 6), sharex=True)
-        for a, c in zip(range(3), ("tab:red", "tab:green", "tab:blue"), strict=True):
-            ax[0].plot(t, 1e3 * (raw[:, a] - raw[:, a].mean()), ".", ms=1.5, color=c, alpha=0.4)
-            ax[0].plot(t, 1e3 * (clean[:, a] - raw[:, a].mean()), color=c, lw=1, label="XYZ"[a])
-            raw_acc = np.gradient(np.gradient(raw[:, a], 1.0 / fps), 1.0 / fps)
-            ax[1].plot(t, raw_acc, ".", ms=1.5, color=c, alpha=0.3)
-            ax[1].plot(t, acc[:, a], color=c, lw=1)
-        ax[0].set_ylabel("hip position - mean (mm)")
-        ax[0].legend(loc="upper right", fontsize=8, title="dots raw, lines clean")
-        ax[1].set_ylabel("acceleration (m/s²)")
-        lim = max(5.0, 1.5 * float(np.abs(acc).max()))
-        ax[1].set_ylim(-lim, lim)  # raw second differences are far larger: show the cleaned
-        ax[1].set_xlabel("time (s)")
-        fig.suptitle(f"{stem}: {bone}")
-        fig.tight_layout()
-        fig.savefig(os.path.join(folder, f"{stem}_{bone.replace(':', '_')}.png"), dpi=80)
+    for bone, raw, clean, _acc, fps in tracks:
+        corr = 1e3 * np.linalg.norm(clean - raw, axis=1)
+        windows = zoom_windows(corr, fps)
+        fig = plt.figure(figsize=(12, 6.5))
+        top = fig.add_subplot(2, 1, 1)
+        top.plot(np.arange(len(corr)) / fps, corr, color="k", lw=0.8)
+        top.set_ylabel("|clean - raw| (mm)")
+        top.set_xlabel("time (s)")
+        top.set_title(f"{name}: {bone}, correction per frame; below: raw dots, clean lines")
+        for i, (title, lo, hi) in enumerate(windows):
+            ax = fig.add_subplot(2, len(windows), len(windows) + i + 1)
+            frames = np.arange(lo, hi)
+            for a, c in zip(range(3), ("tab:red", "tab:green", "tab:blue"), strict=True):
+                # the clean curve's quadratic trend removed from both: the gross motion of
+                # half a second would hide a pop of a few millimetres
+                trend = np.polyval(np.polyfit(frames, clean[lo:hi, a], 2), frames)
+                ax.plot(frames, 1e3 * (raw[lo:hi, a] - trend), ".", ms=3, color=c, alpha=0.6)
+                ax.plot(frames, 1e3 * (clean[lo:hi, a] - trend), color=c, lw=1)
+            ax.set_title(title, fontsize=9)
+            ax.tick_params(labelsize=7)
+            top.axvspan(lo / fps, hi / fps, color="0.9", zorder=0)
+        fig.axes[1].set_ylabel("mm (quadratic trend removed)", fontsize=8)
+        fig.subplots_adjust(left=0.06, right=0.99, top=0.93, bottom=0.06, hspace=0.35)
+        path = os.path.join(folder, f"{name}_{bone.replace(':', '_').replace(os.sep, '_')}.png")
+        os.makedirs(os.path.dirname(path) or ".", exist_ok=True)
+        fig.savefig(path, dpi=72)
         plt.close(fig)
     return []
 
@@ -545,6 +584,7 @@ def main(argv: list[str] | None = None, prog: str = "python -m mocap_clean") -> 
                 "unit": unit,
                 "bones": bones,
                 "plot": args.plot,
+                "plot_name": str(Path(rel).with_suffix("")) if rel else Path(src).stem,
             }
         )
     conflicts = _check_outputs(args) + output_conflicts(jobs)

@@ -4,6 +4,7 @@ importer reads, the batch command reads too (issue 10)."""
 from __future__ import annotations
 
 import json
+import shutil
 
 import numpy as np
 import pytest
@@ -132,3 +133,33 @@ def test_fbx_that_blender_cannot_read_is_named(tmp_path, content, fragment):
     path.write_bytes(content)
     res = run_cli(path, "--out", tmp_path / "o", "--jobs", "1")
     assert res.returncode == 1 and fragment in res.stderr, res.stderr
+
+
+def test_plots_are_named_by_path_and_zoom_where_it_matters(tmp_path):
+    pytest.importorskip("matplotlib")
+    for sub in ("a", "b"):
+        (tmp_path / "in" / sub).mkdir(parents=True)
+        shutil.copy(SAMPLES / "131_01.bvh", tmp_path / "in" / sub / "take.bvh")
+    res = run_cli(
+        tmp_path / "in", "--recursive", "--out", tmp_path / "o", "--plot", tmp_path / "p",
+        "--jobs", "1", "--report", tmp_path / "r.json",
+    )  # fmt: skip
+    assert res.returncode == 0, res.stderr
+    assert (tmp_path / "p" / "a" / "take_Hips.png").is_file()
+    assert (tmp_path / "p" / "b" / "take_Hips.png").is_file()
+    entry = json.loads((tmp_path / "r.json").read_text())["takes"][0]
+    assert set(entry["segments"]) == {"Hips"} and "notes" in entry
+
+
+def test_zoom_windows_show_the_ends_and_a_small_pop():
+    from mocap_clean.cli import zoom_windows
+
+    corr = np.full(1200, 0.3)
+    corr[700] = 20.0  # a 20 mm pop, invisible in a 10 s overview
+    corr[702] = 12.0  # its neighbour: same window, not a second one
+    corr[100] = 5.0
+    wins = zoom_windows(corr, 120.0)
+    assert [w[0] for w in wins[:2]] == ["start", "end"]
+    assert wins[0][1:] == (0, 60) and wins[1][1:] == (1140, 1200)
+    assert wins[2][1] <= 700 < wins[2][2] and "20.0 mm" in wins[2][0]
+    assert wins[3][1] <= 100 < wins[3][2]
