@@ -33,32 +33,13 @@ import numpy as np
 from . import __version__
 from .bvh import BVHError, read_bvh, write_bvh
 from .core import CleanReport, Params, clean_many
+from .core.params import PRESETS, param_infos
 from .naming import is_hip_name
 from .units import UNIT_LABELS, UNIT_METRES, guess_metres_per_unit
 
 TAKE_EXTS = (".bvh", ".fbx", ".blend")
 FORMATS = ("bvh", "fbx", "blend")
 UNIT_CHOICES = ("auto", "m", "cm", "mm", "inch", "cmu")
-_PARAM_HELP = {
-    "method": "robust (the default's method) or wavelet_kalman (the 2016 paper's)",
-    "noise_m": "measurement noise per axis, m; 'auto' estimates it from the take",
-    "adapt_window_s": "blocks over which the smoothing adapts, s (0: one for the take)",
-    "pop_min_offset_m": "smallest one-frame pop repaired, m",
-    "swap_min_offset_m": "smallest marker-swap (multi-frame) displacement repaired, m",
-    "outlier_max_segment_s": "longest displaced segment searched, s",
-    "outlier_false_alarm": "false-alarm probability of the swap test",
-    "bridge_max_s": "displaced segments up to this long are bridged, longer get an offset, s",
-    "holds_are_dropouts": "treat exactly repeated frames as missing",
-    "velocity_limit_m_s": "paper: V1 of the error-point rejection, m/s",
-    "wavelet": "paper: PyWavelets wavelet",
-    "wavelet_levels": "paper: decomposition levels",
-    "wavelet_mode": "paper: PyWavelets extension mode",
-    "threshold_scale": "paper: multiplier of the universal threshold",
-    "kalman_jerk_variance": "paper: Q, (m/s^3)^2",
-    "kalman_noise_m": "paper: measurement noise of the filter, m",
-    "weak_tracking": "paper: weak-tracking gain factor beta",
-    "use_wavelet_acceleration": "paper: substitute the wavelet acceleration",
-}
 
 
 class UsageError(Exception):
@@ -91,9 +72,11 @@ def build_parser(prog: str = "python -m mocap_clean") -> argparse.ArgumentParser
     )
     p.add_argument(
         "--preset",
-        choices=("default", "paper2016", "classic_kalman"),
+        choices=tuple(PRESETS),
         default="default",
-        help="base parameters; the flags below override them",
+        help="base parameters; the flags below override them ("
+        + "; ".join(f"{k}: {label}" for k, (label, _, _) in PRESETS.items())
+        + ")",
     )
     p.add_argument("--bones", default="", help="comma-separated bones (default: root and hips)")
     p.add_argument(
@@ -105,39 +88,35 @@ def build_parser(prog: str = "python -m mocap_clean") -> argparse.ArgumentParser
     p.add_argument("--quiet", action="store_true", help="no summary on stderr")
     p.add_argument("--version", action="version", version=f"mocap_clean {__version__}")
     g = p.add_argument_group("cleaning parameters (SI units; default: the preset's)")
-    for f in dataclasses.fields(Params):
+    for f, info in param_infos():
         flag = "--" + f.name.replace("_", "-")
-        if f.type in ("bool",) or isinstance(f.default, bool):
-            g.add_argument(
-                flag,
-                action=argparse.BooleanOptionalAction,
-                default=None,
-                help=_PARAM_HELP.get(f.name),
-            )
-        elif f.name == "noise_m":
-            g.add_argument(flag, default=None, help=_PARAM_HELP[f.name])
+        used = {"both": "", "robust": "[robust] ", "wavelet_kalman": "[paper] "}[info.method]
+        text = used + info.help + (f", {info.unit}" if info.unit else "")
+        if isinstance(f.default, bool):
+            g.add_argument(flag, action=argparse.BooleanOptionalAction, default=None, help=text)
+        elif info.optional:
+            g.add_argument(flag, default=None, metavar="VALUE|auto", help=text)
         elif isinstance(f.default, int):
-            g.add_argument(flag, type=int, default=None, help=_PARAM_HELP.get(f.name))
+            g.add_argument(flag, type=int, default=None, help=text)
         elif isinstance(f.default, float):
-            g.add_argument(flag, type=float, default=None, help=_PARAM_HELP.get(f.name))
+            g.add_argument(flag, type=float, default=None, help=text)
         else:
-            g.add_argument(flag, default=None, help=_PARAM_HELP.get(f.name))
+            g.add_argument(flag, default=None, help=text)
     return p
 
 
 def params_from_args(args: argparse.Namespace) -> Params:
-    base = {
-        "default": Params(),
-        "paper2016": Params.paper2016(),
-        "classic_kalman": Params.classic_kalman(),
-    }[args.preset]
+    base = PRESETS[args.preset][2]
     changes = {}
-    for f in dataclasses.fields(Params):
+    for f, info in param_infos():
         v = getattr(args, f.name)
         if v is None:
             continue
-        if f.name == "noise_m":
-            v = None if str(v).lower() == "auto" else float(v)
+        if info.optional:
+            try:
+                v = None if str(v).lower() == "auto" else float(v)
+            except ValueError as exc:
+                raise UsageError(f"--{f.name.replace('_', '-')} needs a number or auto") from exc
         changes[f.name] = v
     try:
         return dataclasses.replace(base, **changes)

@@ -1,4 +1,4 @@
-"""Write the bundled preset files (Default, Paper 2016) from the core's Params.
+"""Write the bundled preset files (one per core PRESETS entry) from the core's Params.
 
     .venv/bin/python tools/make_presets.py
 
@@ -15,6 +15,7 @@ ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
 from mocap_clean.core import Params  # noqa: E402
+from mocap_clean.core.params import PRESETS  # noqa: E402
 
 OUT = ROOT / "mocap_clean" / "blender" / "presets"
 
@@ -44,8 +45,8 @@ def preset_text(preset: str, params: Params) -> str:
 
 def main() -> None:
     OUT.mkdir(parents=True, exist_ok=True)
-    (OUT / "Default.py").write_text(preset_text("DEFAULT", Params()))
-    (OUT / "Paper 2016.py").write_text(preset_text("PAPER2016", Params.paper2016()))
+    for key, (label, _, params) in PRESETS.items():
+        (OUT / f"{label}.py").write_text(preset_text(key.upper(), params))
 
 
 if __name__ == "__main__":

@@ -12,23 +12,27 @@ import textwrap
 
 import bpy
 
+from ..core.params import METHODS, param_infos
+
+
+def _parameters() -> dict[str, tuple[tuple[str, ...], tuple[str, ...]]]:
+    """Per method: (the Parameters sub-panel's properties, the Advanced sub-panel's), in the
+    order of the core's parameter table."""
+    out = {}
+    for method, _, _ in METHODS:
+        main: list[str] = []
+        advanced: list[str] = []
+        for f, info in param_infos():
+            if f.name == "method" or info.method not in (method, "both"):
+                continue
+            names = ["estimate_" + f.name.removesuffix("_m"), f.name] if info.optional else [f.name]
+            (advanced if info.advanced else main).extend(names)
+        out[method] = (tuple(main), tuple(advanced))
+    return out
+
+
 #: Parameters shown per method: (in the Parameters sub-panel, in the Advanced sub-panel).
-PARAMETERS = {
-    "robust": (
-        ("estimate_noise", "noise_m", "pop_min_offset_m", "swap_min_offset_m"),
-        (
-            "adapt_window_s",
-            "outlier_max_segment_s",
-            "outlier_false_alarm",
-            "bridge_max_s",
-            "holds_are_dropouts",
-        ),
-    ),
-    "wavelet_kalman": (
-        ("velocity_limit_m_s", "wavelet", "wavelet_levels", "kalman_noise_m", "weak_tracking"),
-        ("wavelet_mode", "threshold_scale", "kalman_jerk_variance", "use_wavelet_acceleration"),
-    ),
-}
+PARAMETERS = _parameters()
 MAIN_PROPS = ("preset", "unit", "fps", "bones")
 CUSTOM_HINT = "Editing a value switches to Custom"
 PRESETS_MENU = "Presets"

@@ -1,8 +1,9 @@
 """Blender properties: the cleaning settings (mirroring core ``Params``) and per-object state.
 
 The settings live on the scene (``scene.mocap_clean``) for the sidebar, and the same
-properties are declared on the Clean operator for its redo panel; both are generated from one
-table so they cannot drift from the core's fields and defaults.
+properties are declared on the Clean operator for its redo panel; both are generated from the
+core's one parameter table (labels, help, units, ranges: ``core.params.param_infos``), so
+they cannot drift from the core's fields and defaults.
 """
 
 from __future__ import annotations
@@ -23,12 +24,12 @@ from bpy.props import (
 )
 
 from ..core import Params
+from ..core.params import METHODS, PRESETS, param_infos
 from . import compat
 
-PRESET_ITEMS = [
-    ("DEFAULT", "Default", "Robust zero-lag smoother with pop and marker-swap repair"),
-    ("PAPER2016", "Paper 2016", "Feng et al. 2016: velocity clamp, wavelet, weak-tracking Kalman"),
-    ("CUSTOM", "Custom", "The parameters below"),
+#: The bundled presets by their one name (upper case: Blender's enum convention), then Custom.
+PRESET_ITEMS = [(key.upper(), label, desc) for key, (label, desc, _) in PRESETS.items()] + [
+    ("CUSTOM", "Custom", "The parameters below")
 ]
 UNIT_ITEMS = [
     (
@@ -44,12 +45,10 @@ UNIT_ITEMS = [
     ("INCH", "inch", "The take is in inches"),
     ("CMU", "CMU", "CMU BVH conversion units: 1/0.45 inch = 5.644 cm"),
 ]
-METHOD_ITEMS = [
-    ("robust", "Robust", "Self-tuning zero-lag smoother with outlier repair (the default)"),
-    ("wavelet_kalman", "Wavelet + Kalman", "The 2016 paper's pipeline"),
-]
-
-_D = Params()
+METHOD_ITEMS = list(METHODS)
+#: Blender's unit for each SI unit of the table (lengths then follow the scene's unit system).
+_BLENDER_UNIT = {"m": "LENGTH", "s": "TIME_ABSOLUTE", "m/s": "VELOCITY"}
+_NOISE_START_M = 0.005  # what the noise field shows before a value is typed
 
 #: The false-alarm rate is chosen in decades: a float field would show 1e-7 as "0.000000".
 FALSE_ALARM_ITEMS = [
@@ -82,207 +81,67 @@ def _preset_chosen(self, context) -> None:
         write_params(self, preset_params(self.preset))
 
 
-def _float(name, desc, value, unit="NONE", lo=0.0, hi=1e6, soft_hi=None, step=1, precision=4):
-    return FloatProperty(
-        name=name,
-        description=desc,
-        default=value,
-        unit=unit,
-        min=lo,
-        max=hi,
-        soft_max=soft_hi if soft_hi is not None else hi,
-        step=step,
-        precision=precision,
-        update=compat.update_callback(_param_edited),
-    )
-
-
 def param_properties() -> dict:
-    """RNA properties for every core parameter, defaults from ``Params()``.
+    """RNA properties for every core parameter, from its one description (``ParamInfo``).
 
-    Names are short so they fit the sidebar at its default width; the tooltip (description)
-    starts with the full name. Lengths and speeds are stored in metres and m/s (Blender's
-    unit display scales them by the scene's Unit Scale, like every length in Blender).
+    Names are the table's short labels so they fit the sidebar at its default width; the
+    tooltip is the help text. Lengths and speeds are stored in metres and m/s (Blender's unit
+    display scales them by the scene's Unit Scale, like every length in Blender). A parameter
+    that may be estimated (``noise_m``) gets an "Estimate" checkbox beside its value.
     """
-    return {
-        "method": EnumProperty(
-            name="Method",
-            items=METHOD_ITEMS,
-            default=_D.method,
-            update=compat.update_callback(_param_edited),
-        ),
-        "estimate_noise": BoolProperty(
-            name="Estimate Noise",
-            default=_D.noise_m is None,
-            description="Estimate the measurement noise from the take itself",
-            update=compat.update_callback(_param_edited),
-        ),
-        "noise_m": _float(
-            "Noise",
-            "Measurement noise: standard deviation of each axis",
-            0.0052,
-            "LENGTH",
-            1e-7,
-            1.0,
-            0.05,
-            0.01,
-            5,
-        ),
-        "adapt_window_s": _float(
-            "Adapt",
-            "Adapt window: blocks over which the smoothing adapts to the motion "
-            "(0: one smoothing for the whole take)",
-            _D.adapt_window_s,
-            "TIME_ABSOLUTE",
-            0.0,
-            60.0,
-            5.0,
-            10,
-            2,
-        ),
-        "pop_min_offset_m": _float(
-            "Min Pop",
-            "Smallest pop offset: the smallest one-frame displacement repaired as a pop",
-            _D.pop_min_offset_m,
-            "LENGTH",
-            0.0,
-            10.0,
-            0.1,
-            0.1,
-            4,
-        ),
-        "swap_min_offset_m": _float(
-            "Min Swap",
-            "Smallest swap offset: the smallest marker-swap (multi-frame) displacement repaired",
-            _D.swap_min_offset_m,
-            "LENGTH",
-            0.0,
-            10.0,
-            0.1,
-            0.1,
-            4,
-        ),
-        "outlier_max_segment_s": _float(
-            "Max Swap",
-            "Longest swap: the longest displaced segment searched for",
-            _D.outlier_max_segment_s,
-            "TIME_ABSOLUTE",
-            0.0,
-            10.0,
-            3.0,
-            10,
-            2,
-        ),
-        "outlier_false_alarm": EnumProperty(
-            name="False Alarm",
-            description="False-alarm rate: probability that noise alone is taken for a "
-            "displaced segment",
-            items=FALSE_ALARM_ITEMS,
-            default=false_alarm_item(_D.outlier_false_alarm),
-            update=compat.update_callback(_param_edited),
-        ),
-        "bridge_max_s": _float(
-            "Bridge",
-            "Bridge up to: displaced segments up to this long are left out and bridged; "
-            "longer ones keep their frames with a fitted offset",
-            _D.bridge_max_s,
-            "TIME_ABSOLUTE",
-            0.0,
-            10.0,
-            1.0,
-            1,
-            3,
-        ),
-        "holds_are_dropouts": BoolProperty(
-            name="Holds Are Gaps",
-            default=_D.holds_are_dropouts,
-            description="Holds are dropouts: frames exactly repeating the previous one are "
-            "treated as missing",
-            update=compat.update_callback(_param_edited),
-        ),
-        "velocity_limit_m_s": _float(
-            "Speed Limit",
-            "Velocity limit V1 of the paper's error-point rejection",
-            _D.velocity_limit_m_s,
-            "VELOCITY",
-            1e-6,
-            1e3,
-            10.0,
-            10,
-            3,
-        ),
-        "wavelet": StringProperty(
-            name="Wavelet",
-            default=_D.wavelet,
-            description="PyWavelets discrete wavelet name",
-            update=compat.update_callback(_param_edited),
-        ),
-        "wavelet_levels": IntProperty(
-            name="Levels",
-            description="Wavelet decomposition levels",
-            default=_D.wavelet_levels,
-            min=1,
-            max=12,
-            update=compat.update_callback(_param_edited),
-        ),
-        "wavelet_mode": StringProperty(
-            name="Extension",
-            default=_D.wavelet_mode,
-            description="Wavelet mode: PyWavelets signal extension mode",
-            update=compat.update_callback(_param_edited),
-        ),
-        "threshold_scale": _float(
-            "Threshold",
-            "Threshold scale: multiplier of the universal threshold",
-            _D.threshold_scale,
-            "NONE",
-            0.0,
-            100.0,
-            5.0,
-            10,
-            3,
-        ),
-        "kalman_jerk_variance": _float(
-            "Jerk Q",
-            "Jerk variance Q of the Kalman filter, (m/s^3)^2",
-            _D.kalman_jerk_variance,
-            "NONE",
-            1e-12,
-            1e12,
-            1e4,
-            100,
-            2,
-        ),
-        "kalman_noise_m": _float(
-            "Noise",
-            "Measurement noise of the Kalman filter (R is its square)",
-            _D.kalman_noise_m,
-            "LENGTH",
-            1e-9,
-            10.0,
-            0.1,
-            0.01,
-            5,
-        ),
-        "weak_tracking": _float(
-            "Beta",
-            "Weak-tracking gain factor beta",
-            _D.weak_tracking,
-            "NONE",
-            1e-6,
-            1.0,
-            1.0,
-            1,
-            3,
-        ),
-        "use_wavelet_acceleration": BoolProperty(
-            name="Wavelet Accel",
-            description="Wavelet acceleration: substitute the wavelet-denoised acceleration "
-            "into the filter's state",
-            default=_D.use_wavelet_acceleration,
-            update=compat.update_callback(_param_edited),
-        ),
-    }
+    edited = compat.update_callback(_param_edited)
+    out = {}
+    for f, info in param_infos():
+        name, default = f.name, f.default
+        desc = info.help + (f" ({info.unit})" if info.unit else "")
+        if name == "method":
+            out[name] = EnumProperty(
+                name=info.label, description=desc, items=METHOD_ITEMS, default=default,
+                update=edited,
+            )  # fmt: skip
+        elif info.optional:
+            out["estimate_" + name.removesuffix("_m")] = BoolProperty(
+                name="Estimate " + info.label,
+                description=f"Estimate it from the take: {desc}",
+                default=default is None,
+                update=edited,
+            )
+            out[name] = _float(info, desc, _NOISE_START_M, edited)
+        elif info.decades:
+            out[name] = EnumProperty(
+                name=info.label, description=desc, items=FALSE_ALARM_ITEMS,
+                default=false_alarm_item(default), update=edited,
+            )  # fmt: skip
+        elif isinstance(default, bool):
+            out[name] = BoolProperty(name=info.label, description=desc, default=default,
+                                     update=edited)  # fmt: skip
+        elif isinstance(default, int):
+            out[name] = IntProperty(
+                name=info.label, description=desc, default=default, min=int(info.lo),
+                max=int(info.hi), update=edited,
+            )  # fmt: skip
+        elif isinstance(default, float):
+            out[name] = _float(info, desc, default, edited)
+        else:
+            out[name] = StringProperty(name=info.label, description=desc, default=default,
+                                       update=edited)  # fmt: skip
+    return out
+
+
+def _float(info, desc: str, default: float, update) -> FloatProperty:
+    hi = info.hi if math.isfinite(info.hi) else 1e6
+    return FloatProperty(
+        name=info.label,
+        description=desc,
+        default=default,
+        unit=_BLENDER_UNIT.get(info.unit, "NONE"),
+        min=info.lo,
+        max=hi,
+        soft_max=info.soft_hi if info.soft_hi is not None else hi,
+        step=info.step,
+        precision=info.precision,
+        update=update,
+    )
 
 
 def common_properties() -> dict:
@@ -323,8 +182,8 @@ PARAM_NAMES = tuple(param_properties())
 
 
 def preset_params(preset: str) -> Params:
-    """Core ``Params`` of a bundled preset ('DEFAULT' or 'PAPER2016')."""
-    return Params.paper2016() if preset == "PAPER2016" else Params()
+    """Core ``Params`` of a bundled preset ('DEFAULT', 'PAPER2016', ...)."""
+    return PRESETS[preset.lower()][2]
 
 
 def params_from(props) -> Params:

@@ -1,15 +1,20 @@
-"""Cleaning parameters: one frozen dataclass, every constant in SI units.
+"""Cleaning parameters: one frozen dataclass, every constant in SI units, described once.
 
 ``Params()`` is the recommended default (the robust smoother), ``Params.paper2016()`` the
 published wavelet + weak-tracking Kalman method of Feng et al. (2016) exactly, and
 ``Params.classic_kalman()`` that paper's baseline Kalman filter.
+
+Each field carries its description in ``dataclasses.field(metadata={"info": ParamInfo})``:
+label, help text, unit, valid range, the method that uses it and where the panel shows it.
+Validation, the batch command's flags, the Blender properties and panels, the bundled presets
+and the README's parameter table are all made from that one table (:func:`param_infos`).
 """
 
 from __future__ import annotations
 
 import dataclasses
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from typing import Literal
 
 Method = Literal["robust", "wavelet_kalman"]
@@ -18,103 +23,302 @@ Method = Literal["robust", "wavelet_kalman"]
 #: paper's third-order differences need a handful of samples to mean anything.
 MIN_FRAMES = 16
 
+METHODS: tuple[tuple[str, str, str], ...] = (
+    ("robust", "Robust", "Self-tuning zero-lag smoother with outlier repair (the default)"),
+    ("wavelet_kalman", "Wavelet + Kalman", "The 2016 paper's pipeline"),
+)
+
+
+@dataclass(frozen=True)
+class ParamInfo:
+    """How one parameter is shown and checked.
+
+    Attributes
+    ----------
+    label : str
+        Short name for panels (fits the sidebar at its default width).
+    help : str
+        The one description: tooltip, ``--help`` and README.
+    unit : str
+        SI unit ("m", "s", "m/s", "(m/s^3)^2") or "" for dimensionless / choices.
+    method : str
+        "robust", "wavelet_kalman" or "both": which pipeline uses it.
+    lo, hi : float or None
+        Valid range (inclusive), checked by ``Params``; None for non-numbers.
+    advanced : bool
+        Shown in the panel's collapsed Advanced sub-panel.
+    soft_hi, step, precision : float, int, int
+        Slider range, step and shown digits in Blender.
+    optional : bool
+        ``None`` is allowed and means "estimate it from the take" (spelled ``auto`` on the
+        command line, "Estimate Noise" in the panel).
+    decades : bool
+        A probability chosen in decades in the panel (1e-2 ... 1e-15).
+    """
+
+    label: str
+    help: str
+    unit: str = ""
+    method: str = "robust"
+    lo: float | None = None
+    hi: float | None = None
+    advanced: bool = False
+    soft_hi: float | None = None
+    step: int = 1
+    precision: int = 3
+    optional: bool = False
+    decades: bool = False
+
+
+def _p(default, info: ParamInfo):
+    return field(default=default, metadata={"info": info})
+
 
 @dataclass(frozen=True)
 class Params:
     """Parameters of :func:`mocap_clean.core.clean_positions`.
 
-    Fields used by ``method="robust"`` (the default)
-    -------------------------------------------------
-    noise_m : float or None
-        White measurement-noise standard deviation of each axis, m. ``None`` (default)
-        estimates it from the take itself.
-    adapt_window_s : float
-        Length of the blocks over which the smoothing level is re-estimated, s, so the
-        smoother is stiff while the performer stands and follows jumps. 0 disables adaptation.
-    pop_min_offset_m : float
-        Smallest displacement of a single frame that is repaired as a pop, m. Smaller
-        deviations are left to the smoother.
-    swap_min_offset_m : float
-        Smallest displacement of a multi-frame segment that is repaired as a marker swap, m
-        (larger than the pop threshold: a slow few-millimetre deviation is more likely motion
-        the smoother does not follow than a swap).
-    outlier_max_segment_s : float
-        Longest displaced segment (marker swap) that is searched for, s.
-    outlier_false_alarm : float
-        False-alarm probability of the chi-square test (3 dof) that accepts a displaced
-        segment; dimensionless, in (0, 0.01].
-    bridge_max_s : float
-        Displaced segments up to this duration, s, are left out and bridged by the motion
-        model; longer ones keep their frames with one fitted 3-D offset each.
-    holds_are_dropouts : bool
-        Frames that repeat the previous frame exactly on all three axes are treated as
-        missing (a dropout fill), unless most of the take repeats (a noise-free take).
-
-    Fields used by ``method="wavelet_kalman"`` (the 2016 paper)
-    ------------------------------------------------------------
-    velocity_limit_m_s : float
-        V1 of the error-point rejection, m/s. ``math.inf`` disables it.
-    wavelet : str
-        PyWavelets wavelet name for the acceleration denoising.
-    wavelet_levels : int
-        Decomposition levels (capped at PyWavelets' maximum for short takes).
-    wavelet_mode : str
-        PyWavelets signal extension mode.
-    threshold_scale : float
-        Multiplier of the universal threshold sigma * sqrt(2 ln N); dimensionless.
-    kalman_jerk_variance : float
-        Q, variance of the white jerk driving the filter, (m/s^3)^2.
-    kalman_noise_m : float
-        Standard deviation of the position measurement, m (R is its square).
-    weak_tracking : float
-        Gain factor beta of the weak-tracking filter, dimensionless, in (0, 1].
-    use_wavelet_acceleration : bool
-        Substitute the wavelet-denoised acceleration into the state before each prediction
-        and start from it (the paper's method); ``False`` is the classic filter starting
-        from zero acceleration.
+    Every field is described in its ``ParamInfo`` (``param_infos()``); the README's parameter
+    table lists them. ``method="robust"`` (the default) uses the robust fields,
+    ``method="wavelet_kalman"`` the 2016 paper's.
     """
 
-    method: Method = "robust"
+    method: Method = _p(
+        "robust",
+        ParamInfo("Method", "Which pipeline cleans the take", method="both"),
+    )
     # robust smoother
-    noise_m: float | None = None
-    adapt_window_s: float = 1.0
-    pop_min_offset_m: float = 0.005
-    swap_min_offset_m: float = 0.010
-    outlier_max_segment_s: float = 1.0
-    outlier_false_alarm: float = 1e-7
-    bridge_max_s: float = 0.1
-    holds_are_dropouts: bool = True
+    noise_m: float | None = _p(
+        None,
+        ParamInfo(
+            "Noise",
+            "White measurement-noise standard deviation of each axis; auto (none given) "
+            "estimates it from the take",
+            "m",
+            lo=1e-7,
+            hi=1.0,
+            soft_hi=0.05,
+            step=1,
+            precision=5,
+            optional=True,
+        ),
+    )
+    adapt_window_s: float = _p(
+        1.0,
+        ParamInfo(
+            "Adapt",
+            "Blocks over which the smoothing is re-estimated, so it stiffens while the "
+            "performer stands and follows jumps (0: one smoothing for the whole take)",
+            "s",
+            lo=0.0,
+            hi=60.0,
+            advanced=True,
+            soft_hi=5.0,
+            step=10,
+            precision=2,
+        ),
+    )
+    pop_min_offset_m: float = _p(
+        0.005,
+        ParamInfo(
+            "Min Pop",
+            "Smallest displacement of a single frame that is repaired as a pop",
+            "m",
+            lo=0.0,
+            hi=10.0,
+            soft_hi=0.1,
+            step=1,
+            precision=4,
+        ),
+    )
+    swap_min_offset_m: float = _p(
+        0.010,
+        ParamInfo(
+            "Min Swap",
+            "Smallest displacement of a multi-frame segment that is repaired as a marker "
+            "swap (larger than the pop's: a slow few-mm deviation is more likely motion)",
+            "m",
+            lo=0.0,
+            hi=10.0,
+            soft_hi=0.1,
+            step=1,
+            precision=4,
+        ),
+    )
+    outlier_max_segment_s: float = _p(
+        1.0,
+        ParamInfo(
+            "Max Swap",
+            "Longest displaced segment (marker swap) searched for",
+            "s",
+            lo=0.0,
+            hi=10.0,
+            advanced=True,
+            soft_hi=3.0,
+            step=10,
+            precision=2,
+        ),
+    )
+    outlier_false_alarm: float = _p(
+        1e-7,
+        ParamInfo(
+            "False Alarm",
+            "Probability that noise alone is taken for a displaced segment (chi-square "
+            "test, 3 dof)",
+            lo=1e-15,
+            hi=0.01,
+            advanced=True,
+            decades=True,
+        ),
+    )
+    bridge_max_s: float = _p(
+        0.1,
+        ParamInfo(
+            "Bridge",
+            "Displaced segments up to this long are left out and bridged by the motion "
+            "model; longer ones keep their frames with one fitted offset each. Also the "
+            "longest extrapolation into missing frames at a take's ends",
+            "s",
+            lo=0.0,
+            hi=10.0,
+            advanced=True,
+            soft_hi=1.0,
+            step=1,
+            precision=3,
+        ),
+    )
+    holds_are_dropouts: bool = _p(
+        True,
+        ParamInfo(
+            "Holds Are Gaps",
+            "Exactly repeated frames inside a noisy take whose end jumps back onto the "
+            "motion are dropout fills, treated as missing (holds at the ends are kept)",
+            advanced=True,
+        ),
+    )
     # Feng et al. 2016
-    velocity_limit_m_s: float = 1.5
-    wavelet: str = "db4"
-    wavelet_levels: int = 5
-    wavelet_mode: str = "symmetric"
-    threshold_scale: float = 1.0
-    kalman_jerk_variance: float = 17.0**2
-    kalman_noise_m: float = 0.0052
-    weak_tracking: float = 0.1
-    use_wavelet_acceleration: bool = True
+    velocity_limit_m_s: float = _p(
+        1.5,
+        ParamInfo(
+            "Speed Limit",
+            "V1 of the paper's error-point rejection (inf disables it)",
+            "m/s",
+            "wavelet_kalman",
+            lo=1e-6,
+            hi=math.inf,
+            soft_hi=10.0,
+            step=10,
+            precision=3,
+        ),
+    )
+    wavelet: str = _p(
+        "db4",
+        ParamInfo(
+            "Wavelet",
+            "PyWavelets discrete wavelet for the acceleration denoising",
+            method="wavelet_kalman",
+        ),  # fmt: skip
+    )
+    wavelet_levels: int = _p(
+        5,
+        ParamInfo(
+            "Levels",
+            "Wavelet decomposition levels (capped at PyWavelets' maximum for short takes)",
+            method="wavelet_kalman",
+            lo=1,
+            hi=12,
+        ),
+    )
+    wavelet_mode: str = _p(
+        "symmetric",
+        ParamInfo(
+            "Extension", "PyWavelets signal extension mode", method="wavelet_kalman", advanced=True
+        ),  # fmt: skip
+    )
+    threshold_scale: float = _p(
+        1.0,
+        ParamInfo(
+            "Threshold",
+            "Multiplier of the universal threshold sigma sqrt(2 ln N)",
+            method="wavelet_kalman",
+            lo=0.0,
+            hi=100.0,
+            advanced=True,
+            soft_hi=5.0,
+            step=10,
+        ),
+    )
+    kalman_jerk_variance: float = _p(
+        17.0**2,
+        ParamInfo(
+            "Jerk Q",
+            "Q, variance of the white jerk driving the filter",
+            "(m/s^3)^2",
+            "wavelet_kalman",
+            lo=1e-12,
+            hi=1e12,
+            advanced=True,
+            soft_hi=1e4,
+            step=100,
+            precision=2,
+        ),
+    )
+    kalman_noise_m: float = _p(
+        0.0052,
+        ParamInfo(
+            "Noise",
+            "Standard deviation of the position measurement of the filter (R is its square)",
+            "m",
+            "wavelet_kalman",
+            lo=1e-9,
+            hi=10.0,
+            soft_hi=0.1,
+            step=1,
+            precision=5,
+        ),
+    )
+    weak_tracking: float = _p(
+        0.1,
+        ParamInfo(
+            "Beta",
+            "Gain factor beta of the weak-tracking filter, in (0, 1]",
+            method="wavelet_kalman",
+            lo=1e-6,
+            hi=1.0,
+            soft_hi=1.0,
+            step=1,
+        ),
+    )
+    use_wavelet_acceleration: bool = _p(
+        True,
+        ParamInfo(
+            "Wavelet Accel",
+            "Substitute the wavelet-denoised acceleration into the state before each "
+            "prediction and start from it (the paper's method); off: the classic filter",
+            method="wavelet_kalman",
+            advanced=True,
+        ),
+    )
 
     def __post_init__(self) -> None:
-        _check_choice("method", self.method, ("robust", "wavelet_kalman"))
-        if self.noise_m is not None:
-            _check_range("noise_m", self.noise_m, 1e-7, 1.0)
-        _check_range("adapt_window_s", self.adapt_window_s, 0.0, 60.0)
-        _check_range("pop_min_offset_m", self.pop_min_offset_m, 0.0, 10.0)
-        _check_range("swap_min_offset_m", self.swap_min_offset_m, 0.0, 10.0)
-        _check_range("outlier_max_segment_s", self.outlier_max_segment_s, 0.0, 10.0)
-        _check_range("outlier_false_alarm", self.outlier_false_alarm, 1e-15, 0.01)
-        _check_range("bridge_max_s", self.bridge_max_s, 0.0, 10.0)
-        _check_range("velocity_limit_m_s", self.velocity_limit_m_s, 1e-6, math.inf)
+        _check_choice("method", self.method, tuple(m[0] for m in METHODS))
+        for f in dataclasses.fields(self):
+            info: ParamInfo = f.metadata["info"]
+            value = getattr(self, f.name)
+            if info.lo is None or (info.optional and value is None):
+                continue
+            if isinstance(f.default, int) and not isinstance(f.default, bool):
+                if (
+                    not isinstance(value, int)
+                    or isinstance(value, bool)
+                    or not (info.lo <= value <= info.hi)
+                ):
+                    raise ValueError(
+                        f"{f.name} must be an integer in [{info.lo:g}, {info.hi:g}], got {value!r}"
+                    )
+                continue
+            _check_range(f.name, value, info.lo, info.hi)
         _check_wavelet(self.wavelet, self.wavelet_mode)
-        if not isinstance(self.wavelet_levels, int) or not 1 <= self.wavelet_levels <= 12:
-            raise ValueError(
-                f"wavelet_levels must be an integer in [1, 12], got {self.wavelet_levels!r}"
-            )
-        _check_range("threshold_scale", self.threshold_scale, 0.0, 100.0)
-        _check_range("kalman_jerk_variance", self.kalman_jerk_variance, 1e-12, 1e12)
-        _check_range("kalman_noise_m", self.kalman_noise_m, 1e-9, 10.0)
-        _check_range("weak_tracking", self.weak_tracking, 1e-6, 1.0)
 
     @classmethod
     def paper2016(cls) -> Params:
@@ -150,3 +354,51 @@ def _check_wavelet(wavelet: str, mode: str) -> None:
         raise ValueError(f"wavelet must be a discrete PyWavelets wavelet name, got {wavelet!r}")
     if mode not in pywt.Modes.modes:
         raise ValueError(f"wavelet_mode must be one of {tuple(pywt.Modes.modes)}, got {mode!r}")
+
+
+#: The bundled presets, by the one name used everywhere (CLI ``--preset``, panel, files):
+#: name -> (label, description, parameters).
+PRESETS: dict[str, tuple[str, str, Params]] = {
+    "default": ("Default", "Robust zero-lag smoother with pop and marker-swap repair", Params()),
+    "paper2016": (
+        "Paper 2016",
+        "Feng et al. 2016: velocity clamp, wavelet, weak-tracking Kalman",
+        Params.paper2016(),
+    ),
+    "classic_kalman": (
+        "Classic Kalman",
+        "The 2016 paper's baseline: the same filter, beta 1, no wavelet acceleration",
+        Params.classic_kalman(),
+    ),
+}
+
+
+def param_infos() -> list[tuple[dataclasses.Field, ParamInfo]]:
+    """(field, ParamInfo) of every parameter, in declaration order."""
+    return [(f, f.metadata["info"]) for f in dataclasses.fields(Params)]
+
+
+def parameter_table() -> str:
+    """The README's parameter table (markdown), from the one description of each field."""
+
+    def show(value) -> str:
+        if value is None:
+            return "auto (estimate)"
+        if isinstance(value, float):
+            return f"{value:g}"
+        return str(value)
+
+    paper = Params.paper2016()
+    lines = [
+        "| field | default | paper2016 | unit | used by | meaning |",
+        "|---|---|---|---|---|---|",
+    ]
+    for f, info in param_infos():
+        d, p = getattr(Params(), f.name), getattr(paper, f.name)
+        used = {"both": "both", "robust": "default", "wavelet_kalman": "paper2016"}[info.method]
+        lines.append(
+            f"| `{f.name}` | {show(d)} | "
+            f"{'' if info.method == 'robust' else show(p) if p != d else 'same'} | {info.unit} | "
+            f"{used} | {info.help} |"
+        )
+    return "\n".join(lines) + "\n"

@@ -302,6 +302,7 @@ def test_bundled_presets_match_the_core(blank):
 
     for name, preset, params in (
         ("Default.py", "DEFAULT", Params()),
+        ("Classic Kalman.py", "CLASSIC_KALMAN", Params.classic_kalman()),
         ("Paper 2016.py", "PAPER2016", Params.paper2016()),
     ):
         path = Path(BUNDLED_PRESETS) / name
