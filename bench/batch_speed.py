@@ -21,9 +21,9 @@ ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 from benchlib import publish, timed  # noqa: E402
 
-from mocap_clean.bvh import read_bvh, write_bvh  # noqa: E402
 from mocap_clean.core import clean_many  # noqa: E402
-from mocap_clean.units import UNIT_METRES  # noqa: E402
+from mocap_clean.take.bvh import read_bvh, write_bvh  # noqa: E402
+from mocap_clean.take.units import UNIT_METRES  # noqa: E402
 
 
 def main():

@@ -27,9 +27,9 @@ sys.path.insert(0, str(ROOT / "bench"))
 from benchlib import publish  # noqa: E402
 from synth import corrupt, walk  # noqa: E402
 
-from mocap_clean.bvh import read_bvh  # noqa: E402
 from mocap_clean.core import clean_positions  # noqa: E402
-from mocap_clean.units import UNIT_METRES  # noqa: E402
+from mocap_clean.take.bvh import read_bvh  # noqa: E402
+from mocap_clean.take.units import UNIT_METRES  # noqa: E402
 
 SHARED = ROOT.parent / "shared" / "mocap" / "bvh"
 

@@ -28,9 +28,9 @@ sys.path.insert(0, str(ROOT / "bench"))
 
 from synth import corrupt, jog, walk  # noqa: E402
 
-from mocap_clean.bvh import read_bvh  # noqa: E402
 from mocap_clean.core import Params, clean_positions  # noqa: E402
-from mocap_clean.units import UNIT_METRES  # noqa: E402
+from mocap_clean.take.bvh import read_bvh  # noqa: E402
+from mocap_clean.take.units import UNIT_METRES  # noqa: E402
 
 RESULTS = ROOT / "bench" / "results"
 

@@ -28,9 +28,9 @@ sys.path.insert(0, str(ROOT / "bench"))
 from benchlib import publish, timed  # noqa: E402
 from synth import corrupt, walk  # noqa: E402
 
-from mocap_clean.bvh import read_bvh  # noqa: E402
 from mocap_clean.core import Params, clean_many, clean_positions  # noqa: E402
-from mocap_clean.units import UNIT_METRES  # noqa: E402
+from mocap_clean.take.bvh import read_bvh  # noqa: E402
+from mocap_clean.take.units import UNIT_METRES  # noqa: E402
 
 
 def glitchy_take(frames: int = 4511, glitches: int = 150, seed: int = 11) -> np.ndarray:

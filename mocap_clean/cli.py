@@ -31,11 +31,10 @@ from pathlib import Path
 import numpy as np
 
 from . import __version__
-from .bvh import BVHError, read_bvh, write_bvh
 from .core import CleanReport, Params, clean_many
 from .core.params import PRESETS, param_infos
-from .naming import is_hip_name
-from .units import UNIT_LABELS, UNIT_METRES, guess_metres_per_unit
+from .take.bvh import BVHError, read_bvh, write_bvh
+from .take.pipeline import TakeError, choose_bones, parse_bones, resolve_unit
 
 TAKE_EXTS = (".bvh", ".fbx", ".blend")
 FORMATS = ("bvh", "fbx", "blend")
@@ -252,37 +251,26 @@ def _fill(entry: dict, bones: list[str], reports: list[CleanReport]) -> None:
         entry["warnings"] += [f"{b}: {w}" for w in r.warnings]
 
 
-def _hip_joints(bvh, requested: list[str]) -> list[int]:
+def _hip_joints(bvh, requested: list[str], owner: str) -> list[int]:
+    """Indices of the joints to clean (the rule: :func:`take.pipeline.choose_bones`)."""
     names = [j.name for j in bvh.joints]
-    if requested:
-        missing = [b for b in requested if b not in names]
-        if missing:
-            raise BVHError(f"no joint named {', '.join(missing)}")
-        idx = [names.index(b) for b in requested]
-        bare = [names[i] for i in idx if bvh.position_columns(i) is None]
-        if bare:
-            raise BVHError(f"joint {', '.join(bare)} has no X/Y/Z position channels")
-        return idx
-    idx = [
-        i
-        for i, j in enumerate(bvh.joints)
-        if bvh.position_columns(i) is not None and (j.parent < 0 or is_hip_name(j.name))
-    ]
-    if not idx:
-        raise BVHError("the root joint has no X/Y/Z position channels: nothing to clean")
-    return idx
+    chosen = choose_bones(
+        names,
+        [j.parent < 0 for j in bvh.joints],
+        [bvh.position_columns(i) is not None for i in range(len(names))],
+        requested,
+        owner,
+        kind="joint",
+        what="X/Y/Z position channels",
+    )
+    return [names.index(b) for b in chosen]
 
 
 def _clean_bvh(src: str, tmp: str, params: Params, unit: str, bones: list[str], entry: dict):
     bvh = read_bvh(src)
     entry["warnings"] += bvh.warnings
-    joints = _hip_joints(bvh, bones)
-    if unit == "auto":
-        m_per_unit, note = guess_metres_per_unit(bvh.skeleton_size(), 1.0)
-        note = note.replace("default units", "m")
-    else:
-        key = unit.upper()
-        m_per_unit, note = UNIT_METRES[key], UNIT_LABELS[key]
+    joints = _hip_joints(bvh, bones, os.path.basename(src))
+    m_per_unit, note = resolve_unit(unit, bvh.skeleton_size(), 1.0, "m")
     entry["unit"] = note
     entry["timing"] = f"frame time {bvh.frame_time:g} s"
     cols = [bvh.position_columns(i) for i in joints]
@@ -421,7 +409,7 @@ def process_take(job: dict) -> dict:
         entry["status"] = "ok"
         if job.get("plot"):
             entry["warnings"] += _plot(tracks, job["plot"], job["plot_name"])
-    except (BVHError, OSError, ValueError) as exc:
+    except (TakeError, OSError, ValueError) as exc:
         entry["error"] = str(exc)
     except Exception as exc:  # a bug must not stop the batch: report it with its trace
         entry["error"] = f"{type(exc).__name__}: {exc}"
@@ -545,7 +533,7 @@ def main(argv: list[str] | None = None, prog: str = "python -m mocap_clean") -> 
         parser.print_usage(sys.stderr)
         print(f"{parser.prog}: error: {exc}", file=sys.stderr)
         return 2
-    bones = [b.strip() for b in args.bones.split(",") if b.strip()]
+    bones = parse_bones(args.bones)
     unit = args.unit or _preferred_unit()
     jobs = []
     for src, rel, err in find_takes(args.inputs, args.recursive):

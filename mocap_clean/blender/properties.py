@@ -25,6 +25,7 @@ from bpy.props import (
 
 from ..core import Params
 from ..core.params import METHODS, PRESETS, param_infos
+from ..take.pipeline import parse_bones
 from . import compat
 
 #: The bundled presets by their one name (upper case: Blender's enum convention), then Custom.
@@ -242,7 +243,7 @@ def copy_settings(src, dst) -> None:
 
 
 def bones_list(text: str) -> list[str]:
-    return [b.strip() for b in text.split(",") if b.strip()]
+    return parse_bones(text)
 
 
 class MOCAP_CLEAN_PG_settings(bpy.types.PropertyGroup):

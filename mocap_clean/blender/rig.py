@@ -20,15 +20,13 @@ from dataclasses import dataclass
 import bpy
 import numpy as np
 
-from ..naming import is_hip_name
-from ..units import UNIT_LABELS, UNIT_METRES, guess_metres_per_unit
-
-__all__ = ["is_hip_name"]
+from ..take.pipeline import TakeError, resolve_unit
+from ..take.pipeline import choose_bones as choose_bones_of
 
 _LOCATION = re.compile(r'^pose\.bones\["(.*)"\]\.location$')
 
 
-class RigError(ValueError):
+class RigError(TakeError):
     """The armature cannot be cleaned; the message says why."""
 
 
@@ -49,25 +47,19 @@ def location_path(bone: str) -> str:
 
 
 def choose_bones(obj, curves: dict[str, list], requested: list[str]) -> list[str]:
-    """The bones to clean: ``requested``, or the root bones and hip-named bones with curves."""
+    """The bones to clean: ``requested``, or the root bones and hip-named bones with curves
+    (the rule: :func:`mocap_clean.take.pipeline.choose_bones`)."""
     bones = obj.data.bones
-    if requested:
-        missing = [b for b in requested if b not in bones]
-        if missing:
-            raise RigError(f"{obj.name}: no bone named {', '.join(missing)}")
-        bare = [b for b in requested if b not in curves]
-        if bare:
-            raise RigError(f"{obj.name}: bone {', '.join(bare)} has no location F-curves")
-        return list(dict.fromkeys(requested))
-    chosen = [
-        b.name for b in bones if b.name in curves and (b.parent is None or is_hip_name(b.name))
-    ]
-    if not chosen:
-        raise RigError(
-            f"{obj.name}: no hip location curves (no root or hip/pelvis bone with animated "
-            "location); name the bones to clean"
+    try:
+        return choose_bones_of(
+            [b.name for b in bones],
+            [b.parent is None for b in bones],
+            [b.name in curves for b in bones],
+            requested,
+            obj.name,
         )
-    return chosen
+    except TakeError as exc:
+        raise RigError(str(exc)) from None
 
 
 @dataclass(frozen=True)
@@ -122,9 +114,7 @@ def metres_per_unit(obj, scene, unit: str) -> tuple[float, str]:
     scene_scale = float(scene.unit_settings.scale_length)
     if unit == "SCENE":
         return scene_scale, "scene units"
-    if unit in UNIT_METRES:
-        return UNIT_METRES[unit], UNIT_LABELS[unit]
-    if unit != "AUTO":
-        raise RigError(f"unknown unit {unit!r}")
-    f, note = guess_metres_per_unit(skeleton_size(obj), scene_scale)
-    return f, note.replace("default units", "scene units")
+    try:
+        return resolve_unit(unit, skeleton_size(obj), scene_scale, "scene units")
+    except TakeError as exc:
+        raise RigError(str(exc)) from None

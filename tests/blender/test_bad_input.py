@@ -49,7 +49,7 @@ def test_no_hip_location_curves(blank):
     for fc in hip_curves(obj):
         cont.fcurves.remove(fc)
     before = snapshots(obj)
-    with pytest.raises(RuntimeError, match="no hip location curves"):
+    with pytest.raises(RuntimeError, match="no hip bone with location F-curves"):
         bpy.ops.mocap_clean.clean()
     _unchanged(obj, before)
 

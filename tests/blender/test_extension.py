@@ -11,6 +11,7 @@ import pytest
 import mocap_clean  # noqa: E402  (after bpy)
 from mocap_clean.blender import compat, fcurve_io, rig  # noqa: E402
 from mocap_clean.core import Params, clean_positions
+from mocap_clean.take.naming import is_hip_name
 from tests.blender.conftest import (
     CMU,
     SAMPLES,
@@ -263,8 +264,8 @@ def test_custom_parameters_reach_the_core(blank):
 def test_hip_name_rules():
     yes = ["Hips", "hip", "pelvis", "mixamorig:Hips", "Bip01 Pelvis", "CC_Base_Hip", "HIPS"]
     no = ["LHipJoint", "RHipJoint", "LeftHip", "RightUpLeg", "pelvis_ctrl", "Hip.L", "hip_r"]
-    assert all(rig.is_hip_name(n) for n in yes)
-    assert not any(rig.is_hip_name(n) for n in no)
+    assert all(is_hip_name(n) for n in yes)
+    assert not any(is_hip_name(n) for n in no)
 
 
 def test_root_track_with_captured_hip_below(blank):

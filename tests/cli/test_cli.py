@@ -14,8 +14,8 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from mocap_clean.bvh import read_bvh
 from mocap_clean.core import Params, clean_positions
+from mocap_clean.take.bvh import read_bvh
 
 ROOT = Path(__file__).resolve().parents[2]
 SAMPLES = ROOT / "sample_bvh"

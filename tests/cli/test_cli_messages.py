@@ -9,7 +9,7 @@ import shutil
 import numpy as np
 import pytest
 
-from mocap_clean.bvh import BVHError, read_bvh
+from mocap_clean.take.bvh import BVHError, read_bvh
 from tests.cli.test_cli import SAMPLES, run_cli
 
 GOOD = (SAMPLES / "131_01.bvh").read_text()

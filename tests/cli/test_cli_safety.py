@@ -16,7 +16,7 @@ from pathlib import Path
 import pytest
 
 from mocap_clean import cli
-from mocap_clean.bvh import BVHError
+from mocap_clean.take.bvh import BVHError
 from tests.cli.test_cli import ROOT, SAMPLES, run_cli
 
 pytestmark = pytest.mark.skipif(sys.platform == "win32", reason="POSIX process control")

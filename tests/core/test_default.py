@@ -187,7 +187,7 @@ def test_real_take_acceleration_is_usable():
     acceleration must stay human (its raw second differences reach 50 m/s^2)."""
     from pathlib import Path
 
-    from mocap_clean.bvh import read_bvh
+    from mocap_clean.take.bvh import read_bvh
 
     bvh = read_bvh(Path(__file__).resolve().parents[2] / "sample_bvh" / "131_01.bvh")
     y = bvh.data[:, bvh.root_position_columns()] * (0.0254 / 0.45)
@@ -202,7 +202,7 @@ def test_real_take_spikes_are_pops_not_swaps():
     """05_20-mb (CMU dance) carries one-frame hip spikes up to ~9 mm and no marker swap."""
     from pathlib import Path
 
-    from mocap_clean.bvh import read_bvh
+    from mocap_clean.take.bvh import read_bvh
 
     bvh = read_bvh(Path(__file__).resolve().parents[2] / "sample_bvh" / "05_20-mb.bvh")
     y = bvh.data[:, bvh.root_position_columns()] * (0.0254 / 0.45)

@@ -12,13 +12,13 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from mocap_clean.bvh import read_bvh
 from mocap_clean.core import Params, clean_positions
 from mocap_clean.core.duplicates import quintic_fill, repeat_pattern
 from mocap_clean.core.outliers import segment_gram, step_responses
 from mocap_clean.core.robust import SAFETY_MIN_M, SAFETY_SIGMAS
 from mocap_clean.core.smoother import smooth
-from mocap_clean.units import UNIT_METRES
+from mocap_clean.take.bvh import read_bvh
+from mocap_clean.take.units import UNIT_METRES
 from tests.conftest import walk
 
 SAMPLES = Path(__file__).resolve().parents[2] / "sample_bvh"

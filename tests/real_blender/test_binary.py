@@ -7,7 +7,7 @@ import json
 
 import numpy as np
 
-from mocap_clean.bvh import read_bvh
+from mocap_clean.take.bvh import read_bvh
 
 from .conftest import ROOT
 

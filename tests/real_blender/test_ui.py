@@ -14,7 +14,7 @@ import shutil
 import numpy as np
 import pytest
 
-from mocap_clean.bvh import read_bvh, write_bvh
+from mocap_clean.take.bvh import read_bvh, write_bvh
 from tests.ui_layout import slot_px
 
 from .conftest import ROOT

@@ -13,8 +13,10 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from .pipeline import TakeError
 
-class BVHError(ValueError):
+
+class BVHError(TakeError):
     """A BVH file that cannot be used, with a message saying why."""
 
 
