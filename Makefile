@@ -26,7 +26,7 @@ PY     := $(VENV)/bin/python
 export BLENDER_USER_RESOURCES ?= $(CURDIR)/.blender_user
 
 .PHONY: venv venv42 venv45 venv52 venv53 venv-ext venv-ext53 venvs debian-blender test \
-	test-core test-real lint demo bench extension screenshots clean
+	test-core test-real lint demo bench bench-publish extension screenshots clean
 
 venv: $(VENV)/.done
 $(VENV)/.done: pyproject.toml
@@ -93,6 +93,10 @@ test-core: venv
 demo: venv
 	$(PY) -m mocap_clean sample_bvh --out out --overwrite --report out/report.json --plot out/plots
 
+# Benchmarks print their tables and write them to bench/out/; bench-publish refreshes the
+# tracked bench/results/ that the README quotes.
+bench-publish: export MOCAP_CLEAN_PUBLISH = 1
+bench-publish: bench
 bench: venv
 	$(PY) bench/quality.py
 	$(PY) bench/field.py

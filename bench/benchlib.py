@@ -2,11 +2,18 @@
 
 from __future__ import annotations
 
+import os
 import statistics
+import sys
 import time
 from pathlib import Path
 
-RESULTS = Path(__file__).resolve().parent / "results"
+#: Results are written to bench/out/ (untracked); with ``--publish`` on the command line (or
+#: MOCAP_CLEAN_PUBLISH=1) to bench/results/, the tracked tables the README quotes.
+PUBLISHING = "--publish" in sys.argv or os.environ.get("MOCAP_CLEAN_PUBLISH") == "1"
+if "--publish" in sys.argv:
+    sys.argv.remove("--publish")
+RESULTS = Path(__file__).resolve().parent / ("results" if PUBLISHING else "out")
 
 
 def timed(fn, repeat: int = 5) -> float:
@@ -20,7 +27,7 @@ def timed(fn, repeat: int = 5) -> float:
 
 
 def publish(lines: list[str], name: str) -> None:
-    """Print a markdown report and write it to bench/results/NAME."""
+    """Print a markdown report and write it to RESULTS/NAME (see ``PUBLISHING``)."""
     txt = "\n".join(lines) + "\n"
     print(txt)
     RESULTS.mkdir(parents=True, exist_ok=True)

@@ -26,13 +26,12 @@ ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 sys.path.insert(0, str(ROOT / "bench"))
 
+from benchlib import RESULTS  # noqa: E402
 from synth import corrupt, jog, walk  # noqa: E402
 
 from mocap_clean.core import Params, clean_positions  # noqa: E402
 from mocap_clean.take.bvh import read_bvh  # noqa: E402
 from mocap_clean.take.units import UNIT_METRES  # noqa: E402
-
-RESULTS = ROOT / "bench" / "results"
 
 
 # ----------------------------------------------------------------------------- baselines

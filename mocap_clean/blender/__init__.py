@@ -7,9 +7,14 @@ import atexit
 import bpy
 
 from .. import cli
-from . import operators, panels, preferences, properties
+from . import (
+    batch,  # noqa: F401  (registers the batch command's FBX/.blend cleaner)
+    operators,
+    panels,
+    properties,
+)
 
-_CLASSES = (*preferences.CLASSES, *operators.CLASSES, *panels.CLASSES)
+_CLASSES = (*operators.CLASSES, *panels.CLASSES)
 _cli_handle = None
 
 

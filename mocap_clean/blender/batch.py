@@ -10,6 +10,7 @@ import os
 
 import bpy
 
+from ..batch import jobs
 from ..core import Params
 from . import cleaning
 from .rig import RigError
@@ -86,3 +87,24 @@ def clean_file(src: str, dst: str, fmt: str, params: Params, unit: str, bones) -
     # frame range of the take for exporters that use it
     _export(dst, fmt, armatures)
     return results
+
+
+def clean_take(src: str, tmp: str, fmt: str, params: Params, unit: str, bones):
+    """The batch command's Blender cleaner (registered below): clean ``src`` into ``tmp``.
+
+    Returns (bone names, reports, plot tracks, unit note, timing note); bones are named
+    ``armature:bone`` when the file holds several armatures.
+    """
+    results = clean_file(src, tmp, fmt, params, {"auto": "AUTO"}.get(unit, unit.upper()), bones)
+    names, reports, tracks = [], [], []
+    for res in results:
+        for b in res.bones:
+            names.append(f"{res.name}:{b.bone}" if len(results) > 1 else b.bone)
+            reports.append(b.report)
+            tracks.append((b.bone, b.raw_world, b.clean_world, b.clean_acc, b.report.fps))
+    unit_note = "; ".join(dict.fromkeys(r.unit_note for r in results))
+    timing_note = "; ".join(dict.fromkeys(r.timing_note for r in results))
+    return names, reports, tracks, unit_note, timing_note
+
+
+jobs.register_blender_cleaner(clean_take)

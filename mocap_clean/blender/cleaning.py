@@ -14,6 +14,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from ..core import MIN_FRAMES, CleanReport, Params, clean_many
+from ..take.pipeline import bone_summary
 from . import compat, fcurve_io, rig
 from .rig import RigError
 
@@ -273,19 +274,16 @@ def _store_report(obj, result: ObjectResult, fps: float, fps_note: str, skipped:
     st.reports.clear()
     for b in result.bones:
         item = st.reports.add()
-        r = b.report
+        summary = bone_summary(b.report)  # the same summary the batch report gives
         item.bone = b.bone
-        item.noise_mm = r.noise_mm
-        item.frames = r.frames
-        item.frames_repaired = r.frames_repaired
-        item.largest_correction_mm = r.largest_correction_mm
-        item.jerk_before = r.rms_jerk_before
-        item.jerk_after = r.rms_jerk_after
-        item.segments = len(r.segments)
-        item.frames_kept_raw = r.frames_kept_raw
-        item.warnings = "\n".join(r.warnings)
+        for key in ("noise_mm", "frames", "frames_repaired", "largest_correction_mm"):
+            setattr(item, key, summary[key])
+        item.jerk_before, item.jerk_after = summary["jerk_before"], summary["jerk_after"]
+        item.segments = len(summary["segments"])
+        item.frames_kept_raw = summary["frames_kept_raw"]
+        item.warnings = "\n".join(summary["warnings"])
         item.notes = "\n".join(
-            [*r.notes, *(f"location {a} left as it was" for a in skipped.get(b.bone, ()))]
+            [*summary["notes"], *(f"location {a} left as it was" for a in skipped.get(b.bone, ()))]
         )
     st.unit_note = result.unit_note
     st.timing_note = f"{result.timing_note}; cleaned at {fps:g} fps ({fps_note})"

@@ -152,7 +152,7 @@ def test_plots_are_named_by_path_and_zoom_where_it_matters(tmp_path):
 
 
 def test_zoom_windows_show_the_ends_and_a_small_pop():
-    from mocap_clean.cli import zoom_windows
+    from mocap_clean.batch.plot import zoom_windows
 
     corr = np.full(1200, 0.3)
     corr[700] = 20.0  # a 20 mm pop, invisible in a 10 s overview

@@ -15,8 +15,8 @@ from pathlib import Path
 
 import pytest
 
-from mocap_clean import cli
-from mocap_clean.take.bvh import BVHError
+from mocap_clean.batch import jobs
+from mocap_clean.take.pipeline import TakeError
 from tests.cli.test_cli import ROOT, SAMPLES, run_cli
 
 pytestmark = pytest.mark.skipif(sys.platform == "win32", reason="POSIX process control")
@@ -81,11 +81,11 @@ def test_outputs_are_created_exclusively(tmp_path):
     dst = tmp_path / "t.bvh"
     dst.write_text("the other run's result")
     tmp.write_text("ours")
-    with pytest.raises(BVHError, match="exists"):
-        cli._publish(str(tmp), str(dst), overwrite=False)
+    with pytest.raises(TakeError, match="exists"):
+        jobs._publish(str(tmp), str(dst), overwrite=False)
     assert dst.read_text() == "the other run's result"
     (tmp_path / "new.bvh").exists() and pytest.fail("nothing else written")
-    cli._publish(str(tmp), str(tmp_path / "new.bvh"), overwrite=False)
+    jobs._publish(str(tmp), str(tmp_path / "new.bvh"), overwrite=False)
     assert (tmp_path / "new.bvh").read_text() == "ours" and not tmp.exists()
 
 

@@ -8,7 +8,7 @@ from pathlib import Path
 
 import pytest
 
-from mocap_clean.cli import build_parser, params_from_args
+from mocap_clean.batch.args import build_parser, params_from_args
 from mocap_clean.core import Params
 from mocap_clean.core.params import PRESETS, param_infos, parameter_table
 

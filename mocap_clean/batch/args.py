@@ -1,0 +1,131 @@
+"""The batch command's command line: flags (the cleaning parameters from the core's one
+parameter table), presets, and the checks of --out, --report and --plot made before anything
+runs."""
+
+from __future__ import annotations
+
+import argparse
+import dataclasses
+import os
+import tempfile
+
+from .. import __version__
+from ..core import Params
+from ..core.params import PRESETS, param_infos
+
+FORMATS = ("bvh", "fbx", "blend")
+
+UNIT_CHOICES = ("auto", "m", "cm", "mm", "inch", "cmu")
+
+
+class UsageError(Exception):
+    pass
+
+
+def build_parser(prog: str = "python -m mocap_clean") -> argparse.ArgumentParser:
+    p = argparse.ArgumentParser(
+        prog=prog,
+        description="Clean the hip (root) trajectory of motion-capture takes (BVH, FBX, .blend).",
+        epilog="Exit codes: 0 all takes cleaned, 1 some takes failed, 2 usage error.",
+    )
+    p.add_argument("inputs", nargs="+", help="take files, folders or glob patterns")
+    p.add_argument("--out", required=True, help="output folder (inputs are never overwritten)")
+    p.add_argument("--recursive", action="store_true", help="search folders recursively")
+    p.add_argument("--format", choices=FORMATS, help="output format (default: the input's)")
+    p.add_argument("--overwrite", action="store_true", help="replace existing outputs")
+    p.add_argument("--report", metavar="FILE.json", help="write a JSON report of every take")
+    p.add_argument("--plot", metavar="DIR", help="one PNG per take: raw vs cleaned hip")
+    p.add_argument(
+        "--jobs",
+        type=int,
+        default=os.cpu_count() or 1,
+        help="parallel processes (python -m mocap_clean; inside Blender takes run "
+        "one after another)",
+    )
+    p.add_argument(
+        "--preset",
+        choices=tuple(PRESETS),
+        default="default",
+        help="base parameters; the flags below override them ("
+        + "; ".join(f"{k}: {label}" for k, (label, _, _) in PRESETS.items())
+        + ")",
+    )
+    p.add_argument("--bones", default="", help="comma-separated bones (default: root and hips)")
+    p.add_argument(
+        "--unit",
+        choices=UNIT_CHOICES,
+        default="auto",
+        help="take unit (auto: from the skeleton's size)",
+    )
+    p.add_argument("--quiet", action="store_true", help="no summary on stderr")
+    p.add_argument("--version", action="version", version=f"mocap_clean {__version__}")
+    g = p.add_argument_group("cleaning parameters (SI units; default: the preset's)")
+    for f, info in param_infos():
+        flag = "--" + f.name.replace("_", "-")
+        used = {"both": "", "robust": "[robust] ", "wavelet_kalman": "[paper] "}[info.method]
+        text = used + info.help + (f", {info.unit}" if info.unit else "")
+        if isinstance(f.default, bool):
+            g.add_argument(flag, action=argparse.BooleanOptionalAction, default=None, help=text)
+        elif info.optional:
+            g.add_argument(flag, default=None, metavar="VALUE|auto", help=text)
+        elif isinstance(f.default, int):
+            g.add_argument(flag, type=int, default=None, help=text)
+        elif isinstance(f.default, float):
+            g.add_argument(flag, type=float, default=None, help=text)
+        else:
+            g.add_argument(flag, default=None, help=text)
+    return p
+
+
+def params_from_args(args: argparse.Namespace) -> Params:
+    base = PRESETS[args.preset][2]
+    changes = {}
+    for f, info in param_infos():
+        v = getattr(args, f.name)
+        if v is None:
+            continue
+        if info.optional:
+            try:
+                v = None if str(v).lower() == "auto" else float(v)
+            except ValueError as exc:
+                raise UsageError(f"--{f.name.replace('_', '-')} needs a number or auto") from exc
+        changes[f.name] = v
+    try:
+        return dataclasses.replace(base, **changes)
+    except ValueError as exc:
+        raise UsageError(str(exc)) from exc
+
+
+def _writable_folder(folder: str) -> str | None:
+    """None if files can be created in ``folder`` (made if missing), else why not."""
+    try:
+        os.makedirs(folder, exist_ok=True)
+        with tempfile.NamedTemporaryFile(dir=folder, prefix=".mocap_clean_check_"):
+            pass
+    except OSError as exc:
+        return exc.strerror or str(exc)
+    return None
+
+
+def check_outputs(args) -> list[str]:
+    """What makes --out, --report or --plot unusable, found before anything is cleaned."""
+    problems = []
+    if os.path.lexists(args.out) and not os.path.isdir(args.out):
+        problems.append(f"--out {args.out} is a file, not a folder: give a folder for the outputs")
+    if args.report:
+        if os.path.isdir(args.report):
+            problems.append(f"--report {args.report} is a folder: give a file name (.json)")
+        else:
+            why = _writable_folder(os.path.dirname(os.path.abspath(args.report)))
+            if why:
+                problems.append(f"--report {args.report} cannot be written: {why}")
+    if args.plot:
+        why = _writable_folder(args.plot)
+        if why:
+            problems.append(f"--plot {args.plot} cannot be written to: {why}")
+        else:
+            try:
+                import matplotlib  # noqa: F401
+            except ImportError:
+                problems.append("--plot needs matplotlib (pip install matplotlib)")
+    return problems

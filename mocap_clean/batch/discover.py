@@ -1,0 +1,123 @@
+"""Which takes a command line names, where their outputs go, and what is refused before any
+take is cleaned (special files, symbolic link loops, an output that is an input, two takes
+written to one output, files Blender cannot read)."""
+
+from __future__ import annotations
+
+import errno
+import glob
+import os
+import stat
+from pathlib import Path
+
+from ..take.pipeline import TakeError
+
+TAKE_EXTS = (".bvh", ".fbx", ".blend")
+
+
+def find_takes(inputs: list[str], recursive: bool) -> list[tuple[str, str | None, str | None]]:
+    """(path, relative output name or None, error or None) for every take named."""
+    found: list[tuple[str, str | None, str | None]] = []
+    for arg in inputs:
+        if any(ch in arg for ch in "*?["):
+            matches = sorted(glob.glob(arg, recursive=True))
+            if not matches:
+                found.append((arg, None, "no file matches this pattern"))
+            for m in matches:
+                if os.path.isfile(m):
+                    found.append(_file_take(m))
+            continue
+        if os.path.isdir(arg):
+            base = Path(arg)
+            pattern = "**/*" if recursive else "*"
+            files = sorted(
+                p for p in base.glob(pattern) if p.is_file() and p.suffix.lower() in TAKE_EXTS
+            )
+            if not files:
+                found.append((arg, None, "no .bvh, .fbx or .blend takes in this folder"))
+            found += [(str(p), str(p.relative_to(base)), None) for p in files]
+        elif os.path.lexists(arg):
+            found.append(_file_take(arg))
+        else:
+            found.append((arg, None, "no such file or folder"))
+    return found
+
+
+def _file_take(path: str) -> tuple[str, str | None, str | None]:
+    try:
+        mode = os.stat(path).st_mode
+    except OSError as exc:
+        if exc.errno == errno.ELOOP:
+            return path, None, "a symbolic link loop: it points back to itself"
+        if os.path.islink(path):
+            return path, None, "a broken symbolic link: its target does not exist"
+        return path, None, f"cannot read it: {exc.strerror}"
+    if not stat.S_ISREG(mode):
+        kind = (
+            "a FIFO"
+            if stat.S_ISFIFO(mode)
+            else "a socket"
+            if stat.S_ISSOCK(mode)
+            else ("a device" if stat.S_ISCHR(mode) or stat.S_ISBLK(mode) else "not a file")
+        )
+        return path, None, f"not a regular file ({kind}): only take files are read"
+    if Path(path).suffix.lower() not in TAKE_EXTS:
+        return path, None, "not a .bvh, .fbx or .blend file"
+    return path, Path(path).name, None
+
+
+def output_conflicts(jobs: list[dict]) -> list[str]:
+    """What is wrong with the outputs before anything is cleaned: an output that is an input
+    (after following symbolic links), or two inputs written to the same output."""
+    problems = []
+    inputs = {}
+    for job in jobs:
+        if job["output"] is not None:
+            inputs[os.path.realpath(job["input"])] = job["input"]
+    seen: dict[str, str] = {}
+    for job in jobs:
+        if job["output"] is None:
+            continue
+        real = os.path.realpath(job["output"])
+        if real in inputs:
+            problems.append(
+                f"{job['input']}: its output {job['output']} is the input "
+                f"{inputs[real]} (through --out {os.path.dirname(job['output']) or '.'}): "
+                "choose an --out folder apart from the inputs"
+            )
+        elif real in seen:
+            problems.append(
+                f"{seen[real]} and {job['input']} would both be written to {job['output']}: "
+                "give the takes different names, or pass their folder (the folder structure "
+                "is kept under --out)"
+            )
+        else:
+            seen[real] = job["input"]
+    return problems
+
+
+#: How the files Blender reads begin (a .blend may be gzip- or zstd-compressed).
+_BLEND_MAGIC = (b"BLENDER", b"\x1f\x8b", b"\x28\xb5\x2f\xfd")
+
+_FBX_MAGIC = b"Kaydara FBX Binary"
+
+
+def check_take_file(path: str) -> None:
+    """Refuse, with a message saying why, FBX and .blend files that Blender cannot read
+    (BVH files are checked by the reader itself)."""
+    ext = os.path.splitext(path)[1].lower()
+    if ext not in (".fbx", ".blend"):
+        return
+    with open(path, "rb") as f:
+        head = f.read(64)
+    if not head:
+        raise TakeError("the file is empty")
+    if ext == ".fbx" and not head.startswith(_FBX_MAGIC):
+        text = head.lstrip()
+        if text.startswith((b";", b"FBXHeaderExtension")):
+            raise TakeError(
+                "an ASCII FBX file: Blender reads binary FBX only (export it as binary FBX)"
+            )
+        raise TakeError("not an FBX file: it does not start with the 'Kaydara FBX Binary' header")
+    if ext == ".blend" and not head.startswith(_BLEND_MAGIC):
+        raise TakeError("not a .blend file: it does not start with a Blender file header")

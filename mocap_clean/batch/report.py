@@ -1,0 +1,52 @@
+"""The JSON report's entry for one take (its bones' summaries from the take pipeline)."""
+
+from __future__ import annotations
+
+from ..core import CleanReport
+from ..take.pipeline import bone_summary
+
+
+def new_entry(src: str, dst: str | None) -> dict:
+    return {
+        "input": src,
+        "output": dst,
+        "status": "failed",
+        "error": None,
+        "warnings": [],
+        "frames": None,
+        "fps": None,
+        "unit": None,
+        "bones": [],
+        "noise_mm": None,
+        "frames_repaired": None,
+        "largest_correction_mm": None,
+        "jerk_before": None,
+        "jerk_after": None,
+        "segments": None,
+        "frames_kept_raw": None,
+        "notes": None,
+        "timing": None,
+        "seconds": None,
+    }
+
+
+def fill_entry(entry: dict, bones: list[str], reports: list[CleanReport]) -> None:
+    """Put the cleaned bones' summaries (:func:`take.pipeline.bone_summary`) into ``entry``:
+    one value per bone for each field, the warnings prefixed with their bone."""
+    summaries = [bone_summary(r) for r in reports]
+    entry["bones"] = bones
+    entry["frames"] = reports[0].frames
+    entry["fps"] = reports[0].fps
+    for key in (
+        "noise_mm",
+        "frames_repaired",
+        "largest_correction_mm",
+        "jerk_before",
+        "jerk_after",
+        "segments",
+        "frames_kept_raw",
+        "notes",
+    ):
+        entry[key] = {b: s[key] for b, s in zip(bones, summaries, strict=True)}
+    for b, s in zip(bones, summaries, strict=True):
+        entry["warnings"] += [f"{b}: {w}" for w in s["warnings"]]
