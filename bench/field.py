@@ -195,12 +195,17 @@ def main(argv=None) -> None:
         "have them. Errors are 3-D distances.",
         "",
     ]
+    field_cases(lines, seeds)
+    publish(lines, "field-quick.md" if args.quick else "field.md")
+
+
+def field_cases(lines: list[str], seeds: int) -> None:
+    """Every field case's table, appended to ``lines`` (bench/quality.py runs them too)."""
     holds(lines)
     keyed(lines)
     reference_pose(lines)
     duplicated(lines)
     low_fps(lines, seeds)
-    publish(lines, "field-quick.md" if args.quick else "field.md")
 
 
 if __name__ == "__main__":

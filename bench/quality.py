@@ -27,6 +27,7 @@ sys.path.insert(0, str(ROOT))
 sys.path.insert(0, str(ROOT / "bench"))
 
 from benchlib import RESULTS  # noqa: E402
+from field import field_cases  # noqa: E402
 from synth import corrupt, jog, walk  # noqa: E402
 
 from mocap_clean.core import Params, clean_positions  # noqa: E402
@@ -342,6 +343,12 @@ def main(argv=None):
         print(txt, flush=True)
         out_md.append(txt)
 
+    # takes as animators have them (holds, keyed curves, reference poses, duplicated frames,
+    # real takes at 24-30 fps): bench/field.py's cases
+    field_lines = ["## Field cases (bench/field.py)", ""]
+    field_cases(field_lines, 3 if args.quick else 10)
+    print("\n".join(field_lines), flush=True)
+    out_md += field_lines
     RESULTS.mkdir(parents=True, exist_ok=True)
     if not args.quick:
         (RESULTS / "quality.md").write_text("\n".join(out_md))

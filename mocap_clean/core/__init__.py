@@ -7,5 +7,14 @@
 
 from .api import CleanReport, CleanResult, clean_many, clean_positions
 from .params import MIN_FRAMES, Params
+from .rotations import clean_rotations
 
-__all__ = ["MIN_FRAMES", "CleanReport", "CleanResult", "Params", "clean_many", "clean_positions"]
+__all__ = [
+    "MIN_FRAMES",
+    "CleanReport",
+    "CleanResult",
+    "Params",
+    "clean_many",
+    "clean_positions",
+    "clean_rotations",
+]

@@ -123,11 +123,7 @@ def _validate(positions: object, fps: object, batched: bool) -> tuple[np.ndarray
     want = "(C, N, 3)" if batched else "(N, 3)"
     if arr.ndim != (3 if batched else 2) or arr.shape[-1] != 3:
         raise ValueError(f"positions must be an array of shape {want}, got shape {arr.shape}")
-    if isinstance(fps, bool) or not isinstance(fps, int | float | np.floating | np.integer):
-        raise ValueError(f"fps must be a finite number > 0, got {fps!r}")
-    fps = float(fps)
-    if not math.isfinite(fps) or fps <= 0:
-        raise ValueError(f"fps must be a finite number > 0, got {fps!r}")
+    fps = _validate_fps(fps)
     if not batched:
         arr = arr[None]
     if np.isinf(arr).any():
@@ -143,6 +139,15 @@ def _validate(positions: object, fps: object, batched: bool) -> tuple[np.ndarray
                 f"need at least {MIN_FRAMES} valid frames{where}, got {count} of {arr.shape[1]}"
             )
     return arr, fps
+
+
+def _validate_fps(fps: object) -> float:
+    if isinstance(fps, bool) or not isinstance(fps, int | float | np.floating | np.integer):
+        raise ValueError(f"fps must be a finite number > 0, got {fps!r}")
+    fps = float(fps)
+    if not math.isfinite(fps) or fps <= 0:
+        raise ValueError(f"fps must be a finite number > 0, got {fps!r}")
+    return fps
 
 
 def _rms_jerk(p: np.ndarray, valid: np.ndarray | None, fps: float) -> np.ndarray:
