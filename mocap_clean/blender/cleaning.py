@@ -77,6 +77,7 @@ def _forget_other_take(obj) -> str | None:
         st.clean_action = None
         st.showing_raw = False
         st.reports.clear()
+        st.rotation_reports.clear()
         st.summary = ""
         return old
     return None
@@ -243,12 +244,7 @@ def clean_armature(
                 BoneResult(bone, out.report[j], world[j], out.position[j], out.acceleration[j])
             )
 
-    if st.raw_action is None:
-        raw = target_action.copy()
-        raw.name = target_action.name + ".raw"
-        raw.use_fake_user = True
-        st.raw_action = raw
-        st.clean_action = target_action
+    ensure_raw_copy(obj, target_action)
     path_curves = rig.location_curves(target)
     for bone, frames, local in baked:
         existing = path_curves.get(bone, [None, None, None])
@@ -267,6 +263,17 @@ def clean_armature(
     result = ObjectResult(obj.name, results, unit_note, timing, warnings)
     _store_report(obj, result, fps, fps_note, skipped)
     return result
+
+
+def ensure_raw_copy(obj, target_action) -> None:
+    """Before the first change to a take: keep it as ``<action>.raw`` (fake user)."""
+    st = _state(obj)
+    if st.raw_action is None:
+        raw = target_action.copy()
+        raw.name = target_action.name + ".raw"
+        raw.use_fake_user = True
+        st.raw_action = raw
+        st.clean_action = target_action
 
 
 def _store_report(obj, result: ObjectResult, fps: float, fps_note: str, skipped: dict) -> None:
@@ -303,7 +310,9 @@ def revert(obj) -> list[str]:
         raise CleanError(f"action {target_action.name} is linked and cannot be edited")
     raw = compat.fcurve_container(obj, st.raw_action)
     target = compat.fcurve_container(obj, target_action)
-    bones = [r.bone for r in st.reports] or list(rig.location_curves(raw))
+    bones = [r.bone for r in st.reports] or (
+        [] if len(st.rotation_reports) else list(rig.location_curves(raw))
+    )
     raw_curves = rig.location_curves(raw)
     tgt_curves = rig.location_curves(target)
     for bone in bones:
@@ -316,7 +325,14 @@ def revert(obj) -> list[str]:
                 continue
             fc = dst[i] or compat.new_fcurve(target, rig.location_path(bone), i, bone)
             fcurve_io.restore(fc, fcurve_io.snapshot(src[i]))
+    # rotation curves (Clean Rotations changes them in place, never adds any)
+    for src in raw.fcurves:
+        if rig.is_rotation_path(src.data_path):
+            dst = target.fcurves.find(src.data_path, index=src.array_index)
+            if dst is not None:
+                fcurve_io.restore(dst, fcurve_io.snapshot(src))
     st.reports.clear()
+    st.rotation_reports.clear()
     st.summary = ""
     return bones
 

@@ -106,6 +106,12 @@ def select_bone(obj: bpy.types.Object, name: str, select: bool = True) -> None:
         obj.data.bones[name].select = select
 
 
+def bone_selected(obj: bpy.types.Object, name: str) -> bool:
+    if _POSE_BONE_SELECT:
+        return bool(obj.pose.bones[name].select)
+    return bool(obj.data.bones[name].select)
+
+
 #: The bpy *module* 4.2 (PyPI) crashes at interpreter exit once any property has had a Python
 #: update callback, even after unregistering (exit code 139; the Blender 4.2 application does
 #: not). There properties get no update callbacks: a window-less process edits nothing.

@@ -10,9 +10,9 @@ import os
 
 import bpy
 from bl_operators.presets import AddPresetBase
-from bpy.props import BoolProperty
+from bpy.props import BoolProperty, EnumProperty, FloatProperty
 
-from . import cleaning, rig, view
+from . import cleaning, compat, rig, rotations, view
 from .panels import CUSTOM_HINT, PARAMETERS
 from .properties import (
     PARAM_NAMES,
@@ -113,6 +113,56 @@ class MOCAP_CLEAN_OT_clean(bpy.types.Operator):
         return {"FINISHED"}
 
 
+class MOCAP_CLEAN_OT_clean_rotations(bpy.types.Operator):
+    """Clean the rotation curves of the selected bones (or of every bone) of the active
+    armature, each in its own rotation mode, and bake keys"""
+
+    bl_idname = "mocap_clean.clean_rotations"
+    bl_label = "Clean Rotations"
+    bl_options = {"REGISTER", "UNDO"}
+
+    scope: EnumProperty(
+        name="Bones",
+        items=[
+            ("SELECTED", "Selected Bones", "The selected bones (select them in Pose mode)"),
+            ("ALL", "All Bones", "Every bone with rotation curves: the whole body"),
+        ],
+        default="SELECTED",
+    )
+    fps: FloatProperty(
+        name="Frame Rate",
+        description="The take's frame rate, Hz; 0: the scene's",
+        default=0.0,
+        min=0.0,
+        max=1000.0,
+    )
+
+    def invoke(self, context, event):
+        self.fps = context.scene.mocap_clean.fps
+        return self.execute(context)
+
+    def execute(self, context):
+        obj = context.active_object
+        if obj is None or obj.type != "ARMATURE":
+            self.report({"ERROR"}, "select an armature with an imported take")
+            return {"CANCELLED"}
+        bones = []
+        if self.scope == "SELECTED":
+            bones = [pb.name for pb in obj.pose.bones if compat.bone_selected(obj, pb.name)]
+            if not bones:
+                self.report({"ERROR"}, "no bone selected: select bones in Pose mode, or All Bones")
+                return {"CANCELLED"}
+        try:
+            res = rotations.clean_bone_rotations(obj, context.scene, bones, self.fps)
+        except rig.RigError as exc:
+            self.report({"ERROR"}, str(exc))
+            return {"CANCELLED"}
+        self.report({"INFO"}, res.summary())
+        for msg in res.skipped:
+            self.report({"WARNING"}, f"{obj.name} {msg}: left as it was")
+        return {"FINISHED"}
+
+
 class MOCAP_CLEAN_OT_revert(bpy.types.Operator):
     """Put the raw (imported) hip curves back, exactly"""
 
@@ -128,10 +178,14 @@ class MOCAP_CLEAN_OT_revert(bpy.types.Operator):
             except rig.RigError as exc:
                 self.report({"ERROR"}, str(exc))
                 return {"CANCELLED"}
-        if not restored:
+        if not restored and not any(
+            o.mocap_clean.raw_action is not None for o in _armatures(context)
+        ):
             self.report({"ERROR"}, "select an armature that was cleaned")
             return {"CANCELLED"}
-        self.report({"INFO"}, f"restored raw curves of {', '.join(restored)}")
+        self.report(
+            {"INFO"}, f"restored the raw curves of {', '.join(restored) or 'the rotations'}"
+        )
         return {"FINISHED"}
 
 
@@ -214,6 +268,7 @@ class MOCAP_CLEAN_OT_preset_add(AddPresetBase, bpy.types.Operator):
 
 CLASSES = (
     MOCAP_CLEAN_OT_clean,
+    MOCAP_CLEAN_OT_clean_rotations,
     MOCAP_CLEAN_OT_revert,
     MOCAP_CLEAN_OT_toggle_raw,
     MOCAP_CLEAN_OT_ghost_raw,

@@ -50,15 +50,24 @@ def _toggle_text(obj) -> str:
     return "Show Clean" if showing_raw else "Show Raw"
 
 
-def _buttons(obj) -> list[list[tuple[str, str, str]]]:
-    """Rows of (operator, text, icon): a row of two is two half-width buttons."""
+ROTATIONS_LABEL = "Clean rotations of:"
+
+
+def _buttons(obj) -> list[list[tuple]]:
+    """Rows of (operator, text, icon, properties): a row of two is two half-width buttons;
+    a row of one text is a label."""
     return [
-        [("mocap_clean.clean", "Clean Hip", "MOD_SMOOTH")],
+        [("mocap_clean.clean", "Clean Hip", "MOD_SMOOTH", {})],
+        [(ROTATIONS_LABEL,)],
         [
-            ("mocap_clean.revert", "Revert", "LOOP_BACK"),
-            ("mocap_clean.toggle_raw", _toggle_text(obj), "HIDE_OFF"),
+            ("mocap_clean.clean_rotations", "Selected Bones", "CON_ROTLIKE", {"scope": "SELECTED"}),
+            ("mocap_clean.clean_rotations", "All Bones", "ARMATURE_DATA", {"scope": "ALL"}),
         ],
-        [("mocap_clean.ghost_raw", "Ghost Raw Curves", "GHOST_ENABLED")],
+        [
+            ("mocap_clean.revert", "Revert", "LOOP_BACK", {}),
+            ("mocap_clean.toggle_raw", _toggle_text(obj), "HIDE_OFF", {}),
+        ],
+        [("mocap_clean.ghost_raw", "Ghost Raw Curves", "GHOST_ENABLED", {})],
     ]
 
 
@@ -87,11 +96,24 @@ def _status_lines(context, obj) -> list[str]:
 
 def report_lines(context, obj) -> list[tuple[str, str]]:
     """(text, icon) lines of the Last Clean report, wrapped to the region's width."""
-    if obj is None or obj.type != "ARMATURE" or not obj.mocap_clean.reports:
+    if obj is None or obj.type != "ARMATURE":
         return []
     st = obj.mocap_clean
+    if not st.reports and not st.rotation_reports:
+        return []
     width, scale = _region_width(context)
     lines: list[tuple[str, str]] = []
+    if st.rotation_reports:
+        lines += [(t, "NONE") for t in _wrap(st.rotation_note, width, scale)]
+        for item in list(st.rotation_reports)[:5]:  # the worst first
+            text = (
+                f"{item.bone}: noise {item.noise_deg:.2f} deg, {item.frames_repaired} repaired, "
+                f"max {item.largest_correction_deg:.1f} deg"
+            )
+            lines += [(t, "CON_ROTLIKE" if i == 0 else "BLANK1")
+                      for i, t in enumerate(_wrap(text, width - 25 * scale, scale))]  # fmt: skip
+    if not st.reports:
+        return lines
     for item in st.reports:
         lines.append((item.bone, "BONE_DATA"))
         ratio = item.jerk_before / item.jerk_after if item.jerk_after > 0 else 0.0
@@ -140,8 +162,11 @@ def drawn_labels(context, obj=None) -> list[tuple[str, str]]:
     if not settings.fps:
         out.append((_scene_fps_text(context), "checkbox"))  # in the value column
     for row in _buttons(obj):
+        if len(row[0]) == 1:
+            out.append((row[0][0], "line"))
+            continue
         slot = "button" if len(row) == 1 else "half_button"
-        out += [(text, slot) for _, text, _ in row]
+        out += [(text, slot) for _, text, _, _ in row]
     out += [(t, "line") for t in _status_lines(context, obj)]
     for advanced in (False, True):
         for name in _param_names(settings, advanced):
@@ -178,11 +203,16 @@ class _Main:
                 col.label(text=_scene_fps_text(context))
 
         for i, buttons in enumerate(_buttons(obj)):
+            if len(buttons[0]) == 1:
+                layout.label(text=buttons[0][0])
+                continue
             row = layout.row(align=True)
             if i == 0:
                 row.scale_y = 1.4
-            for idname, text, icon in buttons:
-                row.operator(idname, text=text, icon=icon)
+            for idname, text, icon, props in buttons:
+                op = row.operator(idname, text=text, icon=icon)
+                for key, value in props.items():
+                    setattr(op, key, value)
             if buttons[0][0] == "mocap_clean.ghost_raw":
                 row.operator("mocap_clean.ghost_raw", text="", icon="GHOST_DISABLED").clear = True
         status = _status_lines(context, obj)
@@ -218,7 +248,9 @@ class _Report:
     @classmethod
     def poll(cls, context):
         obj = context.active_object
-        return obj is not None and obj.type == "ARMATURE" and len(obj.mocap_clean.reports) > 0
+        if obj is None or obj.type != "ARMATURE":
+            return False
+        return len(obj.mocap_clean.reports) > 0 or len(obj.mocap_clean.rotation_reports) > 0
 
     def draw(self, context):
         col = self.layout.column(align=True)

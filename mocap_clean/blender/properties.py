@@ -266,6 +266,14 @@ class MOCAP_CLEAN_PG_bone_report(bpy.types.PropertyGroup):
     notes: StringProperty(name="Notes", description="How the take was treated, one per line")
 
 
+class MOCAP_CLEAN_PG_rotation_report(bpy.types.PropertyGroup):
+    bone: StringProperty(name="Bone")
+    mode: StringProperty(name="Rotation Mode")
+    noise_deg: FloatProperty(name="Noise (degrees)")
+    frames_repaired: IntProperty(name="Frames Repaired")
+    largest_correction_deg: FloatProperty(name="Largest Correction (degrees)")
+
+
 class MOCAP_CLEAN_PG_object(bpy.types.PropertyGroup):
     """Per-armature state: the raw copy, the working action and the last report."""
 
@@ -277,12 +285,19 @@ class MOCAP_CLEAN_PG_object(bpy.types.PropertyGroup):
     clean_action: PointerProperty(name="Cleaned Take", type=bpy.types.Action)
     showing_raw: BoolProperty(name="Showing Raw", default=False)
     reports: CollectionProperty(type=MOCAP_CLEAN_PG_bone_report)
+    rotation_reports: CollectionProperty(type=MOCAP_CLEAN_PG_rotation_report)
+    rotation_note: StringProperty(name="Rotations")
     unit_note: StringProperty(name="Unit")
     timing_note: StringProperty(name="Timing")
     summary: StringProperty(name="Summary")
 
 
-CLASSES = (MOCAP_CLEAN_PG_settings, MOCAP_CLEAN_PG_bone_report, MOCAP_CLEAN_PG_object)
+CLASSES = (
+    MOCAP_CLEAN_PG_settings,
+    MOCAP_CLEAN_PG_bone_report,
+    MOCAP_CLEAN_PG_rotation_report,
+    MOCAP_CLEAN_PG_object,
+)
 
 
 def register() -> None:

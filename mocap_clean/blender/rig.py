@@ -42,6 +42,27 @@ def location_curves(container) -> dict[str, list]:
     return out
 
 
+_ROTATION = re.compile(
+    r'^pose\.bones\["(.*)"\]\.(rotation_quaternion|rotation_euler|rotation_axis_angle)$'
+)
+#: The rotation curves of each rotation mode: (property, number of channels).
+ROTATION_PROPERTY = {
+    "QUATERNION": ("rotation_quaternion", 4),
+    "AXIS_ANGLE": ("rotation_axis_angle", 4),
+}
+
+
+def is_rotation_path(data_path: str) -> bool:
+    return _ROTATION.match(data_path) is not None
+
+
+def rotation_curves(container, bone: str, mode: str) -> tuple[str, list]:
+    """(property, [fcurve or None per channel]) of a pose bone's rotation in ``mode``."""
+    prop, count = ROTATION_PROPERTY.get(mode, ("rotation_euler", 3))
+    path = f'pose.bones["{bpy.utils.escape_identifier(bone)}"].{prop}'
+    return prop, [container.fcurves.find(path, index=i) for i in range(count)]
+
+
 def location_path(bone: str) -> str:
     return f'pose.bones["{bpy.utils.escape_identifier(bone)}"].location'
 
