@@ -197,7 +197,11 @@ def robust_clean(y: np.ndarray, valid: np.ndarray, fps: float, params: Params) -
 
     lam, r, r_axis = _smoothing(y, base_w * est, None, params, fps, local=False)
     yw, w = y, base_w
-    local = False  # detect with one global smoothing first, then with the adapted one
+    # per channel: detect with one global smoothing first, then with the adapted one; a
+    # channel that is done keeps its state while others go on (so each channel comes out as
+    # it would alone)
+    local = np.zeros(c_, bool)
+    done = np.zeros(c_, bool)
     scale = np.maximum(np.abs(y).max(axis=(1, 2)), 1.0)
     for _ in range(_MAX_ROUNDS):
         yw, w = _apply_segments(y, base_w, segments, bridge_len)
@@ -207,10 +211,12 @@ def robust_clean(y: np.ndarray, valid: np.ndarray, fps: float, params: Params) -
         rough = lam.max(axis=1) * 1e3 * 2.2e-16 * scale < 1e-3 * np.sqrt(r)
         states = smooth(yw, w, lam, precise=~rough)
         fit = states[:, :, 0, :]
-        found = False
+        found = np.zeros(c_, bool)
         for c in range(c_):
             if max_len < 1 or params.outlier_max_segment_s == 0:
                 break
+            if done[c]:
+                continue
             resid = yw[c] - fit[c]
             usable = w[c] > 0
             pad = _pad_frames(lam[c])
@@ -231,7 +237,7 @@ def robust_clean(y: np.ndarray, valid: np.ndarray, fps: float, params: Params) -
             # joint GLS update of the offsets this fit was made with: one Newton step is exact
             # (in the adapted phase; the global phase only places the segments)
             kept = [i for i, s in enumerate(segments[c]) if s.length > bridge_len]
-            adapted = local or params.adapt_window_s == 0
+            adapted = local[c] or params.adapt_window_s == 0
             chi2_now = {}
             if kept and adapted:
                 spans = np.array([(segments[c][i].start, segments[c][i].stop) for i in kept])
@@ -255,16 +261,23 @@ def robust_clean(y: np.ndarray, valid: np.ndarray, fps: float, params: Params) -
                 if len(keep) < len(segments[c]):
                     dropped[c] |= {(s.start, s.stop) for s in segments[c] if s not in keep}
                     segments[c] = keep
-                    found = True
+                    found[c] = True
             if new:
                 segments[c] = segments[c] + new
-                found = True
-        if not found:
-            if local or params.adapt_window_s == 0:
-                break
-            local = True
+                found[c] = True
+        quiet = ~found & ~done
+        finished = quiet & (local | (params.adapt_window_s == 0))
+        done |= finished
+        local |= quiet & ~finished  # nothing new in the global phase: adapt, go on
+        if done.all():
+            break
         yw, w = _apply_segments(y, base_w, segments, bridge_len)
-        lam, r, r_axis = _smoothing(yw, w * est, fit, params, fps, local=local)
+        for phase in (False, True):  # re-estimate the channels still going, by their phase
+            idx = np.flatnonzero(~done & (local == phase))
+            if len(idx):
+                lam[idx], r[idx], r_axis[idx] = _smoothing(
+                    yw[idx], (w * est)[idx], fit[idx], params, fps, local=phase
+                )
     # the result: with the last Newton step the offsets are the joint least-squares optimum
     # for the final smoothing; solved precisely
     yw, w = _apply_segments(y, base_w, segments, bridge_len)

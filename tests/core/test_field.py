@@ -259,3 +259,28 @@ def test_segment_statistics_match_the_dense_hat_matrix(rng):
     dense = e @ (np.diag(w) @ (np.eye(n) - hat)) @ e.T
     resp = step_responses(spans.ravel(), w, lam, n, n)  # windows cover the whole take
     assert np.allclose(segment_gram(spans, resp), 0.5 * (dense + dense.T), atol=1e-9)
+
+
+def test_clean_many_is_bit_identical_for_channels_needing_different_rounds():
+    """A clean channel next to heavily corrupted ones: each comes out exactly as alone (they
+    differed by up to 3.6 mm when every channel ran until the slowest was done)."""
+    import sys
+
+    sys.path.insert(0, str(Path(__file__).resolve().parents[2] / "bench"))
+    from synth import corrupt
+
+    from mocap_clean.core import clean_many
+
+    truth, _ = walk(120, 30)
+    chans = [
+        corrupt(truth + 0.1 * k, 120, np.random.default_rng(10 + k), 0.003 + 0.001 * k, sw, po, 0)[
+            0
+        ]
+        for k, (sw, po) in enumerate([(0, 0), (40, 40), (5, 60), (60, 5), (0, 80)])
+    ]
+    batch = clean_many(np.stack(chans), 120)
+    for k, y in enumerate(chans):
+        alone = clean_positions(y, 120)
+        assert np.array_equal(batch.position[k], alone.position), k
+        assert np.array_equal(batch.acceleration[k], alone.acceleration), k
+        assert batch.report[k] == alone.report, k
