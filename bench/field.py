@@ -155,31 +155,23 @@ def low_fps(lines: list[str], seeds: int) -> None:
         "worst frame mm | raw RMSE mm |",
         "|---|---|---|---|---|---|",
     ]
-    for name in ("94_01", "01_01", "05_20-mb", "131_03"):
-        p, fps = hip(name)
-        for decim, f in ((4, 30), (5, 24)):
-            q = p[::decim]
-            out = []
-            for s in range(seeds):
-                y, _ = corrupt(q, f, np.random.default_rng(5000 + s), 0.0052, 12, 18, 0)
-                e = dist_mm(clean_positions(y, f).position, q)
-                out.append((rmse(e), np.percentile(e, 99.9), e.max(), rmse(dist_mm(y, q))))
-            o = np.array(out)
-            lines.append(
-                f"| {name} | {f} | {o[:, 0].mean():.1f} / {o[:, 0].max():.1f} | "
-                f"{o[:, 1].max():.0f} | {o[:, 2].max():.0f} | {o[:, 3].mean():.0f} |"
-            )
-    p, fps = hip("eyesjapan_sample", "INCH")
-    out = []
-    for s in range(seeds):
-        y, _ = corrupt(p, fps, np.random.default_rng(5000 + s), 0.0052, 12, 18, 0)
-        e = dist_mm(clean_positions(y, fps).position, p)
-        out.append((rmse(e), np.percentile(e, 99.9), e.max(), rmse(dist_mm(y, p))))
-    o = np.array(out)
-    lines.append(
-        f"| eyesjapan_sample (native) | {fps} | {o[:, 0].mean():.1f} / {o[:, 0].max():.1f} | "
-        f"{o[:, 1].max():.0f} | {o[:, 2].max():.0f} | {o[:, 3].mean():.0f} |"
-    )
+    cases = [(name, "CMU", decim, f) for name in ("94_01", "01_01", "05_20-mb", "131_03")
+             for decim, f in ((4, 30), (5, 24))]  # fmt: skip
+    cases.append(("eyesjapan_sample", "INCH", 1, None))  # its native 30 fps
+    for name, unit, decim, f in cases:
+        p, fps = hip(name, unit)
+        q, f = p[::decim], f or fps
+        out = []
+        for s in range(seeds):
+            y, _ = corrupt(q, f, np.random.default_rng(5000 + s), 0.0052, 12, 18, 0)
+            e = dist_mm(clean_positions(y, f).position, q)
+            out.append((rmse(e), np.percentile(e, 99.9), e.max(), rmse(dist_mm(y, q))))
+        o = np.array(out)
+        label = f"{name} (native)" if decim == 1 else name
+        lines.append(
+            f"| {label} | {f:g} | {o[:, 0].mean():.1f} / {o[:, 0].max():.1f} | "
+            f"{o[:, 1].max():.0f} | {o[:, 2].max():.0f} | {o[:, 3].mean():.0f} |"
+        )
     lines.append("")
 
 

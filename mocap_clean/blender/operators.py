@@ -12,11 +12,11 @@ import bpy
 from bl_operators.presets import AddPresetBase
 from bpy.props import BoolProperty, EnumProperty, FloatProperty
 
+from ..take.pipeline import parse_bones
 from . import cleaning, compat, rig, rotations, view
 from .panels import CUSTOM_HINT, PARAMETERS
 from .properties import (
     PARAM_NAMES,
-    bones_list,
     common_properties,
     copy_settings,
     param_properties,
@@ -89,7 +89,7 @@ class MOCAP_CLEAN_OT_clean(bpy.types.Operator):
                             context.scene,
                             params,
                             self.unit,
-                            bones_list(self.bones),
+                            parse_bones(self.bones),
                             self.fps,
                         )
                     )

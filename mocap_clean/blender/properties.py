@@ -25,7 +25,6 @@ from bpy.props import (
 
 from ..core import Params
 from ..core.params import METHODS, PRESETS, param_infos
-from ..take.pipeline import parse_bones
 from . import compat
 
 #: The bundled presets by their one name (upper case: Blender's enum convention), then Custom.
@@ -240,10 +239,6 @@ def copy_settings(src, dst) -> None:
             setattr(dst, name, getattr(src, name))
     finally:
         _applying = was
-
-
-def bones_list(text: str) -> list[str]:
-    return parse_bones(text)
 
 
 class MOCAP_CLEAN_PG_settings(bpy.types.PropertyGroup):

@@ -178,7 +178,7 @@ def robust_clean(y: np.ndarray, valid: np.ndarray, fps: float, params: Params) -
     # the noise first, with exact repeats left out (a repeated value carries no new noise);
     # it decides whether repeats can be dropout fills at all
     est = ~repeated_frames(y, valid)
-    _, r0, r_axis0 = _smoothing(y, (valid & est).astype(float), None, params, fps, local=False)
+    _, _, r_axis0 = _smoothing(y, (valid & est).astype(float), None, params, fps, local=False)
     sigma0 = np.sqrt(r_axis0.max(axis=1))
     z = noise.clip_norm(noise.differences(_fill_linear(y, (valid & est).astype(float))))
     measurable = noise.high_band_noise(z) > MEASURABLE_NOISE_M

@@ -84,7 +84,7 @@ def test_outputs_are_created_exclusively(tmp_path):
     with pytest.raises(TakeError, match="exists"):
         jobs._publish(str(tmp), str(dst), overwrite=False)
     assert dst.read_text() == "the other run's result"
-    (tmp_path / "new.bvh").exists() and pytest.fail("nothing else written")
+    assert not (tmp_path / "new.bvh").exists()  # nothing else written
     jobs._publish(str(tmp), str(tmp_path / "new.bvh"), overwrite=False)
     assert (tmp_path / "new.bvh").read_text() == "ours" and not tmp.exists()
 

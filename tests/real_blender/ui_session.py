@@ -19,6 +19,7 @@ import traceback
 
 import blf
 import bpy
+import numpy as np
 
 TAKE, OUT = sys.argv[sys.argv.index("--") + 1 :][:2]
 found: dict = {"steps": [], "errors": []}
@@ -136,16 +137,21 @@ def zoom_on(frame_lo: float, frame_hi: float, axis: int) -> None:
     win, area = graph_area()
     action = obj.animation_data.action
     curves = [fc for fc in action_fcurves(obj, action) if fc.data_path.endswith(".location")]
-    for fc in curves:
-        for k in fc.keyframe_points:
-            k.select_control_point = fc.array_index == axis and frame_lo <= k.co[0] <= frame_hi
+    for fc in curves:  # in bulk, as the add-on does
+        kp = fc.keyframe_points
+        co = np.empty(2 * len(kp), np.float32)
+        kp.foreach_get("co", co)
+        frames = co[0::2]
+        pick = (fc.array_index == axis) & (frames >= frame_lo) & (frames <= frame_hi)
+        kp.foreach_set("select_control_point", pick)
     with bpy.context.temp_override(
         window=win, screen=win.screen, area=area, region=region(area, "WINDOW")
     ):
         bpy.ops.graph.view_selected()
     for fc in curves:
-        for k in fc.keyframe_points:
-            k.select_control_point = False
+        fc.keyframe_points.foreach_set(
+            "select_control_point", np.zeros(len(fc.keyframe_points), bool)
+        )
 
 
 def action_fcurves(obj, action):
