@@ -3,6 +3,12 @@
 The smoother's normal equations couple each frame's state only to its neighbours' states.
 Cyclic reduction eliminates every other frame at once, halving the system log2(N) times, so a
 40,000-frame take costs about 16 rounds of batched 3x3 algebra instead of 40,000 Python steps.
+
+Internally the frame axis is last ((..., b, b, n) blocks): each small-matrix product is then
+a few elementwise operations on contiguous runs of frames, several times faster than
+``np.matmul`` on stacks of 3x3 matrices (which pays per matrix). Every operation is
+elementwise over frames and channels, so a channel solves to the same bits alone or in a
+batch.
 """
 
 from __future__ import annotations
@@ -11,63 +17,63 @@ import numpy as np
 
 
 def _mm(a: np.ndarray, b: np.ndarray) -> np.ndarray:
-    """Batched matrix product of (..., p, q) and (..., q, r) stacks."""
-    return np.matmul(a, b)
+    """Batched matrix product of (..., p, q, n) and (..., q, r, n) stacks (frames last)."""
+    out = a[..., :, 0, None, :] * b[..., None, 0, :, :]
+    for k in range(1, a.shape[-2]):
+        out += a[..., :, k, None, :] * b[..., None, k, :, :]
+    return out
 
 
 def _t(a: np.ndarray) -> np.ndarray:
-    return np.swapaxes(a, -1, -2)
+    """Transpose of each block of a (..., p, q, n) stack."""
+    return np.swapaxes(a, -3, -2)
 
 
 def _inv3(a: np.ndarray) -> np.ndarray:
-    """Inverses of a stack of 3x3 matrices by cofactors (elementwise, fast)."""
-    a00, a01, a02 = a[..., 0, 0], a[..., 0, 1], a[..., 0, 2]
-    a10, a11, a12 = a[..., 1, 0], a[..., 1, 1], a[..., 1, 2]
-    a20, a21, a22 = a[..., 2, 0], a[..., 2, 1], a[..., 2, 2]
+    """Inverses of a (..., 3, 3, n) stack of 3x3 matrices by cofactors (elementwise)."""
+    a00, a01, a02 = a[..., 0, 0, :], a[..., 0, 1, :], a[..., 0, 2, :]
+    a10, a11, a12 = a[..., 1, 0, :], a[..., 1, 1, :], a[..., 1, 2, :]
+    a20, a21, a22 = a[..., 2, 0, :], a[..., 2, 1, :], a[..., 2, 2, :]
     inv = np.empty_like(a)
-    inv[..., 0, 0] = a11 * a22 - a12 * a21
-    inv[..., 1, 0] = a12 * a20 - a10 * a22
-    inv[..., 2, 0] = a10 * a21 - a11 * a20
-    inv[..., 0, 1] = a02 * a21 - a01 * a22
-    inv[..., 1, 1] = a00 * a22 - a02 * a20
-    inv[..., 2, 1] = a01 * a20 - a00 * a21
-    inv[..., 0, 2] = a01 * a12 - a02 * a11
-    inv[..., 1, 2] = a02 * a10 - a00 * a12
-    inv[..., 2, 2] = a00 * a11 - a01 * a10
-    det = a00 * inv[..., 0, 0] + a01 * inv[..., 1, 0] + a02 * inv[..., 2, 0]
-    return inv / det[..., None, None]
-
-
-def _solve(a: np.ndarray, b: np.ndarray) -> np.ndarray:
-    """Solve a stack of small SPD systems a x = b by Gauss-Jordan elimination.
-
-    Elementwise over the stack (deterministic); SPD matrices need no pivoting.
-    """
-    d = a.shape[-1]
-    aug = np.concatenate([a, b], axis=-1)
-    for k in range(d):
-        aug[..., k, :] = aug[..., k, :] / aug[..., k, k : k + 1]
-        for i in range(d):
-            if i != k:
-                aug[..., i, :] = aug[..., i, :] - aug[..., i, k : k + 1] * aug[..., k, :]
-    return aug[..., d:]
+    inv[..., 0, 0, :] = a11 * a22 - a12 * a21
+    inv[..., 1, 0, :] = a12 * a20 - a10 * a22
+    inv[..., 2, 0, :] = a10 * a21 - a11 * a20
+    inv[..., 0, 1, :] = a02 * a21 - a01 * a22
+    inv[..., 1, 1, :] = a00 * a22 - a02 * a20
+    inv[..., 2, 1, :] = a01 * a20 - a00 * a21
+    inv[..., 0, 2, :] = a01 * a12 - a02 * a11
+    inv[..., 1, 2, :] = a02 * a10 - a00 * a12
+    inv[..., 2, 2, :] = a00 * a11 - a01 * a10
+    det = a00 * inv[..., 0, 0, :] + a01 * inv[..., 1, 0, :] + a02 * inv[..., 2, 0, :]
+    return inv / det[..., None, None, :]
 
 
 def _inverse(a: np.ndarray) -> np.ndarray:
-    """Inverses of a stack of small SPD matrices (elementwise over the stack)."""
-    if a.shape[-1] == 3:
+    """Inverses of a (..., d, d, n) stack of small SPD matrices by Gauss-Jordan elimination
+    (elementwise over the stack; SPD matrices need no pivoting)."""
+    d = a.shape[-2]
+    if d == 3:
         return _inv3(a)
-    return _solve(a, np.broadcast_to(np.eye(a.shape[-1]), a.shape).copy())
+    eye = np.broadcast_to(np.eye(d)[..., None], a.shape)
+    aug = np.concatenate([a, eye], axis=-2).copy()  # (..., d, 2d, n)
+    for k in range(d):
+        aug[..., k, :, :] = aug[..., k, :, :] / aug[..., k, k : k + 1, :]
+        for i in range(d):
+            if i != k:
+                aug[..., i, :, :] = (
+                    aug[..., i, :, :] - aug[..., i, k : k + 1, :] * aug[..., k, :, :]
+                )
+    return aug[..., d:, :]
 
 
 def factor_block_tridiagonal(diag: np.ndarray, lower: np.ndarray) -> list[tuple]:
-    """Cyclic-reduction factors of the symmetric block-tridiagonal matrix A.
+    """Cyclic-reduction factors of the symmetric block-tridiagonal matrix A (frames last).
 
     Parameters
     ----------
-    diag : ndarray, shape (..., n, b, b)
+    diag : ndarray, shape (..., b, b, n)
         Diagonal blocks A[i, i]; the whole matrix must be symmetric positive definite.
-    lower : ndarray, shape (..., n, b, b)
+    lower : ndarray, shape (..., b, b, n)
         Sub-diagonal blocks, ``lower[..., i] = A[i, i-1]`` (``lower[..., 0]`` is ignored);
         the super-diagonal blocks are their transposes.
 
@@ -78,22 +84,22 @@ def factor_block_tridiagonal(diag: np.ndarray, lower: np.ndarray) -> list[tuple]
     """
     levels = []
     while True:
-        n = diag.shape[-3]
+        n = diag.shape[-1]
         if n == 1:
-            levels.append((1, _inverse(diag[..., 0, :, :])))
+            levels.append((1, _inverse(diag[..., 0:1])))
             return levels
         n_odd = n // 2
         n_right = n - n_odd - 1  # odd rows that have a right neighbour
-        inv_o = _inverse(diag[..., 1::2, :, :])
-        l_o = lower[..., 1::2, :, :]  # A[i, i-1], i odd
-        lj = lower[..., 2::2, :, :]  # A[j, j-1] for even j >= 2 (= A[i+1, i] for odd i)
+        inv_o = _inverse(diag[..., 1::2])
+        l_o = lower[..., 1::2]  # A[i, i-1], i odd
+        lj = lower[..., 2::2]  # A[j, j-1] for even j >= 2 (= A[i+1, i] for odd i)
         xl = _mm(inv_o, l_o)  # D_i^-1 A[i, i-1]
-        xu = _mm(inv_o[..., :n_right, :, :], _t(lj))  # D_i^-1 A[i, i+1]
-        d_e = diag[..., 0::2, :, :].copy()
-        d_e[..., 1:, :, :] -= _mm(lj, xu)
-        d_e[..., :n_odd, :, :] -= _mm(_t(l_o), xl)
+        xu = _mm(inv_o[..., :n_right], _t(lj))  # D_i^-1 A[i, i+1]
+        d_e = diag[..., 0::2].copy()
+        d_e[..., 1:] -= _mm(lj, xu)
+        d_e[..., :n_odd] -= _mm(_t(l_o), xl)
         l_new = np.zeros_like(d_e)
-        l_new[..., 1:, :, :] = -_mm(lj, xl[..., :n_right, :, :])
+        l_new[..., 1:] = -_mm(lj, xl[..., :n_right])
         levels.append((n, inv_o, l_o, lj, xl, xu))
         diag, lower = d_e, l_new
 
@@ -103,32 +109,32 @@ def solve_factored(levels: list[tuple], rhs: np.ndarray) -> np.ndarray:
 
     Parameters
     ----------
-    rhs : ndarray, shape (..., n, b, m)
+    rhs : ndarray, shape (..., b, m, n)
 
     Returns
     -------
-    ndarray, shape (..., n, b, m)
+    ndarray, shape (..., b, m, n)
     """
     saved = []
     r = rhs
     for n, inv_o, l_o, lj, _, _ in levels[:-1]:
         n_odd = n // 2
         n_right = n - n_odd - 1
-        xd = _mm(inv_o, r[..., 1::2, :, :])
-        r_e = r[..., 0::2, :, :].copy()
-        r_e[..., 1:, :, :] -= _mm(lj, xd[..., :n_right, :, :])
-        r_e[..., :n_odd, :, :] -= _mm(_t(l_o), xd)
+        xd = _mm(inv_o, r[..., 1::2])
+        r_e = r[..., 0::2].copy()
+        r_e[..., 1:] -= _mm(lj, xd[..., :n_right])
+        r_e[..., :n_odd] -= _mm(_t(l_o), xd)
         saved.append(xd)
         r = r_e
-    x = _mm(levels[-1][1], r[..., 0, :, :])[..., None, :, :]
+    x = _mm(levels[-1][1], r[..., 0:1])
     for (n, _, _, _, xl, xu), xd in zip(reversed(levels[:-1]), reversed(saved), strict=True):
         n_odd = n // 2
         n_right = n - n_odd - 1
-        full = np.empty(x.shape[:-3] + (n,) + x.shape[-2:])
-        full[..., 0::2, :, :] = x
-        x_o = xd - _mm(xl, x[..., :n_odd, :, :])
-        x_o[..., :n_right, :, :] -= _mm(xu, x[..., 1 : n_right + 1, :, :])
-        full[..., 1::2, :, :] = x_o
+        full = np.empty(x.shape[:-1] + (n,))
+        full[..., 0::2] = x
+        x_o = xd - _mm(xl, x[..., :n_odd])
+        x_o[..., :n_right] -= _mm(xu, x[..., 1 : n_right + 1])
+        full[..., 1::2] = x_o
         x = full
     return x
 
@@ -138,11 +144,17 @@ def solve_block_tridiagonal(diag: np.ndarray, lower: np.ndarray, rhs: np.ndarray
 
     Parameters
     ----------
-    diag, lower : see :func:`factor_block_tridiagonal`.
+    diag, lower : ndarray, shape (..., n, b, b)
+        As :func:`factor_block_tridiagonal`, with the frame axis before the blocks.
     rhs : ndarray, shape (..., n, b, m)
 
     Returns
     -------
     ndarray, shape (..., n, b, m)
     """
-    return solve_factored(factor_block_tridiagonal(diag, lower), rhs)
+
+    def frames_last(a: np.ndarray) -> np.ndarray:
+        return np.ascontiguousarray(np.moveaxis(a, -3, -1))
+
+    levels = factor_block_tridiagonal(frames_last(diag), frames_last(lower))
+    return np.moveaxis(solve_factored(levels, frames_last(rhs)), -1, -3)

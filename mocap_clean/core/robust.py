@@ -178,7 +178,8 @@ def robust_clean(y: np.ndarray, valid: np.ndarray, fps: float, params: Params) -
     # the noise first, with exact repeats left out (a repeated value carries no new noise);
     # it decides whether repeats can be dropout fills at all
     est = ~repeated_frames(y, valid)
-    _, _, r_axis0 = _smoothing(y, (valid & est).astype(float), None, params, fps, local=False)
+    first = _smoothing(y, (valid & est).astype(float), None, params, fps, local=False)
+    r_axis0 = first[2]
     sigma0 = np.sqrt(r_axis0.max(axis=1))
     z = noise.clip_norm(noise.differences(_fill_linear(y, (valid & est).astype(float))))
     measurable = noise.high_band_noise(z) > MEASURABLE_NOISE_M
@@ -195,7 +196,10 @@ def robust_clean(y: np.ndarray, valid: np.ndarray, fps: float, params: Params) -
     dropped: list[set[tuple[int, int]]] = [set() for _ in range(c_)]
     need = (params.pop_min_offset_m, params.swap_min_offset_m)
 
-    lam, r, r_axis = _smoothing(y, base_w * est, None, params, fps, local=False)
+    if held.any():
+        lam, r, r_axis = _smoothing(y, base_w * est, None, params, fps, local=False)
+    else:  # the same weights as the first estimate: the same answer
+        lam, r, r_axis = (a.copy() for a in first)
     yw, w = y, base_w
     # per channel: detect with one global smoothing first, then with the adapted one; a
     # channel that is done keeps its state while others go on (so each channel comes out as
@@ -203,7 +207,10 @@ def robust_clean(y: np.ndarray, valid: np.ndarray, fps: float, params: Params) -
     local = np.zeros(c_, bool)
     done = np.zeros(c_, bool)
     scale = np.maximum(np.abs(y).max(axis=(1, 2)), 1.0)
+    searching = max_len >= 1 and params.outlier_max_segment_s != 0
     for _ in range(_MAX_ROUNDS):
+        if not searching and local.all():
+            break  # adapted and nothing to search for: the fit of another round is unused
         yw, w = _apply_segments(y, base_w, segments, bridge_len)
         # detection only needs the fit to well below the noise: skip the precise second step
         # where the one-step rounding (~ lam x 1e3 x eps x |y|) is far below it (per channel,
@@ -213,7 +220,7 @@ def robust_clean(y: np.ndarray, valid: np.ndarray, fps: float, params: Params) -
         fit = states[:, :, 0, :]
         found = np.zeros(c_, bool)
         for c in range(c_):
-            if max_len < 1 or params.outlier_max_segment_s == 0:
+            if not searching:
                 break
             if done[c]:
                 continue
