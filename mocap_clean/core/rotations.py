@@ -1,26 +1,33 @@
-"""Rotation cleaning (a first step of whole-body cleaning): continuity first, then the default
-cleaner on the rotation's deviation from a smooth moving reference.
+"""Rotation cleaning: continuity first, then the default cleaner on the rotation's deviation
+from a smooth reference, in two passes.
 
 Rotations come as quaternions (w, x, y, z, as Blender stores them) or Euler angles in any of
 Blender's orders (radians; order "XYZ" is R = Rz Ry Rx, X applied first). The steps:
 
 1. Quaternions are made continuous (each frame on the hemisphere of the previous one, the
    first frame's sign kept); Euler angles are converted to such quaternions.
-2. A smooth moving reference is the normalised average of the continuous quaternions over
-   about 0.1 s; each frame's deviation from it is a small rotation vector (radians).
-3. Those rotation vectors are cleaned by the robust default (:mod:`.robust`): noise and
-   smoothing estimated from the take, pops and swaps repaired, zero lag; its length
-   thresholds are read as angles (``ROTATION_PARAMS``). Steps 2-3 run twice, the second time
-   around the cleaned rotation.
+2. Search: the reference is a running median of the quaternions over 7 frames (a glitch of
+   up to 3 frames leaves no trace in it, even at 30 fps), then a local quadratic fit over
+   0.2 s (unbiased on a turn that speeds up); each frame's deviation from it is a small
+   rotation vector (radians), cleaned by the robust default (:mod:`.robust`): noise and
+   smoothing estimated from the take, pops and swaps repaired, zero lag, its length
+   thresholds read as angles (:func:`rotation_params`).
+3. Smoothing: the reference is a moving average of the cleaned rotation (it carries no
+   repairs smeared over its width); the deviation of the raw rotation from it is cleaned
+   again with the first pass's short repairs as gaps and no new search, unless the first
+   pass found a long displaced segment (its offset was underestimated: the first reference
+   partly followed it), which is searched for again.
 4. Back to the input's representation: quaternions continuous from the input's first sign;
-   Euler angles the equivalent nearest the input's unwrapped angles, so no 360-degree step
-   appears that the motion does not make.
+   Euler angles each the equivalent nearest the previous frame (of both solutions and any
+   winding), from the input's first frame's winding: no 360-degree step and no gimbal flip
+   appears that the rotation does not make (:func:`continuous_euler`).
 """
 
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+import re
+from dataclasses import dataclass, replace
 
 import numpy as np
 
@@ -29,12 +36,36 @@ from .params import Params
 
 #: Blender's Euler orders (the first letter is the axis applied first).
 ORDERS = ("XYZ", "XZY", "YXZ", "YZX", "ZXY", "ZYX")
+REPRESENTATIONS = ("quaternion", "axis_angle", "euler")
 _AXIS = {"X": 0, "Y": 1, "Z": 2}
 
-#: The default's thresholds as angles (radians): a one-frame pop of 1 degree or more, a
-#: multi-frame swap of 2 degrees or more; the rest as the default.
-ROTATION_PARAMS = Params(pop_min_offset_m=math.radians(1.0), swap_min_offset_m=math.radians(2.0))
-_REFERENCE_S = 0.1  # length of the moving average that makes the reference, s
+#: The default's thresholds as angles (radians): a one-frame pop of 5 degrees or more, a
+#: multi-frame one of 8 degrees or more (solver and marker glitches are 10 degrees and more;
+#: below, fast real motion - a foot strike, a hand flick - would pass for one: at 1 / 2
+#: degrees an uncorrupted dance moved 3.7 mm per joint, at 5 / 8 1.6 mm, bench/rotations.py);
+#: the rest as the default, except the longest repair (:func:`rotation_params`).
+ROTATION_PARAMS = Params(pop_min_offset_m=math.radians(5.0), swap_min_offset_m=math.radians(8.0))
+#: A rotation glitch lasts a few frames: 3 frames, or 0.025 s at high frame rates. A longer
+#: displaced stretch is not repaired: a bone that turns 30 degrees in 3 frames and back half
+#: a second later is a fast hand, not a swapped marker (as a "segment" it was removed).
+_LONGEST_GLITCH_FRAMES, _LONGEST_GLITCH_S = 3, 0.025
+#: A correction larger than this is warned about (a pop of a solver glitch is 20-60).
+WARN_CORRECTION_DEG = 30.0
+
+
+def rotation_params(fps: float) -> Params:
+    """The default's parameters for rotations at ``fps`` Hz (:data:`ROTATION_PARAMS` with
+    the longest repair set to a glitch's length)."""
+    longest = max((_LONGEST_GLITCH_FRAMES + 0.4) / fps, _LONGEST_GLITCH_S)
+    return replace(ROTATION_PARAMS, outlier_max_segment_s=longest)
+
+
+#: The references the deviations are taken from (see clean_rotations), s: a local quadratic
+#: fit of the running median for the search (unbiased on fast turns, which a moving average
+#: rounds by degrees and the search then took for swaps; blind to 3-frame glitches, which a
+#: plain fit follows at 30 fps), a moving average of the cleaned rotation for the smoothing
+_SEARCH_REFERENCE_S = 0.2
+_SMOOTH_REFERENCE_S = 0.2  # length of the moving average that makes the reference, s
 
 
 @dataclass(frozen=True)
@@ -177,6 +208,74 @@ def quat_to_euler(q: np.ndarray, order: str = "XYZ", near: np.ndarray | None = N
     return np.where((cost[0] <= cost[1])[:, None], out[0], out[1])
 
 
+def axis_angle_to_quat(aa: np.ndarray) -> np.ndarray:
+    """(N, 4) axis-angle (angle rad, axis x, y, z of any non-zero length) -> quaternions."""
+    axis = aa[..., 1:] / np.linalg.norm(aa[..., 1:], axis=-1, keepdims=True)
+    half = 0.5 * aa[..., :1]
+    return np.concatenate([np.cos(half), np.sin(half) * axis], axis=-1)
+
+
+def quat_to_axis_angle(q: np.ndarray, near: np.ndarray) -> np.ndarray:
+    """(N, 4) quaternions -> axis-angle (angle, unit axis), each frame the equivalent nearest
+    ``near`` (N, 4): the angle kept on the input's winding (the same rotation is (a, n),
+    (-a, -n) and a + 2 pi k), the axis on the input's side."""
+    v = q[..., 1:]
+    s = np.linalg.norm(v, axis=-1, keepdims=True)
+    angle = 2.0 * np.arctan2(s[..., 0], q[..., 0])
+    ref_axis = near[..., 1:] / np.linalg.norm(near[..., 1:], axis=-1, keepdims=True)
+    # no rotation: any axis will do; keep the input's
+    axis = np.where(s > 1e-12, v / np.maximum(s, 1e-300), ref_axis)
+    flip = np.sum(axis * ref_axis, axis=-1) < 0
+    axis = np.where(flip[..., None], -axis, axis)
+    angle = np.where(flip, -angle, angle)
+    angle = angle + 2 * math.pi * np.round((near[..., 0] - angle) / (2 * math.pi))
+    return np.concatenate([angle[..., None], axis], axis=-1)
+
+
+def as_quaternions(values: np.ndarray, representation: str, order: str = "XYZ") -> np.ndarray:
+    """Unit quaternions (N, 4) of (N, 4) quaternions, (N, 4) axis-angle or (N, 3) Euler
+    angles in ``order`` (no checks: see :func:`clean_rotations` for those)."""
+    if representation == "euler":
+        return euler_to_quat(values, order)
+    if representation == "axis_angle":
+        return axis_angle_to_quat(values)
+    return values / np.linalg.norm(values, axis=-1, keepdims=True)
+
+
+def _wrapped(d: np.ndarray) -> np.ndarray:
+    """Angles (radians) wrapped into [-pi, pi)."""
+    return np.remainder(d + math.pi, 2 * math.pi) - math.pi
+
+
+def continuous_euler(q: np.ndarray, order: str, start: np.ndarray) -> np.ndarray:
+    """(N, 4) quaternions -> (N, 3) Euler angles in ``order`` with each frame the equivalent
+    nearest the previous frame (of the two solutions, and any winding), the first frame the
+    one nearest ``start`` (3,): no 360-degree step and no 180-degree solution flip at gimbal
+    lock that the rotation does not make.
+
+    Which solution each frame takes depends on the previous frame's: a two-state chain whose
+    transitions are composed as a prefix scan (log2 N vectorised steps, no per-frame loop).
+    """
+    first, second = _euler_candidates(q, order)
+    cand = np.stack([first, second])  # (2, N, 3)
+    n = len(q)
+    s0 = int(np.argmin([np.sum(_wrapped(c[0] - start) ** 2) for c in cand]))
+    if n > 1:
+        # step[x, y, k]: cost of going from solution x at k-1 to solution y at k
+        step = np.sum(_wrapped(cand[None, :, 1:] - cand[:, None, :-1]) ** 2, axis=-1)
+        f = np.argmin(step, axis=1).T  # (N-1, 2): the next solution from each current one
+        span = 1
+        while span < len(f):  # prefix composition: f[k] becomes f_k o ... o f_1
+            f[span:] = np.take_along_axis(f[span:], f[:-span], axis=1)
+            span *= 2
+        states = np.concatenate([[s0], f[:, s0]])
+    else:
+        states = np.array([s0])
+    chosen = cand[states, np.arange(n)]
+    chosen[0] = chosen[0] + 2 * math.pi * np.round((start - chosen[0]) / (2 * math.pi))
+    return np.unwrap(chosen, axis=0)
+
+
 def _check_order(order: str) -> str:
     if order not in ORDERS:
         raise ValueError(f"order must be one of {ORDERS}, got {order!r}")
@@ -184,20 +283,55 @@ def _check_order(order: str) -> str:
 
 
 # ----------------------------------------------------------------------------- cleaning
-def _moving_reference(q: np.ndarray, valid: np.ndarray, width: int) -> np.ndarray:
-    """Normalised moving average of continuous quaternions over ``width`` frames (gaps:
-    only the valid frames count)."""
+def _median_reference(q: np.ndarray, width: int) -> np.ndarray:
+    """Running median of continuous quaternions' components over ``width`` frames (the ends:
+    the window shifted inside the take), normalised: a glitch of up to width // 2 frames
+    leaves no trace in it."""
+    half = width // 2
+    if len(q) <= width:
+        return q
+    windows = np.lib.stride_tricks.sliding_window_view(q, width, axis=0)  # (N-w+1, 4, w)
+    med = np.median(windows, axis=-1)
+    med = np.concatenate([med[:1].repeat(half, 0), med, med[-1:].repeat(half, 0)])
+    return med / np.linalg.norm(med, axis=1, keepdims=True)
+
+
+def _box_reference(q: np.ndarray, width: int) -> np.ndarray:
+    """Normalised moving average of continuous quaternions over ``width`` frames (the ends:
+    over the frames in reach)."""
     kernel = np.ones(width)
-    w = valid.astype(float)
-    num = np.stack([np.convolve(q[:, c] * w, kernel, mode="same") for c in range(4)], axis=1)
-    den = np.convolve(w, kernel, mode="same")[:, None]
-    ref = num / np.maximum(den, 1e-12)
-    norm = np.linalg.norm(ref, axis=1, keepdims=True)
-    # frames with no valid neighbour: hold the nearest valid reference
-    good = (den[:, 0] > 0) & (norm[:, 0] > 1e-9)
-    idx = np.arange(len(q))
-    near = np.interp(idx, idx[good], idx[good]).round().astype(int)
-    return (ref / np.maximum(norm, 1e-300))[near]
+    num = np.stack([np.convolve(q[:, c], kernel, mode="same") for c in range(4)], axis=1)
+    den = np.convolve(np.ones(len(q)), kernel, mode="same")[:, None]
+    ref = num / den
+    return ref / np.linalg.norm(ref, axis=1, keepdims=True)
+
+
+def _quadratic_reference(q: np.ndarray, width: int) -> np.ndarray:
+    """Local quadratic fit (Savitzky-Golay) of continuous quaternions' components over
+    ``width`` frames, normalised: zero lag, and no bias on a turn that speeds up."""
+    half = width // 2
+    t = np.arange(-half, half + 1, dtype=float)
+    basis = np.stack([np.ones_like(t), t, t * t], 1)
+    coef = np.linalg.pinv(basis)[0]  # the fit's value at the window's centre
+    padded = np.concatenate([2 * q[:1] - q[half:0:-1], q, 2 * q[-1:] - q[-2 : -half - 2 : -1]])
+    ref = np.stack([np.convolve(padded[:, c], coef[::-1], mode="valid") for c in range(4)], 1)
+    return ref / np.linalg.norm(ref, axis=1, keepdims=True)
+
+
+def _reference(ref: np.ndarray, raw_q: np.ndarray) -> np.ndarray:
+    """A reference made continuous and put on ``raw_q``'s hemisphere."""
+    ref = continuous(ref)
+    return ref * np.sign(np.sum(ref * raw_q, axis=1, keepdims=True) + 1e-300)
+
+
+def _in_degrees(text: str) -> str:
+    """A message of the position cleaner, which ran on rotation vectors (radians read as
+    metres), with its lengths in degrees."""
+    return re.sub(
+        r"(\d+(?:\.\d+)?) mm",
+        lambda m: f"{math.degrees(float(m.group(1)) * 1e-3):.1f} degrees",
+        text,
+    )
 
 
 def clean_rotations(
@@ -213,14 +347,15 @@ def clean_rotations(
     Parameters
     ----------
     rotations : array_like, shape (N, 4) or (N, 3)
-        Quaternions (w, x, y, z) or Euler angles (radians, x/y/z components) per frame. A row
+        Quaternions (w, x, y, z), axis-angle (angle in radians, axis x, y, z: Blender's
+        ``rotation_axis_angle``) or Euler angles (radians, x/y/z components) per frame. A row
         with NaN is a missing frame. The input is never modified.
     fps : float
         Frame rate, Hz.
     params : Params, optional
         The default's parameters with lengths read as angles (radians); None:
-        :data:`ROTATION_PARAMS`.
-    representation : {"quaternion", "euler"}
+        :func:`rotation_params` (fps).
+    representation : {"quaternion", "axis_angle", "euler"}
     order : str
         Euler order (Blender's), for ``representation="euler"``.
 
@@ -228,16 +363,16 @@ def clean_rotations(
     -------
     RotationResult
     """
-    if representation not in ("quaternion", "euler"):
-        raise ValueError(f"representation must be 'quaternion' or 'euler', got {representation!r}")
-    width = 4 if representation == "quaternion" else 3
+    if representation not in REPRESENTATIONS:
+        raise ValueError(f"representation must be one of {REPRESENTATIONS}, got {representation!r}")
+    width = 3 if representation == "euler" else 4
     arr = np.array(rotations, dtype=np.float64, copy=True)
     if arr.ndim != 2 or arr.shape[1] != width:
         raise ValueError(
             f"{representation} rotations must have shape (N, {width}), got {arr.shape}"
         )
     fps = _validate_fps(fps)
-    params = ROTATION_PARAMS if params is None else params
+    params = rotation_params(fps) if params is None else params
     valid = np.isfinite(arr).all(axis=1)
     if not valid.any():
         raise ValueError("rotations are all NaN: nothing to clean")
@@ -247,45 +382,80 @@ def clean_rotations(
         filled[:, c] = np.interp(idx, idx[valid], arr[valid, c])
     if representation == "euler":
         _check_order(order)
-        raw_q = euler_to_quat(filled, order)
-    else:
-        norm = np.linalg.norm(filled, axis=1, keepdims=True)
-        if np.any(norm[valid] < 1e-9):
-            raise ValueError("quaternions of zero length are not rotations")
-        raw_q = filled / norm
-    raw_q = continuous(raw_q)
+    elif representation == "axis_angle":
+        if np.any(np.linalg.norm(filled[valid, 1:], axis=1) < 1e-12):
+            raise ValueError("an axis-angle rotation needs a non-zero axis")
+    elif np.any(np.linalg.norm(filled[valid], axis=1) < 1e-9):
+        raise ValueError("quaternions of zero length are not rotations")
+    raw_q = continuous(as_quaternions(filled, representation, order))
 
-    span = max(3, int(round(_REFERENCE_S * fps)) | 1)
-    q = raw_q
-    result = None
-    for _ in range(2):  # the second pass deviates from the cleaned rotation, not the raw
-        ref = continuous(_moving_reference(q, valid, span))
-        ref = ref * np.sign(np.sum(ref * raw_q, axis=1, keepdims=True) + 1e-300)
-        dev = quat_log(quat_mul(quat_conj(ref), raw_q))
-        dev[~valid] = np.nan
-        result = clean_many(dev[None], fps, params)
-        q = continuous(quat_mul(ref, quat_exp(result.position[0])))
-    report_core = result.report[0]
-    repaired = result.repaired[0]
+    search_span = max(5, int(round(_SEARCH_REFERENCE_S * fps)) | 1)
+    smooth_span = max(3, int(round(_SMOOTH_REFERENCE_S * fps)) | 1)
+    # pass 1 (search): the default on the deviation from a glitch-blind reference of the raw
+    # rotation (gaps: their interpolated values make the reference there)
+    ref = _reference(
+        _quadratic_reference(_median_reference(raw_q, 2 * _LONGEST_GLITCH_FRAMES + 1), search_span),
+        raw_q,
+    )
+    dev = quat_log(quat_mul(quat_conj(ref), raw_q))
+    dev[~valid] = np.nan
+    first = clean_many(dev[None], fps, params)
+    q = continuous(quat_mul(ref, quat_exp(first.position[0])))
+    repaired = first.repaired[0].copy()
+    # pass 2: the same around the cleaned rotation (the first reference carries the repairs
+    # smeared over its width). Short repairs stay repaired (gaps now); only a long displaced
+    # segment needs a new search (the first reference followed it, so its offset was
+    # underestimated); otherwise the take is only smoothed again.
+    bridge = params.bridge_max_s * fps
+    found = [(a, b) for a, b, _ in first.report[0].segments]
+    short = [(a, b) for a, b in found if b - a <= bridge]
+    long_segments = [(a, b) for a, b in found if b - a > bridge]
+    gaps = ~valid | repaired
+    for a, b in long_segments:
+        gaps[a:b] = False
+    ref = _reference(_box_reference(q, smooth_span), raw_q)
+    dev = quat_log(quat_mul(quat_conj(ref), raw_q))
+    dev[gaps] = np.nan
+    second = clean_many(
+        dev[None], fps, params if long_segments else replace(params, outlier_max_segment_s=0.0)
+    )
+    q = continuous(quat_mul(ref, quat_exp(second.position[0])))
+    repaired |= second.repaired[0]
+    segments = sorted(set(short) | {(a, b) for a, b, _ in second.report[0].segments})
+    report_core = first.report[0]
+    # the messages of the take (missing frames, holds) are the first pass's; the safety net
+    # that shaped the output is the second's (its gaps are the first pass's repairs)
+    messages = [w for w in report_core.warnings if "kept raw" not in w]
+    messages += [w for w in second.report[0].warnings if "kept raw" in w]
     # the output on the input's own hemisphere / winding
     q = q * np.sign(np.sum(q[:1] * raw_q[:1]) + 1e-300)
     if representation == "quaternion":
         out = q
+    elif representation == "axis_angle":
+        out = quat_to_axis_angle(q, near=filled)
     else:
-        out = quat_to_euler(q, order, near=np.unwrap(filled, axis=0))
+        out = continuous_euler(q, order, start=filled[0])
     # angular velocity in the local frame: central differences of the cleaned rotation
     step = quat_log(quat_mul(quat_conj(q[:-1]), q[1:])) * fps
     omega = np.empty((len(q), 3))
     omega[0], omega[-1] = step[0], step[-1]
     omega[1:-1] = 0.5 * (step[1:] + step[:-1])
     corr = np.degrees(np.linalg.norm(quat_log(quat_mul(quat_conj(raw_q), q)), axis=1))
+    warnings = [_in_degrees(w) for w in messages if "largest correction" not in w]
+    largest = float(np.where(valid, corr, 0.0).max())
+    if largest > WARN_CORRECTION_DEG:
+        frame = int(np.argmax(np.where(valid, corr, -1.0)))
+        warnings.append(
+            f"largest correction {largest:.1f} degrees at frame {frame} (over "
+            f"{WARN_CORRECTION_DEG:g} degrees): check the take there"
+        )
     report = RotationReport(
         frames=len(arr),
         noise_deg=float(np.degrees(max(report_core.noise_mm) * 1e-3)),
         frames_repaired=int(repaired.sum()),
-        largest_correction_deg=float(np.where(valid, corr, 0.0).max()),
-        segments=tuple((a, b) for a, b, _ in report_core.segments),
-        notes=report_core.notes,
-        warnings=tuple(w for w in report_core.warnings if "largest correction" not in w),
+        largest_correction_deg=largest,
+        segments=tuple(segments),
+        notes=tuple(_in_degrees(t) for t in report_core.notes),
+        warnings=tuple(warnings),
     )
     return RotationResult(out, omega, repaired, report)

@@ -3,16 +3,23 @@ flips, 360-degree wraps, near gimbal lock), pops, noise, clean input, gaps, dete
 
 from __future__ import annotations
 
+from dataclasses import replace
+
 import numpy as np
 import pytest
 from scipy.spatial.transform import Rotation
 
 from mocap_clean.core.rotations import (
     ORDERS,
+    axis_angle_to_quat,
     clean_rotations,
     continuous,
     euler_to_quat,
+    quat_exp,
+    quat_mul,
+    quat_to_axis_angle,
     quat_to_euler,
+    rotation_params,
 )
 
 
@@ -103,3 +110,165 @@ def test_gaps_deterministic_and_bad_input(rng):
         clean_rotations(y, 120.0, representation="quaternion")
     with pytest.raises(ValueError, match="zero length"):
         clean_rotations(np.zeros((100, 4)), 120.0, representation="quaternion")
+
+
+def test_gap_longer_than_the_reference_at_30_fps(rng):
+    # at 30 fps the moving reference spans 3 frames: a 6-frame gap has frames with no valid
+    # neighbour in reach, which hold the nearest reference (they came out NaN before)
+    fps = 30.0
+    true = motion(fps, 20.0)
+    y = true + rng.normal(0, np.radians(0.5), true.shape)
+    y[200:206] = np.nan
+    r = clean_rotations(y, fps, representation="euler", order="XYZ")
+    assert np.isfinite(r.rotations).all() and r.repaired[200:206].all()
+    err = angle_deg(euler_to_quat(r.rotations, "XYZ"), euler_to_quat(true, "XYZ"))
+    assert err[200:206].max() < 5.0
+
+
+def displaced(rng, offset_deg: float) -> tuple[np.ndarray, np.ndarray]:
+    """(true, observed) quaternions at 120 fps: 0.3 s displaced by ``offset_deg`` in the
+    bone's frame (a swapped marker feeding the solver), noise 0.3 degrees."""
+    true = euler_to_quat(motion(120.0), "XYZ")
+    noise = rng.normal(0, np.radians(0.3), (len(true), 3))
+    noise[600:636] += np.radians(offset_deg) * np.array([0.0, 0.6, 0.8])
+    return true, quat_mul(true, quat_exp(noise))
+
+
+def test_a_long_displaced_stretch_is_not_repaired_by_default(rng):
+    # rotation glitches last a few frames; a 0.3 s displaced stretch may be real motion
+    true, y = displaced(rng, 15.0)
+    r = clean_rotations(y, 120.0, representation="quaternion")
+    # kept: at most its edges (a one-frame 15 degree step each) are rounded or bridged
+    assert not r.repaired[:598].any() and not r.repaired[604:632].any()
+    assert not r.repaired[640:].any()
+    assert angle_deg(r.rotations[604:632], y[604:632]).max() < 2.0
+
+
+def test_a_long_displaced_segment_keeps_its_motion_when_asked(rng):
+    # with longer repairs allowed it is repaired as an offset, the motion inside it kept
+    true, y = displaced(rng, 15.0)
+    params = replace(rotation_params(120.0), outlier_max_segment_s=1.0)
+    r = clean_rotations(y, 120.0, params, representation="quaternion")
+    err = angle_deg(r.rotations, true)
+    assert r.repaired[600:636].all() and (600, 636) in r.report.segments
+    assert err[600:636].max() < 1.0 and np.sqrt(np.mean(err**2)) < 0.3
+
+
+def test_a_fast_flick_is_motion_not_a_glitch(rng):
+    # a hand flicked by 30 degrees in 0.025 s and back 0.5 s later (1200 deg/s, abrupt
+    # starts and stops), noise 1 degree: neither the turn nor the half second between is a
+    # glitch. (Searched for as a displaced segment, the half second was "repaired" - 120 to
+    # 185 frames of real motion removed, errors of 26-32 degrees - in 4 of 6 seeds.)
+    fps = 120.0
+    t = np.arange(1200) / fps
+    angle = np.zeros_like(t)
+    for start in (3.0, 5.0, 7.5):
+        angle += np.radians(30.0) * (
+            np.clip((t - start) / 0.025, 0, 1) - np.clip((t - start - 0.5) / 0.025, 0, 1)
+        )
+    axis = np.array([0.3, 0.9, 0.3]) / np.linalg.norm([0.3, 0.9, 0.3])
+    true = quat_exp(angle[:, None] * axis)
+    y = quat_mul(true, quat_exp(rng.normal(0, np.radians(1.0), (len(t), 3))))
+    r = clean_rotations(y, fps, representation="quaternion")
+    err, raw = angle_deg(r.rotations, true), angle_deg(y, true)
+    assert r.repaired.sum() <= 6
+    assert np.sqrt(np.mean(err**2)) < 0.6 * np.sqrt(np.mean(raw**2))
+
+
+def test_axis_angle_round_trip_and_cleaning(rng):
+    fps = 120.0
+    true_q = euler_to_quat(motion(fps), "XYZ")
+    r = Rotation.from_quat(true_q[:, [1, 2, 3, 0]]).as_rotvec()  # scipy's axis * angle
+    angle = np.linalg.norm(r, axis=1)
+    aa = np.concatenate([angle[:, None], r / angle[:, None]], axis=1)
+    aa[300:] *= -1.0  # the same rotations as (-angle, -axis): the output keeps that side
+    aa[600:, 0] += 2 * np.pi  # and a turn's winding
+    back = quat_to_axis_angle(axis_angle_to_quat(aa), near=aa)
+    assert np.abs(back - aa).max() < 1e-9
+    noisy = quat_mul(true_q, quat_exp(rng.normal(0, np.radians(1.0), (len(aa), 3))))
+    noisy_aa = quat_to_axis_angle(noisy, near=aa)
+    out = clean_rotations(noisy_aa, fps, representation="axis_angle")
+    err = angle_deg(axis_angle_to_quat(out.rotations), true_q)
+    raw = angle_deg(noisy, true_q)
+    assert np.sqrt(np.mean(err**2)) < 0.4 * np.sqrt(np.mean(raw**2))
+    assert np.abs(out.rotations[:, 0] - aa[:, 0]).max() < np.radians(10.0)  # same winding
+    assert np.all(np.sum(out.rotations[:, 1:] * aa[:, 1:], axis=1) > 0.9)  # same side
+
+
+@pytest.mark.parametrize("start", [101, 150, 222])
+def test_a_three_frame_pop_at_30_fps(rng, start):
+    # at 30 fps a 3-frame 60-degree glitch fills half of the search's 7-frame reference: a
+    # plain local fit follows it, and the frames beside it were "repaired" instead
+    fps = 30.0
+    true = euler_to_quat(motion(fps, 12.0), "ZXY")
+    y = quat_mul(true, quat_exp(rng.normal(0, np.radians(1.0), (len(true), 3))))
+    y[start : start + 3] = quat_mul(
+        y[start : start + 3], quat_exp(np.radians(60.0) * np.array([0.6, 0.0, 0.8]))
+    )
+    r = clean_rotations(y, fps, representation="quaternion")
+    err = angle_deg(r.rotations, true)
+    assert r.repaired[start : start + 3].all()
+    assert err[start - 2 : start + 5].max() < 6.0
+
+
+def test_many_bones_are_each_cleaned_as_alone(rng):
+    from mocap_clean.take.body import clean_rotation_track, clean_rotation_tracks
+
+    fps = 120.0
+    e = motion(fps, 5.0) + rng.normal(0, np.radians(0.7), (600, 3))
+    q = euler_to_quat(motion(fps, 5.0)[::-1], "XYZ")
+    q[200] = quat_mul(q[200], quat_exp(np.radians(40.0) * np.array([1.0, 0.0, 0.0])))
+    aa = np.concatenate([np.full((600, 1), 0.5), np.tile([0.0, 0.0, 1.0], (600, 1))], 1)
+    aa[:, 0] += rng.normal(0, np.radians(0.5), 600)
+    tracks = [(e, "ZYX"), (q, "QUATERNION"), (aa, "AXIS_ANGLE"), (np.full((600, 3), np.nan), "XYZ")]
+    with pytest.raises(ValueError, match="all NaN"):
+        clean_rotation_tracks(tracks, fps)
+    seen = []
+    many = clean_rotation_tracks(tracks[:3], fps, progress=lambda d, t: seen.append((d, t)))
+    assert seen == [(1, 3), (2, 3), (3, 3)]
+    for (values, mode), res in zip(tracks[:3], many, strict=True):
+        alone = clean_rotation_track(values, mode, fps)
+        assert np.array_equal(res.rotations, alone.rotations)
+    assert many[1].repaired[200] and not many[0].repaired.any()
+
+
+def slow_nearest_previous(q: np.ndarray, order: str, start: np.ndarray) -> np.ndarray:
+    """The rule written frame by frame: of the two Euler solutions at any winding, the one
+    nearest the previous frame (the first: nearest ``start``); solutions from scipy."""
+    rot = Rotation.from_quat(q[:, [1, 2, 3, 0]])
+    idx = ["XYZ".index(c) for c in order]
+    out, prev = [], start
+    for r in rot:
+        a = np.empty(3)
+        a[idx] = r.as_euler(order.lower())  # scipy's principal solution, the order's axes
+        b = a.copy()
+        b[idx[0]] += np.pi
+        b[idx[1]] = np.pi - a[idx[1]]
+        b[idx[2]] += np.pi
+        cands = [c + 2 * np.pi * np.round((prev - c) / (2 * np.pi)) for c in (a, b)]
+        prev = min(cands, key=lambda c: float(np.sum((c - prev) ** 2)))
+        out.append(prev)
+    return np.array(out)
+
+
+@pytest.mark.parametrize("order", ["XYZ", "ZXY", "YZX"])
+def test_euler_output_does_not_flip_through_gimbal_lock(order, rng):
+    # the middle angle swings past 90 degrees: the principal solution (what many converters
+    # write) flips the other two angles by 180 degrees there; the rotation does not
+    fps = 120.0
+    t = np.arange(1200) / fps
+    mid = "XYZ".index(order[1])
+    e = np.stack([0.8 * np.sin(0.9 * t), 0.6 * np.cos(0.7 * t), 0.5 * t], 1)
+    e[:, mid] = np.radians(75.0) + np.radians(30.0) * np.sin(0.5 * t)  # 45..105 degrees
+    q = euler_to_quat(e, order)
+    y = quat_to_euler(q, order)  # flips where the middle angle crosses 90
+    assert np.degrees(np.abs(np.diff(y, axis=0))).max() > 150.0
+    noisy = euler_to_quat(y, order)
+    noisy = quat_mul(noisy, quat_exp(rng.normal(0, np.radians(0.3), (len(t), 3))))
+    y_noisy = quat_to_euler(noisy, order)
+    r = clean_rotations(y_noisy, fps, representation="euler", order=order)
+    # no flip (near the lock itself X and Z are ill-conditioned: tens of degrees a frame)
+    assert np.degrees(np.abs(np.diff(r.rotations, axis=0))).max() < 90.0
+    assert angle_deg(euler_to_quat(r.rotations, order), q).max() < 2.0
+    ref = slow_nearest_previous(euler_to_quat(r.rotations, order), order, y_noisy[0])
+    assert np.abs(ref - r.rotations).max() < 1e-6
