@@ -325,7 +325,7 @@ def revert(obj) -> list[str]:
                 continue
             fc = dst[i] or compat.new_fcurve(target, rig.location_path(bone), i, bone)
             fcurve_io.restore(fc, fcurve_io.snapshot(src[i]))
-    # rotation curves (Clean Rotations changes them in place, never adds any)
+    # rotation curves (Clean Bones changes them in place, never adds any)
     for src in raw.fcurves:
         if rig.is_rotation_path(src.data_path):
             dst = target.fcurves.find(src.data_path, index=src.array_index)

@@ -16,6 +16,10 @@ HAS_SLOTS = "slots" in bpy.types.Action.bl_rna.properties
 
 #: RNA enum values used with foreach_set (values, not item indices).
 LINEAR = bpy.types.Keyframe.bl_rna.properties["interpolation"].enum_items["LINEAR"].value
+BEZIER = bpy.types.Keyframe.bl_rna.properties["interpolation"].enum_items["BEZIER"].value
+HANDLE_ALIGNED = (
+    bpy.types.Keyframe.bl_rna.properties["handle_left_type"].enum_items["ALIGNED"].value
+)
 
 
 def assigned_action(id_data: bpy.types.ID) -> bpy.types.Action | None:

@@ -13,12 +13,13 @@ from bl_operators.presets import AddPresetBase
 from bpy.props import BoolProperty, EnumProperty, FloatProperty
 
 from ..take.pipeline import parse_bones
-from . import cleaning, compat, rig, rotations, view
+from . import bones, cleaning, keys, rig, view
 from .panels import CUSTOM_HINT, PARAMETERS
 from .properties import (
     PARAM_NAMES,
     common_properties,
     copy_settings,
+    key_tolerance_from,
     param_properties,
     params_from,
     write_params,
@@ -113,19 +114,19 @@ class MOCAP_CLEAN_OT_clean(bpy.types.Operator):
         return {"FINISHED"}
 
 
-class MOCAP_CLEAN_OT_clean_rotations(bpy.types.Operator):
-    """Clean the rotation curves of the selected bones (or of every bone) of the active
-    armature, each in its own rotation mode, and bake keys"""
+class MOCAP_CLEAN_OT_clean_bones(bpy.types.Operator):
+    """Clean the selected bones (or the whole body) of the active armature: every bone's
+    rotation in its own rotation mode and the location of bones with location curves, baked"""
 
-    bl_idname = "mocap_clean.clean_rotations"
-    bl_label = "Clean Rotations"
+    bl_idname = "mocap_clean.clean_bones"
+    bl_label = "Clean Bones"
     bl_options = {"REGISTER", "UNDO"}
 
     scope: EnumProperty(
         name="Bones",
         items=[
             ("SELECTED", "Selected Bones", "The selected bones (select them in Pose mode)"),
-            ("ALL", "All Bones", "Every bone with rotation curves: the whole body"),
+            ("ALL", "Whole Body", "Every bone's rotation and location curves"),
         ],
         default="SELECTED",
     )
@@ -146,20 +147,86 @@ class MOCAP_CLEAN_OT_clean_rotations(bpy.types.Operator):
         if obj is None or obj.type != "ARMATURE":
             self.report({"ERROR"}, "select an armature with an imported take")
             return {"CANCELLED"}
-        bones = []
-        if self.scope == "SELECTED":
-            bones = [pb.name for pb in obj.pose.bones if compat.bone_selected(obj, pb.name)]
-            if not bones:
-                self.report({"ERROR"}, "no bone selected: select bones in Pose mode, or All Bones")
-                return {"CANCELLED"}
+        settings = context.scene.mocap_clean
         try:
-            res = rotations.clean_bone_rotations(obj, context.scene, bones, self.fps)
+            params = params_from(settings)
+        except ValueError as exc:
+            self.report({"ERROR"}, str(exc))
+            return {"CANCELLED"}
+        names = bones.bones_in_scope(obj, self.scope)
+        if not names:
+            self.report({"ERROR"}, "no bone selected: select bones in Pose mode, or Whole Body")
+            return {"CANCELLED"}
+        wm = context.window_manager
+        wm.progress_begin(0, 1)
+        try:
+            res = bones.clean_bones(
+                obj,
+                context.scene,
+                params,
+                settings.unit,
+                names,
+                self.fps,
+                progress=lambda done, total: wm.progress_update(done / max(total, 1)),
+            )
         except rig.RigError as exc:
             self.report({"ERROR"}, str(exc))
             return {"CANCELLED"}
-        self.report({"INFO"}, res.summary())
-        for msg in res.skipped:
-            self.report({"WARNING"}, f"{obj.name} {msg}: left as it was")
+        finally:
+            wm.progress_end()
+        if res.rotations is not None:
+            self.report({"INFO"}, res.rotations.summary())
+            for msg in res.rotations.skipped:
+                self.report({"WARNING"}, f"{obj.name} {msg}: left as it was")
+        if res.locations is not None:
+            self.report({"INFO"}, f"{res.locations.summary()} [{res.locations.unit_note}]")
+            for warning in res.locations.warnings:
+                self.report({"WARNING"}, warning)
+        if res.location_problem:
+            self.report({"WARNING"}, f"locations left as they were: {res.location_problem}")
+        if res.rotations is not None and res.rotations.bones:
+            # the bone with the largest correction is the one to look at first
+            worst = res.rotations.bones[0][0]
+            view.show_cleaned(context, obj, [worst], "rotation", exclusive=self.scope == "ALL")
+        return {"FINISHED"}
+
+
+class MOCAP_CLEAN_OT_reduce_keys(bpy.types.Operator):
+    """Reduce the baked keys of the cleaned bones of the active (and every selected)
+    armature to few Bezier keys within the tolerances (mm, degrees)"""
+
+    bl_idname = "mocap_clean.reduce_keys"
+    bl_label = "Reduce Keys"
+    bl_options = {"REGISTER", "UNDO"}
+
+    def execute(self, context):
+        settings = context.scene.mocap_clean
+        try:
+            tolerance = key_tolerance_from(settings)
+        except ValueError as exc:
+            self.report({"ERROR"}, str(exc))
+            return {"CANCELLED"}
+        objs = [o for o in _armatures(context) if o.type == "ARMATURE"]
+        if not objs:
+            self.report({"ERROR"}, "select an armature with a cleaned take")
+            return {"CANCELLED"}
+        done, failed = [], []
+        for obj in objs:
+            try:
+                res = keys.reduce_object_keys(obj, context.scene, tolerance, settings.unit)
+            except rig.RigError as exc:
+                failed.append(str(exc))
+                continue
+            obj.mocap_clean.keys_note = res.summary()
+            done.append(res)
+        for msg in failed:
+            self.report({"WARNING"} if done else {"ERROR"}, msg)
+        if not done:
+            return {"CANCELLED"}
+        for res in done:
+            self.report({"INFO"}, res.summary())
+            for msg in res.left:
+                self.report({"WARNING"}, f"{res.name} {msg}: left as it was")
         return {"FINISHED"}
 
 
@@ -212,8 +279,8 @@ class MOCAP_CLEAN_OT_toggle_raw(bpy.types.Operator):
 
 
 class MOCAP_CLEAN_OT_ghost_raw(bpy.types.Operator):
-    """Draw the raw hip curves as ghost curves behind the cleaned ones in the Graph Editor
-    (or clear the ghosts)"""
+    """Draw the raw take of the curves on show as ghost curves behind the cleaned ones in
+    the Graph Editor (or clear the ghosts)"""
 
     bl_idname = "mocap_clean.ghost_raw"
     bl_label = "Ghost Raw Curves"
@@ -230,12 +297,19 @@ class MOCAP_CLEAN_OT_ghost_raw(bpy.types.Operator):
         if self.clear:
             error = view.clear_ghosts(context)
         else:
-            error = view.ghost_raw(context, obj, st.raw_action, [r.bone for r in st.reports])
+            # the raw take of the curves on show (Clean shows the hip's, Clean Bones the
+            # worst bone's rotation); none selected: the hip's
+            paths = view.selected_paths(obj)
+            hips = [r.bone for r in st.reports]
+            if not paths:
+                paths = view.curve_paths(obj, hips)
+            bones = sorted({p.split('"')[1] for p in paths if p.startswith("pose.bones")})
+            error = view.ghost_raw(context, obj, st.raw_action, paths, bones)
         if error:
             self.report({"ERROR"}, error)
             return {"CANCELLED"}
         if not self.clear:
-            self.report({"INFO"}, f"raw curves of {', '.join(r.bone for r in st.reports)} ghosted")
+            self.report({"INFO"}, f"raw curves of {', '.join(bones)} ghosted")
         return {"FINISHED"}
 
 
@@ -268,7 +342,8 @@ class MOCAP_CLEAN_OT_preset_add(AddPresetBase, bpy.types.Operator):
 
 CLASSES = (
     MOCAP_CLEAN_OT_clean,
-    MOCAP_CLEAN_OT_clean_rotations,
+    MOCAP_CLEAN_OT_clean_bones,
+    MOCAP_CLEAN_OT_reduce_keys,
     MOCAP_CLEAN_OT_revert,
     MOCAP_CLEAN_OT_toggle_raw,
     MOCAP_CLEAN_OT_ghost_raw,

@@ -50,7 +50,7 @@ def _toggle_text(obj) -> str:
     return "Show Clean" if showing_raw else "Show Raw"
 
 
-ROTATIONS_LABEL = "Clean rotations of:"
+BONES_LABEL = "Clean bones:"
 
 
 def _buttons(obj) -> list[list[tuple]]:
@@ -58,10 +58,10 @@ def _buttons(obj) -> list[list[tuple]]:
     a row of one text is a label."""
     return [
         [("mocap_clean.clean", "Clean Hip", "MOD_SMOOTH", {})],
-        [(ROTATIONS_LABEL,)],
+        [(BONES_LABEL,)],
         [
-            ("mocap_clean.clean_rotations", "Selected Bones", "CON_ROTLIKE", {"scope": "SELECTED"}),
-            ("mocap_clean.clean_rotations", "All Bones", "ARMATURE_DATA", {"scope": "ALL"}),
+            ("mocap_clean.clean_bones", "Selected", "CON_ROTLIKE", {"scope": "SELECTED"}),
+            ("mocap_clean.clean_bones", "Whole Body", "ARMATURE_DATA", {"scope": "ALL"}),
         ],
         [
             ("mocap_clean.revert", "Revert", "LOOP_BACK", {}),
@@ -172,6 +172,10 @@ def drawn_labels(context, obj=None) -> list[tuple[str, str]]:
         for name in _param_names(settings, advanced):
             out.append((settings.bl_rna.properties[name].name, _slot(settings, name)))
     out.append((CUSTOM_HINT, "line"))
+    out += [(settings.bl_rna.properties[n].name, "split_label") for n in KEY_PROPS]
+    out.append(("Reduce Keys", "button"))
+    width, scale = _region_width(context)
+    out += [(t, "line") for text in _keys_lines(obj) for t in _wrap(text, width, scale)]
     out += [(t, "line") for t, _ in report_lines(context, obj)]
     return out
 
@@ -240,6 +244,38 @@ class _Parameters:
             col.prop(settings, name)
 
 
+#: The Reduce Keys sub-panel's properties, in order.
+KEY_PROPS = ("key_location_mm", "key_rotation_deg")
+
+
+def _keys_lines(obj) -> list[str]:
+    if obj is None or obj.type != "ARMATURE" or not obj.mocap_clean.keys_note:
+        return []
+    return [obj.mocap_clean.keys_note]
+
+
+class _Keys:
+    bl_region_type = "UI"
+    bl_category = "Mocap Clean"
+    bl_label = "Reduce Keys"
+    bl_options = {"DEFAULT_CLOSED"}
+
+    def draw(self, context):
+        settings = context.scene.mocap_clean
+        layout = self.layout
+        col = layout.column()
+        col.use_property_split = True
+        col.use_property_decorate = False
+        for name in KEY_PROPS:
+            col.prop(settings, name)
+        layout.operator("mocap_clean.reduce_keys", text="Reduce Keys", icon="IPO_BEZIER")
+        col = layout.column(align=True)
+        width, scale = _region_width(context)
+        for text in _keys_lines(context.active_object):
+            for line in _wrap(text, width, scale):
+                col.label(text=line)
+
+
 class _Report:
     bl_region_type = "UI"
     bl_category = "Mocap Clean"
@@ -287,7 +323,12 @@ def _panels(space: str, prefix: str) -> tuple[type, ...]:
         (_Report, bpy.types.Panel),
         {"bl_idname": f"{main_id}_report", "bl_space_type": space, "bl_parent_id": main_id},
     )
-    return main, params, advanced, report
+    keys_panel = type(
+        f"{main_id}_keys",
+        (_Keys, bpy.types.Panel),
+        {"bl_idname": f"{main_id}_keys", "bl_space_type": space, "bl_parent_id": main_id},
+    )
+    return main, params, advanced, keys_panel, report
 
 
 CLASSES = (*_panels("GRAPH_EDITOR", "graph"), *_panels("VIEW_3D", "view3d"))

@@ -24,6 +24,7 @@ from bpy.props import (
 )
 
 from ..core import Params
+from ..core.keys import TOLERANCE_INFO, KeyTolerance
 from ..core.params import METHODS, PRESETS, param_infos
 from . import compat
 
@@ -241,10 +242,36 @@ def copy_settings(src, dst) -> None:
         _applying = was
 
 
+def key_tolerance_properties() -> dict:
+    """``key_<field>`` RNA properties for Reduce Keys, from :data:`core.keys.TOLERANCE_INFO`."""
+    out = {}
+    for f in dataclasses.fields(KeyTolerance):
+        info = TOLERANCE_INFO[f.name]
+        desc = f"{info.help} ({info.unit})"
+        out["key_" + f.name] = FloatProperty(
+            name=info.label,
+            description=desc,
+            default=f.default,
+            min=info.lo,
+            max=info.hi,
+            soft_max=info.soft_hi,
+            step=info.step,
+            precision=info.precision,
+        )
+    return out
+
+
+def key_tolerance_from(settings) -> KeyTolerance:
+    """The scene's Reduce Keys tolerances."""
+    return KeyTolerance(
+        **{f.name: getattr(settings, "key_" + f.name) for f in dataclasses.fields(KeyTolerance)}
+    )
+
+
 class MOCAP_CLEAN_PG_settings(bpy.types.PropertyGroup):
     """Scene-level cleaning settings shown in the sidebar."""
 
-    __annotations__ = {**common_properties(), **param_properties()}
+    __annotations__ = {**common_properties(), **param_properties(), **key_tolerance_properties()}
 
 
 class MOCAP_CLEAN_PG_bone_report(bpy.types.PropertyGroup):
@@ -282,6 +309,7 @@ class MOCAP_CLEAN_PG_object(bpy.types.PropertyGroup):
     reports: CollectionProperty(type=MOCAP_CLEAN_PG_bone_report)
     rotation_reports: CollectionProperty(type=MOCAP_CLEAN_PG_rotation_report)
     rotation_note: StringProperty(name="Rotations")
+    keys_note: StringProperty(name="Keys", description="What the last Reduce Keys did")
     unit_note: StringProperty(name="Unit")
     timing_note: StringProperty(name="Timing")
     summary: StringProperty(name="Summary")

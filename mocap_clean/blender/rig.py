@@ -56,10 +56,16 @@ def is_rotation_path(data_path: str) -> bool:
     return _ROTATION.match(data_path) is not None
 
 
+def rotation_path(bone: str, mode: str) -> str:
+    """Data path of a pose bone's rotation curves in rotation ``mode``."""
+    prop = ROTATION_PROPERTY.get(mode, ("rotation_euler", 3))[0]
+    return f'pose.bones["{bpy.utils.escape_identifier(bone)}"].{prop}'
+
+
 def rotation_curves(container, bone: str, mode: str) -> tuple[str, list]:
     """(property, [fcurve or None per channel]) of a pose bone's rotation in ``mode``."""
     prop, count = ROTATION_PROPERTY.get(mode, ("rotation_euler", 3))
-    path = f'pose.bones["{bpy.utils.escape_identifier(bone)}"].{prop}'
+    path = rotation_path(bone, mode)
     return prop, [container.fcurves.find(path, index=i) for i in range(count)]
 
 

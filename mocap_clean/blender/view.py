@@ -1,4 +1,4 @@
-"""What the Graph Editor shows: the cleaned hip curves after Clean, and the raw take as ghosts.
+"""What the Graph Editor shows: the cleaned curves after a clean, and the raw take as ghosts.
 
 An armature imported in Object mode shows no bone curves in a Graph Editor with the default
 "Only Show Selected" (no bone is selected). After Clean the hip bones are selected, their
@@ -40,25 +40,37 @@ def _override(win, area, region) -> dict:
     return {"window": win, "screen": win.screen, "area": area, "region": region}
 
 
-def select_curves(container, bones) -> None:
-    """Select (and unhide) exactly the location curves of ``bones`` in ``container``."""
-    paths = {rig.location_path(b) for b in bones}
+def curve_paths(obj, bones, kind: str = "location") -> set[str]:
+    """Data paths of the ``kind`` ("location" or "rotation") curves of ``bones``."""
+    if kind == "location":
+        return {rig.location_path(b) for b in bones}
+    return {
+        rig.rotation_path(b, obj.pose.bones[b].rotation_mode) for b in bones if b in obj.pose.bones
+    }
+
+
+def select_curves(container, paths: set[str]) -> None:
+    """Select (and unhide) exactly the curves with ``paths`` in ``container``."""
     for fc in container.fcurves:
         fc.select = fc.data_path in paths
         if fc.select:
             fc.hide = False
 
 
-def show_cleaned(context, obj, bones) -> None:
-    """Make the cleaned hip curves visible and framed in every Graph Editor."""
-    for name in bones:
-        if name in obj.pose.bones:
-            compat.select_bone(obj, name, True)
+def show_cleaned(context, obj, bones, kind: str = "location", exclusive: bool = False) -> None:
+    """Make the cleaned curves (``kind`` of ``bones``) visible and framed in every Graph
+    Editor; the bones' other curves are hidden. ``exclusive``: the other bones are
+    deselected too (Only Show Selected then shows these curves alone)."""
+    for pb in obj.pose.bones:
+        if pb.name in bones:
+            compat.select_bone(obj, pb.name, True)
+        elif exclusive:
+            compat.select_bone(obj, pb.name, False)
     if bones and bones[0] in obj.data.bones:
         obj.data.bones.active = obj.data.bones[bones[0]]
     container = compat.fcurve_container(obj)
     if container is not None:
-        paths = {rig.location_path(b) for b in bones}
+        paths = curve_paths(obj, bones, kind)
         for fc in container.fcurves:
             if fc.data_path in paths:
                 fc.select, fc.hide = True, False
@@ -80,8 +92,17 @@ def show_cleaned(context, obj, bones) -> None:
         area.tag_redraw()
 
 
-def ghost_raw(context, obj, raw_action, bones) -> str | None:
-    """Ghost curves of the raw take's hip curves in the first Graph Editor.
+def selected_paths(obj) -> set[str]:
+    """Data paths of the object's selected, visible curves in its working action."""
+    container = compat.fcurve_container(obj)
+    if container is None:
+        return set()
+    return {fc.data_path for fc in container.fcurves if fc.select and not fc.hide}
+
+
+def ghost_raw(context, obj, raw_action, paths: set[str], bones) -> str | None:
+    """Ghost curves of the raw take's curves with ``paths`` (of ``bones``) in the first
+    Graph Editor.
 
     Returns None on success, else a message for the user.
     """
@@ -94,7 +115,7 @@ def ghost_raw(context, obj, raw_action, bones) -> str | None:
     saved = [(fc, fc.color_mode, tuple(fc.color)) for fc in raw.fcurves]
     try:
         compat.assign_action(obj, raw_action)
-        select_curves(raw, bones)
+        select_curves(raw, paths)
         for fc in raw.fcurves:
             fc.color_mode = "CUSTOM"
             fc.color = GHOST_RGB

@@ -86,3 +86,19 @@ def test_ghost_leaves_the_raw_copy_as_it_was(blank):
     after = [(fc.color_mode, tuple(fc.color)) for fc in compat.fcurve_container(obj, raw).fcurves]
     assert after == looks
     assert compat.assigned_action(obj) == obj.mocap_clean.clean_action
+
+
+def test_clean_bones_shows_the_worst_bone_and_ghosts_its_raw_rotation(blank):
+    obj = import_bvh()
+    win, area, region = graph_editor()
+    with bpy.context.temp_override(window=win, screen=win.screen, area=area, region=region):
+        assert bpy.ops.mocap_clean.clean_bones(scope="ALL") == {"FINISHED"}
+        worst = obj.mocap_clean.rotation_reports[0].bone  # 131_01: a thumb's 179-degree flip
+        path = f'pose.bones["{worst}"].rotation_euler'
+        visible = {(f.data_path, f.array_index) for f in bpy.context.visible_fcurves}
+        assert visible == {(path, i) for i in range(3)}
+        assert bone_selected(obj, worst) and obj.data.bones.active.name == worst
+        assert bpy.ops.mocap_clean.ghost_raw() == {"FINISHED"}
+        assert bpy.context.space_data.has_ghost_curves
+    raw = compat.fcurve_container(obj, obj.mocap_clean.raw_action)
+    assert {f.data_path for f in raw.fcurves if f.select} == {path}

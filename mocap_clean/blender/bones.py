@@ -1,11 +1,13 @@
-"""Cleaning bones' rotation curves (Clean Rotations): each bone in its own rotation mode.
+"""Cleaning bones (Clean Bones: the selected bones or the whole body): each bone's rotation
+in its own rotation mode, and the location of the bones with location curves.
 
-Euler curves (any order) and quaternion curves are read on their frame grid, cleaned by
-:func:`mocap_clean.core.clean_rotations` (continuity, pops, zero-lag smoothing, noise from the
-take) and baked back in the same mode. Like Clean Hip, the first change keeps the take as
-``<action>.raw`` and every clean reads from it; Revert restores it. Bones in AXIS_ANGLE mode,
-and bones whose rotation is locked or whose rotation curves are muted or locked, are left as
-they are, and the report says so.
+Rotation curves (quaternion, axis-angle, any Euler order) are read on their frame grid,
+cleaned by :func:`mocap_clean.take.body.clean_rotation_tracks` (continuity, pops, zero-lag
+smoothing, noise from the take) and baked back in the same mode. Location curves go through
+Clean Hip's path (:func:`.cleaning.clean_armature`: physical units, the bone's own space).
+Like Clean Hip, the first change keeps the take as ``<action>.raw`` and every clean reads from
+it; Revert restores it. Bones whose rotation is locked or whose rotation curves are muted or
+locked are left as they are, and the report says so.
 """
 
 from __future__ import annotations
@@ -14,10 +16,16 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from ..core import MIN_FRAMES, clean_rotations
+from ..core import MIN_FRAMES, Params
 from ..core.rotations import RotationReport
+from ..take.body import clean_rotation_tracks, worst_first
 from . import cleaning, compat, fcurve_io, rig
-from .cleaning import CleanError
+from .cleaning import CleanError, ObjectResult
+
+
+class NoRotations(CleanError):
+    """None of the bones has rotation curves to clean (Clean Bones may still clean their
+    locations); nothing was changed."""
 
 
 @dataclass
@@ -25,6 +33,7 @@ class RotationsResult:
     name: str
     bones: list[tuple[str, str, RotationReport]]  # (bone, rotation mode, report), worst first
     skipped: list[str] = field(default_factory=list)
+    fps: float = 0.0  # the rate the rotations were cleaned at, Hz
 
     def summary(self) -> str:
         if not self.bones:
@@ -39,13 +48,12 @@ class RotationsResult:
 
 
 def _skip_reason(pb, curves) -> str | None:
-    if pb.rotation_mode == "AXIS_ANGLE":
-        return "axis-angle rotation (not cleaned yet: switch it to quaternion)"
     if any(curves) and not all(curves):
         return "rotation curves missing on some channels"
     if not any(curves):
         return None  # nothing animated: not a candidate at all
-    locks = [*pb.lock_rotation] + ([pb.lock_rotation_w] if len(curves) == 4 else [])
+    four_d = pb.lock_rotations_4d and len(curves) == 4
+    locks = [*pb.lock_rotation] + ([pb.lock_rotation_w] if four_d else [])
     if any(locks):
         return "rotation locked"
     if any(fc.mute or fc.lock for fc in curves):
@@ -53,8 +61,11 @@ def _skip_reason(pb, curves) -> str | None:
     return None
 
 
-def clean_bone_rotations(obj, scene, bones=(), fps: float = 0.0) -> RotationsResult:
+def clean_bone_rotations(obj, scene, bones=(), fps: float = 0.0, progress=None) -> RotationsResult:
     """Clean the rotation curves of ``bones`` (empty: every bone with rotation curves).
+
+    ``progress(done, total)`` is called after each bone (a long take's whole body takes
+    seconds: the operator shows it in the cursor).
 
     Raises
     ------
@@ -100,25 +111,22 @@ def clean_bone_rotations(obj, scene, bones=(), fps: float = 0.0) -> RotationsRes
             raise CleanError(f"{obj.name}: bone {name} has NaN or infinite rotation keys")
         jobs.append((name, mode, prop, frames, values))
     if not jobs:
-        raise CleanError(
+        raise NoRotations(
             f"{obj.name}: no bone rotation to clean"
             + (f" ({'; '.join(skipped)})" if skipped else " (no rotation curves)")
         )
-    results = []
-    for name, mode, prop, frames, values in jobs:
-        if mode == "QUATERNION":
-            res = clean_rotations(values, fps, representation="quaternion")
-        else:
-            res = clean_rotations(values, fps, representation="euler", order=mode)
-        results.append((name, mode, prop, frames, res))
+    cleaned = clean_rotation_tracks([(j[4], j[1]) for j in jobs], fps, progress=progress)
+    results = [(*job[:4], res) for job, res in zip(jobs, cleaned, strict=True)]
 
     cleaning.ensure_raw_copy(obj, target_action)
     for name, mode, _prop, frames, res in results:
         _, out_curves = rig.rotation_curves(target, name, mode)
         for i, fc in enumerate(out_curves):
             fcurve_io.write_baked(fc, frames, res.rotations[:, i])
-    ordered = sorted(results, key=lambda r: -r[4].report.largest_correction_deg)
-    result = RotationsResult(obj.name, [(n, m, r.report) for n, m, _, _, r in ordered], skipped)
+    ordered = worst_first(results, lambda r: r[4].report)
+    result = RotationsResult(
+        obj.name, [(n, m, r.report) for n, m, _, _, r in ordered], skipped, fps
+    )
     st.rotation_reports.clear()
     for bone, mode, rep in result.bones:
         item = st.rotation_reports.add()
@@ -128,3 +136,55 @@ def clean_bone_rotations(obj, scene, bones=(), fps: float = 0.0) -> RotationsRes
         item.largest_correction_deg = rep.largest_correction_deg
     st.rotation_note = result.summary()
     return result
+
+
+@dataclass
+class BonesResult:
+    """What Clean Bones did: the rotations, and the locations (None: no bone in scope has
+    location curves), and the location problems that left them as they were."""
+
+    rotations: RotationsResult | None
+    locations: ObjectResult | None
+    location_problem: str | None = None
+
+
+def bones_in_scope(obj, scope: str) -> list[str]:
+    """The bones Clean Bones works on: ``"SELECTED"`` or ``"ALL"``."""
+    if scope == "ALL":
+        return [pb.name for pb in obj.pose.bones]
+    return [pb.name for pb in obj.pose.bones if compat.bone_selected(obj, pb.name)]
+
+
+def clean_bones(
+    obj, scene, params: Params, unit: str, bones: list[str], fps: float = 0.0, progress=None
+) -> BonesResult:
+    """Clean the rotation curves of ``bones`` and the location curves of those that have them.
+
+    Rotations first; the locations then go through Clean Hip's path with the scene's
+    parameters. A location problem (a locked curve, too few keys) leaves the locations as they
+    were and is returned as ``location_problem``; the rotations stay cleaned.
+
+    Raises
+    ------
+    CleanError
+        With a message, nothing changed: nothing to clean at all (no rotation and no location
+        curves in ``bones``), an unknown bone, NaN rotation keys.
+    """
+    cleaning._check_object(obj)
+    source_action = obj.mocap_clean.raw_action or cleaning.working_action(obj)
+    source = compat.fcurve_container(obj, source_action)
+    located = set(rig.location_curves(source)) if source is not None else set()
+    loc_bones = [b for b in bones if b in located]
+    rot = None
+    try:
+        rot = clean_bone_rotations(obj, scene, bones, fps, progress)
+    except NoRotations:  # other problems (NaN keys, unknown bones) are the user's to see
+        if not loc_bones:
+            raise
+    if not loc_bones:
+        return BonesResult(rot, None)
+    try:
+        locs = cleaning.clean_armature(obj, scene, params, unit, loc_bones, fps)
+    except CleanError as exc:
+        return BonesResult(rot, None, str(exc))
+    return BonesResult(rot, locs)

@@ -1,0 +1,131 @@
+"""Every bone of a take: which bones' rotation and location channels to clean, each rotation
+in its own mode, and what a cleaned rotation's summary says - decided once for BVH files and
+Blender armatures alike (the hip-only default is :mod:`.pipeline`'s)."""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+
+import numpy as np
+
+from ..core.params import Params
+from ..core.rotations import ORDERS, RotationReport, RotationResult, clean_rotations
+from .pipeline import TakeError
+
+#: Blender's rotation modes: quaternion, axis-angle and the six Euler orders.
+ROTATION_MODES = ("QUATERNION", "AXIS_ANGLE", *ORDERS)
+#: What ``--bones`` (or the panel's Whole Body) says to mean every bone.
+ALL_BONES = "all"
+
+
+def clean_rotation_track(
+    values: np.ndarray, mode: str, fps: float, params: Params | None = None
+) -> RotationResult:
+    """Clean one bone's rotation channels in its Blender rotation ``mode``.
+
+    Parameters
+    ----------
+    values : ndarray, shape (N, 4) or (N, 3)
+        (w, x, y, z) for QUATERNION, (angle, x, y, z) for AXIS_ANGLE, Euler angles (x, y, z
+        components, radians) for an Euler order.
+    mode : str
+        One of :data:`ROTATION_MODES`.
+    fps : float
+        Frame rate, Hz.
+    params : Params, optional
+        None: the rotation default (:func:`mocap_clean.core.rotations.rotation_params`).
+    """
+    representation, order = rotation_representation(mode)
+    return clean_rotations(values, fps, params, representation=representation, order=order)
+
+
+def rotation_representation(mode: str) -> tuple[str, str]:
+    """(representation, Euler order) of the core's rotation functions for a Blender rotation
+    ``mode`` (the order is "XYZ", unused, for quaternion and axis-angle)."""
+    if mode == "QUATERNION":
+        return "quaternion", "XYZ"
+    if mode == "AXIS_ANGLE":
+        return "axis_angle", "XYZ"
+    if mode in ORDERS:
+        return "euler", mode
+    raise TakeError(f"unknown rotation mode {mode!r}: one of {', '.join(ROTATION_MODES)}")
+
+
+def clean_rotation_tracks(
+    tracks: Sequence[tuple[np.ndarray, str]],
+    fps: float,
+    params: Params | None = None,
+    progress=None,
+) -> list[RotationResult]:
+    """Clean many bones' rotations: ``tracks`` is ``[(values, mode)]`` as for
+    :func:`clean_rotation_track`; one result each, in order, bit-identical to cleaning each
+    alone. ``progress(done, total)`` is called after each bone.
+
+    (One bone at a time: batching bones through one vectorised solve was measured and gave
+    no speed-up, the per-bone search dominates; it would only raise the peak memory.)
+    """
+    out = []
+    for k, (values, mode) in enumerate(tracks):
+        out.append(clean_rotation_track(values, mode, fps, params))
+        if progress is not None:
+            progress(k + 1, len(tracks))
+    return out
+
+
+def bvh_rotation_mode(channels: Sequence[str]) -> str | None:
+    """The Blender Euler order of a BVH joint's rotation channels, None without all three.
+
+    BVH channels ``Zrotation Xrotation Yrotation`` mean R = Rz Rx Ry: Y is applied first,
+    which Blender calls "YXZ".
+    """
+    rot = [c[0].upper() for c in channels if c.lower().endswith("rotation")]
+    if sorted(rot) != ["X", "Y", "Z"]:
+        return None
+    return "".join(reversed(rot))
+
+
+def choose_body_bones(
+    names: Sequence[str],
+    has_rotation: Sequence[bool],
+    has_location: Sequence[bool],
+    requested: Sequence[str],
+    owner: str,
+    kind: str = "bone",
+) -> tuple[list[str], list[str]]:
+    """(bones whose rotation to clean, bones whose location to clean) for ``requested``:
+    ``["all"]`` is every bone with those channels; named bones must have one or both."""
+    if [r.lower() for r in requested] == [ALL_BONES]:
+        rot = [n for n, r in zip(names, has_rotation, strict=True) if r]
+        loc = [n for n, x in zip(names, has_location, strict=True) if x]
+        if not rot and not loc:
+            raise TakeError(f"{owner}: no {kind} has rotation or location channels")
+        return rot, loc
+    missing = [b for b in requested if b not in names]
+    if missing:
+        raise TakeError(f"{owner}: no {kind} named {', '.join(missing)}")
+    index = {n: i for i, n in enumerate(names)}
+    bare = [b for b in requested if not (has_rotation[index[b]] or has_location[index[b]])]
+    if bare:
+        raise TakeError(f"{owner}: {kind} {', '.join(bare)} has no rotation or location channels")
+    rot = [b for b in dict.fromkeys(requested) if has_rotation[index[b]]]
+    loc = [b for b in dict.fromkeys(requested) if has_location[index[b]]]
+    return rot, loc
+
+
+def rotation_summary(report: RotationReport) -> dict:
+    """What the report of one cleaned rotation says, as plain values (the JSON report and the
+    panel alike)."""
+    return {
+        "frames": report.frames,
+        "noise_deg": report.noise_deg,
+        "frames_repaired": report.frames_repaired,
+        "largest_correction_deg": report.largest_correction_deg,
+        "segments": [list(s) for s in report.segments],
+        "warnings": list(report.warnings),
+        "notes": list(report.notes),
+    }
+
+
+def worst_first(items: list, report_of=lambda item: item[-1]) -> list:
+    """Cleaned rotations ordered by their largest correction, the largest first."""
+    return sorted(items, key=lambda it: -report_of(it).largest_correction_deg)
