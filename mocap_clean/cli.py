@@ -21,7 +21,14 @@ import sys
 from pathlib import Path
 
 from . import __version__
-from .batch.args import FORMATS, UsageError, build_parser, check_outputs, params_from_args
+from .batch.args import (
+    FORMATS,
+    UsageError,
+    build_parser,
+    check_outputs,
+    key_tolerance_from_args,
+    params_from_args,
+)
 from .batch.discover import find_takes, output_conflicts
 from .batch.jobs import run_jobs
 from .take.pipeline import parse_bones
@@ -32,6 +39,7 @@ def main(argv: list[str] | None = None, prog: str = "python -m mocap_clean") -> 
     args = parser.parse_args(argv)
     try:
         params = params_from_args(args)
+        tolerance = key_tolerance_from_args(args)
         if args.jobs < 1:
             raise UsageError("--jobs must be at least 1")
     except UsageError as exc:
@@ -55,11 +63,19 @@ def main(argv: list[str] | None = None, prog: str = "python -m mocap_clean") -> 
                 "params": dataclasses.asdict(params),
                 "unit": unit,
                 "bones": bones,
+                "keys": dataclasses.asdict(tolerance) if tolerance else None,
                 "plot": args.plot,
                 "plot_name": str(Path(rel).with_suffix("")) if rel else Path(src).stem,
             }
         )
     conflicts = check_outputs(args) + output_conflicts(jobs)
+    if tolerance is not None:
+        conflicts += [
+            f"--reduce-keys: {j['input']} would be written as {j['format'].upper()}, which "
+            "keeps no reduced keys (use --format blend)"
+            for j in jobs
+            if j["output"] and j["format"] != "blend"
+        ]
     if conflicts:
         parser.print_usage(sys.stderr)
         for msg in conflicts:
@@ -103,14 +119,26 @@ def _summary(entries: list[dict]) -> None:
     ok = [e for e in entries if e["status"] == "ok"]
     for e in entries:
         if e["status"] == "ok":
-            bones = ", ".join(e["bones"])
-            rep = sum(e["frames_repaired"].values())
-            big = max(e["largest_correction_mm"].values())
-            noise = max(max(v) for v in e["noise_mm"].values())
+            parts = []
+            if e["bones"]:
+                rep = sum(e["frames_repaired"].values())
+                big = max(e["largest_correction_mm"].values())
+                noise = max(max(v) for v in e["noise_mm"].values())
+                parts.append(
+                    f"{', '.join(e['bones'])}: noise {noise:.2f} mm, {rep} frames repaired, "
+                    f"max correction {big:.1f} mm"
+                )
+            if e.get("rotations"):
+                rots = e["rotations"]
+                worst = next(iter(rots))  # worst first
+                parts.append(
+                    f"{len(rots)} rotations: {sum(r['frames_repaired'] for r in rots.values())}"
+                    f" frames repaired, max correction "
+                    f"{rots[worst]['largest_correction_deg']:.1f} deg ({worst})"
+                )
             print(
-                f"ok      {e['input']} -> {e['output']}: {bones}, {e['frames']} frames at "
-                f"{e['fps']:.6g} fps, {e['unit']}, noise {noise:.2f} mm, {rep} frames repaired,"
-                f" max correction {big:.1f} mm ({e['seconds']:.2f} s)",
+                f"ok      {e['input']} -> {e['output']}: {e['frames']} frames at "
+                f"{e['fps']:.6g} fps, {e['unit']}; {'; '.join(parts)} ({e['seconds']:.2f} s)",
                 file=sys.stderr,
             )
         else:

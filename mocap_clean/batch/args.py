@@ -11,6 +11,7 @@ import tempfile
 
 from .. import __version__
 from ..core import Params
+from ..core.keys import TOLERANCE_INFO, KeyTolerance
 from ..core.params import PRESETS, param_infos
 
 FORMATS = ("bvh", "fbx", "blend")
@@ -50,7 +51,13 @@ def build_parser(prog: str = "python -m mocap_clean") -> argparse.ArgumentParser
         + "; ".join(f"{k}: {label}" for k, (label, _, _) in PRESETS.items())
         + ")",
     )
-    p.add_argument("--bones", default="", help="comma-separated bones (default: root and hips)")
+    p.add_argument(
+        "--bones",
+        default="",
+        help="'all' (every bone's rotation and location channels) or comma-separated bones "
+        "whose rotation and location channels to clean (default: the location of the root "
+        "and hip bones)",
+    )
     p.add_argument(
         "--unit",
         choices=UNIT_CHOICES,
@@ -59,6 +66,22 @@ def build_parser(prog: str = "python -m mocap_clean") -> argparse.ArgumentParser
     )
     p.add_argument("--quiet", action="store_true", help="no summary on stderr")
     p.add_argument("--version", action="version", version=f"mocap_clean {__version__}")
+    k = p.add_argument_group("key reduction (.blend outputs)")
+    k.add_argument(
+        "--reduce-keys",
+        action="store_true",
+        help="after the bake, reduce the cleaned curves to few Bezier keys within the "
+        "tolerances below (Blender's FBX exporter samples every frame, and BVH has no keys: "
+        ".blend outputs only)",
+    )
+    for f in dataclasses.fields(KeyTolerance):
+        info = TOLERANCE_INFO[f.name]
+        k.add_argument(
+            "--key-" + f.name.replace("_", "-"),
+            type=float,
+            default=f.default,
+            help=f"{info.help}, {info.unit} (default {f.default:g})",
+        )
     g = p.add_argument_group("cleaning parameters (SI units; default: the preset's)")
     for f, info in param_infos():
         flag = "--" + f.name.replace("_", "-")
@@ -92,6 +115,18 @@ def params_from_args(args: argparse.Namespace) -> Params:
         changes[f.name] = v
     try:
         return dataclasses.replace(base, **changes)
+    except ValueError as exc:
+        raise UsageError(str(exc)) from exc
+
+
+def key_tolerance_from_args(args: argparse.Namespace) -> KeyTolerance | None:
+    """The key-reduction tolerances, None without ``--reduce-keys``."""
+    if not args.reduce_keys:
+        return None
+    try:
+        return KeyTolerance(
+            **{f.name: getattr(args, "key_" + f.name) for f in dataclasses.fields(KeyTolerance)}
+        )
     except ValueError as exc:
         raise UsageError(str(exc)) from exc
 

@@ -1,4 +1,6 @@
-"""BVH in, BVH out, without Blender: only the hip position numbers change."""
+"""BVH in, BVH out, without Blender: only the cleaned channels' numbers change (the hip's
+position by default; with ``--bones all`` or named bones, those joints' rotation and position
+channels)."""
 
 from __future__ import annotations
 
@@ -7,9 +9,10 @@ import os
 import numpy as np
 
 from ..core import Params, clean_many
+from ..take.body import bvh_rotation_mode, choose_body_bones, clean_rotation_tracks, worst_first
 from ..take.bvh import read_bvh, write_bvh
 from ..take.pipeline import choose_bones, resolve_unit
-from .report import fill_entry
+from .report import fill_entry, fill_rotations
 
 
 def _hip_joints(bvh, requested: list[str], owner: str) -> list[int]:
@@ -27,27 +30,65 @@ def _hip_joints(bvh, requested: list[str], owner: str) -> list[int]:
     return [names.index(b) for b in chosen]
 
 
+def _body_joints(bvh, requested: list[str], owner: str) -> tuple[list[int], list[int]]:
+    """(joints whose rotation, joints whose position to clean) for ``--bones all|NAMES``."""
+    names = [j.name for j in bvh.joints]
+    rot, loc = choose_body_bones(
+        names,
+        [bvh_rotation_mode(j.channels) is not None for j in bvh.joints],
+        [bvh.position_columns(i) is not None for i in range(len(names))],
+        requested,
+        owner,
+        kind="joint",
+    )
+    return [names.index(b) for b in rot], [names.index(b) for b in loc]
+
+
+def _rotation_columns(bvh, joint: int) -> tuple[list[int], str]:
+    """A joint's rotation columns in x, y, z order and its Blender Euler order."""
+    j = bvh.joints[joint]
+    cols = [0, 0, 0]
+    for k, c in enumerate(j.channels):
+        if c.lower().endswith("rotation"):
+            cols["xyz".index(c[0].lower())] = j.first_column + k
+    return cols, bvh_rotation_mode(j.channels)
+
+
 def clean_bvh_take(src: str, tmp: str, params: Params, unit: str, bones: list[str], entry: dict):
     bvh = read_bvh(src)
     entry["warnings"] += bvh.warnings
-    joints = _hip_joints(bvh, bones, os.path.basename(src))
+    owner = os.path.basename(src)
+    if bones:
+        rot_joints, joints = _body_joints(bvh, bones, owner)
+    else:
+        rot_joints, joints = [], _hip_joints(bvh, bones, owner)
     m_per_unit, note = resolve_unit(unit, bvh.skeleton_size(), 1.0, "m")
     entry["unit"] = note
     entry["timing"] = f"frame time {bvh.frame_time:g} s"
-    cols = [bvh.position_columns(i) for i in joints]
-    world = np.stack([bvh.data[:, c] * m_per_unit for c in cols])
-    out = clean_many(world, bvh.fps, params)
-    write_bvh(
-        bvh,
-        {
-            c: out.position[k, :, a] / m_per_unit
-            for k, cc in enumerate(cols)
-            for a, c in enumerate(cc)
-        },
-        tmp,
+    columns: dict[int, np.ndarray] = {}
+    tracks = []
+    if joints:
+        cols = [bvh.position_columns(i) for i in joints]
+        world = np.stack([bvh.data[:, c] * m_per_unit for c in cols])
+        out = clean_many(world, bvh.fps, params)
+        for k, cc in enumerate(cols):
+            for a, c in enumerate(cc):
+                columns[c] = out.position[k, :, a] / m_per_unit
+        fill_entry(entry, [bvh.joints[i].name for i in joints], out.report)
+        tracks = [
+            (bvh.joints[i].name, world[k], out.position[k], out.acceleration[k], bvh.fps)
+            for k, i in enumerate(joints)
+        ]
+    rot_cols = [_rotation_columns(bvh, i) for i in rot_joints]
+    results = clean_rotation_tracks(
+        [(np.radians(bvh.data[:, cols]), order) for cols, order in rot_cols], bvh.fps
     )
-    fill_entry(entry, [bvh.joints[i].name for i in joints], out.report)
-    return [
-        (bvh.joints[i].name, world[k], out.position[k], out.acceleration[k], bvh.fps)
-        for k, i in enumerate(joints)
-    ]
+    cleaned = []
+    for i, (cols, order), res in zip(rot_joints, rot_cols, results, strict=True):
+        for a, c in enumerate(cols):
+            columns[c] = np.degrees(res.rotations[:, a])
+        cleaned.append((bvh.joints[i].name, order, res.report))
+    if cleaned:
+        fill_rotations(entry, worst_first(cleaned), len(bvh.data), bvh.fps)
+    write_bvh(bvh, columns, tmp)
+    return tracks

@@ -14,18 +14,21 @@ import time
 import traceback
 
 from ..core import Params
+from ..core.keys import KeyTolerance
 from ..take.pipeline import TakeError
 from .bvh_takes import clean_bvh_take
 from .discover import check_take_file
 from .plot import plot_take
-from .report import fill_entry, new_entry
+from .report import fill_entry, fill_rotations, new_entry
 
 #: The temporary file this process is writing (for the parent-death watchdog of workers).
 _CURRENT_TMP: dict[str, str] = {}
 
 #: The cleaner of takes that need Blender (FBX, .blend; BVH written as FBX or .blend),
-#: registered by ``mocap_clean.blender.batch``: (src, tmp, fmt, params, unit, bones) ->
-#: (bone names, reports, plot tracks, unit note, timing note).
+#: registered by ``mocap_clean.blender.batch``: (src, tmp, fmt, params, unit, bones, keys) ->
+#: a dict: "bones", "reports" (locations), "rotations" ([(bone, mode, report)], worst
+#: first), "keys" (the key reduction's numbers or None), "tracks" (for plots), "unit",
+#: "timing".
 _BLENDER_CLEANER: list = []
 
 
@@ -49,14 +52,16 @@ def _blender_cleaner():
     return _BLENDER_CLEANER[0]
 
 
-def _clean_blender(src, tmp, fmt, params, unit, bones, entry):
-    names, reports, tracks, unit_note, timing_note = _blender_cleaner()(
-        src, tmp, fmt, params, unit, bones
-    )
-    entry["unit"] = unit_note
-    entry["timing"] = timing_note
-    fill_entry(entry, names, reports)
-    return tracks
+def _clean_blender(src, tmp, fmt, params, unit, bones, keys, entry):
+    out = _blender_cleaner()(src, tmp, fmt, params, unit, bones, keys)
+    entry["unit"] = out["unit"]
+    entry["timing"] = out["timing"]
+    if out["bones"]:
+        fill_entry(entry, out["bones"], out["reports"])
+    if out["rotations"]:
+        fill_rotations(entry, out["rotations"], out["frames"], out["fps"])
+    entry["keys"] = out["keys"]
+    return out["tracks"]
 
 
 def process_take(job: dict) -> dict:
@@ -84,8 +89,9 @@ def process_take(job: dict) -> dict:
         if in_ext == ".bvh" and job["format"] == "bvh":
             tracks = clean_bvh_take(src, tmp, params, job["unit"], job["bones"], entry)
         else:
+            keys = KeyTolerance(**job["keys"]) if job.get("keys") else None
             tracks = _clean_blender(
-                src, tmp, job["format"], params, job["unit"], job["bones"], entry
+                src, tmp, job["format"], params, job["unit"], job["bones"], keys, entry
             )
         _publish(tmp, dst, job["overwrite"])  # complete outputs only
         tmp = None

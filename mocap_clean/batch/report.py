@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 from ..core import CleanReport
+from ..take.body import rotation_summary
 from ..take.pipeline import bone_summary
 
 
@@ -27,6 +28,8 @@ def new_entry(src: str, dst: str | None) -> dict:
         "notes": None,
         "timing": None,
         "seconds": None,
+        "rotations": None,
+        "keys": None,
     }
 
 
@@ -50,3 +53,15 @@ def fill_entry(entry: dict, bones: list[str], reports: list[CleanReport]) -> Non
         entry[key] = {b: s[key] for b, s in zip(bones, summaries, strict=True)}
     for b, s in zip(bones, summaries, strict=True):
         entry["warnings"] += [f"{b}: {w}" for w in s["warnings"]]
+
+
+def fill_rotations(entry: dict, cleaned: list[tuple], frames: int, fps: float) -> None:
+    """Put the cleaned rotations, ``[(bone, mode, RotationReport)]`` worst first, into
+    ``entry["rotations"]`` (``{bone: summary}``, in that order); warnings get the bone."""
+    entry["rotations"] = {
+        bone: {"mode": mode, **rotation_summary(rep)} for bone, mode, rep in cleaned
+    }
+    if entry["frames"] is None:
+        entry["frames"], entry["fps"] = frames, fps
+    for bone, _, rep in cleaned:
+        entry["warnings"] += [f"{bone} rotation: {w}" for w in rep.warnings]

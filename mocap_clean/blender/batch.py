@@ -12,7 +12,11 @@ import bpy
 
 from ..batch import jobs
 from ..core import Params
+from ..core.keys import KeyTolerance
+from ..take.body import ALL_BONES, worst_first
 from . import cleaning
+from .bones import clean_bones
+from .keys import reduce_object_keys
 from .rig import RigError
 
 
@@ -66,10 +70,23 @@ def _export(path: str, fmt: str, armatures) -> None:
         raise RigError(f"cannot write {fmt} files")
 
 
-def clean_file(src: str, dst: str, fmt: str, params: Params, unit: str, bones) -> list:
+def clean_file(
+    src: str,
+    dst: str,
+    fmt: str,
+    params: Params,
+    unit: str,
+    bones,
+    keys_tolerance: KeyTolerance | None = None,
+) -> list:
     """Clean every animated armature of ``src`` and write the take to ``dst`` as ``fmt``.
 
-    Returns the per-armature :class:`cleaning.ObjectResult` list.
+    ``bones``: empty for the hip default, ``["all"]`` or names for those bones' rotation and
+    location curves (:func:`.bones.clean_bones`). ``keys_tolerance``: reduce the keys after
+    the bake.
+
+    Returns per armature (name, hip :class:`cleaning.ObjectResult` or None,
+    :class:`.bones.BonesResult` or None, :class:`.keys.KeysResult` or None).
     """
     _reset()
     _import(src)
@@ -81,30 +98,65 @@ def clean_file(src: str, dst: str, fmt: str, params: Params, unit: str, bones) -
     ]
     if not armatures:
         raise RigError("no armature with animation in the file")
-    results = [cleaning.clean_armature(o, scene, params, unit, bones) for o in armatures]
     if fmt == "bvh" and len(armatures) > 1:
         raise RigError("BVH holds one skeleton: this file has several armatures")
-    # frame range of the take for exporters that use it
+    results = []
+    for obj in armatures:
+        if not bones:
+            hip, body = cleaning.clean_armature(obj, scene, params, unit, bones), None
+        else:
+            everyone = [b.lower() for b in bones] == [ALL_BONES]
+            names = [pb.name for pb in obj.pose.bones] if everyone else list(bones)
+            body = clean_bones(obj, scene, params, unit, names)
+            if body.location_problem:
+                raise RigError(body.location_problem)
+            hip = body.locations
+        reduced = None
+        if keys_tolerance is not None:
+            reduced = reduce_object_keys(obj, scene, keys_tolerance, unit)
+        results.append((obj.name, hip, body, reduced))
     _export(dst, fmt, armatures)
     return results
 
 
-def clean_take(src: str, tmp: str, fmt: str, params: Params, unit: str, bones):
+def clean_take(src: str, tmp: str, fmt: str, params: Params, unit: str, bones, keys=None):
     """The batch command's Blender cleaner (registered below): clean ``src`` into ``tmp``.
 
-    Returns (bone names, reports, plot tracks, unit note, timing note); bones are named
+    Returns the dict :mod:`mocap_clean.batch.jobs` expects; bones are named
     ``armature:bone`` when the file holds several armatures.
     """
-    results = clean_file(src, tmp, fmt, params, {"auto": "AUTO"}.get(unit, unit.upper()), bones)
-    names, reports, tracks = [], [], []
-    for res in results:
-        for b in res.bones:
-            names.append(f"{res.name}:{b.bone}" if len(results) > 1 else b.bone)
-            reports.append(b.report)
-            tracks.append((b.bone, b.raw_world, b.clean_world, b.clean_acc, b.report.fps))
-    unit_note = "; ".join(dict.fromkeys(r.unit_note for r in results))
-    timing_note = "; ".join(dict.fromkeys(r.timing_note for r in results))
-    return names, reports, tracks, unit_note, timing_note
+    unit = {"auto": "AUTO"}.get(unit, unit.upper())
+    results = clean_file(src, tmp, fmt, params, unit, bones, keys)
+    several = len(results) > 1
+    out = {"bones": [], "reports": [], "rotations": [], "tracks": [], "keys": None}
+    units, timings, frames, fps = [], [], None, None
+    totals = {"curves": 0, "keys_before": 0, "keys_after": 0, "worst_mm": 0.0, "worst_deg": 0.0}
+    for name, hip, body, reduced in results:
+        prefix = f"{name}:" if several else ""
+        if hip is not None:
+            units.append(hip.unit_note)
+            timings.append(hip.timing_note)
+            for b in hip.bones:
+                out["bones"].append(prefix + b.bone)
+                out["reports"].append(b.report)
+                out["tracks"].append(
+                    (b.bone, b.raw_world, b.clean_world, b.clean_acc, b.report.fps)
+                )
+        if body is not None and body.rotations is not None:
+            out["rotations"] += [(prefix + b, m, r) for b, m, r in body.rotations.bones]
+            frames = body.rotations.bones[0][2].frames if body.rotations.bones else frames
+            fps = body.rotations.fps
+        if reduced is not None:
+            for key in ("curves", "keys_before", "keys_after"):
+                totals[key] += getattr(reduced, key)
+            totals["worst_mm"] = max(totals["worst_mm"], reduced.worst_mm)
+            totals["worst_deg"] = max(totals["worst_deg"], reduced.worst_deg)
+            out["keys"] = totals
+    out["rotations"] = worst_first(out["rotations"])
+    out["unit"] = "; ".join(dict.fromkeys(units)) or "not used (rotations only)"
+    out["timing"] = "; ".join(dict.fromkeys(timings)) or None
+    out["frames"], out["fps"] = frames, fps
+    return out
 
 
 jobs.register_blender_cleaner(clean_take)

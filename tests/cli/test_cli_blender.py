@@ -71,3 +71,35 @@ def test_help_and_usage_codes(registered, capsys):
     assert registered(["--help"]) == 0
     assert "blender --background --command mocap_clean" in capsys.readouterr().out
     assert registered(["x.bvh"]) == 2  # --out missing
+
+
+def test_whole_body_to_blend_with_reduced_keys(registered, tmp_path, capsys):
+    out, report = tmp_path / "out", tmp_path / "r.json"
+    args = [str(SAMPLES / "07_01_cmu.fbx"), "--out", str(out), "--report", str(report)]
+    # reduced keys only survive in .blend: an FBX output is refused before anything is done
+    assert registered([*args, "--bones", "all", "--reduce-keys", "--jobs", "1"]) == 2
+    assert "keeps no reduced keys" in capsys.readouterr().err and not out.exists()
+    code = registered(
+        [*args, "--bones", "all", "--reduce-keys", "--format", "blend", "--jobs", "1"]
+        + ["--key-location-mm", "0.5", "--key-rotation-deg", "0.5"]
+    )
+    assert code == 0, capsys.readouterr().err
+    take = json.loads(report.read_text())["takes"][0]
+    assert take["status"] == "ok" and len(take["rotations"]) > 10
+    worst = [r["largest_correction_deg"] for r in take["rotations"].values()]
+    assert worst == sorted(worst, reverse=True)
+    keys = take["keys"]
+    assert keys["keys_before"] >= 5 * keys["keys_after"] > 0
+    assert keys["worst_mm"] <= 0.5 and keys["worst_deg"] <= 0.5
+    # the .blend holds the reduced Bezier keys
+    bpy.ops.wm.open_mainfile(filepath=str(out / "07_01_cmu.blend"))
+    arm = next(o for o in bpy.data.objects if o.type == "ARMATURE")
+    from mocap_clean.blender import compat
+
+    cont = compat.fcurve_container(arm)
+    cleaned = [
+        fc for fc in cont.fcurves if fc.data_path.endswith(("location", "euler", "quaternion"))
+    ]
+    n_keys = sum(len(fc.keyframe_points) for fc in cleaned)  # (+ a few curves not baked)
+    assert keys["keys_after"] <= n_keys < keys["keys_before"] / 4
+    assert arm.mocap_clean.raw_action is not None  # the raw take travels with the file

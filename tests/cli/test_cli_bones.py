@@ -1,0 +1,88 @@
+"""``--bones all`` and named bones: every joint's rotation and position channels cleaned in a
+BVH round trip that changes only those channels' numbers."""
+
+from __future__ import annotations
+
+import json
+import re
+
+import numpy as np
+
+from mocap_clean.core.rotations import euler_to_quat, quat_conj, quat_log, quat_mul
+from mocap_clean.take.body import bvh_rotation_mode
+from mocap_clean.take.bvh import read_bvh
+
+from .test_cli import SAMPLES, run_cli
+
+NUMBER = re.compile(r"\S+")
+
+
+def noisy_take(tmp_path, rng, joint: str = "LeftShoulder"):
+    """131_03 with 1 degree of noise and a 40-degree two-frame pop on ``joint``'s rotation."""
+    src = SAMPLES / "131_03.bvh"
+    bvh = read_bvh(src)
+    j = next(x for x in bvh.joints if x.name == joint)
+    cols = [j.first_column + k for k, c in enumerate(j.channels) if c.endswith("rotation")]
+    text = src.read_text()
+    head, motion = text.split("MOTION", 1)
+    lines = motion.strip("\n").split("\n")
+    rows = [ln.split() for ln in lines[2:]]
+    truth = np.array([[float(r[c]) for c in cols] for r in rows])
+    noisy = truth + rng.normal(0, 1.0, truth.shape)
+    noisy[400:402] += 40.0 * np.array([0.6, -0.6, 0.5])
+    for r, v in zip(rows, noisy, strict=True):
+        for c, x in zip(cols, v, strict=True):
+            r[c] = f"{x:.4f}"
+    out = tmp_path / "noisy.bvh"
+    out.write_text(head + "MOTION\n" + "\n".join(lines[:2] + [" ".join(r) for r in rows]) + "\n")
+    return out, cols, truth, bvh_rotation_mode(j.channels)
+
+
+def angle_deg(a_deg, b_deg, order):
+    qa, qb = (euler_to_quat(np.radians(x), order) for x in (a_deg, b_deg))
+    return np.degrees(np.linalg.norm(quat_log(quat_mul(quat_conj(qa), qb)), axis=1))
+
+
+def test_named_bone_changes_only_its_rotation_channels(tmp_path, rng):
+    src, cols, truth, order = noisy_take(tmp_path, rng)
+    r = run_cli(
+        src, "--out", tmp_path / "out", "--bones", "LeftShoulder", "--report", tmp_path / "r.json"
+    )
+    assert r.returncode == 0, r.stderr
+    before = [ln.split() for ln in src.read_text().split("MOTION")[1].strip().split("\n")[2:]]
+    after_text = (tmp_path / "out" / "noisy.bvh").read_text()
+    after = [ln.split() for ln in after_text.split("MOTION")[1].strip().split("\n")[2:]]
+    assert src.read_text().split("MOTION")[0] == after_text.split("MOTION")[0]
+    changed = {c for b, a in zip(before, after, strict=True) for c in range(len(b)) if b[c] != a[c]}
+    assert changed and changed <= set(cols)  # LeftShoulder has no position channels
+    cleaned = np.array([[float(r[c]) for c in cols] for r in after])
+    noisy = np.array([[float(r[c]) for c in cols] for r in before])
+    err, raw = angle_deg(cleaned, truth, order), angle_deg(noisy, truth, order)
+    assert err[400:402].max() < 5.0 and raw[400:402].min() > 30.0
+    assert np.sqrt(np.mean(err**2)) < 0.6 * np.sqrt(np.mean(raw**2))
+    rep = json.loads((tmp_path / "r.json").read_text())["takes"][0]
+    assert rep["bones"] == [] and list(rep["rotations"]) == ["LeftShoulder"]
+    assert rep["rotations"]["LeftShoulder"]["mode"] == order
+    assert rep["rotations"]["LeftShoulder"]["frames_repaired"] >= 2
+    assert "1 rotations" in r.stderr and "LeftShoulder" in r.stderr
+
+
+def test_all_bones_cleans_every_rotation_and_the_positions(tmp_path, rng):
+    src, cols, truth, order = noisy_take(tmp_path, rng, "RightHip")
+    r = run_cli(src, "--out", tmp_path / "out", "--bones", "all", "--report", tmp_path / "r.json")
+    assert r.returncode == 0, r.stderr
+    rep = json.loads((tmp_path / "r.json").read_text())["takes"][0]
+    bvh = read_bvh(src)
+    rotating = [j.name for j in bvh.joints if bvh_rotation_mode(j.channels)]
+    assert sorted(rep["rotations"]) == sorted(rotating) and rep["bones"] == ["Hips"]
+    worst = [v["largest_correction_deg"] for v in rep["rotations"].values()]
+    assert worst == sorted(worst, reverse=True)  # worst first
+    out = read_bvh(tmp_path / "out" / "noisy.bvh")
+    err = angle_deg(out.data[:, cols], truth, order)
+    assert err[400:402].max() < 5.0
+
+
+def test_bones_without_channels_are_refused(tmp_path):
+    r = run_cli(SAMPLES / "131_03.bvh", "--out", tmp_path / "out", "--bones", "Nobody")
+    assert r.returncode == 1 and "no joint named Nobody" in r.stderr
+    assert not (tmp_path / "out" / "131_03.bvh").exists()
