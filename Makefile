@@ -103,6 +103,8 @@ bench: venv
 	$(PY) bench/speed.py
 	$(PY) bench/blender_speed.py
 	$(PY) bench/batch_speed.py
+	$(PY) bench/rotations.py
+	$(PY) bench/body_speed.py
 
 extension: venv
 	$(PY) tools/build_extension.py

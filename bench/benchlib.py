@@ -26,6 +26,17 @@ def timed(fn, repeat: int = 5) -> float:
     return statistics.median(times)
 
 
+def best_of(fn, repeat: int = 3) -> float:
+    """Shortest wall time of ``fn()`` over ``repeat`` calls, s (for machines whose timings
+    wander: the least disturbed run)."""
+    times = []
+    for _ in range(repeat):
+        t0 = time.perf_counter()
+        fn()
+        times.append(time.perf_counter() - t0)
+    return min(times)
+
+
 def publish(lines: list[str], name: str) -> None:
     """Print a markdown report and write it to RESULTS/NAME (see ``PUBLISHING``)."""
     txt = "\n".join(lines) + "\n"

@@ -1,6 +1,6 @@
 """The panel as a person sees it: a real Blender 4.3.2 window under Xvfb (1600x900), the zip
-installed, a noisy take imported, Clean / Ghost Raw / Toggle pressed in the Graph Editor's
-sidebar, and the X screen grabbed after each step.
+installed, a noisy take imported, Clean / Ghost Raw / Toggle / Clean Bones (Whole Body)
+pressed in the Graph Editor's sidebar, and the X screen grabbed after each step.
 
 Set MOCAP_CLEAN_SCREENSHOTS=DIR (``make screenshots``) to keep the screenshots there.
 """
@@ -21,11 +21,13 @@ from .conftest import ROOT
 
 WIDTH, HEIGHT = 1600, 900
 CMU_M = 0.0254 / 0.45  # metres per unit of the CMU BVH conversion
-KEEP = ("01_panel", "02_cleaned", "05_ghost_zoom")  # the screenshots the README shows
+KEEP = ("01_panel", "02_cleaned", "05_ghost_zoom", "07_arm_ghost")  # the README's screenshots
+ARM = "LeftElbow"  # its rotation gets noise and a pop: Clean Bones, the arm curve on screen
 
 
 def noisy_take(path) -> None:
-    """131_01 with 5 mm noise and three 40-60 mm pops on the hip: what cleaning is for."""
+    """131_01 with 5 mm noise and three 40-60 mm pops on the hip, 1 degree noise and a 35-degree
+    pop on the left elbow: what cleaning is for."""
     bvh = read_bvh(str(ROOT / "sample_bvh" / "131_01.bvh"))
     rng = np.random.default_rng(2016)
     cols = bvh.position_columns(0)
@@ -33,7 +35,13 @@ def noisy_take(path) -> None:
     hip += rng.normal(0.0, 0.005 / CMU_M, hip.shape)
     for frame, mm in ((250, 60.0), (520, 45.0), (760, 50.0)):
         hip[frame] += (mm / 1000 / CMU_M) * np.array([0.6, 0.64, -0.48])
-    write_bvh(bvh, {c: hip[:, i] for i, c in enumerate(cols)}, path)
+    arm = next(j for j in bvh.joints if j.name == ARM)
+    rot = [arm.first_column + k for k, c in enumerate(arm.channels) if c.endswith("rotation")]
+    elbow = bvh.data[:, rot] + rng.normal(0.0, 1.0, (len(bvh.data), 3))  # degrees
+    elbow[400:402] += 35.0 * np.array([0.6, -0.6, 0.5])  # a two-frame solver glitch
+    columns = {c: hip[:, i] for i, c in enumerate(cols)}
+    columns.update({c: elbow[:, i] for i, c in enumerate(rot)})
+    write_bvh(bvh, columns, path)
 
 
 def _png_stats(path) -> tuple[int, float]:
@@ -95,6 +103,7 @@ def test_ui_runs_without_errors(session):
         "05_ghost_zoom",
         "06_zoom_no_ghost",
         "04_showing_raw",
+        "07_arm_ghost",
     ]
     assert found["clean"] == ["FINISHED"] and found["ghost"] == ["FINISHED"]
     assert found["toggle"] == ["FINISHED"] and found["showing_raw"] is True
@@ -142,3 +151,15 @@ def test_ui_screenshots_are_not_blank_and_the_ghost_is_drawn(session):
     ghost = with_ghost[changed]
     grey = (ghost.max(axis=-1) - ghost.min(axis=-1) < 0.12) & (ghost.mean(axis=-1) > 0.35)
     assert grey.mean() > 0.5, grey.mean()
+
+
+def test_ui_clean_bones_shows_the_arm_with_its_raw_ghost(session):
+    found, png, _ = session
+    assert found["clean_bones"] == ["FINISHED"] and found["arm_ghost"] == ["FINISHED"]
+    arm = [f'pose.bones["{ARM}"].rotation_euler[{i}]' for i in range(3)]
+    assert set(found["visible_arm"]) == set(arm), found["visible_arm"]
+    assert found["arm_report"]["frames_repaired"] >= 2
+    assert found["arm_report"]["largest_correction_deg"] > 20
+    assert found["has_arm_ghost"] is True
+    colours, brightness = _png_stats(png("07_arm_ghost"))
+    assert colours > 200 and 10 < brightness < 245

@@ -3,10 +3,11 @@
     xvfb-run -s '-screen 0 1600x900x24' blender -noaudio --python ui_session.py -- TAKE OUTDIR
 
 Imports TAKE, turns the largest area into a Graph Editor with its sidebar on the Mocap Clean
-tab, presses Clean, Ghost Raw and Toggle as buttons of that sidebar would (operator calls with
-the sidebar's context), and grabs the X screen after each step (``bpy.ops.screen.screenshot``
-is black under Xvfb). Writes OUTDIR/found.json with what it saw for the test to assert on.
-Every step runs from a timer so the window exists and is redrawn between steps.
+tab, presses Clean, Ghost Raw, Toggle and Clean Bones (Whole Body) as buttons of that sidebar
+would (operator calls with the sidebar's context), and grabs the X screen after each step
+(``bpy.ops.screen.screenshot`` is black under Xvfb). Writes OUTDIR/found.json with what it
+saw for the test to assert on. Every step runs from a timer so the window exists and is
+redrawn between steps.
 """
 
 from __future__ import annotations
@@ -131,19 +132,15 @@ def step_cleaned():
     return 1.5
 
 
-def zoom_on(frame_lo: float, frame_hi: float, axis: int) -> None:
-    """Frame one hip curve between two frames, as an animator zooming in on a pop would."""
-    obj = bpy.context.active_object
+def frame_keys(curves, frame_lo: float, frame_hi: float) -> None:
+    """Frame ``curves`` between two frames, as an animator zooming in on a pop would: their
+    keys there selected (in bulk, as the add-on does), View Selected, deselected again."""
     win, area = graph_area()
-    action = obj.animation_data.action
-    curves = [fc for fc in action_fcurves(obj, action) if fc.data_path.endswith(".location")]
-    for fc in curves:  # in bulk, as the add-on does
+    for fc in curves:
         kp = fc.keyframe_points
         co = np.empty(2 * len(kp), np.float32)
         kp.foreach_get("co", co)
-        frames = co[0::2]
-        pick = (fc.array_index == axis) & (frames >= frame_lo) & (frames <= frame_hi)
-        kp.foreach_set("select_control_point", pick)
+        kp.foreach_set("select_control_point", (co[0::2] >= frame_lo) & (co[0::2] <= frame_hi))
     with bpy.context.temp_override(
         window=win, screen=win.screen, area=area, region=region(area, "WINDOW")
     ):
@@ -152,6 +149,17 @@ def zoom_on(frame_lo: float, frame_hi: float, axis: int) -> None:
         fc.keyframe_points.foreach_set(
             "select_control_point", np.zeros(len(fc.keyframe_points), bool)
         )
+
+
+def zoom_on(frame_lo: float, frame_hi: float, axis: int) -> None:
+    """Frame one hip curve between two frames."""
+    obj = bpy.context.active_object
+    curves = [
+        fc
+        for fc in action_fcurves(obj, obj.animation_data.action)
+        if fc.data_path.endswith(".location") and fc.array_index == axis
+    ]
+    frame_keys(curves, frame_lo, frame_hi)
 
 
 def action_fcurves(obj, action):
@@ -188,6 +196,39 @@ def step_zoomed_no_ghost():
 def step_raw():
     found["showing_raw"] = bpy.context.active_object.mocap_clean.showing_raw
     shot("04_showing_raw")
+    with bpy.context.temp_override(**sidebar_override()):
+        bpy.ops.mocap_clean.toggle_raw()  # back to the cleaned take
+        found["clean_bones"] = sorted(
+            bpy.ops.mocap_clean.clean_bones("INVOKE_DEFAULT", scope="ALL")
+        )
+    return 1.5
+
+
+def step_arm():
+    """The left elbow's rotation curves on screen, its raw take ghosted, zoomed on its pop."""
+    from bl_ext.user_default.mocap_clean.blender import view
+
+    obj = bpy.context.active_object
+    arm = "LeftElbow"
+    found["arm_report"] = next(
+        {"frames_repaired": r.frames_repaired, "largest_correction_deg": r.largest_correction_deg}
+        for r in obj.mocap_clean.rotation_reports
+        if r.bone == arm
+    )
+    view.show_cleaned(bpy.context, obj, [arm], "rotation", exclusive=True)
+    found["visible_arm"] = curve_names("visible_fcurves")
+    with bpy.context.temp_override(**sidebar_override()):
+        found["arm_ghost"] = sorted(bpy.ops.mocap_clean.ghost_raw())
+    win, area = graph_area()
+    found["has_arm_ghost"] = area.spaces.active.has_ghost_curves
+    curves = [fc for fc in action_fcurves(obj, obj.animation_data.action) if fc.select]
+    frame_keys(curves, 365, 435)  # the pop at file frame 400
+    area.tag_redraw()
+    return 1.0
+
+
+def step_arm_shot():
+    shot("07_arm_ghost")
     return None
 
 
@@ -200,6 +241,8 @@ STEPS = [
     step_zoomed,
     step_zoomed_no_ghost,
     step_raw,
+    step_arm,
+    step_arm_shot,
 ]
 
 
