@@ -28,6 +28,7 @@ from .batch.args import (
     check_outputs,
     key_tolerance_from_args,
     params_from_args,
+    rotation_settings_from_args,
 )
 from .batch.discover import find_takes, output_conflicts
 from .batch.jobs import run_jobs
@@ -40,6 +41,7 @@ def main(argv: list[str] | None = None, prog: str = "python -m mocap_clean") -> 
     try:
         params = params_from_args(args)
         tolerance = key_tolerance_from_args(args)
+        rotation = rotation_settings_from_args(args)
         if args.jobs < 1:
             raise UsageError("--jobs must be at least 1")
     except UsageError as exc:
@@ -64,6 +66,7 @@ def main(argv: list[str] | None = None, prog: str = "python -m mocap_clean") -> 
                 "unit": unit,
                 "bones": bones,
                 "keys": dataclasses.asdict(tolerance) if tolerance else None,
+                "rotation": dataclasses.asdict(rotation),
                 "plot": args.plot,
                 "plot_name": str(Path(rel).with_suffix("")) if rel else Path(src).stem,
             }

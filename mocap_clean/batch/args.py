@@ -13,6 +13,7 @@ from .. import __version__
 from ..core import Params
 from ..core.keys import TOLERANCE_INFO, KeyTolerance
 from ..core.params import PRESETS, param_infos
+from ..core.rotations import ROTATION_INFO, RotationSettings
 
 FORMATS = ("bvh", "fbx", "blend")
 
@@ -66,6 +67,15 @@ def build_parser(prog: str = "python -m mocap_clean") -> argparse.ArgumentParser
     )
     p.add_argument("--quiet", action="store_true", help="no summary on stderr")
     p.add_argument("--version", action="version", version=f"mocap_clean {__version__}")
+    r = p.add_argument_group("rotation cleaning (--bones)")
+    for f in dataclasses.fields(RotationSettings):
+        info = ROTATION_INFO[f.name]
+        r.add_argument(
+            "--rotation-" + f.name.replace("_", "-"),
+            type=float,
+            default=f.default,
+            help=f"{info.help}, {info.unit} (default {f.default:g})",
+        )
     k = p.add_argument_group("key reduction (.blend outputs)")
     k.add_argument(
         "--reduce-keys",
@@ -115,6 +125,19 @@ def params_from_args(args: argparse.Namespace) -> Params:
         changes[f.name] = v
     try:
         return dataclasses.replace(base, **changes)
+    except ValueError as exc:
+        raise UsageError(str(exc)) from exc
+
+
+def rotation_settings_from_args(args: argparse.Namespace) -> RotationSettings:
+    """The rotation-cleaning settings (used with ``--bones``)."""
+    try:
+        return RotationSettings(
+            **{
+                f.name: getattr(args, "rotation_" + f.name)
+                for f in dataclasses.fields(RotationSettings)
+            }
+        )
     except ValueError as exc:
         raise UsageError(str(exc)) from exc
 

@@ -9,6 +9,7 @@ import os
 import numpy as np
 
 from ..core import Params, clean_many
+from ..core.rotations import RotationSettings
 from ..take.body import bvh_rotation_mode, choose_body_bones, clean_rotation_tracks, worst_first
 from ..take.bvh import read_bvh, write_bvh
 from ..take.pipeline import choose_bones, resolve_unit
@@ -54,7 +55,15 @@ def _rotation_columns(bvh, joint: int) -> tuple[list[int], str]:
     return cols, bvh_rotation_mode(j.channels)
 
 
-def clean_bvh_take(src: str, tmp: str, params: Params, unit: str, bones: list[str], entry: dict):
+def clean_bvh_take(
+    src: str,
+    tmp: str,
+    params: Params,
+    unit: str,
+    bones: list[str],
+    entry: dict,
+    rotation: RotationSettings | None = None,
+):
     bvh = read_bvh(src)
     entry["warnings"] += bvh.warnings
     owner = os.path.basename(src)
@@ -81,7 +90,7 @@ def clean_bvh_take(src: str, tmp: str, params: Params, unit: str, bones: list[st
         ]
     rot_cols = [_rotation_columns(bvh, i) for i in rot_joints]
     results = clean_rotation_tracks(
-        [(np.radians(bvh.data[:, cols]), order) for cols, order in rot_cols], bvh.fps
+        [(np.radians(bvh.data[:, cols]), order) for cols, order in rot_cols], bvh.fps, rotation
     )
     cleaned = []
     for i, (cols, order), res in zip(rot_joints, rot_cols, results, strict=True):

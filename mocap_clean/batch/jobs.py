@@ -15,6 +15,7 @@ import traceback
 
 from ..core import Params
 from ..core.keys import KeyTolerance
+from ..core.rotations import RotationSettings
 from ..take.pipeline import TakeError
 from .bvh_takes import clean_bvh_take
 from .discover import check_take_file
@@ -52,8 +53,8 @@ def _blender_cleaner():
     return _BLENDER_CLEANER[0]
 
 
-def _clean_blender(src, tmp, fmt, params, unit, bones, keys, entry):
-    out = _blender_cleaner()(src, tmp, fmt, params, unit, bones, keys)
+def _clean_blender(src, tmp, fmt, params, unit, bones, keys, rotation, entry):
+    out = _blender_cleaner()(src, tmp, fmt, params, unit, bones, keys, rotation)
     entry["unit"] = out["unit"]
     entry["timing"] = out["timing"]
     if out["bones"]:
@@ -84,14 +85,15 @@ def process_take(job: dict) -> dict:
         tmp = os.path.join(os.path.dirname(dst), f".{root}.partial{os.getpid()}{ext}")
         _CURRENT_TMP["path"] = tmp
         params = Params(**job["params"])
+        rotation = RotationSettings(**job.get("rotation", {}))
         in_ext = os.path.splitext(src)[1].lower()
         check_take_file(src)
         if in_ext == ".bvh" and job["format"] == "bvh":
-            tracks = clean_bvh_take(src, tmp, params, job["unit"], job["bones"], entry)
+            tracks = clean_bvh_take(src, tmp, params, job["unit"], job["bones"], entry, rotation)
         else:
             keys = KeyTolerance(**job["keys"]) if job.get("keys") else None
             tracks = _clean_blender(
-                src, tmp, job["format"], params, job["unit"], job["bones"], keys, entry
+                src, tmp, job["format"], params, job["unit"], job["bones"], keys, rotation, entry
             )
         _publish(tmp, dst, job["overwrite"])  # complete outputs only
         tmp = None

@@ -13,6 +13,7 @@ import bpy
 from ..batch import jobs
 from ..core import Params
 from ..core.keys import KeyTolerance
+from ..core.rotations import RotationSettings
 from ..take.body import ALL_BONES, worst_first
 from . import cleaning
 from .bones import clean_bones
@@ -78,12 +79,13 @@ def clean_file(
     unit: str,
     bones,
     keys_tolerance: KeyTolerance | None = None,
+    rotation: RotationSettings | None = None,
 ) -> list:
     """Clean every animated armature of ``src`` and write the take to ``dst`` as ``fmt``.
 
     ``bones``: empty for the hip default, ``["all"]`` or names for those bones' rotation and
     location curves (:func:`.bones.clean_bones`). ``keys_tolerance``: reduce the keys after
-    the bake.
+    the bake. ``rotation``: the rotation-cleaning settings (None: the defaults).
 
     Returns per armature (name, hip :class:`cleaning.ObjectResult` or None,
     :class:`.bones.BonesResult` or None, :class:`.keys.KeysResult` or None).
@@ -107,7 +109,7 @@ def clean_file(
         else:
             everyone = [b.lower() for b in bones] == [ALL_BONES]
             names = [pb.name for pb in obj.pose.bones] if everyone else list(bones)
-            body = clean_bones(obj, scene, params, unit, names)
+            body = clean_bones(obj, scene, params, unit, names, rotation=rotation)
             if body.location_problem:
                 raise RigError(body.location_problem)
             hip = body.locations
@@ -119,14 +121,16 @@ def clean_file(
     return results
 
 
-def clean_take(src: str, tmp: str, fmt: str, params: Params, unit: str, bones, keys=None):
+def clean_take(
+    src: str, tmp: str, fmt: str, params: Params, unit: str, bones, keys=None, rotation=None
+):
     """The batch command's Blender cleaner (registered below): clean ``src`` into ``tmp``.
 
     Returns the dict :mod:`mocap_clean.batch.jobs` expects; bones are named
     ``armature:bone`` when the file holds several armatures.
     """
     unit = {"auto": "AUTO"}.get(unit, unit.upper())
-    results = clean_file(src, tmp, fmt, params, unit, bones, keys)
+    results = clean_file(src, tmp, fmt, params, unit, bones, keys, rotation)
     several = len(results) > 1
     out = {"bones": [], "reports": [], "rotations": [], "tracks": [], "keys": None}
     units, timings, frames, fps = [], [], None, None

@@ -17,7 +17,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from ..core import MIN_FRAMES, Params
-from ..core.rotations import RotationReport
+from ..core.rotations import RotationReport, RotationSettings
 from ..take.body import clean_rotation_tracks, worst_first
 from . import cleaning, compat, fcurve_io, rig
 from .cleaning import CleanError, ObjectResult
@@ -61,8 +61,16 @@ def _skip_reason(pb, curves) -> str | None:
     return None
 
 
-def clean_bone_rotations(obj, scene, bones=(), fps: float = 0.0, progress=None) -> RotationsResult:
-    """Clean the rotation curves of ``bones`` (empty: every bone with rotation curves).
+def clean_bone_rotations(
+    obj,
+    scene,
+    bones=(),
+    fps: float = 0.0,
+    progress=None,
+    rotation: RotationSettings | None = None,
+) -> RotationsResult:
+    """Clean the rotation curves of ``bones`` (empty: every bone with rotation curves) with
+    the ``rotation`` settings (None: the defaults).
 
     ``progress(done, total)`` is called after each bone (a long take's whole body takes
     seconds: the operator shows it in the cursor).
@@ -115,7 +123,7 @@ def clean_bone_rotations(obj, scene, bones=(), fps: float = 0.0, progress=None) 
             f"{obj.name}: no bone rotation to clean"
             + (f" ({'; '.join(skipped)})" if skipped else " (no rotation curves)")
         )
-    cleaned = clean_rotation_tracks([(j[4], j[1]) for j in jobs], fps, progress=progress)
+    cleaned = clean_rotation_tracks([(j[4], j[1]) for j in jobs], fps, rotation, progress)
     results = [(*job[:4], res) for job, res in zip(jobs, cleaned, strict=True)]
 
     cleaning.ensure_raw_copy(obj, target_action)
@@ -156,9 +164,17 @@ def bones_in_scope(obj, scope: str) -> list[str]:
 
 
 def clean_bones(
-    obj, scene, params: Params, unit: str, bones: list[str], fps: float = 0.0, progress=None
+    obj,
+    scene,
+    params: Params,
+    unit: str,
+    bones: list[str],
+    fps: float = 0.0,
+    progress=None,
+    rotation: RotationSettings | None = None,
 ) -> BonesResult:
-    """Clean the rotation curves of ``bones`` and the location curves of those that have them.
+    """Clean the rotation curves of ``bones`` (with the ``rotation`` settings) and the
+    location curves of those that have them.
 
     Rotations first; the locations then go through Clean Hip's path with the scene's
     parameters. A location problem (a locked curve, too few keys) leaves the locations as they
@@ -177,7 +193,7 @@ def clean_bones(
     loc_bones = [b for b in bones if b in located]
     rot = None
     try:
-        rot = clean_bone_rotations(obj, scene, bones, fps, progress)
+        rot = clean_bone_rotations(obj, scene, bones, fps, progress, rotation)
     except NoRotations:  # other problems (NaN keys, unknown bones) are the user's to see
         if not loc_bones:
             raise

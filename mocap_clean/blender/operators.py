@@ -22,6 +22,8 @@ from .properties import (
     key_tolerance_from,
     param_properties,
     params_from,
+    rotation_properties,
+    rotation_settings_from,
     write_params,
 )
 
@@ -114,6 +116,10 @@ class MOCAP_CLEAN_OT_clean(bpy.types.Operator):
         return {"FINISHED"}
 
 
+_ROTATION_PROPS = rotation_properties()
+_POP_MIN_DEG = _ROTATION_PROPS["rotation_pop_min_deg"]
+
+
 class MOCAP_CLEAN_OT_clean_bones(bpy.types.Operator):
     """Clean the selected bones (or the whole body) of the active armature: every bone's
     rotation in its own rotation mode and the location of bones with location curves, baked"""
@@ -137,6 +143,8 @@ class MOCAP_CLEAN_OT_clean_bones(bpy.types.Operator):
         min=0.0,
         max=1000.0,
     )
+    # the panel's rotation settings (taken when not given), here so the redo panel tweaks them
+    rotation_pop_min_deg: _POP_MIN_DEG
 
     def invoke(self, context, event):
         self.fps = context.scene.mocap_clean.fps
@@ -148,8 +156,12 @@ class MOCAP_CLEAN_OT_clean_bones(bpy.types.Operator):
             self.report({"ERROR"}, "select an armature with an imported take")
             return {"CANCELLED"}
         settings = context.scene.mocap_clean
+        for name in _ROTATION_PROPS:  # not given (the panel's button, a script): the panel's
+            if not self.properties.is_property_set(name):
+                setattr(self, name, getattr(settings, name))
         try:
             params = params_from(settings)
+            rotation = rotation_settings_from(self)
         except ValueError as exc:
             self.report({"ERROR"}, str(exc))
             return {"CANCELLED"}
@@ -168,6 +180,7 @@ class MOCAP_CLEAN_OT_clean_bones(bpy.types.Operator):
                 names,
                 self.fps,
                 progress=lambda done, total: wm.progress_update(done / max(total, 1)),
+                rotation=rotation,
             )
         except rig.RigError as exc:
             self.report({"ERROR"}, str(exc))

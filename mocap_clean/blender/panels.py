@@ -51,6 +51,8 @@ def _toggle_text(obj) -> str:
 
 
 BONES_LABEL = "Clean bones:"
+#: The rotation settings drawn under it (Clean Bones reads them), in order.
+ROTATION_PROPS = ("rotation_pop_min_deg",)
 
 
 def _buttons(obj) -> list[list[tuple]]:
@@ -164,6 +166,8 @@ def drawn_labels(context, obj=None) -> list[tuple[str, str]]:
     for row in _buttons(obj):
         if len(row[0]) == 1:
             out.append((row[0][0], "line"))
+            if row[0][0] == BONES_LABEL:
+                out += [(settings.bl_rna.properties[n].name, "split_label") for n in ROTATION_PROPS]
             continue
         slot = "button" if len(row) == 1 else "half_button"
         out += [(text, slot) for _, text, _, _ in row]
@@ -209,6 +213,12 @@ class _Main:
         for i, buttons in enumerate(_buttons(obj)):
             if len(buttons[0]) == 1:
                 layout.label(text=buttons[0][0])
+                if buttons[0][0] == BONES_LABEL:
+                    col = layout.column()
+                    col.use_property_split = True
+                    col.use_property_decorate = False
+                    for name in ROTATION_PROPS:
+                        col.prop(settings, name)
                 continue
             row = layout.row(align=True)
             if i == 0:

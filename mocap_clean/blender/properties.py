@@ -26,6 +26,7 @@ from bpy.props import (
 from ..core import Params
 from ..core.keys import TOLERANCE_INFO, KeyTolerance
 from ..core.params import METHODS, PRESETS, param_infos
+from ..core.rotations import ROTATION_INFO, RotationSettings
 from . import compat
 
 #: The bundled presets by their one name (upper case: Blender's enum convention), then Custom.
@@ -242,15 +243,14 @@ def copy_settings(src, dst) -> None:
         _applying = was
 
 
-def key_tolerance_properties() -> dict:
-    """``key_<field>`` RNA properties for Reduce Keys, from :data:`core.keys.TOLERANCE_INFO`."""
+def _float_properties(cls, infos: dict, prefix: str) -> dict:
+    """``<prefix><field>`` FloatProperties of a settings dataclass from its one table."""
     out = {}
-    for f in dataclasses.fields(KeyTolerance):
-        info = TOLERANCE_INFO[f.name]
-        desc = f"{info.help} ({info.unit})"
-        out["key_" + f.name] = FloatProperty(
+    for f in dataclasses.fields(cls):
+        info = infos[f.name]
+        out[prefix + f.name] = FloatProperty(
             name=info.label,
-            description=desc,
+            description=f"{info.help} ({info.unit})",
             default=f.default,
             min=info.lo,
             max=info.hi,
@@ -259,6 +259,27 @@ def key_tolerance_properties() -> dict:
             precision=info.precision,
         )
     return out
+
+
+def rotation_properties() -> dict:
+    """``rotation_<field>`` RNA properties for Clean Bones, from
+    :data:`core.rotations.ROTATION_INFO`."""
+    return _float_properties(RotationSettings, ROTATION_INFO, "rotation_")
+
+
+def rotation_settings_from(settings) -> RotationSettings:
+    """Clean Bones' rotation settings from the scene's (or an operator's) properties."""
+    return RotationSettings(
+        **{
+            f.name: getattr(settings, "rotation_" + f.name)
+            for f in dataclasses.fields(RotationSettings)
+        }
+    )
+
+
+def key_tolerance_properties() -> dict:
+    """``key_<field>`` RNA properties for Reduce Keys, from :data:`core.keys.TOLERANCE_INFO`."""
+    return _float_properties(KeyTolerance, TOLERANCE_INFO, "key_")
 
 
 def key_tolerance_from(settings) -> KeyTolerance:
@@ -271,7 +292,12 @@ def key_tolerance_from(settings) -> KeyTolerance:
 class MOCAP_CLEAN_PG_settings(bpy.types.PropertyGroup):
     """Scene-level cleaning settings shown in the sidebar."""
 
-    __annotations__ = {**common_properties(), **param_properties(), **key_tolerance_properties()}
+    __annotations__ = {
+        **common_properties(),
+        **param_properties(),
+        **rotation_properties(),
+        **key_tolerance_properties(),
+    }
 
 
 class MOCAP_CLEAN_PG_bone_report(bpy.types.PropertyGroup):

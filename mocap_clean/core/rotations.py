@@ -27,24 +27,60 @@ from __future__ import annotations
 
 import math
 import re
-from dataclasses import dataclass, replace
+from dataclasses import dataclass, fields, replace
 
 import numpy as np
 
 from .api import _validate_fps, clean_many
-from .params import Params
+from .params import ParamInfo, Params
 
 #: Blender's Euler orders (the first letter is the axis applied first).
 ORDERS = ("XYZ", "XZY", "YXZ", "YZX", "ZXY", "ZYX")
 REPRESENTATIONS = ("quaternion", "axis_angle", "euler")
 _AXIS = {"X": 0, "Y": 1, "Z": 2}
 
-#: The default's thresholds as angles (radians): a one-frame pop of 5 degrees or more, a
-#: multi-frame one of 8 degrees or more (solver and marker glitches are 10 degrees and more;
-#: below, fast real motion - a foot strike, a hand flick - would pass for one: at 1 / 2
-#: degrees an uncorrupted dance moved 3.7 mm per joint, at 5 / 8 1.6 mm, bench/rotations.py);
-#: the rest as the default, except the longest repair (:func:`rotation_params`).
-ROTATION_PARAMS = Params(pop_min_offset_m=math.radians(5.0), swap_min_offset_m=math.radians(8.0))
+#: A glitch of 2-3 frames is repaired from this times the one-frame threshold on (5 / 8
+#: degrees by default: solver and marker glitches are 10 degrees and more; below, fast real
+#: motion - a foot strike, a hand flick - would pass for one: at 1 / 2 degrees an uncorrupted
+#: dance moved 3.7 mm per joint, at 5 / 8 1.6 mm, bench/rotations.py).
+_MULTI_FRAME_FACTOR = 1.6
+
+
+@dataclass(frozen=True)
+class RotationSettings:
+    """What a user sets for rotation cleaning (everything else follows from the take).
+
+    Attributes
+    ----------
+    pop_min_deg : float
+        Smallest rotation glitch repaired, degrees (see :data:`ROTATION_INFO`).
+    """
+
+    pop_min_deg: float = 5.0
+
+    def __post_init__(self) -> None:
+        for f in fields(self):
+            info = ROTATION_INFO[f.name]
+            v = getattr(self, f.name)
+            if not (isinstance(v, (int, float)) and info.lo <= v <= info.hi):
+                raise ValueError(f"{f.name} must be in [{info.lo:g}, {info.hi:g}], got {v!r}")
+
+
+#: The one description of each rotation setting (panel, ``--help``, validation).
+ROTATION_INFO = {
+    "pop_min_deg": ParamInfo(
+        "Min Pop deg",
+        "Rotation cleaning: smallest glitch repaired, degrees off the bone's motion on one "
+        f"frame (on 2-3 frames from {_MULTI_FRAME_FACTOR:g}x this). Raise it if fast real "
+        "motion (a hand flick at 30 fps) is taken for a glitch",
+        "degrees",
+        lo=1.0,
+        hi=90.0,
+        soft_hi=45.0,
+        step=100,
+        precision=1,
+    ),
+}
 #: A rotation glitch lasts a few frames: 3 frames, or 0.025 s at high frame rates. A longer
 #: displaced stretch is not repaired: a bone that turns 30 degrees in 3 frames and back half
 #: a second later is a fast hand, not a swapped marker (as a "segment" it was removed).
@@ -53,11 +89,18 @@ _LONGEST_GLITCH_FRAMES, _LONGEST_GLITCH_S = 3, 0.025
 WARN_CORRECTION_DEG = 30.0
 
 
-def rotation_params(fps: float) -> Params:
-    """The default's parameters for rotations at ``fps`` Hz (:data:`ROTATION_PARAMS` with
-    the longest repair set to a glitch's length)."""
+def rotation_params(fps: float, settings: RotationSettings | None = None) -> Params:
+    """The default's parameters for rotations at ``fps`` Hz: its lengths read as angles
+    (radians), the glitch thresholds from ``settings`` (None: the defaults), the longest
+    repair a glitch's length."""
+    settings = RotationSettings() if settings is None else settings
+    pop = math.radians(settings.pop_min_deg)
     longest = max((_LONGEST_GLITCH_FRAMES + 0.4) / fps, _LONGEST_GLITCH_S)
-    return replace(ROTATION_PARAMS, outlier_max_segment_s=longest)
+    return Params(
+        pop_min_offset_m=pop,
+        swap_min_offset_m=_MULTI_FRAME_FACTOR * pop,
+        outlier_max_segment_s=longest,
+    )
 
 
 #: The references the deviations are taken from (see clean_rotations), s: a local quadratic

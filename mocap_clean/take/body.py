@@ -8,8 +8,14 @@ from collections.abc import Sequence
 
 import numpy as np
 
-from ..core.params import Params
-from ..core.rotations import ORDERS, RotationReport, RotationResult, clean_rotations
+from ..core.rotations import (
+    ORDERS,
+    RotationReport,
+    RotationResult,
+    RotationSettings,
+    clean_rotations,
+    rotation_params,
+)
 from .pipeline import TakeError
 
 #: Blender's rotation modes: quaternion, axis-angle and the six Euler orders.
@@ -19,7 +25,7 @@ ALL_BONES = "all"
 
 
 def clean_rotation_track(
-    values: np.ndarray, mode: str, fps: float, params: Params | None = None
+    values: np.ndarray, mode: str, fps: float, settings: RotationSettings | None = None
 ) -> RotationResult:
     """Clean one bone's rotation channels in its Blender rotation ``mode``.
 
@@ -32,10 +38,12 @@ def clean_rotation_track(
         One of :data:`ROTATION_MODES`.
     fps : float
         Frame rate, Hz.
-    params : Params, optional
-        None: the rotation default (:func:`mocap_clean.core.rotations.rotation_params`).
+    settings : RotationSettings, optional
+        The user's rotation settings (None: the defaults), made into the core's parameters by
+        :func:`mocap_clean.core.rotations.rotation_params`.
     """
     representation, order = rotation_representation(mode)
+    params = rotation_params(fps, settings)
     return clean_rotations(values, fps, params, representation=representation, order=order)
 
 
@@ -54,7 +62,7 @@ def rotation_representation(mode: str) -> tuple[str, str]:
 def clean_rotation_tracks(
     tracks: Sequence[tuple[np.ndarray, str]],
     fps: float,
-    params: Params | None = None,
+    settings: RotationSettings | None = None,
     progress=None,
 ) -> list[RotationResult]:
     """Clean many bones' rotations: ``tracks`` is ``[(values, mode)]`` as for
@@ -66,7 +74,7 @@ def clean_rotation_tracks(
     """
     out = []
     for k, (values, mode) in enumerate(tracks):
-        out.append(clean_rotation_track(values, mode, fps, params))
+        out.append(clean_rotation_track(values, mode, fps, settings))
         if progress is not None:
             progress(k + 1, len(tracks))
     return out

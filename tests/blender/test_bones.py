@@ -238,3 +238,35 @@ def test_nan_rotation_keys_stop_the_whole_body_with_a_message(blank):
     assert same_snapshots(snapshots(obj), before)  # the hip's location left alone too
     assert np.array_equal(key_co(fc), co.astype(np.float32), equal_nan=True)
     assert obj.mocap_clean.raw_action is None
+
+
+def test_min_pop_from_the_panel_reaches_the_cleaner(blank, rng):
+    obj = import_bvh()
+    bone = "LeftKnee"
+    curves = rot_curves(obj, bone)
+    co = [key_co(fc) for fc in curves]
+    truth = np.stack([c[:, 1] for c in co], 1).astype(np.float64)
+    noisy = truth + rng.normal(0, math.radians(0.5), truth.shape)
+    noisy[400:402] += math.radians(40) * np.array([1.0, -0.5, 0.3])
+    for fc, c, i in zip(curves, co, range(3), strict=True):
+        c = c.copy()
+        c[:, 1] = noisy[:, i]
+        set_keys(fc, c)
+    compat.select_bone(obj, bone, True)
+    settings = bpy.context.scene.mocap_clean
+    assert settings.rotation_pop_min_deg == 5.0
+    settings.rotation_pop_min_deg = 60.0  # the panel's value: not given, the operator takes it
+    assert bpy.ops.mocap_clean.clean_bones(scope="SELECTED") == {"FINISHED"}
+
+    def err_at_pop():
+        cleaned = np.stack([key_co(fc)[:, 1] for fc in rot_curves(obj, bone)], 1)
+        return angles_deg(quats(obj, bone, cleaned[400:402]), quats(obj, bone, truth[400:402]))
+
+    assert err_at_pop().min() > 30.0  # a 40-degree glitch under 60: kept as captured
+    assert obj.mocap_clean.rotation_reports[0].frames_repaired == 0
+    # the redo panel's value (the operator's own property) decides when given
+    assert bpy.ops.mocap_clean.clean_bones(scope="SELECTED", rotation_pop_min_deg=5.0) == {
+        "FINISHED"
+    }
+    assert err_at_pop().max() < 5.0
+    assert obj.mocap_clean.rotation_reports[0].frames_repaired >= 2

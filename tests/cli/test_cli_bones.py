@@ -86,3 +86,17 @@ def test_bones_without_channels_are_refused(tmp_path):
     r = run_cli(SAMPLES / "131_03.bvh", "--out", tmp_path / "out", "--bones", "Nobody")
     assert r.returncode == 1 and "no joint named Nobody" in r.stderr
     assert not (tmp_path / "out" / "131_03.bvh").exists()
+
+
+def test_rotation_min_pop_flag_reaches_the_cleaner(tmp_path, rng):
+    src, cols, truth, order = noisy_take(tmp_path, rng)
+    r = run_cli(
+        src, "--out", tmp_path / "out", "--bones", "LeftShoulder", "--rotation-pop-min-deg", "60"
+    )
+    assert r.returncode == 0, r.stderr
+    out = read_bvh(tmp_path / "out" / "noisy.bvh")
+    # the 40-degree glitch is below 60 degrees: kept as captured
+    assert angle_deg(out.data[400:402][:, cols], truth[400:402], order).min() > 30.0
+    r = run_cli(src, "--out", tmp_path / "o2", "--bones", "all", "--rotation-pop-min-deg", "0.5")
+    assert r.returncode == 2 and "pop_min_deg must be in [1, 90]" in r.stderr
+    assert not (tmp_path / "o2").exists()

@@ -272,3 +272,24 @@ def test_euler_output_does_not_flip_through_gimbal_lock(order, rng):
     assert angle_deg(euler_to_quat(r.rotations, order), q).max() < 2.0
     ref = slow_nearest_previous(euler_to_quat(r.rotations, order), order, y_noisy[0])
     assert np.abs(ref - r.rotations).max() < 1e-6
+
+
+def test_min_pop_setting_decides_which_glitches_are_repaired(rng):
+    from mocap_clean.core.rotations import RotationSettings
+
+    fps = 120.0
+    true = euler_to_quat(motion(fps, 6.0), "XYZ")
+    y = quat_mul(true, quat_exp(rng.normal(0, np.radians(0.5), (len(true), 3))))
+    y[300] = quat_mul(y[300], quat_exp(np.radians(20.0) * np.array([0.0, 0.6, 0.8])))
+    default = clean_rotations(y, fps, representation="quaternion")
+    assert default.repaired[300] and angle_deg(default.rotations[300:301], true[300:301])[0] < 3
+    high = rotation_params(fps, RotationSettings(pop_min_deg=30.0))
+    # the multi-frame threshold follows: 1.6x, as the default's 5 / 8 degrees
+    assert np.isclose(high.swap_min_offset_m, np.radians(48.0))
+    assert rotation_params(fps) == rotation_params(fps, RotationSettings())
+    kept = clean_rotations(y, fps, high, representation="quaternion")
+    assert not kept.repaired[300]
+    assert angle_deg(kept.rotations[300:301], true[300:301])[0] > 15  # left as captured
+    for bad in (0.5, 91.0, "5"):
+        with pytest.raises(ValueError, match="pop_min_deg"):
+            RotationSettings(pop_min_deg=bad)
