@@ -68,14 +68,7 @@ def build_parser(prog: str = "python -m mocap_clean") -> argparse.ArgumentParser
     p.add_argument("--quiet", action="store_true", help="no summary on stderr")
     p.add_argument("--version", action="version", version=f"mocap_clean {__version__}")
     r = p.add_argument_group("rotation cleaning (--bones)")
-    for f in dataclasses.fields(RotationSettings):
-        info = ROTATION_INFO[f.name]
-        r.add_argument(
-            "--rotation-" + f.name.replace("_", "-"),
-            type=float,
-            default=f.default,
-            help=f"{info.help}, {info.unit} (default {f.default:g})",
-        )
+    _settings_flags(r, RotationSettings, ROTATION_INFO, "rotation")
     k = p.add_argument_group("key reduction (.blend outputs)")
     k.add_argument(
         "--reduce-keys",
@@ -84,14 +77,7 @@ def build_parser(prog: str = "python -m mocap_clean") -> argparse.ArgumentParser
         "tolerances below (Blender's FBX exporter samples every frame, and BVH has no keys: "
         ".blend outputs only)",
     )
-    for f in dataclasses.fields(KeyTolerance):
-        info = TOLERANCE_INFO[f.name]
-        k.add_argument(
-            "--key-" + f.name.replace("_", "-"),
-            type=float,
-            default=f.default,
-            help=f"{info.help}, {info.unit} (default {f.default:g})",
-        )
+    _settings_flags(k, KeyTolerance, TOLERANCE_INFO, "key")
     g = p.add_argument_group("cleaning parameters (SI units; default: the preset's)")
     for f, info in param_infos():
         flag = "--" + f.name.replace("_", "-")
@@ -127,6 +113,18 @@ def params_from_args(args: argparse.Namespace) -> Params:
         return dataclasses.replace(base, **changes)
     except ValueError as exc:
         raise UsageError(str(exc)) from exc
+
+
+def _settings_flags(group, cls, infos: dict, prefix: str) -> None:
+    """``--<prefix>-<field>`` number flags of a settings dataclass, from its one table."""
+    for f in dataclasses.fields(cls):
+        info = infos[f.name]
+        group.add_argument(
+            f"--{prefix}-" + f.name.replace("_", "-"),
+            type=float,
+            default=f.default,
+            help=f"{info.help}, {info.unit} (default {f.default:g})",
+        )
 
 
 def rotation_settings_from_args(args: argparse.Namespace) -> RotationSettings:

@@ -16,11 +16,11 @@ on every original frame.
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, fields
+from dataclasses import dataclass
 
 import numpy as np
 
-from .params import ParamInfo
+from .params import ParamInfo, check_ranges
 
 #: Segment lengths tried, frames (geometric: few evaluations per frame).
 SPANS = (2, 3, 4, 5, 6, 8, 10, 12, 16, 20, 24, 32, 40, 48, 64, 96, 128, 192, 256)
@@ -42,11 +42,7 @@ class KeyTolerance:
     rotation_deg: float = 0.5
 
     def __post_init__(self) -> None:
-        for f in fields(self):
-            info = TOLERANCE_INFO[f.name]
-            v = getattr(self, f.name)
-            if not (isinstance(v, (int, float)) and info.lo <= v <= info.hi):
-                raise ValueError(f"{f.name} must be in [{info.lo:g}, {info.hi:g}], got {v!r}")
+        check_ranges(self, TOLERANCE_INFO)
 
 
 #: The one description of each tolerance (panel, ``--help``, validation).

@@ -70,6 +70,16 @@ class ParamInfo:
     decades: bool = False
 
 
+def check_ranges(settings, infos: dict[str, ParamInfo]) -> None:
+    """Raise ValueError naming the first field of a settings dataclass (numbers only) that is
+    outside its ``ParamInfo`` range."""
+    for f in dataclasses.fields(settings):
+        info = infos[f.name]
+        v = getattr(settings, f.name)
+        if not (isinstance(v, (int, float)) and info.lo <= v <= info.hi):
+            raise ValueError(f"{f.name} must be in [{info.lo:g}, {info.hi:g}], got {v!r}")
+
+
 def _p(default, info: ParamInfo):
     return field(default=default, metadata={"info": info})
 

@@ -27,12 +27,12 @@ from __future__ import annotations
 
 import math
 import re
-from dataclasses import dataclass, fields, replace
+from dataclasses import dataclass, replace
 
 import numpy as np
 
 from .api import _validate_fps, clean_many
-from .params import ParamInfo, Params
+from .params import ParamInfo, Params, check_ranges
 
 #: Blender's Euler orders (the first letter is the axis applied first).
 ORDERS = ("XYZ", "XZY", "YXZ", "YZX", "ZXY", "ZYX")
@@ -59,11 +59,7 @@ class RotationSettings:
     pop_min_deg: float = 5.0
 
     def __post_init__(self) -> None:
-        for f in fields(self):
-            info = ROTATION_INFO[f.name]
-            v = getattr(self, f.name)
-            if not (isinstance(v, (int, float)) and info.lo <= v <= info.hi):
-                raise ValueError(f"{f.name} must be in [{info.lo:g}, {info.hi:g}], got {v!r}")
+        check_ranges(self, ROTATION_INFO)
 
 
 #: The one description of each rotation setting (panel, ``--help``, validation).

@@ -50,18 +50,25 @@ def angles_deg(qa: list, qb: list) -> np.ndarray:
     )
 
 
-def test_noisy_bone_rotation_is_cleaned_and_revert_restores_it(blank, rng):
-    obj = import_bvh()
-    bone = "LeftKnee"
+def noisy_knee(obj, rng, noise_deg: float, bone: str = "LeftKnee"):
+    """(truth, noisy) Euler keys (N, 3) of ``bone`` after adding ``noise_deg`` of noise and a
+    40-degree glitch on frames 400-401 to its rotation curves."""
     curves = rot_curves(obj, bone)
     co = [key_co(fc) for fc in curves]
     truth = np.stack([c[:, 1] for c in co], 1).astype(np.float64)
-    noisy = truth + rng.normal(0, math.radians(1.0), truth.shape)
+    noisy = truth + rng.normal(0, math.radians(noise_deg), truth.shape)
     noisy[400:402] += math.radians(40) * np.array([1.0, -0.5, 0.3])
     for fc, c, i in zip(curves, co, range(3), strict=True):
         c = c.copy()
         c[:, 1] = noisy[:, i]
         set_keys(fc, c)
+    return truth, noisy
+
+
+def test_noisy_bone_rotation_is_cleaned_and_revert_restores_it(blank, rng):
+    obj = import_bvh()
+    bone = "LeftKnee"
+    truth, noisy = noisy_knee(obj, rng, 1.0)
     before = rot_snapshots(obj, bone)
     assert bpy.ops.mocap_clean.clean_bones(scope="ALL") == {"FINISHED"}
     st = obj.mocap_clean
@@ -243,15 +250,7 @@ def test_nan_rotation_keys_stop_the_whole_body_with_a_message(blank):
 def test_min_pop_from_the_panel_reaches_the_cleaner(blank, rng):
     obj = import_bvh()
     bone = "LeftKnee"
-    curves = rot_curves(obj, bone)
-    co = [key_co(fc) for fc in curves]
-    truth = np.stack([c[:, 1] for c in co], 1).astype(np.float64)
-    noisy = truth + rng.normal(0, math.radians(0.5), truth.shape)
-    noisy[400:402] += math.radians(40) * np.array([1.0, -0.5, 0.3])
-    for fc, c, i in zip(curves, co, range(3), strict=True):
-        c = c.copy()
-        c[:, 1] = noisy[:, i]
-        set_keys(fc, c)
+    truth, _ = noisy_knee(obj, rng, 0.5)
     compat.select_bone(obj, bone, True)
     settings = bpy.context.scene.mocap_clean
     assert settings.rotation_pop_min_deg == 5.0

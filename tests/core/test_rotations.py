@@ -289,7 +289,10 @@ def test_min_pop_setting_decides_which_glitches_are_repaired(rng):
     assert rotation_params(fps) == rotation_params(fps, RotationSettings())
     kept = clean_rotations(y, fps, high, representation="quaternion")
     assert not kept.repaired[300]
-    assert angle_deg(kept.rotations[300:301], true[300:301])[0] > 15  # left as captured
+    # not repaired: smoothed as any frame, within the safety net's 8 sigma of the capture
+    moved = angle_deg(kept.rotations[300:301], y[300:301])[0]
+    assert moved <= 8 * kept.report.noise_deg
+    assert angle_deg(kept.rotations[300:301], true[300:301])[0] > 10
     for bad in (0.5, 91.0, "5"):
         with pytest.raises(ValueError, match="pop_min_deg"):
             RotationSettings(pop_min_deg=bad)
