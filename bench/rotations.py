@@ -188,8 +188,10 @@ def run(name, decim, seed):
     clean_e = np.stack([clean_rotations(euler[:, j], fps, representation="euler",
                                         order=orders[j]).rotations for j in range(jn)], 1)  # fmt: skip
     q_cc = np.stack([euler_to_quat(clean_e[:, j], orders[j]) for j in range(jn)], 1)
-    moved = float((np.linalg.norm(fk(offsets, parents, q_cc, root) - truth, axis=-1) * 1e3).mean())
-    return out, true_steps, moved, t_default, t_std, jn, len(euler)
+    dist = np.linalg.norm(fk(offsets, parents, q_cc, root) - truth, axis=-1) * 1e3
+    # CMU takes start in a reference pose that the cleaner repairs as a bad first frame
+    moved, moved_after_0 = float(dist.mean()), float(dist[1:].mean())
+    return out, true_steps, (moved, moved_after_0), t_default, t_std, jn, len(euler)
 
 
 def main(argv=None):
@@ -207,11 +209,11 @@ def main(argv=None):
         rows, meta = {}, []
         for s in seeds:
             out, true_steps, moved, t_def, t_std, jn, n = run(name, decim, 4000 + s)
-            meta.append((true_steps, moved, t_def, t_std))
+            meta.append((true_steps, *moved, t_def, t_std))
             for k, v in out.items():
                 rows.setdefault(k, []).append(v)
         fps = 120 // decim
-        true_steps, moved, t_def, t_std = np.mean(meta, axis=0)
+        true_steps, moved, moved_after_0, t_def, t_std = np.mean(meta, axis=0)
         lines += [
             f"### {name} at {fps} fps ({jn} joints x {n} frames)",
             "",
@@ -226,7 +228,8 @@ def main(argv=None):
             )
         lines += [
             "",
-            f"Uncorrupted take cleaned: moves {moved:.2f} mm per joint and frame on average. "
+            f"Uncorrupted take cleaned: moves {moved:.2f} mm per joint and frame on average "
+            f"({moved_after_0:.2f} mm without frame 0, the capture's reference pose). "
             f"Time: default {t_def:.2f} s, standard {t_std:.2f} s.",
             "",
         ]

@@ -461,6 +461,26 @@ def clean_rotations(
     q = continuous(quat_mul(ref, quat_exp(second.position[0])))
     repaired |= second.repaired[0]
     segments = sorted(set(short) | {(a, b) for a, b, _ in second.report[0].segments})
+    # A first frame that is no part of the motion - the T-pose that MotionBuilder-ready takes
+    # carry for retargeting - is kept as it is: it was left out of the smoothing (a repair is
+    # a gap), and "repairing" it would turn the reference pose into motion. A glitch there
+    # stays too (one frame, at the edge: weak evidence), and the report says so.
+    lead = int(np.argmin(repaired & valid)) if not (repaired & valid).all() else 0
+    kept_note: tuple[str, ...] = ()
+    if lead:
+        off = np.degrees(
+            np.linalg.norm(quat_log(quat_mul(quat_conj(raw_q[:lead]), q[:lead])), axis=1)
+        )
+        q[:lead] = raw_q[:lead] * np.sign(
+            np.sum(raw_q[:lead] * q[:lead], axis=1, keepdims=True) + 1e-300
+        )
+        repaired[:lead] = False
+        segments = [(a, b) for a, b in segments if a >= lead]
+        frames = "frame 0" if lead == 1 else f"frames 0-{lead - 1}"
+        kept_note = (
+            f"{frames} kept as captured, {off.max():.0f} degrees from the motion that follows "
+            "(a reference pose such as a T-pose, or a glitch): left out of the cleaning",
+        )
     report_core = first.report[0]
     # the messages of the take (missing frames, holds) are the first pass's; the safety net
     # that shaped the output is the second's (its gaps are the first pass's repairs)
@@ -474,6 +494,7 @@ def clean_rotations(
         out = quat_to_axis_angle(q, near=filled)
     else:
         out = continuous_euler(q, order, start=filled[0])
+    out[:lead] = filled[:lead]  # kept as captured: the input's own numbers
     # angular velocity in the local frame: central differences of the cleaned rotation
     step = quat_log(quat_mul(quat_conj(q[:-1]), q[1:])) * fps
     omega = np.empty((len(q), 3))
@@ -494,7 +515,7 @@ def clean_rotations(
         frames_repaired=int(repaired.sum()),
         largest_correction_deg=largest,
         segments=tuple(segments),
-        notes=tuple(_in_degrees(t) for t in report_core.notes),
+        notes=tuple(_in_degrees(t) for t in report_core.notes) + kept_note,
         warnings=tuple(warnings),
     )
     return RotationResult(out, omega, repaired, report)

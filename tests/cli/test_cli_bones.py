@@ -100,3 +100,29 @@ def test_rotation_min_pop_flag_reaches_the_cleaner(tmp_path, rng):
     r = run_cli(src, "--out", tmp_path / "o2", "--bones", "all", "--rotation-pop-min-deg", "0.5")
     assert r.returncode == 2 and "pop_min_deg must be in [1, 90]" in r.stderr
     assert not (tmp_path / "o2").exists()
+
+
+def test_the_t_pose_on_frame_0_survives_the_whole_body(tmp_path):
+    # 05_20-mb (a MotionBuilder-ready conversion) starts in a T-pose, up to 140 degrees from
+    # the dance's first frame: retargeting reads it, the cleaner keeps it
+    src = SAMPLES / "05_20-mb.bvh"
+    r = run_cli(src, "--out", tmp_path / "out", "--bones", "all", "--report", tmp_path / "r.json")
+    assert r.returncode == 0, r.stderr
+    before, after = read_bvh(src), read_bvh(tmp_path / "out" / "05_20-mb.bvh")
+    far, near = [], []
+    for j in before.joints:
+        mode = bvh_rotation_mode(j.channels)
+        if mode is None:
+            continue
+        cols = [j.first_column + k for k, c in enumerate(j.channels) if c.endswith("rotation")]
+        order = [j.channels[c - j.first_column][0].lower() for c in cols]
+        xyz = [cols[order.index(a)] for a in "xyz"]
+        step = angle_deg(before.data[:1, xyz], before.data[1:2, xyz], mode)[0]
+        moved = angle_deg(after.data[:1, xyz], before.data[:1, xyz], mode)[0]
+        (far if step > 30.0 else near).append((j.name, moved))
+    assert len(far) >= 5  # the take does start in another pose
+    assert max(m for _, m in far) < 1e-3  # kept as captured
+    assert max(m for _, m in near) < 3.0  # elsewhere smoothed as any frame, within the bound
+    rep = json.loads((tmp_path / "r.json").read_text())["takes"][0]["rotations"]
+    kept = {b for b, v in rep.items() if any("frame 0 kept as captured" in n for n in v["notes"])}
+    assert {name for name, _ in far} <= kept

@@ -296,3 +296,25 @@ def test_min_pop_setting_decides_which_glitches_are_repaired(rng):
     for bad in (0.5, 91.0, "5"):
         with pytest.raises(ValueError, match="pop_min_deg"):
             RotationSettings(pop_min_deg=bad)
+
+
+@pytest.mark.parametrize(("representation", "fps"), [("euler", 120.0), ("quaternion", 30.0)])
+def test_a_reference_pose_on_frame_0_is_kept_as_captured(rng, representation, fps):
+    # MotionBuilder-ready takes (CMU's cgspeed conversions, their FBX) start with a T-pose
+    # that retargeting reads: it is no glitch to repair, and must not pull the motion
+    true = euler_to_quat(motion(fps, 8.0), "ZXY")
+    y = quat_mul(true, quat_exp(rng.normal(0, np.radians(0.5), (len(true), 3))))
+    y[0] = [1.0, 0.0, 0.0, 0.0]  # the rest pose, 60-110 degrees from the first frames
+    values = quat_to_euler(y, "ZXY", near=motion(fps, 8.0)) if representation == "euler" else y
+    r = clean_rotations(values, fps, representation=representation, order="ZXY")
+    assert np.array_equal(r.rotations[0], values[0]) and not r.repaired[0]
+    out_q = euler_to_quat(r.rotations, "ZXY") if representation == "euler" else r.rotations
+    # the frames after it as well cleaned as without it
+    alone = clean_rotations(values[1:], fps, representation=representation, order="ZXY")
+    alone_q = (
+        euler_to_quat(alone.rotations, "ZXY") if representation == "euler" else alone.rotations
+    )
+    assert angle_deg(out_q[1:], alone_q).max() < 1.0  # (the noise estimate sees one more frame)
+    assert angle_deg(out_q[1:6], true[1:6]).max() < 1.5
+    assert any("frame 0 kept as captured" in n for n in r.report.notes)
+    assert r.report.largest_correction_deg < 5.0  # no 100-degree "repair" reported
