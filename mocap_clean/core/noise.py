@@ -94,6 +94,45 @@ def high_band_noise(z: np.ndarray) -> np.ndarray:
     return np.sqrt(np.median(per[..., band] / c[band], axis=-1))
 
 
+def quiet_noise(
+    z: np.ndarray, usable: np.ndarray, window: int, quantile: float = 0.1, min_windows: int = 4
+) -> float | None:
+    """Noise level of a take's quietest stretches, m: the ``quantile`` of
+    :func:`high_band_noise` over windows of ``window`` differences (overlapping by half).
+
+    Measurement noise belongs to the capture and stays the same all take long; the power of
+    the motion does not. Where the motion is fast everywhere at a low frame rate it reaches
+    the top of the spectrum, and a fit over the whole take counts it as noise (a 30 fps dance:
+    a foot at 1.8 degrees that measures 0.4 at 120 fps); its quiet stretches still show the
+    noise alone (0.4). For pure white noise the 10th percentile of 1 s windows is 0.8-1.0x
+    the noise (``bench/rotations.py``'s 1-degree takes).
+
+    Parameters
+    ----------
+    z : ndarray, shape (M, 3)
+        Differences of order ORDER of one channel (pops are shrunk in each window).
+    usable : ndarray of bool, shape (M,)
+        Differences made of measured, fresh frames only (no gap, no exact repeat).
+    window : int
+        Window length in differences (>= 16).
+
+    Returns
+    -------
+    float or None
+        None with fewer than ``min_windows`` windows of usable differences.
+    """
+    m = z.shape[0]
+    if m < window:
+        return None
+    starts = np.arange(0, m - window + 1, max(1, window // 2))
+    bad = np.concatenate([[0], np.cumsum(~usable)])
+    starts = starts[bad[starts + window] == bad[starts]]
+    if len(starts) < min_windows:
+        return None
+    segs = clip_norm(z[starts[:, None] + np.arange(window)[None, :]])  # (W, window, 3)
+    return float(np.quantile(high_band_noise(segs), quantile))
+
+
 def estimate_global(
     z: np.ndarray, noise_m: float | None
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:

@@ -31,6 +31,7 @@ from dataclasses import dataclass, replace
 
 import numpy as np
 
+from . import noise
 from .api import _validate_fps, clean_many
 from .params import ParamInfo, Params, check_ranges
 
@@ -39,10 +40,11 @@ ORDERS = ("XYZ", "XZY", "YXZ", "YZX", "ZXY", "ZYX")
 REPRESENTATIONS = ("quaternion", "axis_angle", "euler")
 _AXIS = {"X": 0, "Y": 1, "Z": 2}
 
-#: A glitch of 2-3 frames is repaired from this times the one-frame threshold on (5 / 8
+#: A glitch of 2-3 frames is repaired from this times the one-frame threshold on (10 / 16
 #: degrees by default: solver and marker glitches are 10 degrees and more; below, fast real
-#: motion - a foot strike, a hand flick - would pass for one: at 1 / 2 degrees an uncorrupted
-#: dance moved 3.7 mm per joint, at 5 / 8 1.6 mm, bench/rotations.py).
+#: motion - a foot strike, a hand flick - passes for one, most at 30 fps: the uncorrupted 05_20
+#: dance at 30 fps moved 2.4 mm per joint at 5 / 8 degrees and 1.6 mm at 10 / 16, its 1-degree
+#: noisy copy came out better too, 120 fps takes the same, bench/rotations.py).
 _MULTI_FRAME_FACTOR = 1.6
 
 
@@ -56,7 +58,7 @@ class RotationSettings:
         Smallest rotation glitch repaired, degrees (see :data:`ROTATION_INFO`).
     """
 
-    pop_min_deg: float = 5.0
+    pop_min_deg: float = 10.0
 
     def __post_init__(self) -> None:
         check_ranges(self, ROTATION_INFO)
@@ -105,6 +107,14 @@ def rotation_params(fps: float, settings: RotationSettings | None = None) -> Par
 #: plain fit follows at 30 fps), a moving average of the cleaned rotation for the smoothing
 _SEARCH_REFERENCE_S = 0.2
 _SMOOTH_REFERENCE_S = 0.2  # length of the moving average that makes the reference, s
+#: The smoothing pass never assumes more noise than this times the take's quietest stretches
+#: show (:func:`noise.quiet_noise`, windows of about 1 s): fast real motion at a low frame rate
+#: passes for noise otherwise, and is smoothed away. At 1.5 an uncorrupted dance at 30 fps
+#: moved 2.4 mm per joint instead of 3.9 (at 120 fps 0.40 instead of 1.03), and the 1-degree
+#: noisy takes came out as well or slightly better (bench/rotations.py); white noise alone
+#: is not capped (its global estimate is 1.0-1.5x the quiet one).
+QUIET_NOISE_FACTOR = 1.5
+_QUIET_WINDOW_S = 1.0
 
 
 @dataclass(frozen=True)
@@ -363,6 +373,28 @@ def _reference(ref: np.ndarray, raw_q: np.ndarray) -> np.ndarray:
     return ref * np.sign(np.sum(ref * raw_q, axis=1, keepdims=True) + 1e-300)
 
 
+def _quiet_noise_cap(dev: np.ndarray, gaps: np.ndarray, raw_q: np.ndarray, fps: float):
+    """(global noise, cap) of a deviation track (N, 3) rad whose ``gaps`` are NaN, when its
+    noise over the whole take is more than :data:`QUIET_NOISE_FACTOR` times its quietest
+    stretches' (the cap); None otherwise (or too short a take to tell)."""
+    fresh = ~gaps
+    fresh[1:] &= np.any(raw_q[1:] != raw_q[:-1], axis=1)  # an exact repeat carries no noise
+    if fresh.sum() < 2:
+        return None
+    idx = np.arange(len(dev))
+    filled = np.stack([np.interp(idx, idx[fresh], dev[fresh, c]) for c in range(3)], 1)
+    z = noise.differences(filled[None])
+    k = noise.ORDER + 1
+    usable = np.lib.stride_tricks.sliding_window_view(fresh, k).all(axis=1)
+    window = max(32, int(round(_QUIET_WINDOW_S * fps)))
+    quiet = noise.quiet_noise(z[0], usable, window)
+    if quiet is None:
+        return None
+    glob = float(np.sqrt(noise.estimate_global(noise.clip_norm(z), None)[1][0]))
+    cap = QUIET_NOISE_FACTOR * quiet
+    return (glob, cap) if glob > cap else None
+
+
 def _in_degrees(text: str) -> str:
     """A message of the position cleaner, which ran on rotation vectors (radians read as
     metres), with its lengths in degrees."""
@@ -455,9 +487,11 @@ def clean_rotations(
     ref = _reference(_box_reference(q, smooth_span), raw_q)
     dev = quat_log(quat_mul(quat_conj(ref), raw_q))
     dev[gaps] = np.nan
-    second = clean_many(
-        dev[None], fps, params if long_segments else replace(params, outlier_max_segment_s=0.0)
-    )
+    smooth_params = params if long_segments else replace(params, outlier_max_segment_s=0.0)
+    capped = None if params.noise_m is not None else _quiet_noise_cap(dev, gaps, raw_q, fps)
+    if capped is not None:
+        smooth_params = replace(smooth_params, noise_m=max(capped[1], 1e-7))
+    second = clean_many(dev[None], fps, smooth_params)
     q = continuous(quat_mul(ref, quat_exp(second.position[0])))
     repaired |= second.repaired[0]
     segments = sorted(set(short) | {(a, b) for a, b, _ in second.report[0].segments})
@@ -509,9 +543,17 @@ def clean_rotations(
             f"largest correction {largest:.1f} degrees at frame {frame} (over "
             f"{WARN_CORRECTION_DEG:g} degrees): check the take there"
         )
+    noise_deg = float(np.degrees(max(report_core.noise_mm) * 1e-3))
+    if capped is not None:
+        noise_deg = min(noise_deg, math.degrees(capped[1]))
+        kept_note += (
+            f"noise {math.degrees(capped[0]):.2f} degrees over the take, smoothed for "
+            f"{math.degrees(capped[1]):.2f} as its quietest stretches show (fast motion is "
+            "not noise)",
+        )
     report = RotationReport(
         frames=len(arr),
-        noise_deg=float(np.degrees(max(report_core.noise_mm) * 1e-3)),
+        noise_deg=noise_deg,
         frames_repaired=int(repaired.sum()),
         largest_correction_deg=largest,
         segments=tuple(segments),

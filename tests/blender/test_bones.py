@@ -253,7 +253,7 @@ def test_min_pop_from_the_panel_reaches_the_cleaner(blank, rng):
     truth, _ = noisy_knee(obj, rng, 0.5)
     compat.select_bone(obj, bone, True)
     settings = bpy.context.scene.mocap_clean
-    assert settings.rotation_pop_min_deg == 5.0
+    assert settings.rotation_pop_min_deg == 10.0
     settings.rotation_pop_min_deg = 60.0  # the panel's value: not given, the operator takes it
     assert bpy.ops.mocap_clean.clean_bones(scope="SELECTED") == {"FINISHED"}
 

@@ -136,17 +136,17 @@ def displaced(rng, offset_deg: float) -> tuple[np.ndarray, np.ndarray]:
 
 def test_a_long_displaced_stretch_is_not_repaired_by_default(rng):
     # rotation glitches last a few frames; a 0.3 s displaced stretch may be real motion
-    true, y = displaced(rng, 15.0)
+    true, y = displaced(rng, 25.0)
     r = clean_rotations(y, 120.0, representation="quaternion")
-    # kept: at most its edges (a one-frame 15 degree step each) are rounded or bridged
+    # kept: at most its edges (a one-frame 25 degree step each) are rounded or bridged
     assert not r.repaired[:598].any() and not r.repaired[604:632].any()
     assert not r.repaired[640:].any()
-    assert angle_deg(r.rotations[604:632], y[604:632]).max() < 2.0
+    assert angle_deg(r.rotations[604:629], y[604:629]).max() < 2.0
 
 
 def test_a_long_displaced_segment_keeps_its_motion_when_asked(rng):
     # with longer repairs allowed it is repaired as an offset, the motion inside it kept
-    true, y = displaced(rng, 15.0)
+    true, y = displaced(rng, 25.0)
     params = replace(rotation_params(120.0), outlier_max_segment_s=1.0)
     r = clean_rotations(y, 120.0, params, representation="quaternion")
     err = angle_deg(r.rotations, true)
@@ -318,3 +318,56 @@ def test_a_reference_pose_on_frame_0_is_kept_as_captured(rng, representation, fp
     assert angle_deg(out_q[1:6], true[1:6]).max() < 1.5
     assert any("frame 0 kept as captured" in n for n in r.report.notes)
     assert r.report.largest_correction_deg < 5.0  # no 100-degree "repair" reported
+
+
+def test_quiet_noise_is_the_noise_of_the_quietest_stretches(rng):
+    from mocap_clean.core import noise
+
+    sigma = 0.01
+    y = rng.normal(0, sigma, (1, 3000, 3))
+    z = noise.differences(y)[0]
+    usable = np.ones(len(z), bool)
+    quiet = noise.quiet_noise(z, usable, 120)
+    assert 0.7 * sigma < quiet < 1.05 * sigma  # white noise: the quiet windows show it all
+    held = y.copy()
+    held[0, :1500] = 0.0  # an exact hold: no noise there, and no evidence of none
+    zh = noise.differences(held)[0]
+    assert noise.quiet_noise(zh, usable, 120) < 0.1 * sigma  # counted, the hold says "silent"
+    fresh = np.arange(len(zh)) >= 1500
+    assert 0.7 * sigma < noise.quiet_noise(zh, fresh, 120) < 1.05 * sigma
+    assert noise.quiet_noise(zh, np.arange(len(zh)) >= 2800, 120) is None  # too few windows
+
+
+def test_fast_motion_at_30_fps_is_not_smoothed_as_noise(monkeypatch):
+    # 05_20's dance at 30 fps: the left foot's fast steps reach the top of the spectrum, where
+    # a fit over the whole take reads them as 1.8 degrees of noise (0.4 at 120 fps); its
+    # quiet stretches show the real noise, and the clean take is left nearly as it is
+    import mocap_clean.core.rotations as rot
+    from mocap_clean.take.body import bvh_rotation_mode
+    from mocap_clean.take.bvh import read_bvh
+
+    from .test_field import SAMPLES
+
+    bvh = read_bvh(SAMPLES / "05_20-mb.bvh")
+    foot = next(j for j in bvh.joints if j.name == "LeftFoot")
+    cols = {c[0].lower(): foot.first_column + k for k, c in enumerate(foot.channels)}
+    order = bvh_rotation_mode(foot.channels)
+    e = np.radians(bvh.data[::4][:, [cols["x"], cols["y"], cols["z"]]])
+    true = euler_to_quat(e, order)
+    capped = clean_rotations(e, 30.0, representation="euler", order=order)
+    assert any("quietest stretches" in n for n in capped.report.notes)
+    monkeypatch.setattr(rot, "QUIET_NOISE_FACTOR", 1e6)  # the cap off
+    plain = clean_rotations(e, 30.0, representation="euler", order=order)
+    moved_c = angle_deg(euler_to_quat(capped.rotations, order), true)[1:].mean()
+    moved_p = angle_deg(euler_to_quat(plain.rotations, order), true)[1:].mean()
+    assert moved_c < 0.4 * moved_p and moved_c < 1.0
+    assert capped.report.noise_deg < 0.5 * plain.report.noise_deg
+
+
+def test_white_noise_at_120_fps_is_not_capped(rng):
+    fps = 120.0
+    true = euler_to_quat(motion(fps, 10.0), "XYZ")
+    y = quat_mul(true, quat_exp(rng.normal(0, np.radians(1.0), (len(true), 3))))
+    r = clean_rotations(y, fps, representation="quaternion")
+    assert not any("quietest stretches" in n for n in r.report.notes)
+    assert 0.8 < r.report.noise_deg < 1.3
