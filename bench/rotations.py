@@ -14,7 +14,8 @@ and one 360-degree wrap of one channel over a span in a tenth of the joints. Met
 Scores (the uncorrupted take is the truth): MPJPE (mean joint position error, mm), the
 acceleration error of SmoothNet (mean |second difference of predicted minus true positions|,
 mm/frame^2), the worst joint's error on popped frames (mm), the largest Euler step (degrees)
-that the truth does not make. Writes bench/out/rotations.md (bench/results with --publish).
+and the Euler steps over 90 degrees that the truth does not make (on that joint, within 2
+frames). Writes bench/out/rotations.md (bench/results with --publish).
 """
 
 from __future__ import annotations
@@ -136,7 +137,20 @@ def standard(euler_j, order, fps):
     return q / np.linalg.norm(q, axis=1, keepdims=True)
 
 
-def scores(pos, truth, popped, max_step_deg):
+def unmade_jumps(e_out, e_true, limit_deg=90.0, reach=2):
+    """Euler steps over ``limit_deg`` (frame, channel) in an output where the capture makes
+    none on that joint within ``reach`` frames (near gimbal lock it does make them, and which
+    of the three angles jumps depends on a fraction of a degree)."""
+    out = np.degrees(np.abs(np.diff(e_out, axis=0))) > limit_deg  # (N-1, J, 3)
+    made = (np.degrees(np.abs(np.diff(e_true, axis=0))) > limit_deg).any(axis=-1, keepdims=True)
+    near = made.copy()
+    for k in range(1, reach + 1):
+        near[k:] |= made[:-k]
+        near[:-k] |= made[k:]
+    return int((out & ~near).sum())
+
+
+def scores(pos, truth, popped, e_out, e_true):
     err = np.linalg.norm(pos - truth, axis=-1) * 1e3  # (N, J) mm
     acc = np.linalg.norm(np.diff(pos - truth, 2, axis=0), axis=-1) * 1e3
     pop_frames = popped.any(axis=1)
@@ -145,7 +159,8 @@ def scores(pos, truth, popped, max_step_deg):
         "mpjpe": float(err.mean()),
         "accel": float(acc.mean()),
         "pop": worst_pop,
-        "step": max_step_deg,
+        "step": float(np.degrees(np.abs(np.diff(e_out, axis=0))).max()),
+        "unmade": unmade_jumps(e_out, e_true),
     }
 
 
@@ -160,8 +175,7 @@ def run(name, decim, seed):
     q_raw = np.stack([euler_to_quat(noisy[:, j], orders[j]) for j in range(jn)], 1)
     truth = fk(offsets, parents, q_true, root)
     true_steps = np.degrees(np.abs(np.diff(euler, axis=0))).max()
-    out = {"raw input": scores(fk(offsets, parents, q_raw, root), truth, popped,
-                               float(np.degrees(np.abs(np.diff(noisy, axis=0))).max()))}  # fmt: skip
+    out = {"raw input": scores(fk(offsets, parents, q_raw, root), truth, popped, noisy, euler)}
     t0 = time.perf_counter()
     cleaned_e = np.stack(
         [
@@ -172,8 +186,7 @@ def run(name, decim, seed):
     )
     t_default = time.perf_counter() - t0
     q_def = np.stack([euler_to_quat(cleaned_e[:, j], orders[j]) for j in range(jn)], 1)
-    step = float(np.degrees(np.abs(np.diff(cleaned_e, axis=0))).max())
-    out["default"] = scores(fk(offsets, parents, q_def, root), truth, popped, step)
+    out["default"] = scores(fk(offsets, parents, q_def, root), truth, popped, cleaned_e, euler)
     t0 = time.perf_counter()
     q_std = np.stack([standard(noisy[:, j], orders[j], fps) for j in range(jn)], 1)
     t_std = time.perf_counter() - t0
@@ -181,17 +194,14 @@ def run(name, decim, seed):
         [quat_to_euler(q_std[:, j], orders[j], near=np.unwrap(noisy[:, j], axis=0))
          for j in range(jn)], 1)  # fmt: skip
     out["standard (pops + slerp + Butterworth 6 Hz)"] = scores(
-        fk(offsets, parents, q_std, root), truth, popped,
-        float(np.degrees(np.abs(np.diff(std_e, axis=0))).max()),
-    )  # fmt: skip
+        fk(offsets, parents, q_std, root), truth, popped, std_e, euler
+    )
     # an uncorrupted take, cleaned: how far it moves (mean joint distance per frame)
     clean_e = np.stack([clean_rotations(euler[:, j], fps, representation="euler",
                                         order=orders[j]).rotations for j in range(jn)], 1)  # fmt: skip
     q_cc = np.stack([euler_to_quat(clean_e[:, j], orders[j]) for j in range(jn)], 1)
-    dist = np.linalg.norm(fk(offsets, parents, q_cc, root) - truth, axis=-1) * 1e3
-    # CMU takes start in a reference pose that the cleaner repairs as a bad first frame
-    moved, moved_after_0 = float(dist.mean()), float(dist[1:].mean())
-    return out, true_steps, (moved, moved_after_0), t_default, t_std, jn, len(euler)
+    moved = float((np.linalg.norm(fk(offsets, parents, q_cc, root) - truth, axis=-1) * 1e3).mean())
+    return out, true_steps, moved, t_default, t_std, jn, len(euler)
 
 
 def main(argv=None):
@@ -209,27 +219,28 @@ def main(argv=None):
         rows, meta = {}, []
         for s in seeds:
             out, true_steps, moved, t_def, t_std, jn, n = run(name, decim, 4000 + s)
-            meta.append((true_steps, *moved, t_def, t_std))
+            meta.append((true_steps, moved, t_def, t_std))
             for k, v in out.items():
                 rows.setdefault(k, []).append(v)
         fps = 120 // decim
-        true_steps, moved, moved_after_0, t_def, t_std = np.mean(meta, axis=0)
+        true_steps, moved, t_def, t_std = np.mean(meta, axis=0)
         lines += [
             f"### {name} at {fps} fps ({jn} joints x {n} frames)",
             "",
             "| method | MPJPE mm | accel error mm/frame² | worst joint on popped frames mm | "
-            f"largest Euler step deg (truth: {true_steps:.0f}) |",
-            "|---|---|---|---|---|",
+            f"largest Euler step deg (truth: {true_steps:.0f}) | Euler jumps > 90 deg the capture "
+            "does not make |",
+            "|---|---|---|---|---|---|",
         ]
         for k, vs in rows.items():
             m = {key: float(np.mean([v[key] for v in vs])) for key in vs[0]}
             lines.append(
-                f"| {k} | {m['mpjpe']:.2f} | {m['accel']:.3f} | {m['pop']:.1f} | {m['step']:.0f} |"
+                f"| {k} | {m['mpjpe']:.2f} | {m['accel']:.3f} | {m['pop']:.1f} | {m['step']:.0f} "
+                f"| {m['unmade']:.1f} |"
             )
         lines += [
             "",
-            f"Uncorrupted take cleaned: moves {moved:.2f} mm per joint and frame on average "
-            f"({moved_after_0:.2f} mm without frame 0, the capture's reference pose). "
+            f"Uncorrupted take cleaned: moves {moved:.2f} mm per joint and frame on average. "
             f"Time: default {t_def:.2f} s, standard {t_std:.2f} s.",
             "",
         ]

@@ -107,14 +107,20 @@ def rotation_params(fps: float, settings: RotationSettings | None = None) -> Par
 #: plain fit follows at 30 fps), a moving average of the cleaned rotation for the smoothing
 _SEARCH_REFERENCE_S = 0.2
 _SMOOTH_REFERENCE_S = 0.2  # length of the moving average that makes the reference, s
-#: The smoothing pass never assumes more noise than this times the take's quietest stretches
-#: show (:func:`noise.quiet_noise`, windows of about 1 s): fast real motion at a low frame rate
-#: passes for noise otherwise, and is smoothed away. At 1.5 an uncorrupted dance at 30 fps
-#: moved 2.4 mm per joint instead of 3.9 (at 120 fps 0.40 instead of 1.03), and the 1-degree
-#: noisy takes came out as well or slightly better (bench/rotations.py); white noise alone
-#: is not capped (its global estimate is 1.0-1.5x the quiet one).
+#: At a low frame rate the smoothing pass never assumes more noise than this times the take's
+#: quietest stretches show (:func:`noise.quiet_noise`, windows of about 1 s): fast real motion
+#: reaches the top of the spectrum there and passes for noise otherwise. At 1.5 an uncorrupted
+#: dance at 30 fps moved 2.4 mm per joint instead of 3.9, and the 1-degree noisy takes came
+#: out as well or slightly better (bench/rotations.py); white noise alone is not capped (its
+#: global estimate is 1.0-1.5x the quiet one).
 QUIET_NOISE_FACTOR = 1.5
 _QUIET_WINDOW_S = 1.0
+#: Human motion has power up to about this, Hz: the noise estimate reads the top quarter of
+#: the spectrum (from 3/8 of the frame rate), which is free of motion from 53 fps up. There
+#: a global estimate above the quiet stretches' is noise that grows with the motion (at
+#: 120 fps the cap left 05_20's cleaned dance needing twice the keys: 4.8x fewer instead of
+#: 10.6x at 0.5 mm / 0.5 degrees), and the cap does not apply.
+MOTION_BAND_HZ = 20.0
 
 
 @dataclass(frozen=True)
@@ -488,7 +494,10 @@ def clean_rotations(
     dev = quat_log(quat_mul(quat_conj(ref), raw_q))
     dev[gaps] = np.nan
     smooth_params = params if long_segments else replace(params, outlier_max_segment_s=0.0)
-    capped = None if params.noise_m is not None else _quiet_noise_cap(dev, gaps, raw_q, fps)
+    low_rate = 0.375 * fps < MOTION_BAND_HZ
+    capped = None
+    if params.noise_m is None and low_rate:
+        capped = _quiet_noise_cap(dev, gaps, raw_q, fps)
     if capped is not None:
         smooth_params = replace(smooth_params, noise_m=max(capped[1], 1e-7))
     second = clean_many(dev[None], fps, smooth_params)

@@ -364,10 +364,24 @@ def test_fast_motion_at_30_fps_is_not_smoothed_as_noise(monkeypatch):
     assert capped.report.noise_deg < 0.5 * plain.report.noise_deg
 
 
-def test_white_noise_at_120_fps_is_not_capped(rng):
-    fps = 120.0
-    true = euler_to_quat(motion(fps, 10.0), "XYZ")
+def test_white_noise_is_not_capped_and_high_rates_never_are(rng):
+    # the cap is for motion that passes for noise: white noise on slow motion at 30 fps shows
+    # the same level in its quiet stretches
+    fps = 30.0
+    true = euler_to_quat(motion(fps, 20.0), "XYZ")
     y = quat_mul(true, quat_exp(rng.normal(0, np.radians(1.0), (len(true), 3))))
     r = clean_rotations(y, fps, representation="quaternion")
     assert not any("quietest stretches" in n for n in r.report.notes)
     assert 0.8 < r.report.noise_deg < 1.3
+    # from 53 fps the top of the spectrum is free of motion: the global estimate stands
+    from mocap_clean.take.body import bvh_rotation_mode
+    from mocap_clean.take.bvh import read_bvh
+
+    from .test_field import SAMPLES
+
+    bvh = read_bvh(SAMPLES / "05_20-mb.bvh")
+    foot = next(j for j in bvh.joints if j.name == "LeftFoot")
+    cols = {c[0].lower(): foot.first_column + k for k, c in enumerate(foot.channels)}
+    e = np.radians(bvh.data[:, [cols["x"], cols["y"], cols["z"]]])
+    r = clean_rotations(e, 120.0, representation="euler", order=bvh_rotation_mode(foot.channels))
+    assert not any("quietest stretches" in n for n in r.report.notes)
