@@ -8,9 +8,16 @@ import os
 
 import numpy as np
 
-from ..core import Params, clean_many
+from ..core import Params
 from ..core.rotations import RotationSettings
-from ..take.body import bvh_rotation_mode, choose_body_bones, clean_rotation_tracks, worst_first
+from ..take.body import (
+    bvh_rotation_mode,
+    choose_body_bones,
+    clean_locations,
+    clean_rotation_tracks,
+    reference_pose_frames,
+    worst_first,
+)
 from ..take.bvh import read_bvh, write_bvh
 from ..take.pipeline import choose_bones, resolve_unit
 from .report import fill_entry, fill_rotations
@@ -76,10 +83,16 @@ def clean_bvh_take(
     entry["timing"] = f"frame time {bvh.frame_time:g} s"
     columns: dict[int, np.ndarray] = {}
     tracks = []
+    # rotations first: a reference pose they keep on the first frame keeps its positions too
+    rot_cols = [_rotation_columns(bvh, i) for i in rot_joints]
+    results = clean_rotation_tracks(
+        [(np.radians(bvh.data[:, cols]), order) for cols, order in rot_cols], bvh.fps, rotation
+    )
+    keep_first = reference_pose_frames([r.report for r in results])
     if joints:
         cols = [bvh.position_columns(i) for i in joints]
         world = np.stack([bvh.data[:, c] * m_per_unit for c in cols])
-        out = clean_many(world, bvh.fps, params)
+        out = clean_locations(world, bvh.fps, params, keep_first)
         for k, cc in enumerate(cols):
             for a, c in enumerate(cc):
                 columns[c] = out.position[k, :, a] / m_per_unit
@@ -88,10 +101,6 @@ def clean_bvh_take(
             (bvh.joints[i].name, world[k], out.position[k], out.acceleration[k], bvh.fps)
             for k, i in enumerate(joints)
         ]
-    rot_cols = [_rotation_columns(bvh, i) for i in rot_joints]
-    results = clean_rotation_tracks(
-        [(np.radians(bvh.data[:, cols]), order) for cols, order in rot_cols], bvh.fps, rotation
-    )
     cleaned = []
     for i, (cols, order), res in zip(rot_joints, rot_cols, results, strict=True):
         for a, c in enumerate(cols):

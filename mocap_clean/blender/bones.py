@@ -18,7 +18,7 @@ import numpy as np
 
 from ..core import MIN_FRAMES, Params
 from ..core.rotations import RotationReport, RotationSettings
-from ..take.body import clean_rotation_tracks, worst_first
+from ..take.body import clean_rotation_tracks, reference_pose_frames, worst_first
 from . import cleaning, compat, fcurve_io, rig
 from .cleaning import CleanError, ObjectResult
 
@@ -199,8 +199,10 @@ def clean_bones(
             raise
     if not loc_bones:
         return BonesResult(rot, None)
+    # a reference pose the rotations kept on the first frame keeps its locations too
+    keep_first = reference_pose_frames([r for _, _, r in rot.bones]) if rot is not None else 0
     try:
-        locs = cleaning.clean_armature(obj, scene, params, unit, loc_bones, fps)
+        locs = cleaning.clean_armature(obj, scene, params, unit, loc_bones, fps, keep_first)
     except CleanError as exc:
         return BonesResult(rot, None, str(exc))
     return BonesResult(rot, locs)

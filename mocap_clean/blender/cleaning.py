@@ -13,7 +13,8 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from ..core import MIN_FRAMES, CleanReport, Params, clean_many
+from ..core import MIN_FRAMES, CleanReport, Params
+from ..take.body import clean_locations
 from ..take.pipeline import bone_summary
 from . import compat, fcurve_io, rig
 from .rig import RigError
@@ -153,7 +154,13 @@ def _read_bone(obj, curves: list, keys: list, frames: np.ndarray, bone: str) -> 
 
 
 def clean_armature(
-    obj, scene, params: Params, unit: str = "AUTO", bones=(), fps: float = 0.0
+    obj,
+    scene,
+    params: Params,
+    unit: str = "AUTO",
+    bones=(),
+    fps: float = 0.0,
+    keep_first: int = 0,
 ) -> ObjectResult:
     """Clean the hip of one armature in place (see the module docstring).
 
@@ -171,6 +178,9 @@ def clean_armature(
     fps : float
         The take's frame rate, Hz; 0: the scene's. (Takes of different rates can sit in one
         scene: Blender keeps no frame rate per action.)
+    keep_first : int
+        Leading frames kept as captured (Clean Bones: the reference pose its rotations kept;
+        :func:`mocap_clean.take.body.clean_locations`).
 
     Location axes whose pose bone has the axis locked, or whose curve is muted, are left as
     they are (their raw values still inform the 3-D clean); the result says so.
@@ -236,7 +246,7 @@ def clean_armature(
         groups.setdefault((len(frames), float(frames[0]), step), []).append(i)
     for (_, _, step), idx in groups.items():
         world = np.stack([gathered[i][5] for i in idx])
-        out = clean_many(world, fps / step, params)
+        out = clean_locations(world, fps / step, params, keep_first)
         for j, i in enumerate(idx):
             bone, frames, _, _, space, _ = gathered[i]
             baked.append((bone, frames, space.to_local(out.position[j])))

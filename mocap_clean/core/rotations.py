@@ -139,6 +139,8 @@ class RotationReport:
     segments : tuple of (start, stop)
         Frames repaired as displaced segments.
     notes, warnings : tuple of str
+    first_frames_kept : int
+        Leading frames kept as captured, off the motion (a reference pose such as a T-pose).
     """
 
     frames: int
@@ -148,6 +150,7 @@ class RotationReport:
     segments: tuple[tuple[int, int], ...]
     notes: tuple[str, ...] = ()
     warnings: tuple[str, ...] = ()
+    first_frames_kept: int = 0
 
 
 @dataclass(frozen=True)
@@ -566,6 +569,7 @@ def clean_rotations(
         frames_repaired=int(repaired.sum()),
         largest_correction_deg=largest,
         segments=tuple(segments),
+        first_frames_kept=lead,
         notes=tuple(_in_degrees(t) for t in report_core.notes) + kept_note,
         warnings=tuple(warnings),
     )

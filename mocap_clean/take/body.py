@@ -5,9 +5,12 @@ Blender armatures alike (the hip-only default is :mod:`.pipeline`'s)."""
 from __future__ import annotations
 
 from collections.abc import Sequence
+from dataclasses import replace
 
 import numpy as np
 
+from ..core import clean_many
+from ..core.params import Params
 from ..core.rotations import (
     ORDERS,
     RotationReport,
@@ -78,6 +81,51 @@ def clean_rotation_tracks(
         if progress is not None:
             progress(k + 1, len(tracks))
     return out
+
+
+def reference_pose_frames(reports: Sequence[RotationReport]) -> int:
+    """Leading frames in which the take holds a reference pose, by its cleaned rotations: the
+    most that any bone kept as captured, when at least 3 bones (every bone, if fewer) kept
+    some; 0 otherwise."""
+    kept = [r.first_frames_kept for r in reports]
+    if not kept or sum(k > 0 for k in kept) < min(3, len(kept)):
+        return 0
+    return max(kept)
+
+
+def clean_locations(world: np.ndarray, fps: float, params: Params, keep_first: int = 0):
+    """:func:`mocap_clean.core.clean_many` for bone locations (C, N, 3) m, with the first
+    ``keep_first`` frames kept as captured: the reference pose the rotations kept
+    (:func:`reference_pose_frames`) stays whole, its hip height included, instead of being
+    repaired onto the motion as a bad first frame (Clean Hip's rule for a hip alone). They
+    are left out of the clean (gaps) and written back; the reports count them as kept."""
+    if keep_first <= 0:
+        return clean_many(world, fps, params)
+    y = np.array(world, dtype=np.float64, copy=True)
+    own = ~np.isfinite(y).all(axis=-1)  # the take's own missing frames
+    y[:, :keep_first] = np.nan
+    out = clean_many(y, fps, params)
+    out.position[:, :keep_first] = world[:, :keep_first]
+    out.repaired[:, :keep_first] = own[:, :keep_first]
+    frames = "frame 0" if keep_first == 1 else f"frames 0-{keep_first - 1}"
+    reports = []
+    for c, rep in enumerate(out.report):
+        added = int((~own[c, :keep_first]).sum())
+        missing = rep.frames_missing - added
+        warnings = [w for w in rep.warnings if not w.endswith("missing frames (NaN rows) filled")]
+        if missing:
+            warnings.insert(0, f"{missing} missing frames (NaN rows) filled")
+        reports.append(
+            replace(
+                rep,
+                frames_repaired=rep.frames_repaired - added,
+                frames_missing=missing,
+                warnings=tuple(warnings),
+                notes=rep.notes
+                + (f"{frames} kept as captured: the take's reference pose (its rotations too)",),
+            )
+        )
+    return replace(out, report=reports)
 
 
 def bvh_rotation_mode(channels: Sequence[str]) -> str | None:

@@ -269,3 +269,29 @@ def test_min_pop_from_the_panel_reaches_the_cleaner(blank, rng):
     }
     assert err_at_pop().max() < 5.0
     assert obj.mocap_clean.rotation_reports[0].frames_repaired >= 2
+
+
+def test_whole_body_keeps_the_t_pose_frame_whole(blank):
+    # 05_20-mb starts in a T-pose: Whole Body keeps frame 0 as captured on the joints whose
+    # rotation is far from the motion, and the hip's location with it (moved 60 mm off here,
+    # which Clean Hip alone repairs as a bad first frame)
+    obj = import_bvh("05_20-mb.bvh")
+    curves = hip_curves(obj)
+    co = [key_co(fc) for fc in curves]
+    co[1] = co[1].copy()
+    co[1][0, 1] -= 60.0 / 56.44  # Blender's BVH import keeps the file's units
+    set_keys(curves[1], co[1])
+    before = np.array([c[0, 1] for c in co])
+    assert bpy.ops.mocap_clean.clean(bones="Hips") == {"FINISHED"}
+    hip_alone = np.array([key_co(fc)[0, 1] for fc in hip_curves(obj)])
+    assert np.abs(hip_alone - before).max() > 0.5  # repaired
+    assert bpy.ops.mocap_clean.clean_bones(scope="ALL") == {"FINISHED"}
+    body = np.array([key_co(fc)[0, 1] for fc in hip_curves(obj)])
+    assert np.abs(body - before).max() < 1e-4  # kept
+    raw = {r.bone: r for r in obj.mocap_clean.rotation_reports}
+    far = [b for b in ("LeftArm", "RightArm", "LeftForeArm") if b in raw]
+    assert far
+    for bone in far:
+        first = [key_co(fc)[0, 1] for fc in rot_curves(obj, bone)]
+        first_raw = [key_co(fc)[0, 1] for fc in rot_curves(obj, bone, obj.mocap_clean.raw_action)]
+        assert np.allclose(first, first_raw, atol=1e-6)

@@ -123,6 +123,37 @@ def test_the_t_pose_on_frame_0_survives_the_whole_body(tmp_path):
     assert len(far) >= 5  # the take does start in another pose
     assert max(m for _, m in far) < 1e-3  # kept as captured
     assert max(m for _, m in near) < 3.0  # elsewhere smoothed as any frame, within the bound
-    rep = json.loads((tmp_path / "r.json").read_text())["takes"][0]["rotations"]
+    take = json.loads((tmp_path / "r.json").read_text())["takes"][0]
+    rep = take["rotations"]
     kept = {b for b, v in rep.items() if any("frame 0 kept as captured" in n for n in v["notes"])}
     assert {name for name, _ in far} <= kept
+
+
+def test_the_reference_pose_keeps_its_hip_position(tmp_path):
+    # the T-pose frame of 05_20-mb with its hip put 60 mm off the dance's start (as the Daz
+    # conversion has it): alone, the hip's bad first frame is repaired (Clean Hip's rule);
+    # with the whole body its rotations say it is a reference pose, kept whole
+    src = SAMPLES / "05_20-mb.bvh"
+    text = src.read_text()
+    head, motion = text.split("MOTION", 1)
+    lines = motion.strip("\n").split("\n")
+    first = lines[2].split()
+    first[1] = f"{float(first[1]) - 60.0 / 56.44:.4f}"  # 60 mm lower, in CMU units
+    take = tmp_path / "tpose.bvh"
+    take.write_text(head + "MOTION\n" + "\n".join(lines[:2] + [" ".join(first)] + lines[3:]) + "\n")
+    before = read_bvh(take)
+    cols = before.root_position_columns()
+    r = run_cli(take, "--out", tmp_path / "hip")
+    assert r.returncode == 0, r.stderr
+    hip_only = read_bvh(tmp_path / "hip" / "tpose.bvh")
+    assert np.abs(hip_only.data[0, cols] - before.data[0, cols]).max() > 0.5  # repaired
+    r = run_cli(take, "--out", tmp_path / "all", "--bones", "all", "--report", tmp_path / "r.json")
+    assert r.returncode == 0, r.stderr
+    body = read_bvh(tmp_path / "all" / "tpose.bvh")
+    assert np.abs(body.data[0, cols] - before.data[0, cols]).max() < 1e-4  # kept
+    # the frames after it as when it was repaired (a bad first frame never anchors the rest)
+    diff_mm = np.abs(body.data[1:, cols] - hip_only.data[1:, cols]).max(axis=1) * 56.44
+    assert diff_mm[:10].max() < 0.1 and diff_mm.mean() < 0.2
+    rep = json.loads((tmp_path / "r.json").read_text())["takes"][0]
+    assert any("frame 0 kept as captured" in n for n in rep["notes"]["Hips"])
+    assert not any("largest correction" in w and "Hips:" in w for w in rep["warnings"])
