@@ -15,6 +15,7 @@ from ..take.body import (
     choose_body_bones,
     clean_locations,
     clean_rotation_tracks,
+    location_keep_first,
     reference_pose_frames,
     worst_first,
 )
@@ -88,11 +89,14 @@ def clean_bvh_take(
     results = clean_rotation_tracks(
         [(np.radians(bvh.data[:, cols]), order) for cols, order in rot_cols], bvh.fps, rotation
     )
-    keep_first = reference_pose_frames([r.report for r in results])
+    rotated = {bvh.joints[i].name: r.report for i, r in zip(rot_joints, results, strict=True)}
+    take_pose = reference_pose_frames(list(rotated.values()))
     if joints:
         cols = [bvh.position_columns(i) for i in joints]
         world = np.stack([bvh.data[:, c] * m_per_unit for c in cols])
-        out = clean_locations(world, bvh.fps, params, keep_first)
+        names = [bvh.joints[i].name for i in joints]
+        keep = location_keep_first(names, rotated, take_pose)
+        out = clean_locations(world, bvh.fps, params, keep)
         for k, cc in enumerate(cols):
             for a, c in enumerate(cc):
                 columns[c] = out.position[k, :, a] / m_per_unit

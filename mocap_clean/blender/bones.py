@@ -18,7 +18,12 @@ import numpy as np
 
 from ..core import MIN_FRAMES, Params
 from ..core.rotations import RotationReport, RotationSettings
-from ..take.body import clean_rotation_tracks, reference_pose_frames, worst_first
+from ..take.body import (
+    clean_rotation_tracks,
+    location_keep_first,
+    reference_pose_frames,
+    worst_first,
+)
 from . import cleaning, compat, fcurve_io, rig
 from .cleaning import CleanError, ObjectResult
 
@@ -200,7 +205,9 @@ def clean_bones(
     if not loc_bones:
         return BonesResult(rot, None)
     # a reference pose the rotations kept on the first frame keeps its locations too
-    keep_first = reference_pose_frames([r for _, _, r in rot.bones]) if rot is not None else 0
+    rotated = {b: r for b, _, r in rot.bones} if rot is not None else {}
+    keep = location_keep_first(loc_bones, rotated, reference_pose_frames(list(rotated.values())))
+    keep_first = dict(zip(loc_bones, keep, strict=True))
     try:
         locs = cleaning.clean_armature(obj, scene, params, unit, loc_bones, fps, keep_first)
     except CleanError as exc:

@@ -160,7 +160,7 @@ def clean_armature(
     unit: str = "AUTO",
     bones=(),
     fps: float = 0.0,
-    keep_first: int = 0,
+    keep_first: dict[str, int] | None = None,
 ) -> ObjectResult:
     """Clean the hip of one armature in place (see the module docstring).
 
@@ -178,9 +178,9 @@ def clean_armature(
     fps : float
         The take's frame rate, Hz; 0: the scene's. (Takes of different rates can sit in one
         scene: Blender keeps no frame rate per action.)
-    keep_first : int
-        Leading frames kept as captured (Clean Bones: the reference pose its rotations kept;
-        :func:`mocap_clean.take.body.clean_locations`).
+    keep_first : dict, optional
+        Leading frames kept as captured per bone (Clean Bones: the reference pose its
+        rotations kept; :func:`mocap_clean.take.body.location_keep_first`).
 
     Location axes whose pose bone has the axis locked, or whose curve is muted, are left as
     they are (their raw values still inform the 3-D clean); the result says so.
@@ -246,7 +246,8 @@ def clean_armature(
         groups.setdefault((len(frames), float(frames[0]), step), []).append(i)
     for (_, _, step), idx in groups.items():
         world = np.stack([gathered[i][5] for i in idx])
-        out = clean_locations(world, fps / step, params, keep_first)
+        keep = [(keep_first or {}).get(gathered[i][0], 0) for i in idx]
+        out = clean_locations(world, fps / step, params, keep)
         for j, i in enumerate(idx):
             bone, frames, _, _, space, _ = gathered[i]
             baked.append((bone, frames, space.to_local(out.position[j])))

@@ -93,24 +93,43 @@ def reference_pose_frames(reports: Sequence[RotationReport]) -> int:
     return max(kept)
 
 
-def clean_locations(world: np.ndarray, fps: float, params: Params, keep_first: int = 0):
+def location_keep_first(
+    bones: Sequence[str], rotations: dict[str, RotationReport], take_level: int
+) -> list[int]:
+    """Leading frames to keep as captured in each bone's location: those the take's reference
+    pose holds (``take_level``, :func:`reference_pose_frames`) or the bone's own rotation
+    kept (a hip whose rotation starts in another pose starts there in location too)."""
+    own = {b: r.first_frames_kept for b, r in rotations.items()}
+    return [max(take_level, own.get(b, 0)) for b in bones]
+
+
+def clean_locations(
+    world: np.ndarray, fps: float, params: Params, keep_first: int | Sequence[int] = 0
+):
     """:func:`mocap_clean.core.clean_many` for bone locations (C, N, 3) m, with the first
-    ``keep_first`` frames kept as captured: the reference pose the rotations kept
-    (:func:`reference_pose_frames`) stays whole, its hip height included, instead of being
-    repaired onto the motion as a bad first frame (Clean Hip's rule for a hip alone). They
-    are left out of the clean (gaps) and written back; the reports count them as kept."""
-    if keep_first <= 0:
+    ``keep_first`` frames (one count, or one per bone) kept as captured: a reference pose the
+    rotations kept (:func:`location_keep_first`) stays whole, its hip height included,
+    instead of being repaired onto the motion as a bad first frame (Clean Hip's rule for a
+    hip alone). They are left out of the clean (gaps) and written back; the reports count
+    them as kept."""
+    keep = np.broadcast_to(np.asarray(keep_first, dtype=int), (len(world),))
+    if not keep.any():
         return clean_many(world, fps, params)
     y = np.array(world, dtype=np.float64, copy=True)
     own = ~np.isfinite(y).all(axis=-1)  # the take's own missing frames
-    y[:, :keep_first] = np.nan
+    for c, k in enumerate(keep):
+        y[c, :k] = np.nan
     out = clean_many(y, fps, params)
-    out.position[:, :keep_first] = world[:, :keep_first]
-    out.repaired[:, :keep_first] = own[:, :keep_first]
-    frames = "frame 0" if keep_first == 1 else f"frames 0-{keep_first - 1}"
     reports = []
     for c, rep in enumerate(out.report):
-        added = int((~own[c, :keep_first]).sum())
+        k = int(keep[c])
+        if not k:
+            reports.append(rep)
+            continue
+        out.position[c, :k] = world[c, :k]
+        out.repaired[c, :k] = own[c, :k]
+        frames = "frame 0" if k == 1 else f"frames 0-{k - 1}"
+        added = int((~own[c, :k]).sum())
         missing = rep.frames_missing - added
         warnings = [w for w in rep.warnings if not w.endswith("missing frames (NaN rows) filled")]
         if missing:
@@ -122,7 +141,7 @@ def clean_locations(world: np.ndarray, fps: float, params: Params, keep_first: i
                 frames_missing=missing,
                 warnings=tuple(warnings),
                 notes=rep.notes
-                + (f"{frames} kept as captured: the take's reference pose (its rotations too)",),
+                + (f"{frames} kept as captured: a reference pose (the rotations start in it)",),
             )
         )
     return replace(out, report=reports)

@@ -385,3 +385,34 @@ def test_white_noise_is_not_capped_and_high_rates_never_are(rng):
     e = np.radians(bvh.data[:, [cols["x"], cols["y"], cols["z"]]])
     r = clean_rotations(e, 120.0, representation="euler", order=bvh_rotation_mode(foot.channels))
     assert not any("quietest stretches" in n for n in r.report.notes)
+
+
+def test_locations_keep_the_frames_their_rotations_kept(rng):
+    from mocap_clean.core import Params, clean_many
+    from mocap_clean.take.body import clean_locations, location_keep_first, reference_pose_frames
+
+    kept = [replace(_report(), first_frames_kept=k) for k in (1, 0, 0, 0)]
+    assert reference_pose_frames(kept) == 0  # one bone is not a reference pose of the take
+    assert reference_pose_frames(kept[:1]) == 1  # ... unless it is the only one cleaned
+    assert reference_pose_frames([replace(_report(), first_frames_kept=1)] * 3) == 1
+    rotations = {"Hips": kept[0], "Spine": kept[1]}
+    assert location_keep_first(["Hips", "Spine", "Foot"], rotations, 0) == [1, 0, 0]
+    assert location_keep_first(["Hips", "Spine"], rotations, 2) == [2, 2]
+    fps = 120.0
+    t = np.arange(600) / fps
+    walk = np.stack([1.2 * t, 0.9 + 0.02 * np.sin(2 * np.pi * 2 * t), 0 * t], 1)
+    world = np.stack([walk, walk + 0.3]) + rng.normal(0, 0.003, (2, 600, 3))
+    world[0, 0] += [0.0, -0.06, 0.0]  # a reference pose's lower hip
+    out = clean_locations(world, fps, Params(), [1, 0])
+    assert np.array_equal(out.position[0, 0], world[0, 0]) and not out.repaired[0, 0]
+    assert np.abs(out.position[0, 1:5] - walk[1:5]).max() < 0.006  # the motion not pulled
+    alone = clean_many(world[1:], fps, Params())
+    assert np.array_equal(out.position[1], alone.position[0])
+    assert out.report[1] == alone.report[0]
+    rep = out.report[0]
+    assert rep.frames_missing == 0 and not any("missing" in w for w in rep.warnings)
+    assert any("frame 0 kept as captured" in n for n in rep.notes)
+
+
+def _report():
+    return clean_rotations(motion(120.0, 1.0), 120.0, representation="euler").report
