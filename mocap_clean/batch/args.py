@@ -127,29 +127,22 @@ def _settings_flags(group, cls, infos: dict, prefix: str) -> None:
         )
 
 
-def rotation_settings_from_args(args: argparse.Namespace) -> RotationSettings:
-    """The rotation-cleaning settings (used with ``--bones``)."""
+def _settings_from_args(cls, args: argparse.Namespace, prefix: str):
+    """A settings dataclass from its ``--<prefix>-<field>`` flags (:func:`_settings_flags`)."""
     try:
-        return RotationSettings(
-            **{
-                f.name: getattr(args, "rotation_" + f.name)
-                for f in dataclasses.fields(RotationSettings)
-            }
-        )
+        return cls(**{f.name: getattr(args, f"{prefix}_{f.name}") for f in dataclasses.fields(cls)})
     except ValueError as exc:
         raise UsageError(str(exc)) from exc
+
+
+def rotation_settings_from_args(args: argparse.Namespace) -> RotationSettings:
+    """The rotation-cleaning settings (used with ``--bones``)."""
+    return _settings_from_args(RotationSettings, args, "rotation")
 
 
 def key_tolerance_from_args(args: argparse.Namespace) -> KeyTolerance | None:
     """The key-reduction tolerances, None without ``--reduce-keys``."""
-    if not args.reduce_keys:
-        return None
-    try:
-        return KeyTolerance(
-            **{f.name: getattr(args, "key_" + f.name) for f in dataclasses.fields(KeyTolerance)}
-        )
-    except ValueError as exc:
-        raise UsageError(str(exc)) from exc
+    return _settings_from_args(KeyTolerance, args, "key") if args.reduce_keys else None
 
 
 def _writable_folder(folder: str) -> str | None:

@@ -26,7 +26,8 @@ from .report import fill_entry, fill_rotations, new_entry
 _CURRENT_TMP: dict[str, str] = {}
 
 #: The cleaner of takes that need Blender (FBX, .blend; BVH written as FBX or .blend),
-#: registered by ``mocap_clean.blender.batch``: (src, tmp, fmt, params, unit, bones, keys) ->
+#: registered by ``mocap_clean.blender.batch``: (src, tmp, fmt, params, unit, bones, keys,
+#: rotation) ->
 #: a dict: "bones", "reports" (locations), "rotations" ([(bone, mode, report)], worst
 #: first), "keys" (the key reduction's numbers or None), "tracks" (for plots), "unit",
 #: "timing".

@@ -14,7 +14,7 @@ from ..batch import jobs
 from ..core import Params
 from ..core.keys import KeyTolerance
 from ..core.rotations import RotationSettings
-from ..take.body import ALL_BONES, worst_first
+from ..take.body import means_all_bones, worst_first
 from . import cleaning
 from .bones import clean_bones
 from .keys import reduce_object_keys
@@ -107,7 +107,7 @@ def clean_file(
         if not bones:
             hip, body = cleaning.clean_armature(obj, scene, params, unit, bones), None
         else:
-            everyone = [b.lower() for b in bones] == [ALL_BONES]
+            everyone = means_all_bones(bones)
             names = [pb.name for pb in obj.pose.bones] if everyone else list(bones)
             body = clean_bones(obj, scene, params, unit, names, rotation=rotation)
             if body.location_problem:

@@ -105,7 +105,7 @@ def clean_bone_rotations(
     for name in names:
         pb = obj.pose.bones[name]
         mode = pb.rotation_mode
-        prop, curves = rig.rotation_curves(source, name, mode)
+        curves = rig.rotation_curves(source, name, mode)
         why = _skip_reason(pb, curves)
         if why:
             skipped.append(f"{name}: {why}")
@@ -122,24 +122,22 @@ def clean_bone_rotations(
         )
         if not np.isfinite(values).all():
             raise CleanError(f"{obj.name}: bone {name} has NaN or infinite rotation keys")
-        jobs.append((name, mode, prop, frames, values))
+        jobs.append((name, mode, frames, values))
     if not jobs:
         raise NoRotations(
             f"{obj.name}: no bone rotation to clean"
             + (f" ({'; '.join(skipped)})" if skipped else " (no rotation curves)")
         )
-    cleaned = clean_rotation_tracks([(j[4], j[1]) for j in jobs], fps, rotation, progress)
-    results = [(*job[:4], res) for job, res in zip(jobs, cleaned, strict=True)]
+    cleaned = clean_rotation_tracks([(j[3], j[1]) for j in jobs], fps, rotation, progress)
+    results = [(*job[:3], res) for job, res in zip(jobs, cleaned, strict=True)]
 
     cleaning.ensure_raw_copy(obj, target_action)
-    for name, mode, _prop, frames, res in results:
-        _, out_curves = rig.rotation_curves(target, name, mode)
+    for name, mode, frames, res in results:
+        out_curves = rig.rotation_curves(target, name, mode)
         for i, fc in enumerate(out_curves):
             fcurve_io.write_baked(fc, frames, res.rotations[:, i])
-    ordered = worst_first(results, lambda r: r[4].report)
-    result = RotationsResult(
-        obj.name, [(n, m, r.report) for n, m, _, _, r in ordered], skipped, fps
-    )
+    ordered = worst_first(results, lambda r: r[3].report)
+    result = RotationsResult(obj.name, [(n, m, r.report) for n, m, _, r in ordered], skipped, fps)
     st.rotation_reports.clear()
     for bone, mode, rep in result.bones:
         item = st.rotation_reports.add()

@@ -105,7 +105,7 @@ def reduce_object_keys(obj, scene, tolerance: KeyTolerance, unit: str = "AUTO") 
         jobs.append((item.bone, "location", None, curves, dense, tol, space))
     for item in st.rotation_reports:
         mode = item.mode
-        _, curves = rig.rotation_curves(cont, item.bone, mode)
+        curves = rig.rotation_curves(cont, item.bone, mode)
         dense = [_dense(fc) if fc is not None else None for fc in curves]
         if not curves or any(d is None for d in dense):
             result.left.append(f"{item.bone} rotation: not a bake (reduced before?)")

@@ -316,7 +316,7 @@ class MOCAP_CLEAN_OT_ghost_raw(bpy.types.Operator):
             hips = [r.bone for r in st.reports]
             if not paths:
                 paths = view.curve_paths(obj, hips)
-            bones = sorted({p.split('"')[1] for p in paths if p.startswith("pose.bones")})
+            bones = sorted({b for b in map(rig.bone_of_path, paths) if b is not None})
             error = view.ghost_raw(context, obj, st.raw_action, paths, bones)
         if error:
             self.report({"ERROR"}, error)

@@ -267,14 +267,14 @@ def rotation_properties() -> dict:
     return _float_properties(RotationSettings, ROTATION_INFO, "rotation_")
 
 
+def _settings_from(cls, source, prefix: str):
+    """A settings dataclass from the ``<prefix><field>`` properties of ``source``."""
+    return cls(**{f.name: getattr(source, prefix + f.name) for f in dataclasses.fields(cls)})
+
+
 def rotation_settings_from(settings) -> RotationSettings:
     """Clean Bones' rotation settings from the scene's (or an operator's) properties."""
-    return RotationSettings(
-        **{
-            f.name: getattr(settings, "rotation_" + f.name)
-            for f in dataclasses.fields(RotationSettings)
-        }
-    )
+    return _settings_from(RotationSettings, settings, "rotation_")
 
 
 def key_tolerance_properties() -> dict:
@@ -284,9 +284,7 @@ def key_tolerance_properties() -> dict:
 
 def key_tolerance_from(settings) -> KeyTolerance:
     """The scene's Reduce Keys tolerances."""
-    return KeyTolerance(
-        **{f.name: getattr(settings, "key_" + f.name) for f in dataclasses.fields(KeyTolerance)}
-    )
+    return _settings_from(KeyTolerance, settings, "key_")
 
 
 class MOCAP_CLEAN_PG_settings(bpy.types.PropertyGroup):

@@ -24,6 +24,13 @@ from ..take.pipeline import TakeError, resolve_unit
 from ..take.pipeline import choose_bones as choose_bones_of
 
 _LOCATION = re.compile(r'^pose\.bones\["(.*)"\]\.location$')
+_BONE = re.compile(r'^pose\.bones\["((?:[^"\\]|\\.)*)"\]')
+
+
+def bone_of_path(data_path: str) -> str | None:
+    """The pose bone an F-curve's data path animates (unescaped), None for other paths."""
+    m = _BONE.match(data_path)
+    return bpy.utils.unescape_identifier(m.group(1)) if m else None
 
 
 class RigError(TakeError):
@@ -62,11 +69,11 @@ def rotation_path(bone: str, mode: str) -> str:
     return f'pose.bones["{bpy.utils.escape_identifier(bone)}"].{prop}'
 
 
-def rotation_curves(container, bone: str, mode: str) -> tuple[str, list]:
-    """(property, [fcurve or None per channel]) of a pose bone's rotation in ``mode``."""
-    prop, count = ROTATION_PROPERTY.get(mode, ("rotation_euler", 3))
+def rotation_curves(container, bone: str, mode: str) -> list:
+    """[fcurve or None per channel] of a pose bone's rotation in ``mode``."""
+    count = ROTATION_PROPERTY.get(mode, ("rotation_euler", 3))[1]
     path = rotation_path(bone, mode)
-    return prop, [container.fcurves.find(path, index=i) for i in range(count)]
+    return [container.fcurves.find(path, index=i) for i in range(count)]
 
 
 def location_path(bone: str) -> str:

@@ -118,6 +118,11 @@ class CleanResult:
     report: CleanReport | list[CleanReport] = field(repr=False)
 
 
+def missing_frames_warning(count: int) -> str:
+    """The report's warning about ``count`` missing frames (NaN rows) filled by the model."""
+    return f"{count} missing frames (NaN rows) filled"
+
+
 def _validate(positions: object, fps: object, batched: bool) -> tuple[np.ndarray, float]:
     arr = np.array(positions, dtype=np.float64, copy=True, order="C")  # never touch the input
     want = "(C, N, 3)" if batched else "(N, 3)"
@@ -187,7 +192,7 @@ def _run(arr: np.ndarray, fps: float, params: Params) -> tuple[dict, list[CleanR
     pos = pos + centre[:, None, :]
     for c in range(c_):
         if not valid[c].all():
-            warnings[c].append(f"{int((~valid[c]).sum())} missing frames (NaN rows) filled")
+            warnings[c].append(missing_frames_warning(int((~valid[c]).sum())))
             longest = _longest_run(~valid[c])
             if longest > params.bridge_max_s * fps:
                 warnings[c].append(

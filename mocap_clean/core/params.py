@@ -75,9 +75,7 @@ def check_ranges(settings, infos: dict[str, ParamInfo]) -> None:
     outside its ``ParamInfo`` range."""
     for f in dataclasses.fields(settings):
         info = infos[f.name]
-        v = getattr(settings, f.name)
-        if not (isinstance(v, (int, float)) and info.lo <= v <= info.hi):
-            raise ValueError(f"{f.name} must be in [{info.lo:g}, {info.hi:g}], got {v!r}")
+        _check_range(f.name, getattr(settings, f.name), info.lo, info.hi)
 
 
 def _p(default, info: ParamInfo):

@@ -512,7 +512,7 @@ def clean_rotations(
     # a gap), and "repairing" it would turn the reference pose into motion. A glitch there
     # stays too (one frame, at the edge: weak evidence), and the report says so.
     lead = int(np.argmin(repaired & valid)) if not (repaired & valid).all() else 0
-    kept_note: tuple[str, ...] = ()
+    extra_notes: tuple[str, ...] = ()
     if lead:
         off = np.degrees(
             np.linalg.norm(quat_log(quat_mul(quat_conj(raw_q[:lead]), q[:lead])), axis=1)
@@ -523,7 +523,7 @@ def clean_rotations(
         repaired[:lead] = False
         segments = [(a, b) for a, b in segments if a >= lead]
         frames = "frame 0" if lead == 1 else f"frames 0-{lead - 1}"
-        kept_note = (
+        extra_notes = (
             f"{frames} kept as captured, {off.max():.0f} degrees from the motion that follows "
             "(a reference pose such as a T-pose, or a glitch): left out of the cleaning",
         )
@@ -535,7 +535,7 @@ def clean_rotations(
     # the output on the input's own hemisphere / winding
     q = q * np.sign(np.sum(q[:1] * raw_q[:1]) + 1e-300)
     if representation == "quaternion":
-        out = q
+        out = q.copy()  # q stays the unit rotation (omega, corrections) when out takes raw rows
     elif representation == "axis_angle":
         out = quat_to_axis_angle(q, near=filled)
     else:
@@ -558,7 +558,7 @@ def clean_rotations(
     noise_deg = float(np.degrees(max(report_core.noise_mm) * 1e-3))
     if capped is not None:
         noise_deg = min(noise_deg, math.degrees(capped[1]))
-        kept_note += (
+        extra_notes += (
             f"noise {math.degrees(capped[0]):.2f} degrees over the take, smoothed for "
             f"{math.degrees(capped[1]):.2f} as its quietest stretches show (fast motion is "
             "not noise)",
@@ -570,7 +570,7 @@ def clean_rotations(
         largest_correction_deg=largest,
         segments=tuple(segments),
         first_frames_kept=lead,
-        notes=tuple(_in_degrees(t) for t in report_core.notes) + kept_note,
+        notes=tuple(_in_degrees(t) for t in report_core.notes) + extra_notes,
         warnings=tuple(warnings),
     )
     return RotationResult(out, omega, repaired, report)

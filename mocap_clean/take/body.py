@@ -10,6 +10,7 @@ from dataclasses import replace
 import numpy as np
 
 from ..core import clean_many
+from ..core.api import missing_frames_warning
 from ..core.params import Params
 from ..core.rotations import (
     ORDERS,
@@ -25,6 +26,11 @@ from .pipeline import TakeError
 ROTATION_MODES = ("QUATERNION", "AXIS_ANGLE", *ORDERS)
 #: What ``--bones`` (or the panel's Whole Body) says to mean every bone.
 ALL_BONES = "all"
+
+
+def means_all_bones(requested: Sequence[str]) -> bool:
+    """Whether ``--bones`` (or the panel's Whole Body) asked for every bone."""
+    return [r.lower() for r in requested] == [ALL_BONES]
 
 
 def clean_rotation_track(
@@ -131,9 +137,10 @@ def clean_locations(
         frames = "frame 0" if k == 1 else f"frames 0-{k - 1}"
         added = int((~own[c, :k]).sum())
         missing = rep.frames_missing - added
-        warnings = [w for w in rep.warnings if not w.endswith("missing frames (NaN rows) filled")]
+        # the fill of the kept frames is no fill of the take's: only its own missing frames
+        warnings = [w for w in rep.warnings if w != missing_frames_warning(rep.frames_missing)]
         if missing:
-            warnings.insert(0, f"{missing} missing frames (NaN rows) filled")
+            warnings.insert(0, missing_frames_warning(missing))
         reports.append(
             replace(
                 rep,
@@ -169,7 +176,7 @@ def choose_body_bones(
 ) -> tuple[list[str], list[str]]:
     """(bones whose rotation to clean, bones whose location to clean) for ``requested``:
     ``["all"]`` is every bone with those channels; named bones must have one or both."""
-    if [r.lower() for r in requested] == [ALL_BONES]:
+    if means_all_bones(requested):
         rot = [n for n, r in zip(names, has_rotation, strict=True) if r]
         loc = [n for n, x in zip(names, has_location, strict=True) if x]
         if not rot and not loc:

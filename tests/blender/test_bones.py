@@ -295,3 +295,12 @@ def test_whole_body_keeps_the_t_pose_frame_whole(blank):
         first = [key_co(fc)[0, 1] for fc in rot_curves(obj, bone)]
         first_raw = [key_co(fc)[0, 1] for fc in rot_curves(obj, bone, obj.mocap_clean.raw_action)]
         assert np.allclose(first, first_raw, atol=1e-6)
+
+
+def test_bone_of_a_curve_path_survives_quotes_in_its_name():
+    from mocap_clean.blender import rig
+
+    name = 'Arm "L"\\1'
+    assert rig.bone_of_path(rig.rotation_path(name, "QUATERNION")) == name
+    assert rig.bone_of_path(rig.location_path(name)) == name
+    assert rig.bone_of_path("location") is None
