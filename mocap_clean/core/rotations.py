@@ -85,6 +85,21 @@ ROTATION_INFO = {
 _LONGEST_GLITCH_FRAMES, _LONGEST_GLITCH_S = 3, 0.025
 #: A correction larger than this is warned about (a pop of a solver glitch is 20-60).
 WARN_CORRECTION_DEG = 30.0
+#: A repair must look like a glitch in the data (:func:`glitch_evidence`): the jumps into and
+#: out of the repaired frames, and their excursion off the motion, each at least this times
+#: the bone's own largest step on the two frames either side. A fast real motion - a hand
+#: flick of 22-35 degrees per frame at 30 fps - builds up and slows down over its
+#: neighbours and fails it; a solver glitch on a moving bone jumps far beyond its speed.
+EVIDENCE_FACTOR = 2.0
+#: An exactly repeated rotation (or, for Euler angles, one channel) over at least this many
+#: frames, or this long, is a held pose and stays exactly as captured.
+_HOLD_FRAMES, _HOLD_S = 3, 0.05
+#: The cleaned Euler angles stay within the capture's own range per channel, plus this
+#: (degrees): smoothing rounds a corner at a joint limit, never across it. A frame that
+#: would move more than _RANGE_REACH_DEG is on another winding or solution and is left alone.
+RANGE_MARGIN_DEG = 0.5
+_RANGE_REACH_DEG = 5.0
+_GIMBAL_DEG = 20.0
 
 
 def rotation_params(fps: float, settings: RotationSettings | None = None) -> Params:
@@ -94,10 +109,14 @@ def rotation_params(fps: float, settings: RotationSettings | None = None) -> Par
     settings = RotationSettings() if settings is None else settings
     pop = math.radians(settings.pop_min_deg)
     longest = max((_LONGEST_GLITCH_FRAMES + 0.4) / fps, _LONGEST_GLITCH_S)
+    # a rotation held exactly is a pose (a solver's clamped limit, a straight knee), never a
+    # marker dropout: filled as missing it became a smooth bump across the hold (a support
+    # knee held at 0 degrees for 0.4 s bent backwards by 30)
     return Params(
         pop_min_offset_m=pop,
         swap_min_offset_m=_MULTI_FRAME_FACTOR * pop,
         outlier_max_segment_s=longest,
+        holds_are_dropouts=False,
     )
 
 
@@ -414,6 +433,88 @@ def _in_degrees(text: str) -> str:
     )
 
 
+def runs_of(mask: np.ndarray) -> list[tuple[int, int]]:
+    """(start, stop) of each run of True in a (N,) bool array."""
+    m = np.concatenate([[False], np.asarray(mask, bool), [False]])
+    edges = np.flatnonzero(m[1:] != m[:-1])
+    return list(zip(edges[::2].tolist(), edges[1::2].tolist(), strict=True))
+
+
+def glitch_evidence(q: np.ndarray, a: int, b: int) -> bool:
+    """Whether frames [a, b) of continuous unit quaternions (N, 4) look like a glitch: the
+    jumps into and out of them and their largest excursion off the slerp between their
+    neighbours are each at least :data:`EVIDENCE_FACTOR` times the largest step of the
+    motion on the two frames either side. At a take's end only the inner edge is tested.
+    """
+    n = len(q)
+    step = np.linalg.norm(quat_log(quat_mul(quat_conj(q[:-1]), q[1:])), axis=1)  # (N-1,)
+    around = np.concatenate([step[max(0, a - 3) : max(0, a - 1)], step[b : b + 2]])
+    speed = float(around.max()) if len(around) else 0.0
+    jumps = ([step[a - 1]] if a > 0 else []) + ([step[b - 1]] if b < n else [])
+    if not jumps:
+        return False
+    if a > 0 and b < n:
+        rel = quat_log(quat_mul(quat_conj(q[a - 1]), q[b]))
+        t = (np.arange(a, b) - (a - 1)) / (b - (a - 1))
+        line = quat_mul(np.broadcast_to(q[a - 1], (b - a, 4)), quat_exp(t[:, None] * rel))
+        off = np.linalg.norm(quat_log(quat_mul(quat_conj(line), q[a:b])), axis=1)
+        excursion = float(off.max())
+    else:
+        excursion = float(min(jumps))
+    need = EVIDENCE_FACTOR * speed
+    return min(jumps) >= need and excursion >= need
+
+
+def held_frames(values: np.ndarray, fps: float) -> np.ndarray:
+    """(N, C) bool: the frames of each column that belong to an exact hold (the same number
+    on at least ``max(3 frames, 0.05 s)`` consecutive frames, the first one included)."""
+    need = max(_HOLD_FRAMES, int(math.ceil(_HOLD_S * fps)))
+    out = np.zeros(values.shape, bool)
+    same = values[1:] == values[:-1]  # (N-1, C)
+    for c in range(values.shape[1]):
+        for a, b in runs_of(same[:, c]):
+            if b - a + 1 >= need:
+                out[a : b + 1, c] = True
+    return out
+
+
+def _weak_repairs(q: np.ndarray, repaired: np.ndarray) -> np.ndarray:
+    """(N,) bool: the repaired frames (runs of ``repaired``) whose data does not look like a
+    glitch (:func:`glitch_evidence`)."""
+    weak = np.zeros(len(q), bool)
+    for a, b in runs_of(repaired):
+        if not glitch_evidence(q, a, b):
+            weak[a:b] = True
+    return weak
+
+
+def _within_capture(
+    out: np.ndarray, captured: np.ndarray, held: np.ndarray, order: str
+) -> np.ndarray:
+    """Cleaned Euler angles (N, 3) in ``order`` kept within the capture's own range per
+    channel (plus :data:`RANGE_MARGIN_DEG`) and exactly on its held values (``held`` (N, 3),
+    from :func:`held_frames`). Frames with a channel more than :data:`_RANGE_REACH_DEG` away
+    from the capture's are on another winding or Euler solution (or repaired), and frames near
+    gimbal lock (the middle angle within
+    :data:`_GIMBAL_DEG` of 90 degrees, where the outer channels mean little alone) are left
+    as they are."""
+    out = out.copy()
+    reach = math.radians(_RANGE_REACH_DEG)
+    margin = math.radians(RANGE_MARGIN_DEG)
+    hold = held & (np.abs(out - captured) < reach)
+    out[hold] = captured[hold]
+    lo = np.nanmin(captured, axis=0) - margin
+    hi = np.nanmax(captured, axis=0) + margin
+    middle = out[:, _AXIS[order[1]]]
+    # only where the cleaned frame is the captured one's solution and winding, near it
+    near = np.all(np.abs(out - captured) < reach, axis=1)
+    free = (near & (np.abs(np.cos(middle)) > math.sin(math.radians(_GIMBAL_DEG))))[:, None]
+    below = (out < lo) & (lo - out < reach) & free
+    above = (out > hi) & (out - hi < reach) & free
+    out = np.where(below, lo, np.where(above, hi, out))
+    return out
+
+
 def clean_rotations(
     rotations: np.ndarray,
     fps: float,
@@ -482,12 +583,19 @@ def clean_rotations(
     first = clean_many(dev[None], fps, params)
     q = continuous(quat_mul(ref, quat_exp(first.position[0])))
     repaired = first.repaired[0].copy()
+    # a repair must look like a glitch in the data; where the motion around it is as fast, it
+    # is fast real motion (or weak evidence) and stays as captured
+    weak = _weak_repairs(raw_q, repaired & valid)
+    if weak.any():
+        repaired &= ~weak
+        sign = np.sign(np.sum(raw_q[weak] * q[weak], axis=1, keepdims=True) + 1e-300)
+        q[weak] = raw_q[weak] * sign
     # pass 2: the same around the cleaned rotation (the first reference carries the repairs
     # smeared over its width). Short repairs stay repaired (gaps now); only a long displaced
     # segment needs a new search (the first reference followed it, so its offset was
     # underestimated); otherwise the take is only smoothed again.
     bridge = params.bridge_max_s * fps
-    found = [(a, b) for a, b, _ in first.report[0].segments]
+    found = [(a, b) for a, b, _ in first.report[0].segments if not weak[a:b].any()]
     short = [(a, b) for a, b in found if b - a <= bridge]
     long_segments = [(a, b) for a, b in found if b - a > bridge]
     gaps = ~valid | repaired
@@ -504,15 +612,20 @@ def clean_rotations(
     if capped is not None:
         smooth_params = replace(smooth_params, noise_m=max(capped[1], 1e-7))
     second = clean_many(dev[None], fps, smooth_params)
+    if long_segments:  # that pass searched again: its new repairs need the same evidence
+        weak_2 = _weak_repairs(raw_q, second.repaired[0] & ~gaps & valid)
+        if weak_2.any():
+            weak |= weak_2
+            second = clean_many(dev[None], fps, replace(smooth_params, outlier_max_segment_s=0.0))
     q = continuous(quat_mul(ref, quat_exp(second.position[0])))
     repaired |= second.repaired[0]
     segments = sorted(set(short) | {(a, b) for a, b, _ in second.report[0].segments})
+    extra_notes: tuple[str, ...] = ()
     # A first frame that is no part of the motion - the T-pose that MotionBuilder-ready takes
     # carry for retargeting - is kept as it is: it was left out of the smoothing (a repair is
     # a gap), and "repairing" it would turn the reference pose into motion. A glitch there
     # stays too (one frame, at the edge: weak evidence), and the report says so.
     lead = int(np.argmin(repaired & valid)) if not (repaired & valid).all() else 0
-    extra_notes: tuple[str, ...] = ()
     if lead:
         off = np.degrees(
             np.linalg.norm(quat_log(quat_mul(quat_conj(raw_q[:lead]), q[:lead])), axis=1)
@@ -526,6 +639,19 @@ def clean_rotations(
         extra_notes = (
             f"{frames} kept as captured, {off.max():.0f} degrees from the motion that follows "
             "(a reference pose such as a T-pose, or a glitch): left out of the cleaning",
+        )
+    # a pose held exactly (a clamped limit, a straight knee) stays exactly as captured
+    held = held_frames(arr, fps)
+    held_rows = held.all(axis=1)
+    if held_rows.any():
+        q[held_rows] = raw_q[held_rows] * np.sign(
+            np.sum(raw_q[held_rows] * q[held_rows], axis=1, keepdims=True) + 1e-300
+        )
+        repaired[held_rows] = False
+    if weak.any():
+        extra_notes += (
+            f"{int(weak.sum())} frames that stood off the motion kept as captured: the bone "
+            "moves as fast around them (fast real motion, or too weak evidence of a glitch)",
         )
     report_core = first.report[0]
     # the messages of the take (missing frames, holds) are the first pass's; the safety net
@@ -541,6 +667,10 @@ def clean_rotations(
     else:
         out = continuous_euler(q, order, start=filled[0])
     out[:lead] = filled[:lead]  # kept as captured: the input's own numbers
+    if representation == "euler":
+        out = _within_capture(out, arr, held, order)
+        q = continuous(euler_to_quat(out, order))
+        q = q * np.sign(np.sum(q[:1] * raw_q[:1]) + 1e-300)
     # angular velocity in the local frame: central differences of the cleaned rotation
     step = quat_log(quat_mul(quat_conj(q[:-1]), q[1:])) * fps
     omega = np.empty((len(q), 3))

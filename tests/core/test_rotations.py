@@ -416,3 +416,63 @@ def test_locations_keep_the_frames_their_rotations_kept(rng):
 
 def _report():
     return clean_rotations(motion(120.0, 1.0), 120.0, representation="euler").report
+
+
+def knee_take(fps: float, rng, noise_deg: float = 0.5) -> tuple[np.ndarray, slice]:
+    """A support knee (Euler XYZ, radians): bends of up to 60 degrees about X, and a 0.4 s
+    stretch where the solver clamps the straight leg at exactly 0 on all three channels."""
+    t = np.arange(int(6 * fps)) / fps
+    bend = np.radians(60.0) * np.clip(np.sin(2 * np.pi * 0.6 * t), 0, None) ** 2
+    e = np.stack([bend, 0.05 * np.sin(t), 0.03 * np.cos(t)], 1)
+    e = e + rng.normal(0, np.radians(noise_deg), e.shape)
+    e[:, 0] = np.maximum(e[:, 0], 0.0)  # the solver's limit: never bent backwards
+    hold = slice(int(2.0 * fps), int(2.4 * fps))
+    e[hold] = 0.0
+    return e, hold
+
+
+@pytest.mark.parametrize("fps", [30.0, 120.0])
+def test_a_held_straight_knee_stays_held_and_within_its_range(rng, fps):
+    # issue 15: Whole Body turned a knee held at exactly 0 degrees for 0.4 s into a smooth
+    # bump to +30 (bent backwards): a hold was filled as a marker dropout
+    e, hold = knee_take(fps, rng)
+    r = clean_rotations(e, fps, representation="euler", order="XYZ")
+    assert np.array_equal(r.rotations[hold], e[hold])
+    assert not r.repaired[hold].any()
+    lo = e[:, 0].min() - np.radians(0.5) - 1e-12
+    assert r.rotations[:, 0].min() >= lo  # never across the limit the capture keeps
+    # and the noise is still smoothed off the hold
+    out = np.ones(len(e), bool)
+    out[hold] = False
+    assert np.abs(r.rotations[out] - e[out]).max() > np.radians(0.1)
+
+
+def test_fast_real_motion_without_noise_is_not_repaired():
+    # issue 15: a clean 30 fps dance, no measurable noise: a hand flick of 22-35 degrees a
+    # frame was "repaired" (cut to ~15 a frame). It builds up and slows down over its
+    # neighbours: motion, not a glitch. The flick's steps below are eyesjapan_sample's
+    # LeftElbow around frame 450 (6, 12, 24, 33, 5, 15, 2, 6 degrees a frame).
+    fps = 30.0
+    steps = np.radians([0.5] * 40 + [6.4, 11.5, 24.0, 33.0, 5.0, 15.4, 2.1, 6.0] + [0.5] * 40)
+    angle = np.concatenate([[0.0], np.cumsum(steps)])
+    axis = np.array([0.2, 0.9, 0.4]) / np.linalg.norm([0.2, 0.9, 0.4])
+    q = quat_exp(np.round(angle, 4)[:, None] * axis)  # written to 4 decimals
+    r = clean_rotations(q, fps, representation="quaternion")
+    assert r.report.frames_repaired == 0
+    assert angle_deg(r.rotations, q).max() < 0.1  # the rounding smoothed, nothing cut
+
+
+def test_a_pop_on_a_moving_bone_still_needs_to_stand_out(rng):
+    # a 40-degree pop while the bone turns 3 degrees a frame is a glitch (repaired); the same
+    # pop while it turns 30 a frame is no clearer than the motion: kept, and the notes say so
+    fps = 30.0
+    axis = np.array([0.0, 0.0, 1.0])
+    for speed, expect in ((3.0, True), (30.0, False)):
+        angle = np.radians(speed) * np.arange(120)
+        true = quat_exp(angle[:, None] * axis)
+        y = quat_mul(true, quat_exp(rng.normal(0, np.radians(0.3), (120, 3))))
+        y[60] = quat_mul(y[60], quat_exp(np.radians(40.0) * np.array([1.0, 0.0, 0.0])))
+        r = clean_rotations(y, fps, representation="quaternion")
+        assert bool(r.repaired[60]) is expect
+        if not expect:
+            assert any("kept as captured" in n for n in r.report.notes)
