@@ -32,6 +32,7 @@ from .batch.args import (
 )
 from .batch.discover import find_takes, output_conflicts
 from .batch.jobs import run_jobs
+from .take.feet import feet_lines
 from .take.pipeline import parse_bones
 
 
@@ -44,6 +45,11 @@ def main(argv: list[str] | None = None, prog: str = "python -m mocap_clean") -> 
         rotation = rotation_settings_from_args(args)
         if args.jobs < 1:
             raise UsageError("--jobs must be at least 1")
+        if args.lock_feet and not parse_bones(args.bones):
+            raise UsageError(
+                "--lock-feet works on the cleaned legs: give --bones all (or names that "
+                "include the legs' hip, knee and ankle bones)"
+            )
     except UsageError as exc:
         parser.print_usage(sys.stderr)
         print(f"{parser.prog}: error: {exc}", file=sys.stderr)
@@ -67,6 +73,7 @@ def main(argv: list[str] | None = None, prog: str = "python -m mocap_clean") -> 
                 "bones": bones,
                 "keys": dataclasses.asdict(tolerance) if tolerance else None,
                 "rotation": dataclasses.asdict(rotation),
+                "lock_feet": args.lock_feet,
                 "plot": args.plot,
                 "plot_name": str(Path(rel).with_suffix("")) if rel else Path(src).stem,
             }
@@ -139,6 +146,8 @@ def _summary(entries: list[dict]) -> None:
                     f" frames repaired, max correction "
                     f"{rots[worst]['largest_correction_deg']:.1f} deg ({worst})"
                 )
+            if e.get("feet"):
+                parts += feet_lines(e["feet"])
             print(
                 f"ok      {e['input']} -> {e['output']}: {e['frames']} frames at "
                 f"{e['fps']:.6g} fps, {e['unit']}; {'; '.join(parts)} ({e['seconds']:.2f} s)",

@@ -69,6 +69,13 @@ def build_parser(prog: str = "python -m mocap_clean") -> argparse.ArgumentParser
     p.add_argument("--version", action="version", version=f"mocap_clean {__version__}")
     r = p.add_argument_group("rotation cleaning (--bones)")
     _settings_flags(r, RotationSettings, ROTATION_INFO, "rotation")
+    r.add_argument(
+        "--lock-feet",
+        action="store_true",
+        help="after cleaning, keep planted feet planted: contacts found on each leg "
+        "(from the hierarchy), the leg solved by two-bone IK, the hip lowered only where a "
+        "foot is out of reach (with --bones all, or names that include the legs)",
+    )
     k = p.add_argument_group("key reduction (.blend outputs)")
     k.add_argument(
         "--reduce-keys",

@@ -20,7 +20,8 @@ from ..take.body import (
     worst_first,
 )
 from ..take.bvh import read_bvh, write_bvh
-from ..take.pipeline import choose_bones, resolve_unit
+from ..take.feet import feet_summary, lock_bvh
+from ..take.pipeline import TakeError, choose_bones, resolve_unit
 from .report import fill_entry, fill_rotations
 
 
@@ -63,6 +64,30 @@ def _rotation_columns(bvh, joint: int) -> tuple[list[int], str]:
     return cols, bvh_rotation_mode(j.channels)
 
 
+def _lock_feet(bvh, columns, m_per_unit, cleaned_joints, keep_first, entry) -> dict:
+    """Lock Feet on the cleaned motion: the changed columns; the summary into ``entry``."""
+    data = bvh.data.copy()
+    for c, v in columns.items():
+        data[:, c] = v
+    changed, lock = lock_bvh(bvh, data, m_per_unit, bvh.position_columns, keep_first)
+    if not lock.legs:
+        raise TakeError(
+            "--lock-feet found no legs (a chain of hip, knee and ankle joints hanging from "
+            "the root)"
+        )
+    names = {bvh.joints[i].name for i in cleaned_joints}
+    outside = sorted(
+        {bvh.joints[j].name for g in lock.legs for j in (g.hip, g.knee, g.ankle)} - names
+    )
+    if outside:
+        raise TakeError(
+            f"--lock-feet moves the legs, but {', '.join(outside)} "
+            "are not among --bones: add them, or use --bones all"
+        )
+    entry["feet"] = feet_summary(lock, bvh.fps)
+    return changed
+
+
 def clean_bvh_take(
     src: str,
     tmp: str,
@@ -71,6 +96,7 @@ def clean_bvh_take(
     bones: list[str],
     entry: dict,
     rotation: RotationSettings | None = None,
+    lock: bool = False,
 ):
     bvh = read_bvh(src)
     entry["warnings"] += bvh.warnings
@@ -112,5 +138,7 @@ def clean_bvh_take(
         cleaned.append((bvh.joints[i].name, order, res.report))
     if cleaned:
         fill_rotations(entry, worst_first(cleaned), len(bvh.data), bvh.fps)
+    if lock:
+        columns.update(_lock_feet(bvh, columns, m_per_unit, rot_joints, take_pose, entry))
     write_bvh(bvh, columns, tmp)
     return tracks

@@ -27,10 +27,10 @@ _CURRENT_TMP: dict[str, str] = {}
 
 #: The cleaner of takes that need Blender (FBX, .blend; BVH written as FBX or .blend),
 #: registered by ``mocap_clean.blender.batch``: (src, tmp, fmt, params, unit, bones, keys,
-#: rotation) ->
+#: rotation, lock_feet) ->
 #: a dict: "bones", "reports" (locations), "rotations" ([(bone, mode, report)], worst
-#: first), "keys" (the key reduction's numbers or None), "tracks" (for plots), "unit",
-#: "timing".
+#: first), "keys" (the key reduction's numbers or None), "feet" (the lock's summary or None),
+#: "tracks" (for plots), "unit", "timing".
 _BLENDER_CLEANER: list = []
 
 
@@ -54,8 +54,8 @@ def _blender_cleaner():
     return _BLENDER_CLEANER[0]
 
 
-def _clean_blender(src, tmp, fmt, params, unit, bones, keys, rotation, entry):
-    out = _blender_cleaner()(src, tmp, fmt, params, unit, bones, keys, rotation)
+def _clean_blender(src, tmp, fmt, params, unit, bones, keys, rotation, entry, lock_feet=False):
+    out = _blender_cleaner()(src, tmp, fmt, params, unit, bones, keys, rotation, lock_feet)
     entry["unit"] = out["unit"]
     entry["timing"] = out["timing"]
     if out["bones"]:
@@ -63,6 +63,7 @@ def _clean_blender(src, tmp, fmt, params, unit, bones, keys, rotation, entry):
     if out["rotations"]:
         fill_rotations(entry, out["rotations"], out["frames"], out["fps"])
     entry["keys"] = out["keys"]
+    entry["feet"] = out.get("feet")
     return out["tracks"]
 
 
@@ -90,11 +91,22 @@ def process_take(job: dict) -> dict:
         in_ext = os.path.splitext(src)[1].lower()
         check_take_file(src)
         if in_ext == ".bvh" and job["format"] == "bvh":
-            tracks = clean_bvh_take(src, tmp, params, job["unit"], job["bones"], entry, rotation)
+            tracks = clean_bvh_take(
+                src, tmp, params, job["unit"], job["bones"], entry, rotation, job.get("lock_feet")
+            )
         else:
             keys = KeyTolerance(**job["keys"]) if job.get("keys") else None
             tracks = _clean_blender(
-                src, tmp, job["format"], params, job["unit"], job["bones"], keys, rotation, entry
+                src,
+                tmp,
+                job["format"],
+                params,
+                job["unit"],
+                job["bones"],
+                keys,
+                rotation,
+                entry,
+                job.get("lock_feet", False),
             )
         _publish(tmp, dst, job["overwrite"])  # complete outputs only
         tmp = None

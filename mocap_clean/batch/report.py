@@ -30,6 +30,7 @@ def new_entry(src: str, dst: str | None) -> dict:
         "seconds": None,
         "rotations": None,
         "keys": None,
+        "feet": None,
     }
 
 

@@ -1,0 +1,621 @@
+"""Planted feet: the legs found from the hierarchy, foot contacts detected on the motion, and
+the lock that keeps a planted foot where it is by analytic two-bone IK (numpy only).
+
+Everything is in metres and seconds on world joint positions from the take's own forward
+kinematics (:mod:`.skeleton`), so it holds at any frame rate, import scale and up axis.
+
+- **Legs** (:func:`find_legs`): every chain from the root to a leaf; the thigh and the shin are
+  its two consecutive longest links (zero-length joints and in-line twist joints merged into
+  their links), the ankle the end of the shin, the toe the next joint (or the foot's tip).
+  Legs are the chains whose thigh + shin is at least 0.75x the longest's and whose ankle
+  hangs below the root; the up axis is the median hip-to-ankle direction, snapped to an axis.
+- **Contacts** (:func:`detect_contacts`): the ankle and the toe each separately, planted when
+  low above their own ground (the 2nd percentile of their height) and nearly still
+  horizontally, with hysteresis (enter below, leave above higher thresholds) and a minimum
+  span. A toe planted while the heel moves (toe-off, a pivot on the ball of the foot) locks
+  the toe's position only: the foot keeps turning as captured.
+- **Lock** (:func:`lock_feet`): during a contact the planted point is held at the span's
+  median position, eased in and out; the leg reaches it by two-bone IK - the knee a hinge
+  about its own axis (from the knee's bend, carried through straight stretches: no flips),
+  the thigh swung by the smallest rotation - and the foot keeps its world orientation (or
+  turns to its toe's anchor when both are planted). Bone lengths never change. A target
+  beyond the reach the capture itself uses is reached by lowering the root, smoothly.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from .rotations import quat_exp, quat_log, quat_to_matrix
+from .skeleton import (
+    Pose,
+    Skeleton,
+    axis_angle_matrix,
+    forward,
+    local_rotation,
+    matrix_to_quat,
+    rotation_between,
+)
+
+#: Contact thresholds (SI): heights above a point's own ground (m), horizontal speeds (m/s).
+ANKLE_ENTER_M, ANKLE_LEAVE_M = 0.05, 0.08
+TOE_ENTER_M, TOE_LEAVE_M = 0.03, 0.05
+SPEED_ENTER_M_S, SPEED_LEAVE_M_S = 0.15, 0.30
+MIN_CONTACT_S = 0.1
+#: A contact is where the point stays within this of its span's median horizontally, m: the
+#: longest such stretch of a detected span is kept (a foot that slides further - a dance
+#: slide, the roll of a heel strike - is moving, and locking it would move it that far).
+CONTACT_RADIUS_M = 0.04
+#: Window of the local linear fit that gives the speed, s (5 mm of noise at 120 fps would be
+#: 0.6 m/s frame to frame).
+SPEED_WINDOW_S = 0.1
+#: Easing in and out of a contact, s.
+BLEND_S = 0.08
+#: Links within this angle of each other on 99 % of frames are one link (twist bones), deg.
+_INLINE_DEG = 3.0
+#: Legs: at least this fraction of the longest chain's thigh + shin.
+_LEG_FRACTION = 0.75
+
+#: The measure of planted frames used to score sliding (issue 15), on the capture itself.
+PLANTED_ANKLE_M, PLANTED_TOE_M, PLANTED_SPEED_M_S, PLANTED_MIN_S = 0.08, 0.04, 0.15, 0.1
+
+
+@dataclass(frozen=True)
+class Leg:
+    """One leg: joint indices of the hip (the thigh's joint), knee and ankle; the toe point
+    is joint ``toe`` at ``toe_local`` (m, in its frame: zeros for a toe joint's head, the tip
+    of the foot otherwise), ``toe = -1`` when the foot has neither."""
+
+    hip: int
+    knee: int
+    ankle: int
+    toe: int
+    toe_local: tuple[float, float, float] = (0.0, 0.0, 0.0)
+
+    def toe_position(self, pose: Pose) -> np.ndarray:
+        if self.toe < 0:
+            return pose.position[:, self.ankle]
+        return pose.position[:, self.toe] + pose.rotation[:, self.toe] @ np.asarray(self.toe_local)
+
+
+@dataclass(frozen=True)
+class Contacts:
+    """Planted frames of one leg's ankle and toe, (N,) bool each."""
+
+    ankle: np.ndarray
+    toe: np.ndarray
+
+    def spans(self) -> dict[str, list[tuple[int, int]]]:
+        return {"ankle": runs_of(self.ankle), "toe": runs_of(self.toe)}
+
+
+@dataclass
+class LegReport:
+    """What the lock did to one leg: ``name`` (the ankle joint), the contact spans (start,
+    stop frames), the mean horizontal speed of the planted points during the contacts
+    before and after (cm/s), the largest move of the ankle (mm)."""
+
+    name: str
+    ankle_spans: list[tuple[int, int]]
+    toe_spans: list[tuple[int, int]]
+    sliding_before_cm_s: float
+    sliding_after_cm_s: float
+    largest_move_mm: float
+
+
+@dataclass
+class FootLock:
+    """The result of :func:`lock_feet`.
+
+    Attributes
+    ----------
+    rotation : ndarray, shape (N, J, 3, 3)
+        Local rotations, the leg joints' changed during contacts (every other the input's).
+    location : ndarray, shape (N, J, 3)
+        Local locations, m: the root's lowered where a target was out of reach.
+    changed : ndarray of bool, shape (N, J)
+        Frames and joints whose rotation changed.
+    root_moved : ndarray of bool, shape (N,)
+        Frames where the root was lowered.
+    legs, contacts, reports : per leg
+    up : ndarray, shape (3,)
+    hip_drop_m : float
+        Largest lowering of the root, m.
+    """
+
+    rotation: np.ndarray
+    location: np.ndarray
+    changed: np.ndarray
+    root_moved: np.ndarray
+    legs: list[Leg]
+    contacts: list[Contacts]
+    reports: list[LegReport]
+    up: np.ndarray
+    root: int
+    hip_drop_m: float = 0.0
+    notes: list[str] = field(default_factory=list)
+
+
+def runs_of(mask: np.ndarray) -> list[tuple[int, int]]:
+    """(start, stop) of each run of True in a (N,) bool array."""
+    m = np.concatenate([[False], np.asarray(mask, bool), [False]])
+    edges = np.flatnonzero(m[1:] != m[:-1])
+    return list(zip(edges[::2].tolist(), edges[1::2].tolist(), strict=True))
+
+
+# ----------------------------------------------------------------------------- legs
+def _chain(skeleton: Skeleton, leaf: int) -> list[int]:
+    out = [leaf]
+    while skeleton.parents[out[-1]] >= 0:
+        out.append(skeleton.parents[out[-1]])
+    return out[::-1]
+
+
+def _links(skeleton: Skeleton, pose: Pose, chain: list[int]) -> list[tuple[int, int, float]]:
+    """(rotor, end, length m) of a chain's links: each segment is swung by the joint at its
+    start (the last of coincident joints); zero-length segments are dropped and in-line ones
+    (twist joints) merged into one link swung by the first."""
+    pos = pose.position
+    segs = []
+    for a, b in zip(chain[:-1], chain[1:], strict=True):
+        length = float(np.linalg.norm(skeleton.offsets[b]))
+        if length > 1e-6:
+            segs.append([a, b, length])
+    merged: list[list] = []
+    for seg in segs:
+        if merged:
+            prev = merged[-1]
+            u = pos[:, prev[1]] - pos[:, prev[0]]
+            v = pos[:, seg[1]] - pos[:, seg[0]]
+            cos = np.sum(u * v, -1) / (np.linalg.norm(u, axis=-1) * np.linalg.norm(v, axis=-1))
+            ang = np.degrees(np.arccos(np.clip(cos, -1.0, 1.0)))
+            if prev[1] == seg[0] and np.percentile(ang, 99) < _INLINE_DEG:
+                prev[1] = seg[1]
+                prev[2] += seg[2]
+                continue
+        merged.append(seg)
+    return [(int(a), int(b), float(n)) for a, b, n in merged]
+
+
+def find_legs(skeleton: Skeleton, pose: Pose) -> tuple[list[Leg], np.ndarray]:
+    """The legs of a skeleton and the take's up direction (3,), from the hierarchy and the
+    motion (see the module's notes). No legs: ``([], up)`` with up the median root-to-lowest
+    leaf direction reversed (or +Z)."""
+    leaves = [j for j in range(len(skeleton.names)) if not skeleton.children(j)]
+    cands: dict[tuple[int, int, int], tuple[float, int, tuple]] = {}
+    for leaf in leaves:
+        chain = _chain(skeleton, leaf)
+        links = _links(skeleton, pose, chain)
+        if len(links) < 2:
+            continue
+        i = max(range(len(links) - 1), key=lambda k: links[k][2] + links[k + 1][2])
+        hip, knee, ankle = links[i][0], links[i + 1][0], links[i + 1][1]
+        if links[i][1] != knee:
+            continue
+        if i + 2 < len(links) and links[i + 2][0] == ankle:
+            toe, local = links[i + 2][1], (0.0, 0.0, 0.0)
+        elif np.isfinite(skeleton.tips[ankle]).all():
+            toe, local = ankle, tuple(float(x) for x in skeleton.tips[ankle])
+        else:
+            toe, local = -1, (0.0, 0.0, 0.0)
+        cands.setdefault((hip, knee, ankle), (links[i][2] + links[i + 1][2], toe, local))
+    if not cands:
+        return [], np.array([0.0, 0.0, 1.0])
+    best = max(c[0] for c in cands.values())
+    kept = {k: v for k, v in cands.items() if v[0] >= _LEG_FRACTION * best}
+    down = np.concatenate([pose.position[:, a] - pose.position[:, h] for h, _, a in kept])
+    up = _snap(-np.median(down / np.linalg.norm(down, axis=1, keepdims=True), axis=0))
+    legs = []
+    for (hip, knee, ankle), (reach, toe, local) in kept.items():
+        # a leg hangs: its ankle well below its hip (an arm as long as a leg does not)
+        drop = np.median((pose.position[:, hip] - pose.position[:, ankle]) @ up)
+        if drop > 0.5 * reach:
+            legs.append(Leg(hip, knee, ankle, toe, local))
+    return legs, up
+
+
+def _snap(v: np.ndarray) -> np.ndarray:
+    """A unit direction, on the nearest coordinate axis if within 25 degrees of it."""
+    v = v / np.linalg.norm(v)
+    k = int(np.argmax(np.abs(v)))
+    if abs(v[k]) > math.cos(math.radians(25.0)):
+        out = np.zeros(3)
+        out[k] = math.copysign(1.0, v[k])
+        return out
+    return v
+
+
+# ----------------------------------------------------------------------------- contacts
+def horizontal_speed(position: np.ndarray, up: np.ndarray, fps: float, window_s: float):
+    """Horizontal speed (N,) m/s of a point (N, 3) m: the slope of a local linear fit over
+    ``window_s`` (at least 3 frames; the ends mirrored)."""
+    half = max(1, int(0.5 * window_s * fps))
+    flat = position - np.outer(position @ up, up)
+    if len(flat) < 2:
+        return np.zeros(len(flat))
+    pad = np.concatenate(
+        [2 * flat[:1] - flat[half:0:-1], flat, 2 * flat[-1:] - flat[-2 : -half - 2 : -1]]
+    )
+    if len(pad) != len(flat) + 2 * half:  # a take shorter than the window
+        return np.full(len(flat), np.linalg.norm(flat[-1] - flat[0]) * fps / (len(flat) - 1))
+    t = np.arange(-half, half + 1, dtype=float)
+    kernel = t / np.sum(t * t)
+    vel = np.stack([np.convolve(pad[:, c], kernel[::-1], mode="valid") for c in range(3)], 1)
+    return np.linalg.norm(vel, axis=1) * fps
+
+
+def _hysteresis(enter: np.ndarray, stay: np.ndarray, min_frames: int) -> np.ndarray:
+    """Frames from the first ``enter`` frame of each run of ``stay`` to the run's end, runs of
+    at least ``min_frames``."""
+    out = np.zeros(len(stay), bool)
+    for a, b in runs_of(stay):
+        hits = np.flatnonzero(enter[a:b])
+        if len(hits) and b - (a + hits[0]) >= min_frames:
+            out[a + hits[0] : b] = True
+    return out
+
+
+def detect_contacts(
+    ankle: np.ndarray, toe: np.ndarray | None, up: np.ndarray, fps: float
+) -> Contacts:
+    """Planted frames of an ankle and a toe point ((N, 3) m each; ``toe`` None: none)."""
+    min_frames = max(2, int(math.ceil(MIN_CONTACT_S * fps)))
+
+    def one(p, enter_m, leave_m):
+        h = p @ up
+        h = h - np.percentile(h, 2.0)
+        v = horizontal_speed(p, up, fps, SPEED_WINDOW_S)
+        enter = (h < enter_m) & (v < SPEED_ENTER_M_S)
+        stay = (h < leave_m) & (v < SPEED_LEAVE_M_S)
+        return _still(_hysteresis(enter, stay, min_frames), p, up, min_frames)
+
+    a = one(ankle, ANKLE_ENTER_M, ANKLE_LEAVE_M)
+    t = one(toe, TOE_ENTER_M, TOE_LEAVE_M) if toe is not None else np.zeros_like(a)
+    return Contacts(a, t)
+
+
+def _still(mask: np.ndarray, position: np.ndarray, up: np.ndarray, min_frames: int):
+    """Each span of ``mask`` cut to its longest stretch within :data:`CONTACT_RADIUS_M` of
+    the span's median horizontal position (dropped when shorter than ``min_frames``)."""
+    flat = position - np.outer(position @ up, up)
+    out = np.zeros_like(mask)
+    for a, b in runs_of(mask):
+        near = np.linalg.norm(flat[a:b] - np.median(flat[a:b], axis=0), axis=1)
+        spans = runs_of(near <= CONTACT_RADIUS_M)
+        if spans:
+            s, e = max(spans, key=lambda r: r[1] - r[0])
+            if e - s >= min_frames:
+                out[a + s : a + e] = True
+    return out
+
+
+def planted_frames(position: np.ndarray, up: np.ndarray, fps: float, height_m: float):
+    """The measure of issue 15 on a capture: frames (N,) where the point is within
+    ``height_m`` of its ground (its 2nd percentile height) and moves slower than 0.15 m/s
+    horizontally (central differences), for at least 0.1 s."""
+    h = position @ up
+    h = h - np.percentile(h, 2.0)
+    flat = position - np.outer(position @ up, up)
+    v = np.zeros(len(flat))
+    if len(flat) > 2:
+        v[1:-1] = np.linalg.norm(flat[2:] - flat[:-2], axis=1) * 0.5 * fps
+        v[0], v[-1] = v[1], v[-2]
+    ok = (h < height_m) & (v < PLANTED_SPEED_M_S)
+    need = max(2, int(math.ceil(PLANTED_MIN_S * fps)))
+    out = np.zeros(len(ok), bool)
+    for a, b in runs_of(ok):
+        if b - a >= need:
+            out[a:b] = True
+    return out
+
+
+def sliding_cm_s(position: np.ndarray, planted: np.ndarray, up: np.ndarray, fps: float):
+    """Mean horizontal speed (cm/s) of a point (N, 3) m over consecutive planted frames
+    (NaN when there are none)."""
+    both = planted[1:] & planted[:-1]
+    if not both.any():
+        return float("nan")
+    flat = position - np.outer(position @ up, up)
+    step = np.linalg.norm(np.diff(flat, axis=0), axis=1)[both]
+    return float(np.mean(step) * fps * 100.0)
+
+
+# ----------------------------------------------------------------------------- lock
+def _ease(mask: np.ndarray, frames: int) -> np.ndarray:
+    """1 on ``mask``, easing to 0 over ``frames`` either side (smoothstep)."""
+    n = len(mask)
+    idx = np.arange(n, dtype=float)
+    if not mask.any():
+        return np.zeros(n)
+    last = np.maximum.accumulate(np.where(mask, idx, -np.inf))
+    nxt = np.minimum.accumulate(np.where(mask, idx, np.inf)[::-1])[::-1]
+    dist = np.minimum(idx - last, nxt - idx)
+    x = np.clip(1.0 - dist / (frames + 1), 0.0, 1.0)
+    return x * x * (3 - 2 * x)
+
+
+def _anchors(position: np.ndarray, mask: np.ndarray) -> np.ndarray:
+    """(N, 3): each frame the median position of its nearest contact span, by distance to
+    the span's edges (NaN: no span)."""
+    n = len(position)
+    out = np.full((n, 3), np.nan)
+    spans = runs_of(mask)
+    if not spans:
+        return out
+    label = np.full(n, -1)
+    for i, (a, b) in enumerate(spans):
+        label[a:b] = i
+    meds = np.array([np.median(position[a:b], axis=0) for a, b in spans])
+    idx = np.arange(n)
+    last = np.maximum.accumulate(np.where(mask, idx, -1))
+    nxt = np.minimum.accumulate(np.where(mask, idx, n)[::-1])[::-1]
+    use_last = (last >= 0) & ((nxt >= n) | (idx - last <= nxt - idx))
+    src = np.where(use_last, last, nxt)
+    return meds[label[src]]
+
+
+def _hinge_axes(thigh: np.ndarray, shin: np.ndarray, w_hip: np.ndarray, foot: np.ndarray):
+    """The knee's hinge axis (N, 3) in world: the normal of its bend, carried in the thigh's
+    frame through straight stretches (the previous bent frame's, or the next's); a leg
+    never bent bends towards the toes."""
+    n = np.cross(thigh, shin)
+    size = np.linalg.norm(n, axis=1)
+    ok = size > 1e-4 * np.linalg.norm(thigh, axis=1) * np.linalg.norm(shin, axis=1)
+    if not ok.any():
+        n = np.cross(foot, thigh)
+        return n / np.linalg.norm(n, axis=1, keepdims=True)
+    local = np.einsum("nba,nb->na", w_hip, n / np.maximum(size, 1e-300)[:, None])
+    idx = np.arange(len(n))
+    prev = np.maximum.accumulate(np.where(ok, idx, -1))
+    nxt = np.minimum.accumulate(np.where(ok, idx, len(n))[::-1])[::-1]
+    src = np.where(prev >= 0, prev, nxt)
+    local = local[src]
+    world = np.einsum("nab,nb->na", w_hip, local)
+    return world / np.linalg.norm(world, axis=1, keepdims=True)
+
+
+def two_bone_ik(hip, knee, ankle, target, axis):
+    """Analytic two-bone IK.
+
+    Parameters
+    ----------
+    hip, knee, ankle, target : ndarray, shape (N, 3)
+        Joint positions and the ankle's target, m.
+    axis : ndarray, shape (N, 3)
+        The knee's hinge axis (unit; :func:`_hinge_axes`): positive rotation about it bends.
+
+    Returns
+    -------
+    (thigh_rotation, knee_rotation) : ndarray, shape (N, 3, 3) each
+        World rotations to apply: the knee's about ``axis`` at the knee, then the whole leg's
+        (the smallest that puts the ankle on the hip-target line) at the hip. The target is
+        reached exactly when within ``[|a - b|, a + b]`` of the hip.
+    """
+    thigh, shin = knee - hip, ankle - knee
+    a, b = np.linalg.norm(thigh, axis=1), np.linalg.norm(shin, axis=1)
+    d = np.clip(np.linalg.norm(target - hip, axis=1), np.abs(a - b) + 1e-9, a + b)
+    # current bend (0 = straight), signed about the axis
+    bend0 = np.arctan2(np.sum(np.cross(thigh, shin) * axis, axis=1), np.sum(thigh * shin, axis=1))
+    bend = math.pi - np.arccos(np.clip((a * a + b * b - d * d) / (2 * a * b), -1.0, 1.0))
+    r_knee = axis_angle_matrix(axis, bend - bend0)
+    bent = knee + np.einsum("nab,nb->na", r_knee, shin)
+    r_hip = rotation_between(bent - hip, target - hip)
+    return r_hip, r_knee
+
+
+def _root_of(skeleton: Skeleton, j: int) -> int:
+    while skeleton.parents[j] >= 0:
+        j = skeleton.parents[j]
+    return j
+
+
+def _path(skeleton: Skeleton, top: int, bottom: int) -> list[int]:
+    """Joints from ``top`` (excluded) down to ``bottom`` (included)."""
+    out = [bottom]
+    while skeleton.parents[out[-1]] != top:
+        out.append(skeleton.parents[out[-1]])
+        if out[-1] < 0:
+            raise ValueError("not a descendant")
+    return out[::-1]
+
+
+def _drop_needed(hip, target, up, reach):
+    """How far (N,) m the hip must go down along ``up`` for ``target`` to be within
+    ``reach`` (0 where it is)."""
+    r = target - hip
+    dist = np.linalg.norm(r, axis=1)
+    ru = r @ up
+    disc = ru * ru - (dist * dist - reach * reach)
+    need = np.where(disc >= 0, -ru - np.sqrt(np.maximum(disc, 0.0)), -ru)
+    return np.where(dist > reach, np.maximum(need, 0.0), 0.0)
+
+
+def _smooth_cover(x: np.ndarray, frames: int) -> np.ndarray:
+    """A smooth curve >= ``x`` (N,): a running max then a moving average, both ``2 frames
+    + 1`` wide."""
+    if not x.any():
+        return x
+    w = 2 * frames + 1
+    pad = np.concatenate([np.zeros(frames), x, np.zeros(frames)])
+    runmax = np.lib.stride_tricks.sliding_window_view(pad, w).max(axis=1)
+    pad = np.concatenate([np.zeros(frames), runmax, np.zeros(frames)])
+    return np.convolve(pad, np.ones(w) / w, mode="valid")
+
+
+def lock_feet(
+    skeleton: Skeleton,
+    rotation: np.ndarray,
+    location: np.ndarray,
+    fps: float,
+    contacts: list[Contacts] | None = None,
+    legs: list[Leg] | None = None,
+    keep_first: int = 0,
+) -> FootLock:
+    """Lock the planted feet of a (cleaned) take.
+
+    Parameters
+    ----------
+    skeleton : Skeleton
+    rotation : ndarray, shape (N, J, 3, 3)
+        Local rotations.
+    location : ndarray, shape (N, J, 3)
+        Local locations, m.
+    fps : float
+        Frame rate, Hz.
+    contacts : list of Contacts, optional
+        Per leg (in :func:`find_legs`' order): the contacts to lock (the animator's keyed
+        ones); None: detected on this motion.
+    legs : list of Leg, optional
+        None: :func:`find_legs`.
+    keep_first : int
+        Leading frames never changed (a reference pose the cleaning kept as captured).
+    """
+    pose = forward(skeleton, rotation, location)
+    found, up = find_legs(skeleton, pose)
+    legs = found if legs is None else legs
+    if contacts is None:
+        contacts = [
+            detect_contacts(
+                pose.position[:, g.ankle], g.toe_position(pose) if g.toe >= 0 else None, up, fps
+            )
+            for g in legs
+        ]
+    n = len(rotation)
+    if keep_first:
+        lead = np.arange(n) < keep_first
+        contacts = [Contacts(c.ankle & ~lead, c.toe & ~lead) for c in contacts]
+    blend = max(2, int(round(BLEND_S * fps)))
+    out_rot = rotation.copy()
+    out_loc = location.copy()
+    changed = np.zeros(rotation.shape[:2], bool)
+    if not legs:
+        return FootLock(
+            out_rot,
+            out_loc,
+            changed,
+            np.zeros(n, bool),
+            [],
+            [],
+            [],
+            up,
+            0,
+            notes=["no legs found in the hierarchy: feet not locked"],
+        )
+    root = _root_of(skeleton, legs[0].hip)
+    # targets for each leg's ankle, the toe's aim, and the weights
+    plans = []
+    drop = np.zeros(n)
+    for leg, con in zip(legs, contacts, strict=True):
+        ankle = pose.position[:, leg.ankle]
+        toe = leg.toe_position(pose)
+        w_a = _ease(con.ankle, blend)
+        w_t = _ease(con.toe, blend) if leg.toe >= 0 else np.zeros(n)
+        w_a[:keep_first] = 0.0
+        w_t[:keep_first] = 0.0
+        anchor_a = _anchors(ankle, con.ankle)
+        anchor_t = _anchors(toe, con.toe)
+        corr = np.zeros((n, 3))
+        corr += np.nan_to_num(w_a[:, None] * (anchor_a - ankle))
+        corr += np.nan_to_num(((1 - w_a) * w_t)[:, None] * (anchor_t - toe))
+        target = ankle + corr
+        active = (w_a > 0) | (w_t > 0)
+        hip = pose.position[:, leg.hip]
+        reach = float(np.max(np.linalg.norm(ankle - hip, axis=1)))  # as the capture reaches
+        need = np.where(active, _drop_needed(hip, target, up, reach), 0.0)
+        drop = np.maximum(drop, need)
+        plans.append((leg, con, w_a, w_t, anchor_t, target, active))
+    drop = _smooth_cover(drop, blend)
+    drop[:keep_first] = 0.0
+    root_moved = drop > 0
+    if root_moved.any():
+        shift = -drop[:, None] * up  # world; the root's parent is the world
+        out_loc[:, root] += shift @ skeleton.rest[root]  # into the root's rest frame
+        pose = forward(skeleton, rotation, out_loc)
+    for leg, _con, w_a, w_t, anchor_t, target, active in plans:
+        if not active.any():
+            continue
+        k = np.flatnonzero(active)
+        p = pose.position[k]
+        w = pose.rotation[k]
+        hip, knee, ankle = p[:, leg.hip], p[:, leg.knee], p[:, leg.ankle]
+        foot_dir = (leg.toe_position(Pose(w, p)) - ankle) if leg.toe >= 0 else None
+        if foot_dir is None or not np.all(np.linalg.norm(foot_dir, axis=1) > 0):
+            foot_dir = np.cross(knee - hip, np.tile(up, (len(k), 1)))
+        axis = _hinge_axes(knee - hip, ankle - knee, w[:, leg.hip], foot_dir)
+        r_hip, r_knee = two_bone_ik(hip, knee, ankle, target[k], axis)
+        new_w = w.copy()
+        for j in _path(skeleton, skeleton.parents[leg.hip], leg.knee)[:-1]:
+            new_w[:, j] = r_hip @ w[:, j]
+        for j in _path(skeleton, leg.hip, leg.ankle)[:-1]:
+            if j == leg.knee or _is_below(skeleton, j, leg.knee):
+                new_w[:, j] = r_hip @ r_knee @ w[:, j]
+        foot = w[:, leg.ankle]
+        both = w_a[k] * w_t[k]
+        turn = both > 0
+        if leg.toe >= 0 and turn.any():  # both planted: the foot turns onto its toe's anchor
+            toe_now = leg.toe_position(Pose(w, p))[turn] - ankle[turn]
+            aim = rotation_between(toe_now, anchor_t[k][turn] - target[k][turn])
+            foot = foot.copy()
+            foot[turn] = _scaled(aim, both[turn]) @ foot[turn]
+        new_w[:, leg.ankle] = foot
+        for j in (leg.hip, leg.knee, leg.ankle):  # the joints between keep their rotations
+            parent = skeleton.parents[j]
+            pw = new_w[:, parent] if parent >= 0 else None
+            out_rot[k, j] = local_rotation(skeleton, j, new_w[:, j], pw)
+            changed[k, j] = True
+    after = forward(skeleton, out_rot, out_loc)
+    before = forward(skeleton, rotation, location)
+    reports = [
+        _report(skeleton, leg, con, before, after, up, fps)
+        for leg, con in zip(legs, contacts, strict=True)
+    ]
+    return FootLock(
+        out_rot,
+        out_loc,
+        changed,
+        root_moved,
+        legs,
+        contacts,
+        reports,
+        up,
+        root,
+        hip_drop_m=float(drop.max()),
+    )
+
+
+def _is_below(skeleton: Skeleton, j: int, top: int) -> bool:
+    while j >= 0:
+        j = skeleton.parents[j]
+        if j == top:
+            return True
+    return False
+
+
+def _put(full: np.ndarray, k: np.ndarray, part: np.ndarray) -> np.ndarray:
+    out = full.copy()
+    out[k] = part
+    return out
+
+
+def _scaled(r: np.ndarray, weight: np.ndarray) -> np.ndarray:
+    """Rotations (N, 3, 3) scaled in angle by ``weight`` (N,) (0: identity)."""
+    v = quat_log(matrix_to_quat(r)) * weight[:, None]
+    return quat_to_matrix(quat_exp(v))
+
+
+def _report(skeleton, leg, con, before, after, up, fps) -> LegReport:
+    name = skeleton.names[leg.ankle]
+    a0, a1 = before.position[:, leg.ankle], after.position[:, leg.ankle]
+    slide = []
+    for pose in (before, after):
+        s = [sliding_cm_s(pose.position[:, leg.ankle], con.ankle, up, fps)]
+        if leg.toe >= 0:
+            s.append(sliding_cm_s(leg.toe_position(pose), con.toe, up, fps))
+        s = [x for x in s if np.isfinite(x)]
+        slide.append(float(np.mean(s)) if s else float("nan"))
+    move = float(np.linalg.norm(a1 - a0, axis=1).max() * 1e3)
+    spans = con.spans()
+    return LegReport(name, spans["ankle"], spans["toe"], slide[0], slide[1], move)
