@@ -14,8 +14,8 @@ from ..batch import jobs
 from ..core import Params
 from ..core.keys import KeyTolerance
 from ..core.rotations import RotationSettings
-from ..take.body import means_all_bones, worst_first
-from . import cleaning
+from ..take.body import means_all_bones, reference_pose_frames, worst_first
+from . import cleaning, feet
 from .bones import clean_bones
 from .keys import reduce_object_keys
 from .rig import RigError
@@ -80,15 +80,18 @@ def clean_file(
     bones,
     keys_tolerance: KeyTolerance | None = None,
     rotation: RotationSettings | None = None,
+    lock_feet: bool = False,
 ) -> list:
     """Clean every animated armature of ``src`` and write the take to ``dst`` as ``fmt``.
 
     ``bones``: empty for the hip default, ``["all"]`` or names for those bones' rotation and
     location curves (:func:`.bones.clean_bones`). ``keys_tolerance``: reduce the keys after
     the bake. ``rotation``: the rotation-cleaning settings (None: the defaults).
+    ``lock_feet``: lock the planted feet after the clean (:func:`.feet.lock`).
 
     Returns per armature (name, hip :class:`cleaning.ObjectResult` or None,
-    :class:`.bones.BonesResult` or None, :class:`.keys.KeysResult` or None).
+    :class:`.bones.BonesResult` or None, :class:`.keys.KeysResult` or None,
+    :class:`.feet.FeetResult` or None).
     """
     _reset()
     _import(src)
@@ -113,16 +116,28 @@ def clean_file(
             if body.location_problem:
                 raise RigError(body.location_problem)
             hip = body.locations
+        locked = None
+        if lock_feet:
+            rotated = [r for _, _, r in body.rotations.bones] if body.rotations else []
+            locked = feet.lock(obj, scene, unit, 0.0, reference_pose_frames(rotated), names)
         reduced = None
         if keys_tolerance is not None:
             reduced = reduce_object_keys(obj, scene, keys_tolerance, unit)
-        results.append((obj.name, hip, body, reduced))
+        results.append((obj.name, hip, body, reduced, locked))
     _export(dst, fmt, armatures)
     return results
 
 
 def clean_take(
-    src: str, tmp: str, fmt: str, params: Params, unit: str, bones, keys=None, rotation=None
+    src: str,
+    tmp: str,
+    fmt: str,
+    params: Params,
+    unit: str,
+    bones,
+    keys=None,
+    rotation=None,
+    lock_feet=False,
 ):
     """The batch command's Blender cleaner (registered below): clean ``src`` into ``tmp``.
 
@@ -130,13 +145,23 @@ def clean_take(
     ``armature:bone`` when the file holds several armatures.
     """
     unit = {"auto": "AUTO"}.get(unit, unit.upper())
-    results = clean_file(src, tmp, fmt, params, unit, bones, keys, rotation)
+    results = clean_file(src, tmp, fmt, params, unit, bones, keys, rotation, lock_feet)
     several = len(results) > 1
-    out = {"bones": [], "reports": [], "rotations": [], "tracks": [], "keys": None}
+    out = {"bones": [], "reports": [], "rotations": [], "tracks": [], "keys": None, "feet": None}
     units, timings, frames, fps = [], [], None, None
     totals = {"curves": 0, "keys_before": 0, "keys_after": 0, "worst_mm": 0.0, "worst_deg": 0.0}
-    for name, hip, body, reduced in results:
+    for name, hip, body, reduced, locked in results:
         prefix = f"{name}:" if several else ""
+        if locked is not None:
+            summary = dict(locked.summary)
+            summary["legs"] = [{**leg, "foot": prefix + leg["foot"]} for leg in summary["legs"]]
+            if out["feet"] is None:
+                out["feet"] = summary
+            else:
+                out["feet"]["legs"] += summary["legs"]
+                out["feet"]["hip_lowered_mm"] = max(
+                    out["feet"]["hip_lowered_mm"], summary["hip_lowered_mm"]
+                )
         if hip is not None:
             units.append(hip.unit_note)
             timings.append(hip.timing_note)

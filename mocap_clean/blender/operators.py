@@ -13,7 +13,7 @@ from bl_operators.presets import AddPresetBase
 from bpy.props import BoolProperty, EnumProperty, FloatProperty
 
 from ..take.pipeline import parse_bones
-from . import bones, cleaning, keys, rig, view
+from . import bones, cleaning, feet, keys, rig, view
 from .panels import CUSTOM_HINT, PARAMETERS
 from .properties import (
     PARAM_NAMES,
@@ -145,6 +145,11 @@ class MOCAP_CLEAN_OT_clean_bones(bpy.types.Operator):
     )
     # the panel's rotation settings (taken when not given), here so the redo panel tweaks them
     rotation_pop_min_deg: _POP_MIN_DEG
+    lock_feet: BoolProperty(
+        name="Lock Feet",
+        default=True,
+        description="Keep planted feet planted after the clean (two-bone IK on each leg)",
+    )
 
     def invoke(self, context, event):
         self.fps = context.scene.mocap_clean.fps
@@ -156,7 +161,7 @@ class MOCAP_CLEAN_OT_clean_bones(bpy.types.Operator):
             self.report({"ERROR"}, "select an armature with an imported take")
             return {"CANCELLED"}
         settings = context.scene.mocap_clean
-        for name in _ROTATION_PROPS:  # not given (the panel's button, a script): the panel's
+        for name in (*_ROTATION_PROPS, "lock_feet"):  # not given (the panel, a script): the panel's
             if not self.properties.is_property_set(name):
                 setattr(self, name, getattr(settings, name))
         try:
@@ -197,10 +202,53 @@ class MOCAP_CLEAN_OT_clean_bones(bpy.types.Operator):
                 self.report({"WARNING"}, warning)
         if res.location_problem:
             self.report({"WARNING"}, f"locations left as they were: {res.location_problem}")
+        obj.mocap_clean.feet_note = ""
+        if self.lock_feet:
+            self._lock_feet(context, obj, res, names)
         if res.rotations is not None and res.rotations.bones:
             # the bone with the largest correction is the one to look at first
             worst = res.rotations.bones[0][0]
             view.show_cleaned(context, obj, [worst], "rotation", exclusive=self.scope == "ALL")
+        return {"FINISHED"}
+
+    def _lock_feet(self, context, obj, res, names) -> None:
+        """Lock Feet after the clean; a take without legs in scope is told, not refused."""
+        rotated = [r for _, _, r in res.rotations.bones] if res.rotations is not None else []
+        try:
+            out = feet.lock(
+                obj,
+                context.scene,
+                context.scene.mocap_clean.unit,
+                self.fps,
+                keep_first=bones.reference_pose_frames(rotated),
+                bones=names,
+            )
+        except rig.RigError as exc:
+            obj.mocap_clean.feet_note = f"feet not locked: {exc}"
+            self.report({"WARNING"}, f"feet not locked: {exc}")
+            return
+        for line in out.lines():
+            self.report({"INFO"}, f"{obj.name} {line}")
+
+
+class MOCAP_CLEAN_OT_detect_contacts(bpy.types.Operator):
+    """Find the planted feet of the active armature on its current curves and key them as
+    0/1 contact properties on the armature (mocap_contact <foot>), replacing keyed ones;
+    Clean bones with Lock Feet then locks them"""
+
+    bl_idname = "mocap_clean.detect_contacts"
+    bl_label = "Detect Contacts"
+    bl_options = {"REGISTER", "UNDO"}
+
+    def execute(self, context):
+        obj = context.active_object
+        try:
+            out = feet.detect(obj, context.scene, context.scene.mocap_clean.unit)
+        except rig.RigError as exc:
+            self.report({"ERROR"}, str(exc))
+            return {"CANCELLED"}
+        for leg in out.summary["legs"]:
+            self.report({"INFO"}, f"{obj.name} {leg['foot']}: {len(leg['contacts'])} contacts")
         return {"FINISHED"}
 
 
@@ -356,6 +404,7 @@ class MOCAP_CLEAN_OT_preset_add(AddPresetBase, bpy.types.Operator):
 CLASSES = (
     MOCAP_CLEAN_OT_clean,
     MOCAP_CLEAN_OT_clean_bones,
+    MOCAP_CLEAN_OT_detect_contacts,
     MOCAP_CLEAN_OT_reduce_keys,
     MOCAP_CLEAN_OT_revert,
     MOCAP_CLEAN_OT_toggle_raw,

@@ -52,7 +52,7 @@ def _toggle_text(obj) -> str:
 
 BONES_LABEL = "Clean bones:"
 #: The rotation settings drawn under it (Clean Bones reads them), in order.
-ROTATION_PROPS = ("rotation_pop_min_deg",)
+ROTATION_PROPS = ("rotation_pop_min_deg", "lock_feet")
 
 
 def _buttons(obj) -> list[list[tuple]]:
@@ -65,6 +65,7 @@ def _buttons(obj) -> list[list[tuple]]:
             ("mocap_clean.clean_bones", "Selected", "CON_ROTLIKE", {"scope": "SELECTED"}),
             ("mocap_clean.clean_bones", "Whole Body", "ARMATURE_DATA", {"scope": "ALL"}),
         ],
+        [("mocap_clean.detect_contacts", "Detect Contacts", "CON_FLOOR", {})],
         [
             ("mocap_clean.revert", "Revert", "LOOP_BACK", {}),
             ("mocap_clean.toggle_raw", _toggle_text(obj), "HIDE_OFF", {}),
@@ -107,6 +108,9 @@ def report_lines(context, obj) -> list[tuple[str, str]]:
     lines: list[tuple[str, str]] = []
     if st.rotation_reports:
         lines += [(t, "NONE") for t in _wrap(st.rotation_note, width, scale)]
+        for text in filter(None, st.feet_note.split("\n")):
+            wrapped = _wrap(text, width - 25 * scale, scale)
+            lines += [(t, "CON_FLOOR" if i == 0 else "BLANK1") for i, t in enumerate(wrapped)]
         for item in list(st.rotation_reports)[:5]:  # the worst first
             text = (
                 f"{item.bone}: noise {item.noise_deg:.2f} deg, {item.frames_repaired} repaired, "
@@ -167,7 +171,8 @@ def drawn_labels(context, obj=None) -> list[tuple[str, str]]:
         if len(row[0]) == 1:
             out.append((row[0][0], "line"))
             if row[0][0] == BONES_LABEL:
-                out += [(settings.bl_rna.properties[n].name, "split_label") for n in ROTATION_PROPS]
+                out += [(settings.bl_rna.properties[n].name, _slot(settings, n))
+                        for n in ROTATION_PROPS]  # fmt: skip
             continue
         slot = "button" if len(row) == 1 else "half_button"
         out += [(text, slot) for _, text, _, _ in row]

@@ -172,6 +172,14 @@ def common_properties() -> dict:
             step=100,
             precision=3,
         ),
+        "lock_feet": BoolProperty(
+            name="Lock Feet",
+            default=True,
+            description="Clean bones: keep planted feet planted (contacts found on each leg, "
+            "the leg solved by two-bone IK, the hip lowered only where a foot is out of reach); "
+            "the contacts are keyed 0/1 on the armature (mocap_contact <foot>): key them to "
+            "force or remove a contact",
+        ),
         "bones": StringProperty(
             name="Bones",
             default="",
@@ -333,6 +341,7 @@ class MOCAP_CLEAN_PG_object(bpy.types.PropertyGroup):
     reports: CollectionProperty(type=MOCAP_CLEAN_PG_bone_report)
     rotation_reports: CollectionProperty(type=MOCAP_CLEAN_PG_rotation_report)
     rotation_note: StringProperty(name="Rotations")
+    feet_note: StringProperty(name="Feet", description="What the last Lock Feet did")
     keys_note: StringProperty(name="Keys", description="What the last Reduce Keys did")
     unit_note: StringProperty(name="Unit")
     timing_note: StringProperty(name="Timing")

@@ -52,8 +52,11 @@ CONTACT_RADIUS_M = 0.04
 #: Window of the local linear fit that gives the speed, s (5 mm of noise at 120 fps would be
 #: 0.6 m/s frame to frame).
 SPEED_WINDOW_S = 0.1
-#: Easing in and out of a contact, s.
+#: Easing in and out of a contact, s (inside it).
 BLEND_S = 0.08
+#: The root is never lowered more than this, m: a target further out of reach is reached as
+#: far as the straight leg goes.
+MAX_HIP_DROP_M = 0.05
 #: Links within this angle of each other on 99 % of frames are one link (twist bones), deg.
 _INLINE_DEG = 3.0
 #: Legs: at least this fraction of the longest chain's thigh + shin.
@@ -324,37 +327,28 @@ def sliding_cm_s(position: np.ndarray, planted: np.ndarray, up: np.ndarray, fps:
 
 
 # ----------------------------------------------------------------------------- lock
-def _ease(mask: np.ndarray, frames: int) -> np.ndarray:
-    """1 on ``mask``, easing to 0 over ``frames`` either side (smoothstep)."""
-    n = len(mask)
-    idx = np.arange(n, dtype=float)
-    if not mask.any():
-        return np.zeros(n)
-    last = np.maximum.accumulate(np.where(mask, idx, -np.inf))
-    nxt = np.minimum.accumulate(np.where(mask, idx, np.inf)[::-1])[::-1]
-    dist = np.minimum(idx - last, nxt - idx)
-    x = np.clip(1.0 - dist / (frames + 1), 0.0, 1.0)
-    return x * x * (3 - 2 * x)
-
-
-def _anchors(position: np.ndarray, mask: np.ndarray) -> np.ndarray:
-    """(N, 3): each frame the median position of its nearest contact span, by distance to
-    the span's edges (NaN: no span)."""
-    n = len(position)
-    out = np.full((n, 3), np.nan)
-    spans = runs_of(mask)
-    if not spans:
-        return out
-    label = np.full(n, -1)
-    for i, (a, b) in enumerate(spans):
-        label[a:b] = i
-    meds = np.array([np.median(position[a:b], axis=0) for a, b in spans])
-    idx = np.arange(n)
-    last = np.maximum.accumulate(np.where(mask, idx, -1))
-    nxt = np.minimum.accumulate(np.where(mask, idx, n)[::-1])[::-1]
-    use_last = (last >= 0) & ((nxt >= n) | (idx - last <= nxt - idx))
-    src = np.where(use_last, last, nxt)
-    return meds[label[src]]
+def _corrections(point: np.ndarray, mask: np.ndarray, frames: int):
+    """How far (N, 3) m to move a point so it stays put during each contact span of ``mask``,
+    and the weight (N,) of that move: inside a span the point goes to the span's median
+    position (weight 1); over ``frames`` before and after, the offset it had at the span's
+    edge fades in and out (smoothstep) - the point keeps its captured motion there, shifted
+    by at most :data:`CONTACT_RADIUS_M`, and is never pulled towards where it was."""
+    n = len(point)
+    corr = np.zeros((n, 3))
+    weight = np.zeros(n)
+    for a, b in runs_of(mask):
+        anchor = np.median(point[a:b], axis=0)
+        corr[a:b] = anchor - point[a:b]
+        weight[a:b] = 1.0
+        for edge, zone in ((a, range(a - 1, max(-1, a - 1 - frames), -1)),
+                           (b - 1, range(b, min(n, b + frames)))):  # fmt: skip
+            offset = anchor - point[edge]
+            for d, t in enumerate(zone, start=1):
+                x = 1.0 - d / (frames + 1)
+                w = x * x * (3 - 2 * x)
+                if w > weight[t]:
+                    corr[t], weight[t] = w * offset, w
+    return corr, weight
 
 
 def _hinge_axes(thigh: np.ndarray, shin: np.ndarray, w_hip: np.ndarray, foot: np.ndarray):
@@ -511,30 +505,30 @@ def lock_feet(
     for leg, con in zip(legs, contacts, strict=True):
         ankle = pose.position[:, leg.ankle]
         toe = leg.toe_position(pose)
-        w_a = _ease(con.ankle, blend)
-        w_t = _ease(con.toe, blend) if leg.toe >= 0 else np.zeros(n)
-        w_a[:keep_first] = 0.0
-        w_t[:keep_first] = 0.0
-        anchor_a = _anchors(ankle, con.ankle)
-        anchor_t = _anchors(toe, con.toe)
-        corr = np.zeros((n, 3))
-        corr += np.nan_to_num(w_a[:, None] * (anchor_a - ankle))
-        corr += np.nan_to_num(((1 - w_a) * w_t)[:, None] * (anchor_t - toe))
-        target = ankle + corr
+        c_a, w_a = _corrections(ankle, con.ankle, blend)
+        if leg.toe >= 0:
+            c_t, w_t = _corrections(toe, con.toe, blend)
+        else:
+            c_t, w_t = np.zeros((n, 3)), np.zeros(n)
+        for c, w in ((c_a, w_a), (c_t, w_t)):
+            c[:keep_first], w[:keep_first] = 0.0, 0.0
+        # the ankle goes where its own contact puts it, else where the toe's takes the foot
+        target = ankle + c_a + (1 - w_a)[:, None] * c_t
+        toe_goal = toe + c_t
         active = (w_a > 0) | (w_t > 0)
         hip = pose.position[:, leg.hip]
         reach = float(np.max(np.linalg.norm(ankle - hip, axis=1)))  # as the capture reaches
         need = np.where(active, _drop_needed(hip, target, up, reach), 0.0)
         drop = np.maximum(drop, need)
-        plans.append((leg, con, w_a, w_t, anchor_t, target, active))
-    drop = _smooth_cover(drop, blend)
+        plans.append((leg, con, w_a, w_t, toe_goal, target, active))
+    drop = _smooth_cover(np.minimum(drop, MAX_HIP_DROP_M), blend)
     drop[:keep_first] = 0.0
     root_moved = drop > 0
     if root_moved.any():
         shift = -drop[:, None] * up  # world; the root's parent is the world
         out_loc[:, root] += shift @ skeleton.rest[root]  # into the root's rest frame
         pose = forward(skeleton, rotation, out_loc)
-    for leg, _con, w_a, w_t, anchor_t, target, active in plans:
+    for leg, _con, w_a, w_t, toe_goal, target, active in plans:
         if not active.any():
             continue
         k = np.flatnonzero(active)
@@ -555,9 +549,9 @@ def lock_feet(
         foot = w[:, leg.ankle]
         both = w_a[k] * w_t[k]
         turn = both > 0
-        if leg.toe >= 0 and turn.any():  # both planted: the foot turns onto its toe's anchor
+        if leg.toe >= 0 and turn.any():  # both planted: the foot turns onto its toe's goal
             toe_now = leg.toe_position(Pose(w, p))[turn] - ankle[turn]
-            aim = rotation_between(toe_now, anchor_t[k][turn] - target[k][turn])
+            aim = rotation_between(toe_now, toe_goal[k][turn] - target[k][turn])
             foot = foot.copy()
             foot[turn] = _scaled(aim, both[turn]) @ foot[turn]
         new_w[:, leg.ankle] = foot

@@ -1,0 +1,112 @@
+"""Lock Feet in Blender (issue 15): Whole Body with Lock Feet in every rotation mode plants the
+feet (measured by Blender's own pose evaluation), keys the contacts on the armature, reads
+them back when the animator keys them, and Revert restores every curve bit for bit."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from mocap_clean.blender import compat, fcurve_io, feet
+from tests.blender.conftest import bpy, import_bvh
+
+FRAMES = np.arange(1, 400, dtype=float)  # 131_01 starts at frame 1
+
+
+BONES = ("LeftAnkle", "LeftToe", "RightAnkle", "RightToe")
+
+
+def ankle_tracks(obj, bones=BONES) -> np.ndarray:
+    """World heads (4, N, 3) m of the ankles and toes at FRAMES from Blender's own pose
+    evaluation."""
+    scene = bpy.context.scene
+    out = np.empty((len(bones), len(FRAMES), 3))
+    for i, f in enumerate(FRAMES):
+        scene.frame_set(int(f))
+        for k, b in enumerate(bones):
+            out[k, i] = np.array(obj.matrix_world @ obj.pose.bones[b].head)
+    return out * (0.0254 / 0.45)  # CMU units to metres (the importer keeps the file's numbers)
+
+
+def planted_speed(points: np.ndarray, planted: np.ndarray, up, fps: float) -> float:
+    """Mean over consecutive planted frames of the slower of the heel's and the toe's
+    horizontal speeds, cm/s (a planted foot rests on one of them at least)."""
+    flat = points - (points @ up)[..., None] * up
+    speed = np.linalg.norm(np.diff(flat, axis=1), axis=2).min(axis=0) * fps * 100
+    both = planted[1:] & planted[:-1]
+    return float(speed[both].mean())
+
+
+def all_snapshots(obj, action=None) -> dict:
+    cont = compat.fcurve_container(obj, action)
+    return {(fc.data_path, fc.array_index): fcurve_io.snapshot(fc) for fc in cont.fcurves}
+
+
+def same(a, b) -> bool:
+    return a.count == b.count and all(np.array_equal(a.arrays[k], b.arrays[k]) for k in a.arrays)
+
+
+def whole_body(lock: bool):
+    return bpy.ops.mocap_clean.clean_bones(scope="ALL", lock_feet=lock)
+
+
+@pytest.mark.parametrize("rotate_mode", ["NATIVE", "QUATERNION", "XYZ"])
+def test_whole_body_with_lock_feet(blank, rotate_mode):
+    obj = import_bvh("131_01.bvh", rotate_mode=rotate_mode)
+    raw = all_snapshots(obj)
+    assert whole_body(False) == {"FINISHED"}
+    plain = ankle_tracks(obj)
+    assert not feet.contact_feet(compat.fcurve_container(obj))
+    assert whole_body(True) == {"FINISHED"}
+    locked = ankle_tracks(obj)
+    cont = compat.fcurve_container(obj)
+    assert sorted(feet.contact_feet(cont)) == ["LeftAnkle", "RightAnkle"]
+    assert obj.mocap_clean.feet_note.startswith("LeftAnkle:")
+    up = np.array([0.0, 0.0, 1.0])  # the BVH importer turns the take Z-up
+    fps = bpy.context.scene.render.fps / bpy.context.scene.render.fps_base
+    for k, foot in enumerate(("LeftAnkle", "RightAnkle")):
+        fc = cont.fcurves.find(feet.contact_path(foot))
+        planted = fcurve_io.sample(fc, FRAMES) > 0.5
+        assert 0.1 < planted.mean() < 0.9
+        before = planted_speed(plain[2 * k : 2 * k + 2], planted, up, fps)
+        after = planted_speed(locked[2 * k : 2 * k + 2], planted, up, fps)
+        assert after < 0.3 * before, (foot, before, after)
+    # the raw copy is untouched and Revert restores every curve the clean changed
+    raw_after = all_snapshots(obj, obj.mocap_clean.raw_action)
+    assert raw_after.keys() == raw.keys() and all(same(raw[k], raw_after[k]) for k in raw)
+    assert bpy.ops.mocap_clean.revert() == {"FINISHED"}
+    now = all_snapshots(obj)
+    assert all(same(raw[k], now[k]) for k in raw)
+
+
+def test_keyed_contacts_are_what_the_lock_reads(blank):
+    obj = import_bvh("131_01.bvh")
+    assert whole_body(False) == {"FINISHED"}
+    plain = all_snapshots(obj)
+    assert whole_body(True) == {"FINISHED"}
+    cont = compat.fcurve_container(obj)
+    # the animator removes every contact: the legs come out as without the lock
+    for foot in ("LeftAnkle", "RightAnkle"):
+        fc = cont.fcurves.find(feet.contact_path(foot))
+        fc.keyframe_points.clear()
+        fc.keyframe_points.insert(1, 0.0)
+    assert whole_body(True) == {"FINISHED"}
+    now = all_snapshots(obj)
+    for key, snap in plain.items():
+        assert same(snap, now[key]), key
+    assert "as keyed" in obj.mocap_clean.feet_note
+    # Detect Contacts keys them anew from the motion
+    assert bpy.ops.mocap_clean.detect_contacts() == {"FINISHED"}
+    fc = cont.fcurves.find(feet.contact_path("LeftAnkle"))
+    assert fcurve_io.sample(fc, FRAMES).max() == 1.0
+
+
+def test_lock_feet_without_legs_in_scope_is_told(blank):
+    obj = import_bvh("131_01.bvh")
+    bpy.ops.object.mode_set(mode="POSE")
+    for pb in obj.pose.bones:
+        compat.select_bone(obj, pb.name, pb.name == "LeftShoulder")
+    bpy.ops.object.mode_set(mode="OBJECT")
+    assert bpy.ops.mocap_clean.clean_bones(scope="SELECTED", lock_feet=True) == {"FINISHED"}
+    assert obj.mocap_clean.feet_note.startswith("feet not locked")
+    assert not feet.contact_feet(compat.fcurve_container(obj))
