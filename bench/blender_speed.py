@@ -78,6 +78,13 @@ def _first_container(obj):
     return cont
 
 
+def run(op) -> None:
+    """Call an operator; a cancelled one would time nothing."""
+    res = op()
+    if res != {"FINISHED"}:
+        raise SystemExit(f"{op} returned {res}")
+
+
 def main():
     obj, y = build_take()
     curves = rig.location_curves(compat.fcurve_container(obj))["Hips"]
@@ -93,32 +100,35 @@ def main():
     t_rt = timed(round_trip, 5)
     t_core = timed(lambda: clean_many(y[None], FPS), 3)
     t0 = time.perf_counter()
-    bpy.ops.mocap_clean.clean()
+    run(bpy.ops.mocap_clean.clean)
     t_first = time.perf_counter() - t0
-    t_again = timed(lambda: bpy.ops.mocap_clean.clean(), 3)
-    # the Blender side alone: the same clean with the core call answered from a cache
-    from mocap_clean.blender import cleaning
+    t_again = timed(lambda: run(bpy.ops.mocap_clean.clean), 3)
+    # the Blender side alone: the same clean with the core call answered from a cache (the
+    # operator reaches the core through mocap_clean.take.body.clean_locations -> clean_many)
+    from mocap_clean.take import body
 
-    real = cleaning.clean_many
+    real = body.clean_many
     cache = {}
 
     def cached(world, fps, params):
-        key = (world.shape, fps)
+        key = (world.shape, fps, params)
         if key not in cache:
             cache[key] = real(world, fps, params)
         return cache[key]
 
-    cleaning.clean_many = cached
+    body.clean_many = cached
     try:
-        bpy.ops.mocap_clean.clean()
-        t_layer = timed(lambda: bpy.ops.mocap_clean.clean(), 5)
-        bpy.ops.mocap_clean.revert()
+        run(bpy.ops.mocap_clean.clean)
+        t_layer = timed(lambda: run(bpy.ops.mocap_clean.clean), 5)
+        run(bpy.ops.mocap_clean.revert)
         bpy.data.actions.remove(obj.mocap_clean.raw_action)
         t0 = time.perf_counter()
-        bpy.ops.mocap_clean.clean()  # first clean again: includes the raw copy
+        run(bpy.ops.mocap_clean.clean)  # first clean again: includes the raw copy
         t_layer_first = time.perf_counter() - t0
+        if not cache:
+            raise SystemExit("the core was not reached through take.body.clean_many: update the cache")
     finally:
-        cleaning.clean_many = real
+        body.clean_many = real
 
     win = bpy.context.window_manager.windows[0]
     area = max(win.screen.areas, key=lambda a: a.width * a.height)

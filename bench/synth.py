@@ -12,7 +12,10 @@ TWO_PI = 2.0 * np.pi
 
 
 def _sig(x):
-    return 1.0 / (1.0 + np.exp(-x))
+    # far before a bout's edge exp(-x) overflows to inf and 1 / (1 + inf) is 0, the exact
+    # limit (the true value is below 1e-308): the overflow is expected, not a warning
+    with np.errstate(over="ignore"):
+        return 1.0 / (1.0 + np.exp(-x))
 
 
 def _softplus(x):
