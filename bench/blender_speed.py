@@ -1,6 +1,7 @@
 """Speed of the Blender layer: hip-only clean of a 40,845-frame take at 100 fps, headless.
 
     .venv/bin/python bench/blender_speed.py
+    MOCAP_CLEAN_BENCH_QUICK=1 .venv/bin/python bench/blender_speed.py   # smoke: 2,000 frames
 
 Compares, in the same run: the bare bulk round trip of the three hip curves (foreach_get +
 foreach_set + update), mocap_clean.clean (total, and its Blender-side cost = total - core),
@@ -26,14 +27,14 @@ ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 sys.path.insert(0, str(ROOT / "bench"))
 
-from benchlib import publish, timed  # noqa: E402
+from benchlib import QUICK, publish, quick, timed  # noqa: E402
 from synth import corrupt, walk  # noqa: E402
 
 import mocap_clean  # noqa: E402
 from mocap_clean.blender import compat, rig  # noqa: E402
 from mocap_clean.core import clean_many  # noqa: E402
 
-N, FPS = 40845, 100
+N, FPS = quick(40845, 2000), 100
 
 
 def build_take():
@@ -143,7 +144,7 @@ def main():
 
     # per-frame keyframe_insert on 2,000 frames, extrapolated linearly
     pb = obj.pose.bones["Hips"]
-    k = 2000
+    k = quick(2000, 200)
     t0 = time.perf_counter()
     for f in range(k):
         pb.location = y[f]
@@ -155,7 +156,7 @@ def main():
         "# Blender layer speed",
         "",
         f"`bench/blender_speed.py`, bpy {bpy.app.version_string}, hip-only clean of "
-        f"{N:,} frames at {FPS} fps (3 curves); medians.",
+        f"{N:,} frames at {FPS} fps (3 curves); medians{' (quick mode: one run each)' if QUICK else ''}.",
         "",
         "| step | time | ratio to the bare bulk round trip |",
         "|---|---|---|",

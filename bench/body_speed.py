@@ -2,6 +2,7 @@
 against the hip-only default and the standard rotation method in the same run.
 
     .venv/bin/python bench/body_speed.py [--publish]
+    MOCAP_CLEAN_BENCH_QUICK=1 .venv/bin/python bench/body_speed.py   # smoke: 600 frames, 1 run
 
 Take: CMU 01_01 (31 joints, 120 fps) continued by its time reverse to 4,500 frames, with the
 rotation benchmark's corruption (1 degree noise, pops, wraps; bench/rotations.py) and 2 mm
@@ -27,7 +28,7 @@ ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 sys.path.insert(0, str(ROOT / "bench"))
 
-from benchlib import best_of, publish  # noqa: E402
+from benchlib import QUICK, best_of, publish, quick  # noqa: E402
 from rotations import corrupt, load, standard  # noqa: E402
 
 from mocap_clean.core import clean_many  # noqa: E402
@@ -41,8 +42,8 @@ def extend(a: np.ndarray, frames: int) -> np.ndarray:
 
 
 def main() -> None:
-    _, _, _, euler, orders, root, fps = load("01_01")
-    frames = 4500
+    _, _, _, euler, orders, root, fps = load("01_01", stand_in="05_20-mb")
+    frames = quick(4500, 600)
     euler, root = extend(euler, frames), extend(root, frames)
     rng = np.random.default_rng(7)
     noisy, _ = corrupt(euler, fps, rng)
@@ -60,7 +61,7 @@ def main() -> None:
     per_bone = (t_body - t_hip) / joints
 
     # memory: 60 bones x 40,000 frames, cleaned one bone at a time
-    long_frames, bones, measured = 40000, 60, 4
+    long_frames, bones, measured = quick(40000, 2000), 60, quick(4, 2)
     long = extend(noisy, long_frames)[:, :measured]
     tracemalloc.start()
     t0 = time.perf_counter()
@@ -73,7 +74,8 @@ def main() -> None:
     lines = [
         "# Whole-body speed",
         "",
-        "`bench/body_speed.py` on this machine (2 cores); minimum of 3 runs.",
+        f"`bench/body_speed.py` on this machine (2 cores); "
+        f"{'quick mode: one run each, tiny takes' if QUICK else 'minimum of 3 runs'}.",
         "",
         f"CMU 01_01 extended to {frames:,} frames at {fps} fps: {joints} joints' rotations "
         f"({3 * joints} channels) + the hip's location (3 channels).",

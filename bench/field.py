@@ -2,6 +2,7 @@
 
     .venv/bin/python bench/field.py            # full: 10 seeds for the real 30/24 fps takes
     .venv/bin/python bench/field.py --quick    # 3 seeds
+    MOCAP_CLEAN_BENCH_QUICK=1 .venv/bin/python bench/field.py   # smoke: tiny takes, 1 seed
 
 Cases (each prints a table; written to bench/results/field.md):
 - holds of 0.1-2 s at both ends of an exact walk (keyed / already cleaned) and of a noisy one;
@@ -10,6 +11,7 @@ Cases (each prints a table; written to bench/results/field.md):
 - duplicated frames: 60 Hz doubled to 120 Hz, 30 Hz doubled to 60 and held x4 to 120;
 - real takes decimated to 30 and 24 fps with the standard corruption (5.2 mm noise,
   0.2 swaps/s, 0.3 pops/s): RMSE, 99.9th percentile and worst frame of the error.
+Real takes not found (a clone without ../shared has only sample_bvh/) are left out, said so.
 """
 
 from __future__ import annotations
@@ -24,23 +26,26 @@ ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 sys.path.insert(0, str(ROOT / "bench"))
 
-from benchlib import publish  # noqa: E402
+from benchlib import QUICK, publish, quick, take_path  # noqa: E402
 from synth import corrupt, walk  # noqa: E402
 
 from mocap_clean.core import clean_positions  # noqa: E402
 from mocap_clean.take.bvh import read_bvh  # noqa: E402
 from mocap_clean.take.units import UNIT_METRES  # noqa: E402
 
-SHARED = ROOT.parent / "shared" / "mocap" / "bvh"
 
-
-def hip(name: str, unit: str = "CMU") -> tuple[np.ndarray, float]:
-    """A real take's hip in metres and its fps (shared takes, else sample_bvh)."""
-    path = SHARED / f"{name}.bvh"
-    if not path.is_file():
-        path = ROOT / "sample_bvh" / f"{name}.bvh"
+def hip(name: str, unit: str = "CMU") -> tuple[np.ndarray, float] | None:
+    """A real take's hip in metres and its fps (shared takes, else sample_bvh; quick mode: its
+    first 480 frames); None when neither has it."""
+    path = take_path(name)
+    if path is None:
+        return None
     b = read_bvh(path)
-    return b.data[:, b.root_position_columns()] * UNIT_METRES[unit], round(b.fps)
+    return b.data[: quick(None, 480), b.root_position_columns()] * UNIT_METRES[unit], round(b.fps)
+
+
+def not_found(lines: list[str], name: str, columns: int) -> None:
+    lines.append(f"| {name} | not found: left out |" + " |" * (columns - 2))
 
 
 def dist_mm(a: np.ndarray, b: np.ndarray) -> np.ndarray:
@@ -105,7 +110,10 @@ def reference_pose(lines: list[str]) -> None:
     ]
     d = np.array([0.6, 0.64, -0.48])
     for name in ("131_01", "05_20-mb", "01_01"):
-        p, fps = hip(name)
+        if (found := hip(name)) is None:
+            not_found(lines, name, 7)
+            continue
+        p, fps = found
         for decim in (1, 4):
             q, f = p[::decim], fps / decim
             for off in (0.03, 0.1, 0.3):
@@ -123,7 +131,8 @@ def reference_pose(lines: list[str]) -> None:
 
 def duplicated(lines: list[str]) -> None:
     lines += [
-        "### Duplicated frames (every sample held for k frames), walk, 3 mm noise, 60 s",
+        f"### Duplicated frames (every sample held for k frames), walk, 3 mm noise, "
+        f"{quick(60, 10)} s",
         "",
         "Truth: the motion at every frame of the take. RMSE on the samples compares like with "
         "like (the raw take's own measurements); over all frames the raw take also lags.",
@@ -134,7 +143,7 @@ def duplicated(lines: list[str]) -> None:
     ]
     for base, k in ((60, 2), (30, 2), (30, 4)):
         fps = base * k
-        tp, _, _ = walk(fps, 60.0, np.random.default_rng(2))
+        tp, _, _ = walk(fps, quick(60.0, 10.0), np.random.default_rng(2))
         samples = tp[::k] + np.random.default_rng(3).normal(0, 0.003, tp[::k].shape)
         y = np.repeat(samples, k, axis=0)[: len(tp)]
         r = clean_positions(y, fps)
@@ -159,7 +168,10 @@ def low_fps(lines: list[str], seeds: int) -> None:
              for decim, f in ((4, 30), (5, 24))]  # fmt: skip
     cases.append(("eyesjapan_sample", "INCH", 1, None))  # its native 30 fps
     for name, unit, decim, f in cases:
-        p, fps = hip(name, unit)
+        if (found := hip(name, unit)) is None:
+            not_found(lines, name, 6)
+            continue
+        p, fps = found
         q, f = p[::decim], f or fps
         out = []
         for s in range(seeds):
@@ -179,11 +191,12 @@ def main(argv=None) -> None:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawTextHelpFormatter)
     ap.add_argument("--quick", action="store_true", help="3 seeds for the low-fps takes")
     args = ap.parse_args(argv)
-    seeds = 3 if args.quick else 10
+    seeds = 1 if QUICK else 3 if args.quick else 10
     lines = [
         "# Field benchmark",
         "",
-        f"`bench/field.py{' --quick' if args.quick else ''}`: the default on takes as animators "
+        f"`bench/field.py{' --quick' if args.quick else ''}`{' (quick mode: tiny takes)' if QUICK else ''}: "
+        "the default on takes as animators "
         "have them. Errors are 3-D distances.",
         "",
     ]

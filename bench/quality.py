@@ -2,9 +2,10 @@
 
     .venv/bin/python bench/quality.py            # full: 60 s takes, 3 seeds (a few minutes)
     .venv/bin/python bench/quality.py --quick    # 20 s takes, 1 seed
+    MOCAP_CLEAN_BENCH_QUICK=1 .venv/bin/python bench/quality.py   # smoke: 6 s takes, 1 seed
 
-Prints markdown tables and writes them to bench/results/quality.md, plus a plot of a real
-take's hip raw vs cleaned (bench/results/real_take.png).
+Prints markdown tables and writes them to bench/out/quality.md (bench/results/ with
+--publish), plus a plot of a real take's hip raw vs cleaned (real_take.png there).
 
 Metrics (interior: 1 s trimmed at each end; errors are 3-D Euclidean norms):
 position RMSE / max (mm), velocity RMSE (m/s), acceleration RMSE (m/s^2), lag (frames, from
@@ -26,7 +27,7 @@ ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 sys.path.insert(0, str(ROOT / "bench"))
 
-from benchlib import RESULTS  # noqa: E402
+from benchlib import QUICK, RESULTS, quick, reproduce, take_folder  # noqa: E402
 from field import field_cases  # noqa: E402
 from synth import corrupt, jog, walk  # noqa: E402
 
@@ -156,8 +157,7 @@ def metrics(out, truth, fps, sigma, mask):
 # ----------------------------------------------------------------------------- scenarios
 def real_takes():
     """(name, hip positions in metres, fps) of the shared real takes (CMU, Eyes JAPAN)."""
-    shared = ROOT.parent / "shared" / "mocap" / "bvh"
-    folder = shared if shared.is_dir() else ROOT / "sample_bvh"
+    folder = take_folder()
     units = {"scaled_131_01": "M", "05_20-daz": "CM", "eyesjapan_sample": "INCH"}
     out = []
     for f in sorted(folder.glob("*.bvh")):
@@ -166,7 +166,7 @@ def real_takes():
         b = read_bvh(f)
         cols = b.root_position_columns()
         scale = UNIT_METRES[units.get(f.stem, "CMU")]
-        out.append((f.stem, b.data[:, cols] * scale, round(b.fps)))
+        out.append((f.stem, b.data[: quick(None, 480), cols] * scale, round(b.fps)))
     return out
 
 
@@ -181,10 +181,16 @@ def run_case(y, truth, fps, sigma, mask, methods):
     return rows
 
 
+def _nanmean(values) -> float:
+    """Mean of the values that are not NaN; NaN (without numpy's warning) when none is."""
+    values = np.asarray(values, dtype=float)
+    return float(np.nanmean(values)) if not np.isnan(values).all() else float("nan")
+
+
 def mean_rows(list_of_rows):
     keys = list_of_rows[0].keys()
     return {
-        k: {mk: float(np.nanmean([r[k][mk] for r in list_of_rows])) for mk in list_of_rows[0][k]}
+        k: {mk: _nanmean([r[k][mk] for r in list_of_rows]) for mk in list_of_rows[0][k]}
         for k in keys
     }
 
@@ -210,13 +216,14 @@ def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawTextHelpFormatter)
     ap.add_argument("--quick", action="store_true", help="20 s takes, 1 seed")
     args = ap.parse_args(argv)
-    seconds = 20.0 if args.quick else 60.0
-    seeds = [0] if args.quick else [0, 1, 2]
+    seconds = quick(20.0 if args.quick else 60.0, 6.0)
+    seeds = [0] if args.quick or QUICK else [0, 1, 2]
     all_methods = list(METHODS)
     out_md = [
         "# Quality benchmark",
         "",
-        f"`bench/quality.py{' --quick' if args.quick else ''}`: {seconds:.0f} s takes, seeds {seeds}, "
+        f"`bench/quality.py{' --quick' if args.quick else ''}`{' (quick mode)' if QUICK else ''}: "
+        f"{seconds:.0f} s takes{' (real takes: their first 480 frames)' if QUICK else ''}, seeds {seeds}, "
         "interior metrics (1 s trimmed), 3-D error norms, mean over seeds.",
         "",
     ]
@@ -346,13 +353,15 @@ def main(argv=None):
     # takes as animators have them (holds, keyed curves, reference poses, duplicated frames,
     # real takes at 24-30 fps): bench/field.py's cases
     field_lines = ["## Field cases (bench/field.py)", ""]
-    field_cases(field_lines, 3 if args.quick else 10)
+    field_cases(field_lines, 1 if QUICK else 3 if args.quick else 10)
     print("\n".join(field_lines), flush=True)
     out_md += field_lines
+    out_md += ["", reproduce(), ""]
     RESULTS.mkdir(parents=True, exist_ok=True)
     if not args.quick:
         (RESULTS / "quality.md").write_text("\n".join(out_md))
     plot_real(takes)
+    print(out_md[-2], flush=True)
 
 
 def plot_real(takes):

@@ -3,6 +3,7 @@ joint positions by forward kinematics, side by side with a standard method.
 
     .venv/bin/python bench/rotations.py            # 3 seeds
     .venv/bin/python bench/rotations.py --quick    # 1 seed
+    MOCAP_CLEAN_BENCH_QUICK=1 .venv/bin/python bench/rotations.py   # smoke: 240 frames, 1 seed
 
 Takes: real CMU takes at 120 fps and decimated to 30 fps. Corruption of every joint's Euler
 channels: 1 degree noise, pops of 20-60 degrees on 1-3 frames at 0.03 per second per joint,
@@ -32,7 +33,7 @@ ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 sys.path.insert(0, str(ROOT / "bench"))
 
-from benchlib import publish  # noqa: E402
+from benchlib import QUICK, SHARED, publish, quick, take_path  # noqa: E402
 
 from mocap_clean.core import clean_rotations  # noqa: E402
 from mocap_clean.core.rotations import (  # noqa: E402
@@ -48,16 +49,16 @@ from mocap_clean.core.rotations import (  # noqa: E402
 from mocap_clean.take.bvh import read_bvh  # noqa: E402
 from mocap_clean.take.units import UNIT_METRES  # noqa: E402
 
-SHARED = ROOT.parent / "shared" / "mocap" / "bvh"
 
-
-def load(name: str):
+def load(name: str, stand_in: str | None = None):
     """(joints, offsets (J, 3) m, parents, Euler (N, J, 3) rad as x/y/z, Blender orders,
-    root positions (N, 3) m, fps) of a take whose joints all rotate."""
-    path = SHARED / f"{name}.bvh"
-    if not path.is_file():
-        path = ROOT / "sample_bvh" / f"{name}.bvh"
+    root positions (N, 3) m, fps) of a take whose joints all rotate (shared, else sample_bvh,
+    else ``stand_in``; quick mode: its first 240 frames)."""
+    path = take_path(name, stand_in)
+    if path is None:
+        raise SystemExit(f"take {name} not found in {SHARED} or sample_bvh/")
     b = read_bvh(path)
+    b.data = b.data[: quick(None, 240)]
     m = UNIT_METRES["CMU"]
     joints, eulers, orders = [], [], []
     for j in b.joints:
@@ -208,11 +209,12 @@ def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawTextHelpFormatter)
     ap.add_argument("--quick", action="store_true")
     args = ap.parse_args(argv)
-    seeds = [0] if args.quick else [0, 1, 2]
+    seeds = [0] if args.quick or QUICK else [0, 1, 2]
     lines = [
         "# Rotation benchmark",
         "",
-        f"`bench/rotations.py`: seeds {seeds}; means over seeds.",
+        f"`bench/rotations.py`{' (quick mode: first 240 frames of each take)' if QUICK else ''}: "
+        f"seeds {seeds}; means over seeds.",
         "",
     ]
     for name, decim in (("05_20-mb", 1), ("131_03", 1), ("05_20-mb", 4), ("131_03", 4)):

@@ -1,6 +1,7 @@
 """Speed benchmark of the core: samples per second against baselines measured in the same run.
 
     .venv/bin/python bench/speed.py
+    MOCAP_CLEAN_BENCH_QUICK=1 .venv/bin/python bench/speed.py   # smoke: 2,000-frame takes
 
 Cases: 3 channels x 40,845 frames (the paper's take, 100 fps walk with 5.2 mm noise, marker
 swaps and pops), a real glitchy take (CMU 01_01 at 120 fps, continued by its time reverse to
@@ -25,7 +26,7 @@ ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 sys.path.insert(0, str(ROOT / "bench"))
 
-from benchlib import publish, timed  # noqa: E402
+from benchlib import QUICK, publish, quick, take_path, timed  # noqa: E402
 from synth import corrupt, walk  # noqa: E402
 
 from mocap_clean.core import Params, clean_many, clean_positions  # noqa: E402
@@ -36,9 +37,7 @@ from mocap_clean.take.units import UNIT_METRES  # noqa: E402
 def glitchy_take(frames: int = 4511, glitches: int = 150, seed: int = 11) -> np.ndarray:
     """A real take with many small glitches: CMU 01_01's hip (m), continued by its time
     reverse (continuous) to ``frames``, with 1-3-frame offsets of 3-8 mm injected."""
-    shared = ROOT.parent / "shared" / "mocap" / "bvh" / "01_01.bvh"
-    path = shared if shared.is_file() else ROOT / "sample_bvh" / "05_20-mb.bvh"
-    b = read_bvh(path)
+    b = read_bvh(take_path("01_01", stand_in="05_20-mb"))
     hip = b.data[:, b.root_position_columns()] * UNIT_METRES["CMU"]
     y = hip
     while len(y) < frames:
@@ -80,7 +79,7 @@ def python_loop_paper(x, fps, p):
 def main():
     fps = 100
     rng = np.random.default_rng(0)
-    truth, _, _ = walk(fps, 40845 / fps, rng)
+    truth, _, _ = walk(fps, quick(40845, 2000) / fps, rng)
     y, _ = corrupt(truth, fps, rng, 0.0052, 20, 20, 0)
     n = len(y)
     rows = []
@@ -88,13 +87,13 @@ def main():
     floor = timed(lambda: y.copy(), 20)
     t_paper = timed(lambda: clean_positions(y, fps, Params.paper2016()), 7)
     t_default = timed(lambda: clean_positions(y, fps), 3)
-    sl = 4000
+    sl = min(4000, n)
     t_loop = timed(lambda: python_loop_paper(y[:sl, 0], fps, Params.paper2016()), 1) * (n / sl) * 3
-    rows.append(("paper2016", "3 x 40,845", t_paper, floor, t_loop))
-    rows.append(("default", "3 x 40,845", t_default, floor, t_loop))
+    rows.append(("paper2016", f"3 x {n:,}", t_paper, floor, t_loop))
+    rows.append(("default", f"3 x {n:,}", t_default, floor, t_loop))
 
     # a real take with many small glitches, and the same four times as long
-    g = glitchy_take()
+    g = glitchy_take(quick(4511, 1000), quick(150, 30))
     g4 = np.concatenate([g, g[::-1][1:], g[1:], g[::-1][1:]])
     t_gp = timed(lambda: clean_positions(g, 120, Params.paper2016()), 7)
     t_gd = timed(lambda: clean_positions(g, 120), 5)
@@ -108,14 +107,16 @@ def main():
 
     # full body: 140 three-axis channels (420 curves) x 40,000 frames, paper filter per curve
     body = np.stack([y[:40000] + 0.1 * k for k in range(140)])
+    bc, bn = 3 * len(body), body.shape[1]
     floor_b = timed(lambda: body.copy(), 5)
     t_body = timed(lambda: clean_many(body, fps, Params.paper2016()), 3)
-    rows.append(("paper2016", "420 x 40,000", t_body, floor_b, t_loop * (420 * 40000) / (3 * n)))
+    rows.append(("paper2016", f"{bc} x {bn:,}", t_body, floor_b, t_loop * (bc * bn) / (3 * n)))
 
     lines = [
         "# Speed benchmark",
         "",
-        "`bench/speed.py` on this machine (2 cores); medians; baselines measured in the same run.",
+        f"`bench/speed.py`{' (quick mode: tiny takes, one run each)' if QUICK else ''} on this "
+        "machine (2 cores); medians; baselines measured in the same run.",
         "",
         "| method | channels x frames | time | samples/s | / memory copy | per-sample Python loop (extrapolated) | speed-up vs loop |",
         "|---|---|---|---|---|---|---|",
@@ -128,12 +129,12 @@ def main():
         )
     lines.append("")
     lines.append(
-        f"default / paper2016 on 3 x 40,845: {t_default / t_paper:.1f}x "
+        f"default / paper2016 on 3 x {n:,}: {t_default / t_paper:.1f}x "
         "(the default estimates its noise, finds and repairs swaps, and smooths without lag)."
     )
     lines += [
         "",
-        f"Real glitchy take (CMU 01_01, 120 fps, 150 injected glitches; {segs} segments repaired):",
+        f"Real glitchy take (CMU 01_01, 120 fps, {quick(150, 30)} injected glitches; {segs} segments repaired):",
         "",
         "| method | channels x frames | time | / paper2016 on the same take |",
         "|---|---|---|---|",
