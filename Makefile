@@ -26,7 +26,7 @@ PY     := $(VENV)/bin/python
 export BLENDER_USER_RESOURCES ?= $(CURDIR)/.blender_user
 
 .PHONY: venv venv42 venv45 venv52 venv53 venv-ext venv-ext53 venvs debian-blender test \
-	test-core test-real lint demo bench bench-publish extension screenshots clean
+	test-core test-real lint demo bench bench-publish bench-smoke extension screenshots clean
 
 venv: $(VENV)/.done
 $(VENV)/.done: pyproject.toml
@@ -94,7 +94,9 @@ demo: venv
 	$(PY) -m mocap_clean sample_bvh --out out --overwrite --report out/report.json --plot out/plots
 
 # Benchmarks print their tables and write them to bench/out/; bench-publish refreshes the
-# tracked bench/results/ that the README quotes.
+# tracked bench/results/ that the README quotes. bench-smoke runs every bench/*.py benchmark in
+# quick mode (MOCAP_CLEAN_BENCH_QUICK=1: tiny takes, one seed, one repeat; warnings are errors
+# as in the tests; tables to bench/out/quick/): make test runs it too, as tests/bench.
 bench-publish: export MOCAP_CLEAN_PUBLISH = 1
 bench-publish: bench
 bench: venv
@@ -105,6 +107,9 @@ bench: venv
 	$(PY) bench/batch_speed.py
 	$(PY) bench/rotations.py
 	$(PY) bench/body_speed.py
+
+bench-smoke: venv
+	$(PY) bench/smoke.py
 
 extension: venv
 	$(PY) tools/build_extension.py
