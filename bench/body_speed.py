@@ -28,7 +28,7 @@ ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 sys.path.insert(0, str(ROOT / "bench"))
 
-from benchlib import QUICK, best_of, publish, quick  # noqa: E402
+from benchlib import QUICK, best_of, publish, quick, take_path  # noqa: E402
 from rotations import corrupt, load, standard  # noqa: E402
 
 from mocap_clean.core import clean_many  # noqa: E402
@@ -42,7 +42,8 @@ def extend(a: np.ndarray, frames: int) -> np.ndarray:
 
 
 def main() -> None:
-    _, _, _, euler, orders, root, fps = load("01_01", stand_in="05_20-mb")
+    name = take_path("01_01", stand_in="05_20-mb").stem  # a stand-in without ../shared
+    _, _, _, euler, orders, root, fps = load(name)
     frames = quick(4500, 600)
     euler, root = extend(euler, frames), extend(root, frames)
     rng = np.random.default_rng(7)
@@ -77,7 +78,7 @@ def main() -> None:
         f"`bench/body_speed.py` on this machine (2 cores); "
         f"{'quick mode: one run each, tiny takes' if QUICK else 'minimum of 3 runs'}.",
         "",
-        f"CMU 01_01 extended to {frames:,} frames at {fps} fps: {joints} joints' rotations "
+        f"CMU {name} extended to {frames:,} frames at {fps} fps: {joints} joints' rotations "
         f"({3 * joints} channels) + the hip's location (3 channels).",
         "",
         "| what | time | per bone | / hip-only default |",

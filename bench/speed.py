@@ -33,11 +33,14 @@ from mocap_clean.core import Params, clean_many, clean_positions  # noqa: E402
 from mocap_clean.take.bvh import read_bvh  # noqa: E402
 from mocap_clean.take.units import UNIT_METRES  # noqa: E402
 
+#: the real take under the glitches: CMU 01_01, or a stand-in on a clone without ../shared
+GLITCHY = take_path("01_01", stand_in="05_20-mb")
+
 
 def glitchy_take(frames: int = 4511, glitches: int = 150, seed: int = 11) -> np.ndarray:
     """A real take with many small glitches: CMU 01_01's hip (m), continued by its time
     reverse (continuous) to ``frames``, with 1-3-frame offsets of 3-8 mm injected."""
-    b = read_bvh(take_path("01_01", stand_in="05_20-mb"))
+    b = read_bvh(GLITCHY)
     hip = b.data[:, b.root_position_columns()] * UNIT_METRES["CMU"]
     y = hip
     while len(y) < frames:
@@ -134,7 +137,7 @@ def main():
     )
     lines += [
         "",
-        f"Real glitchy take (CMU 01_01, 120 fps, {quick(150, 30)} injected glitches; {segs} segments repaired):",
+        f"Real glitchy take (CMU {GLITCHY.stem}, 120 fps, {quick(150, 30)} injected glitches; {segs} segments repaired):",
         "",
         "| method | channels x frames | time | / paper2016 on the same take |",
         "|---|---|---|---|",
