@@ -1,6 +1,7 @@
 """Speed of the Blender layer: hip-only clean of a 40,845-frame take at 100 fps, headless.
 
     .venv/bin/python bench/blender_speed.py
+    MOCAP_CLEAN_BENCH_QUICK=1 .venv/bin/python bench/blender_speed.py   # smoke: 2,000 frames
 
 Compares, in the same run: the bare bulk round trip of the three hip curves (foreach_get +
 foreach_set + update), mocap_clean.clean (total, and its Blender-side cost = total - core),
@@ -26,14 +27,14 @@ ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 sys.path.insert(0, str(ROOT / "bench"))
 
-from benchlib import publish, timed  # noqa: E402
+from benchlib import QUICK, publish, quick, timed  # noqa: E402
 from synth import corrupt, walk  # noqa: E402
 
 import mocap_clean  # noqa: E402
 from mocap_clean.blender import compat, rig  # noqa: E402
 from mocap_clean.core import clean_many  # noqa: E402
 
-N, FPS = 40845, 100
+N, FPS = quick(40845, 2000), 100
 
 
 def build_take():
@@ -78,6 +79,13 @@ def _first_container(obj):
     return cont
 
 
+def run(op) -> None:
+    """Call an operator; a cancelled one would time nothing."""
+    res = op()
+    if res != {"FINISHED"}:
+        raise SystemExit(f"{op} returned {res}")
+
+
 def main():
     obj, y = build_take()
     curves = rig.location_curves(compat.fcurve_container(obj))["Hips"]
@@ -93,32 +101,35 @@ def main():
     t_rt = timed(round_trip, 5)
     t_core = timed(lambda: clean_many(y[None], FPS), 3)
     t0 = time.perf_counter()
-    bpy.ops.mocap_clean.clean()
+    run(bpy.ops.mocap_clean.clean)
     t_first = time.perf_counter() - t0
-    t_again = timed(lambda: bpy.ops.mocap_clean.clean(), 3)
-    # the Blender side alone: the same clean with the core call answered from a cache
-    from mocap_clean.blender import cleaning
+    t_again = timed(lambda: run(bpy.ops.mocap_clean.clean), 3)
+    # the Blender side alone: the same clean with the core call answered from a cache (the
+    # operator reaches the core through mocap_clean.take.body.clean_locations -> clean_many)
+    from mocap_clean.take import body
 
-    real = cleaning.clean_many
+    real = body.clean_many
     cache = {}
 
     def cached(world, fps, params):
-        key = (world.shape, fps)
+        key = (world.shape, fps, params)
         if key not in cache:
             cache[key] = real(world, fps, params)
         return cache[key]
 
-    cleaning.clean_many = cached
+    body.clean_many = cached
     try:
-        bpy.ops.mocap_clean.clean()
-        t_layer = timed(lambda: bpy.ops.mocap_clean.clean(), 5)
-        bpy.ops.mocap_clean.revert()
+        run(bpy.ops.mocap_clean.clean)
+        t_layer = timed(lambda: run(bpy.ops.mocap_clean.clean), 5)
+        run(bpy.ops.mocap_clean.revert)
         bpy.data.actions.remove(obj.mocap_clean.raw_action)
         t0 = time.perf_counter()
-        bpy.ops.mocap_clean.clean()  # first clean again: includes the raw copy
+        run(bpy.ops.mocap_clean.clean)  # first clean again: includes the raw copy
         t_layer_first = time.perf_counter() - t0
+        if not cache:
+            raise SystemExit("the core was not reached through take.body.clean_many: update the cache")
     finally:
-        cleaning.clean_many = real
+        body.clean_many = real
 
     win = bpy.context.window_manager.windows[0]
     area = max(win.screen.areas, key=lambda a: a.width * a.height)
@@ -133,7 +144,7 @@ def main():
 
     # per-frame keyframe_insert on 2,000 frames, extrapolated linearly
     pb = obj.pose.bones["Hips"]
-    k = 2000
+    k = quick(2000, 200)
     t0 = time.perf_counter()
     for f in range(k):
         pb.location = y[f]
@@ -145,7 +156,7 @@ def main():
         "# Blender layer speed",
         "",
         f"`bench/blender_speed.py`, bpy {bpy.app.version_string}, hip-only clean of "
-        f"{N:,} frames at {FPS} fps (3 curves); medians.",
+        f"{N:,} frames at {FPS} fps (3 curves); medians{' (quick mode: one run each)' if QUICK else ''}.",
         "",
         "| step | time | ratio to the bare bulk round trip |",
         "|---|---|---|",
