@@ -107,6 +107,7 @@ bench: venv
 	$(PY) bench/batch_speed.py
 	$(PY) bench/rotations.py
 	$(PY) bench/body_speed.py
+	$(PY) bench/feet.py
 
 bench-smoke: venv
 	$(PY) bench/smoke.py

@@ -41,17 +41,20 @@ from .skeleton import (
 )
 
 #: Contact thresholds (SI): heights above a point's own ground (m), horizontal speeds (m/s).
-ANKLE_ENTER_M, ANKLE_LEAVE_M = 0.05, 0.08
-TOE_ENTER_M, TOE_LEAVE_M = 0.03, 0.05
-SPEED_ENTER_M_S, SPEED_LEAVE_M_S = 0.15, 0.30
+ANKLE_ENTER_M, ANKLE_LEAVE_M = 0.05, 0.065
+TOE_ENTER_M, TOE_LEAVE_M = 0.03, 0.04
+SPEED_ENTER_M_S, SPEED_LEAVE_M_S = 0.20, 0.40
+#: A point rising into a frame faster than this has left its contact, and one sinking out of
+#: it faster has not reached it yet, m/s (a heel lifting off, a foot coming down).
+RISE_LEAVE_M_S = 0.25
 MIN_CONTACT_S = 0.1
 #: A contact is where the point stays within this of its span's median horizontally, m: the
 #: longest such stretch of a detected span is kept (a foot that slides further - a dance
 #: slide, the roll of a heel strike - is moving, and locking it would move it that far).
 CONTACT_RADIUS_M = 0.04
-#: Window of the local linear fit that gives the speed, s (5 mm of noise at 120 fps would be
-#: 0.6 m/s frame to frame).
-SPEED_WINDOW_S = 0.1
+#: Windows of the local linear fits that give the speed to enter and to stay in a contact, s
+#: (5 mm of noise at 120 fps would be 0.6 m/s frame to frame).
+SPEED_WINDOW_S, LEAVE_WINDOW_S = 0.14, 0.05
 #: Easing in and out of a contact, s (inside it).
 BLEND_S = 0.08
 #: The root is never lowered more than this, m: a target further out of reach is reached as
@@ -232,32 +235,36 @@ def _snap(v: np.ndarray) -> np.ndarray:
 
 
 # ----------------------------------------------------------------------------- contacts
-def horizontal_speed(position: np.ndarray, up: np.ndarray, fps: float, window_s: float):
+def horizontal_speed(position: np.ndarray, up: np.ndarray, fps: float, half: int) -> np.ndarray:
     """Horizontal speed (N,) m/s of a point (N, 3) m: the slope of a local linear fit over
-    ``window_s`` (at least 3 frames; the ends mirrored)."""
-    half = max(1, int(0.5 * window_s * fps))
+    ``2 half + 1`` frames (the ends mirrored)."""
     flat = position - np.outer(position @ up, up)
-    if len(flat) < 2:
-        return np.zeros(len(flat))
+    if len(flat) < 2 * half + 2:  # a take shorter than the window: its mean speed
+        step = np.linalg.norm(flat[-1] - flat[0]) * fps / max(len(flat) - 1, 1)
+        return np.full(len(flat), step)
     pad = np.concatenate(
         [2 * flat[:1] - flat[half:0:-1], flat, 2 * flat[-1:] - flat[-2 : -half - 2 : -1]]
     )
-    if len(pad) != len(flat) + 2 * half:  # a take shorter than the window
-        return np.full(len(flat), np.linalg.norm(flat[-1] - flat[0]) * fps / (len(flat) - 1))
     t = np.arange(-half, half + 1, dtype=float)
     kernel = t / np.sum(t * t)
     vel = np.stack([np.convolve(pad[:, c], kernel[::-1], mode="valid") for c in range(3)], 1)
     return np.linalg.norm(vel, axis=1) * fps
 
 
+def rise_speed(height: np.ndarray, fps: float) -> np.ndarray:
+    """How fast (N,) m/s a height (N,) m rose into each frame from the one before (0 on the
+    first): backward, so a contact lasts to the last frame on the floor."""
+    out = np.zeros(len(height))
+    out[1:] = np.diff(height) * fps
+    return out
+
+
 def _hysteresis(enter: np.ndarray, stay: np.ndarray, min_frames: int) -> np.ndarray:
-    """Frames from the first ``enter`` frame of each run of ``stay`` to the run's end, runs of
-    at least ``min_frames``."""
+    """The runs of ``stay`` that hold an ``enter`` frame, of at least ``min_frames``."""
     out = np.zeros(len(stay), bool)
     for a, b in runs_of(stay):
-        hits = np.flatnonzero(enter[a:b])
-        if len(hits) and b - (a + hits[0]) >= min_frames:
-            out[a + hits[0] : b] = True
+        if b - a >= min_frames and enter[a:b].any():
+            out[a:b] = True
     return out
 
 
@@ -267,12 +274,20 @@ def detect_contacts(
     """Planted frames of an ankle and a toe point ((N, 3) m each; ``toe`` None: none)."""
     min_frames = max(2, int(math.ceil(MIN_CONTACT_S * fps)))
 
+    # entering reads the speed over 0.14 s (5 frames at least: residual noise at 30 fps is
+    # 0.1-0.2 m/s frame to frame), leaving over 0.05 s (3 frames at least), so a contact
+    # ends on the frame the foot starts to move
+    wide = max(2, int(0.5 * SPEED_WINDOW_S * fps))
+    narrow = max(1, int(0.5 * LEAVE_WINDOW_S * fps))
+
     def one(p, enter_m, leave_m):
         h = p @ up
         h = h - np.percentile(h, 2.0)
-        v = horizontal_speed(p, up, fps, SPEED_WINDOW_S)
-        enter = (h < enter_m) & (v < SPEED_ENTER_M_S)
-        stay = (h < leave_m) & (v < SPEED_LEAVE_M_S)
+        enter = (h < enter_m) & (horizontal_speed(p, up, fps, wide) < SPEED_ENTER_M_S)
+        stay = (h < leave_m) & (horizontal_speed(p, up, fps, narrow) < SPEED_LEAVE_M_S)
+        rise = rise_speed(h, fps)
+        stay &= rise < RISE_LEAVE_M_S  # a heel lifting off
+        stay[:-1] &= rise[1:] > -RISE_LEAVE_M_S  # a foot still coming down
         return _still(_hysteresis(enter, stay, min_frames), p, up, min_frames)
 
     a = one(ankle, ANKLE_ENTER_M, ANKLE_LEAVE_M)
@@ -428,15 +443,19 @@ def _drop_needed(hip, target, up, reach):
 
 
 def _smooth_cover(x: np.ndarray, frames: int) -> np.ndarray:
-    """A smooth curve >= ``x`` (N,): a running max then a moving average, both ``2 frames
-    + 1`` wide."""
+    """A smooth curve >= ``x`` (N,): a running max over ``4 frames + 1``, then two moving
+    averages over ``2 frames + 1`` (every frame of their support is within the max's reach,
+    so the result never falls below ``x``; its corners are quadratic, not kinks)."""
     if not x.any():
         return x
     w = 2 * frames + 1
-    pad = np.concatenate([np.zeros(frames), x, np.zeros(frames)])
-    runmax = np.lib.stride_tricks.sliding_window_view(pad, w).max(axis=1)
-    pad = np.concatenate([np.zeros(frames), runmax, np.zeros(frames)])
-    return np.convolve(pad, np.ones(w) / w, mode="valid")
+    reach = 2 * frames
+    pad = np.concatenate([np.zeros(reach), x, np.zeros(reach)])
+    out = np.lib.stride_tricks.sliding_window_view(pad, 2 * reach + 1).max(axis=1)
+    for _ in range(2):
+        pad = np.concatenate([np.zeros(frames), out, np.zeros(frames)])
+        out = np.convolve(pad, np.ones(w) / w, mode="valid")
+    return out
 
 
 def lock_feet(

@@ -91,6 +91,9 @@ WARN_CORRECTION_DEG = 30.0
 #: flick of 22-35 degrees per frame at 30 fps - builds up and slows down over its
 #: neighbours and fails it; a solver glitch on a moving bone jumps far beyond its speed.
 EVIDENCE_FACTOR = 2.0
+#: Around frames kept as captured that way, a frame the smoothing moved more than this (or 3x
+#: the noise) keeps its captured rotation, degrees.
+_WEAK_SMOOTH_DEG = 2.0
 #: An exactly repeated rotation (or, for Euler angles, one channel) over at least this many
 #: frames, or this long, is a held pose and stays exactly as captured.
 _HOLD_FRAMES, _HOLD_S = 3, 0.05
@@ -488,6 +491,18 @@ def _weak_repairs(q: np.ndarray, repaired: np.ndarray) -> np.ndarray:
     return weak
 
 
+def _kept_jumps(q: np.ndarray, repaired: np.ndarray, pop: float) -> np.ndarray:
+    """(N,) bool: frames the rotation jumps into by more than ``pop`` (radians) and
+    :data:`EVIDENCE_FACTOR` times its steps on the two frames either side, where neither
+    side was repaired."""
+    step = np.linalg.norm(quat_log(quat_mul(quat_conj(q[:-1]), q[1:])), axis=1)
+    n = len(step)
+    pad = np.concatenate([np.zeros(2), step, np.zeros(2)])
+    around = np.max(np.stack([pad[0:n], pad[1 : n + 1], pad[3 : n + 3], pad[4 : n + 4]]), axis=0)
+    big = (step > pop) & (step >= EVIDENCE_FACTOR * around) & ~repaired[1:] & ~repaired[:-1]
+    return np.concatenate([[False], big])
+
+
 def _within_capture(
     out: np.ndarray, captured: np.ndarray, held: np.ndarray, order: str
 ) -> np.ndarray:
@@ -640,6 +655,29 @@ def clean_rotations(
             f"{frames} kept as captured, {off.max():.0f} degrees from the motion that follows "
             "(a reference pose such as a T-pose, or a glitch): left out of the cleaning",
         )
+    # a jump kept as captured (a step the data never comes back from, or a repair with weak
+    # evidence) is no part of the motion to smooth across: around it, frames the smoothing
+    # moved further than the noise explains keep their captured rotation (a thumb's
+    # 172-degree flip in one frame was rounded off by 63 degrees)
+    breaks = _kept_jumps(raw_q, repaired | ~valid, params.pop_min_offset_m) | weak
+    if breaks.any():
+        near = np.zeros(len(q), bool)
+        half = smooth_span // 2 + 1
+        for a, b in runs_of(breaks):
+            near[max(0, a - half) : b + half] = True
+        noise_rad = max(first.report[0].noise_mm) * 1e-3
+        limit = math.radians(_WEAK_SMOOTH_DEG) * min(
+            max(3.0 * noise_rad / math.radians(_WEAK_SMOOTH_DEG), 1.0), 5.0
+        )
+        moved = np.linalg.norm(quat_log(quat_mul(quat_conj(raw_q), q)), axis=1)
+        back = near & valid & ~repaired & (moved > limit)
+        if back.any():
+            sign = np.sign(np.sum(raw_q[back] * q[back], axis=1, keepdims=True) + 1e-300)
+            q[back] = raw_q[back] * sign
+            extra_notes += (
+                f"{int(back.sum())} frames beside a jump kept as captured: the jump is not "
+                "smoothed across",
+            )
     # a pose held exactly (a clamped limit, a straight knee) stays exactly as captured
     held = held_frames(arr, fps)
     held_rows = held.all(axis=1)

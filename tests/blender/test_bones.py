@@ -70,7 +70,7 @@ def test_noisy_bone_rotation_is_cleaned_and_revert_restores_it(blank, rng):
     bone = "LeftKnee"
     truth, noisy = noisy_knee(obj, rng, 1.0)
     before = rot_snapshots(obj, bone)
-    assert bpy.ops.mocap_clean.clean_bones(scope="ALL") == {"FINISHED"}
+    assert bpy.ops.mocap_clean.clean_bones(scope="ALL", lock_feet=False) == {"FINISHED"}
     st = obj.mocap_clean
     assert st.raw_action is not None and len(st.rotation_reports) > 10
     assert st.rotation_reports[0].largest_correction_deg >= max(
@@ -91,7 +91,7 @@ def test_noisy_bone_rotation_is_cleaned_and_revert_restores_it(blank, rng):
 
 def test_quaternion_take_stays_continuous_and_close(blank):
     obj = import_bvh(rotate_mode="QUATERNION")
-    assert bpy.ops.mocap_clean.clean_bones(scope="ALL") == {"FINISHED"}
+    assert bpy.ops.mocap_clean.clean_bones(scope="ALL", lock_feet=False) == {"FINISHED"}
     for pb in obj.pose.bones:
         curves = rot_curves(obj, pb.name)
         if curves[0] is None:
@@ -140,7 +140,7 @@ def test_axis_angle_bone_is_cleaned_in_its_own_mode(blank, rng):
     for i in range(4):
         fc = cont.fcurves.find(path, index=i) or compat.new_fcurve(cont, path, i, bone)
         set_keys(fc, np.stack([frames, aa[:, i]], 1))
-    assert bpy.ops.mocap_clean.clean_bones(scope="ALL") == {"FINISHED"}
+    assert bpy.ops.mocap_clean.clean_bones(scope="ALL", lock_feet=False) == {"FINISHED"}
     item = next(r for r in obj.mocap_clean.rotation_reports if r.bone == bone)
     assert item.mode == "AXIS_ANGLE" and item.frames_repaired >= 1
     out = np.stack([key_co(cont.fcurves.find(path, index=i))[:, 1] for i in range(4)], 1)
@@ -159,7 +159,7 @@ def test_whole_body_cleans_the_hip_location_too(blank, rng):
         c[:, 1] += rng.normal(0, 0.05, len(c))  # ~3 mm in CMU units
         set_keys(fc, c)
     before = snapshots(obj)
-    assert bpy.ops.mocap_clean.clean_bones(scope="ALL") == {"FINISHED"}
+    assert bpy.ops.mocap_clean.clean_bones(scope="ALL", lock_feet=False) == {"FINISHED"}
     st = obj.mocap_clean
     assert [r.bone for r in st.reports] == ["Hips"] and len(st.rotation_reports) > 10
     assert not same_snapshots(snapshots(obj), before)
@@ -174,7 +174,7 @@ def test_reduce_keys_keeps_the_tolerance_and_revert_restores_the_raw(blank, rng)
     with pytest.raises(RuntimeError, match="not cleaned yet"):
         bpy.ops.mocap_clean.reduce_keys()
     assert same_snapshots(snapshots(obj), before)
-    assert bpy.ops.mocap_clean.clean_bones(scope="ALL") == {"FINISHED"}
+    assert bpy.ops.mocap_clean.clean_bones(scope="ALL", lock_feet=False) == {"FINISHED"}
     st = obj.mocap_clean
     dense = {}
     for pb in obj.pose.bones:
@@ -212,7 +212,7 @@ def test_reduce_keys_keeps_the_tolerance_and_revert_restores_the_raw(blank, rng)
 
 def test_reduce_keys_on_quaternion_bones(blank):
     obj = import_bvh(rotate_mode="QUATERNION")
-    assert bpy.ops.mocap_clean.clean_bones(scope="ALL") == {"FINISHED"}
+    assert bpy.ops.mocap_clean.clean_bones(scope="ALL", lock_feet=False) == {"FINISHED"}
     dense = {}
     for pb in obj.pose.bones:
         for fc in rot_curves(obj, pb.name):
@@ -241,7 +241,7 @@ def test_nan_rotation_keys_stop_the_whole_body_with_a_message(blank):
     set_keys(fc, co)
     before = snapshots(obj)
     with pytest.raises(RuntimeError, match="LeftKnee has NaN"):
-        bpy.ops.mocap_clean.clean_bones(scope="ALL")
+        bpy.ops.mocap_clean.clean_bones(scope="ALL", lock_feet=False)
     assert same_snapshots(snapshots(obj), before)  # the hip's location left alone too
     assert np.array_equal(key_co(fc), co.astype(np.float32), equal_nan=True)
     assert obj.mocap_clean.raw_action is None
@@ -285,7 +285,7 @@ def test_whole_body_keeps_the_t_pose_frame_whole(blank):
     assert bpy.ops.mocap_clean.clean(bones="Hips") == {"FINISHED"}
     hip_alone = np.array([key_co(fc)[0, 1] for fc in hip_curves(obj)])
     assert np.abs(hip_alone - before).max() > 0.5  # repaired
-    assert bpy.ops.mocap_clean.clean_bones(scope="ALL") == {"FINISHED"}
+    assert bpy.ops.mocap_clean.clean_bones(scope="ALL", lock_feet=False) == {"FINISHED"}
     body = np.array([key_co(fc)[0, 1] for fc in hip_curves(obj)])
     assert np.abs(body - before).max() < 1e-4  # kept
     raw = {r.bone: r for r in obj.mocap_clean.rotation_reports}

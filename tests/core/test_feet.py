@@ -186,3 +186,12 @@ def test_out_of_reach_lowers_the_hip_smoothly():
     drop = -(lock.location[:, 0] - loc[:, 0])[:, 2]
     assert np.all(drop >= -1e-12)
     assert np.abs(np.diff(drop, 2)).max() < 1e-3  # smooth: no pop in the hip
+
+
+def test_the_hip_drop_covers_what_is_needed(rng):
+    x = np.zeros(300)
+    x[100:140] = rng.uniform(0, 0.03, 40)
+    x[200] = 0.05
+    cover = feet._smooth_cover(x, 8)
+    assert np.all(cover >= x - 1e-15)
+    assert np.abs(np.diff(cover, 2)).max() < 0.05 / 8**2

@@ -476,3 +476,20 @@ def test_a_pop_on_a_moving_bone_still_needs_to_stand_out(rng):
         assert bool(r.repaired[60]) is expect
         if not expect:
             assert any("kept as captured" in n for n in r.report.notes)
+
+
+def test_a_jump_the_data_never_comes_back_from_is_not_smoothed_across(rng):
+    # 131_01's right thumb flips by 172 degrees in one frame and stays flipped: no glitch to
+    # repair (it does not come back), and smoothing across it rounded it off by 63 degrees
+    fps = 120.0
+    n = 600
+    angle = np.radians(0.5) * np.arange(n)
+    true = quat_exp(angle[:, None] * np.array([0.0, 0.0, 1.0]))
+    true[300:] = quat_mul(true[300:], quat_exp(np.radians(172.0) * np.array([1.0, 0.0, 0.0])))
+    y = quat_mul(true, quat_exp(rng.normal(0, np.radians(1.0), (n, 3))))
+    r = clean_rotations(y, fps, representation="quaternion")
+    err = angle_deg(r.rotations, y)
+    assert err[290:310].max() < 5.0, err[290:310].round(1)
+    assert r.report.largest_correction_deg < 10.0
+    far = np.r_[0:250, 350:600]
+    assert angle_deg(r.rotations[far], true[far]).mean() < 0.6 * angle_deg(y[far], true[far]).mean()
