@@ -24,6 +24,8 @@ from . import cleaning, compat, fcurve_io, rig
 from .cleaning import CleanError
 
 CONTACT_PREFIX = "mocap_contact "
+#: How the data paths of the contact curves start.
+CONTACT_PATH_START = '["' + CONTACT_PREFIX
 CONTACT_GROUP = "Contacts"
 _CONSTANT = 0  # Blender's keyframe interpolation enum value for CONSTANT
 
@@ -199,7 +201,7 @@ def contact_feet(container) -> list[str]:
     """The feet that have contact curves in ``container``."""
     out = []
     for fc in container.fcurves:
-        if fc.data_path.startswith('["' + CONTACT_PREFIX):
+        if fc.data_path.startswith(CONTACT_PATH_START):
             out.append(bpy.utils.unescape_identifier(fc.data_path[2:-2])[len(CONTACT_PREFIX) :])
     return out
 
@@ -239,6 +241,9 @@ def detect(obj, scene, unit: str = "AUTO") -> FeetResult:
         for g in legs
     ]
     write_contacts(obj, target, take, legs, auto)
+    for fc in target.fcurves:  # on show in the Graph Editor, for the animator to edit
+        if fc.data_path.startswith(CONTACT_PATH_START):
+            fc.hide, fc.select = False, True
     first = _first_frame(take)
     legs_out = []
     for g, c in zip(legs, auto, strict=True):

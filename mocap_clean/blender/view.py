@@ -15,6 +15,7 @@ import bpy
 import numpy as np
 
 from . import compat, rig
+from .feet import CONTACT_PATH_START
 
 #: Colour of the raw take's ghost curves (the Graph Editor draws ghosts in their curve's
 #: colour at creation, faded).
@@ -71,6 +72,10 @@ def show_cleaned(context, obj, bones, kind: str = "location", exclusive: bool = 
     container = compat.fcurve_container(obj)
     if container is not None:
         paths = curve_paths(obj, bones, kind)
+        if exclusive:  # Lock Feet's 0/1 contacts would share the view: the Dope Sheet has them
+            for fc in container.fcurves:
+                if fc.data_path.startswith(CONTACT_PATH_START):
+                    fc.hide = True
         for fc in container.fcurves:
             if fc.data_path in paths:
                 fc.select, fc.hide = True, False

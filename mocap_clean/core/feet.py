@@ -15,10 +15,12 @@ kinematics (:mod:`.skeleton`), so it holds at any frame rate, import scale and u
   span. A toe planted while the heel moves (toe-off, a pivot on the ball of the foot) locks
   the toe's position only: the foot keeps turning as captured.
 - **Lock** (:func:`lock_feet`): during a contact the planted point is held at the span's
-  median position, eased in and out; the leg reaches it by two-bone IK - the knee a hinge
-  about its own axis (from the knee's bend, carried through straight stretches: no flips),
-  the thigh swung by the smallest rotation - and the foot keeps its world orientation (or
-  turns to its toe's anchor when both are planted). Bone lengths never change. A target
+  median horizontal position (at its captured height: near full extension a centimetre up or
+  down is a large turn of the knee), the offset at the span's edges eased in and out; the leg
+  reaches it by two-bone IK - the knee a hinge about its own axis (from the knee's bend,
+  carried through straight stretches: no flips), the thigh swung by the smallest rotation -
+  and the foot keeps its world orientation (or turns to its toe's anchor when both are
+  planted). Bone lengths never change. A target
   beyond the reach the capture itself uses is reached by lowering the root, smoothly.
 """
 
@@ -342,15 +344,19 @@ def sliding_cm_s(position: np.ndarray, planted: np.ndarray, up: np.ndarray, fps:
 
 
 # ----------------------------------------------------------------------------- lock
-def _corrections(point: np.ndarray, mask: np.ndarray, frames: int):
+def _corrections(point: np.ndarray, mask: np.ndarray, frames: int, up: np.ndarray):
     """How far (N, 3) m to move a point so it stays put during each contact span of ``mask``,
     and the weight (N,) of that move: inside a span the point goes to the span's median
-    position (weight 1); over ``frames`` before and after, the offset it had at the span's
-    edge fades in and out (smoothstep) - the point keeps its captured motion there, shifted
-    by at most :data:`CONTACT_RADIUS_M`, and is never pulled towards where it was."""
+    horizontal position (weight 1), at its own height; over ``frames`` before and after, the
+    offset it had at the span's edge fades in and out (smoothstep) - the point keeps its
+    captured motion there, shifted by at most :data:`CONTACT_RADIUS_M`, and is never pulled
+    towards where it was."""
     n = len(point)
     corr = np.zeros((n, 3))
     weight = np.zeros(n)
+    # horizontally only: the point keeps its captured height (near full extension a
+    # centimetre up or down is a large turn of the knee, and sliding is horizontal)
+    point = point - np.outer(point @ up, up)
     for a, b in runs_of(mask):
         anchor = np.median(point[a:b], axis=0)
         corr[a:b] = anchor - point[a:b]
@@ -524,9 +530,9 @@ def lock_feet(
     for leg, con in zip(legs, contacts, strict=True):
         ankle = pose.position[:, leg.ankle]
         toe = leg.toe_position(pose)
-        c_a, w_a = _corrections(ankle, con.ankle, blend)
+        c_a, w_a = _corrections(ankle, con.ankle, blend, up)
         if leg.toe >= 0:
-            c_t, w_t = _corrections(toe, con.toe, blend)
+            c_t, w_t = _corrections(toe, con.toe, blend, up)
         else:
             c_t, w_t = np.zeros((n, 3)), np.zeros(n)
         for c, w in ((c_a, w_a), (c_t, w_t)):

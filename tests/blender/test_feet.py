@@ -99,6 +99,7 @@ def test_keyed_contacts_are_what_the_lock_reads(blank):
     assert bpy.ops.mocap_clean.detect_contacts() == {"FINISHED"}
     fc = cont.fcurves.find(feet.contact_path("LeftAnkle"))
     assert fcurve_io.sample(fc, FRAMES).max() == 1.0
+    assert not fc.hide and fc.select  # on show, to edit
 
 
 def test_lock_feet_without_legs_in_scope_is_told(blank):

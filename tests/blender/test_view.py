@@ -5,7 +5,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from mocap_clean.blender import compat, feet, panels, rig
+from mocap_clean.blender import compat, panels, rig
 from tests.blender.conftest import (
     bpy,
     hip_curves,
@@ -96,8 +96,7 @@ def test_clean_bones_shows_the_worst_bone_and_ghosts_its_raw_rotation(blank):
         worst = obj.mocap_clean.rotation_reports[0].bone  # 131_01: a thumb's 179-degree flip
         path = f'pose.bones["{worst}"].rotation_euler'
         visible = {(f.data_path, f.array_index) for f in bpy.context.visible_fcurves}
-        contacts = {(feet.contact_path(b), 0) for b in ("LeftAnkle", "RightAnkle")}
-        assert visible == {(path, i) for i in range(3)} | contacts  # Lock Feet's contacts too
+        assert visible == {(path, i) for i in range(3)}  # Lock Feet's contacts hidden here
         assert bone_selected(obj, worst) and obj.data.bones.active.name == worst
         assert bpy.ops.mocap_clean.ghost_raw() == {"FINISHED"}
         assert bpy.context.space_data.has_ghost_curves
