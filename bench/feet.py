@@ -45,6 +45,7 @@ from mocap_clean.core.feet import (  # noqa: E402
     find_legs,
     lock_feet,
     planted_frames,
+    runs_of,
     sliding_cm_s,
 )
 from mocap_clean.core.rotations import euler_to_quat, quat_to_euler, quat_to_matrix  # noqa: E402
@@ -207,6 +208,55 @@ def mean_rows(runs: list[dict]) -> dict:
     return {m: {k: float(np.mean([r[m][k] for r in runs])) for k in runs[0][m]} for m in runs[0]}
 
 
+def plot_foot(name: str = "131_03", decim: int = 4, seed: int = 0) -> str:
+    """A planted foot before and after: the left ankle's horizontal path over two seconds of
+    the corrupted take at 30 fps - the capture, the default clean, and with Lock Feet - with
+    the capture's planted frames shaded. Returns the file written."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    sk, euler, orders, root, fps, stem = load(name, decim)
+    truth = forward(sk, *motion(euler, orders, root))
+    legs, up = find_legs(sk, truth)
+    g = legs[0]
+    noisy, _ = corrupt(euler, fps, np.random.default_rng(seed))
+    (rot, loc), keep = clean_default(noisy, orders, root, fps)
+    lock = lock_feet(sk, rot, loc, fps, keep_first=keep)
+    tracks = {
+        "capture (truth)": truth.position[:, g.ankle],
+        "default clean": forward(sk, rot, loc).position[:, g.ankle],
+        "default + Lock Feet": forward(sk, lock.rotation, lock.location).position[:, g.ankle],
+    }
+    planted = planted_frames(truth.position[:, g.ankle], up, fps, PLANTED_ANKLE_M)
+    flat_axes = [a for a in range(3) if abs(up[a]) < 0.5]
+    n = len(planted)
+    span = slice(0, min(n, int(2.5 * fps)))
+    t = np.arange(n)[span] / fps
+    fig, axes = plt.subplots(2, 1, figsize=(8, 5), sharex=True)
+    for ax, a in zip(axes, flat_axes, strict=True):
+        for label, p in tracks.items():
+            ax.plot(t, 100 * (p[span, a] - tracks["capture (truth)"][span, a].mean()), label=label,
+                    lw=1.6 if "Lock" in label else 1.0)  # fmt: skip
+        for s0, s1 in runs_of(planted[span]):
+            ax.axvspan(s0 / fps, s1 / fps, color="0.9", zorder=0)
+        ax.set_ylabel(f"ankle {'xyz'[a]}, cm")
+    axes[0].set_title(
+        f"{stem}, {sk.names[g.ankle]} at {fps:.0f} fps, corrupted: planted frames shaded"
+    )
+    axes[0].legend(loc="best", fontsize=8)
+    axes[1].set_xlabel("s")
+    fig.tight_layout()
+    from benchlib import RESULTS
+
+    RESULTS.mkdir(parents=True, exist_ok=True)
+    out = RESULTS / "feet.png"
+    fig.savefig(out, dpi=90)
+    plt.close(fig)
+    return str(out)
+
+
 def main() -> None:
     seeds = quick([0, 1], [0])
     takes = quick(TAKES, [("131_03", 1), ("131_03", 4)])
@@ -239,6 +289,11 @@ def main() -> None:
             "",
             *table(clean_out),
         ]
+    picture = plot_foot()
+    lines += [
+        "",
+        f"Picture: `{Path(picture).relative_to(ROOT)}` (the left ankle of 131_03 at 30 fps).",
+    ]
     publish(lines, "feet.md")
 
 

@@ -54,6 +54,8 @@ MIN_CONTACT_S = 0.1
 #: longest such stretch of a detected span is kept (a foot that slides further - a dance
 #: slide, the roll of a heel strike - is moving, and locking it would move it that far).
 CONTACT_RADIUS_M = 0.04
+#: Contacts closer than this are one where the point stays within that radius over both, s.
+MERGE_GAP_S = 0.15
 #: Windows of the local linear fits that give the speed to enter and to stay in a contact, s
 #: (5 mm of noise at 120 fps would be 0.6 m/s frame to frame).
 SPEED_WINDOW_S, LEAVE_WINDOW_S = 0.14, 0.05
@@ -290,7 +292,8 @@ def detect_contacts(
         rise = rise_speed(h, fps)
         stay &= rise < RISE_LEAVE_M_S  # a heel lifting off
         stay[:-1] &= rise[1:] > -RISE_LEAVE_M_S  # a foot still coming down
-        return _still(_hysteresis(enter, stay, min_frames), p, up, min_frames)
+        spans = _still(_hysteresis(enter, stay, min_frames), p, up, min_frames)
+        return _merge_close(spans, p, up, max(2, int(round(MERGE_GAP_S * fps))))
 
     a = one(ankle, ANKLE_ENTER_M, ANKLE_LEAVE_M)
     t = one(toe, TOE_ENTER_M, TOE_LEAVE_M) if toe is not None else np.zeros_like(a)
@@ -309,6 +312,24 @@ def _still(mask: np.ndarray, position: np.ndarray, up: np.ndarray, min_frames: i
             s, e = max(spans, key=lambda r: r[1] - r[0])
             if e - s >= min_frames:
                 out[a + s : a + e] = True
+    return out
+
+
+def _merge_close(mask: np.ndarray, position: np.ndarray, up: np.ndarray, gap: int):
+    """Contact spans at most ``gap`` frames apart joined into one where the whole stretch stays
+    within :data:`CONTACT_RADIUS_M` of its median (one anchor: no jump between two)."""
+    flat = position - np.outer(position @ up, up)
+    out = mask.copy()
+    spans = runs_of(mask)
+    for (a0, b0), (a1, b1) in zip(spans[:-1], spans[1:], strict=True):
+        if a1 - b0 > gap:
+            continue
+        start = a0
+        while start > 0 and out[start - 1]:  # the span as merged so far
+            start -= 1
+        stretch = flat[start:b1]
+        if np.all(np.linalg.norm(stretch - np.median(stretch, axis=0), axis=1) <= CONTACT_RADIUS_M):
+            out[b0:a1] = True
     return out
 
 
@@ -350,25 +371,27 @@ def _corrections(point: np.ndarray, mask: np.ndarray, frames: int, up: np.ndarra
     horizontal position (weight 1), at its own height; over ``frames`` before and after, the
     offset it had at the span's edge fades in and out (smoothstep) - the point keeps its
     captured motion there, shifted by at most :data:`CONTACT_RADIUS_M`, and is never pulled
-    towards where it was."""
+    towards where it was. Between two spans closer than that the two fades add up (weights
+    normalised past 1), so the move never jumps."""
     n = len(point)
-    corr = np.zeros((n, 3))
-    weight = np.zeros(n)
+    inside = np.zeros((n, 3))
+    faded = np.zeros((n, 3))
+    fade_w = np.zeros(n)
     # horizontally only: the point keeps its captured height (near full extension a
     # centimetre up or down is a large turn of the knee, and sliding is horizontal)
     point = point - np.outer(point @ up, up)
     for a, b in runs_of(mask):
         anchor = np.median(point[a:b], axis=0)
-        corr[a:b] = anchor - point[a:b]
-        weight[a:b] = 1.0
-        for edge, zone in ((a, range(a - 1, max(-1, a - 1 - frames), -1)),
-                           (b - 1, range(b, min(n, b + frames)))):  # fmt: skip
-            offset = anchor - point[edge]
-            for d, t in enumerate(zone, start=1):
-                x = 1.0 - d / (frames + 1)
-                w = x * x * (3 - 2 * x)
-                if w > weight[t]:
-                    corr[t], weight[t] = w * offset, w
+        inside[a:b] = anchor - point[a:b]
+        for edge, zone in ((a, np.arange(a - 1, max(-1, a - 1 - frames), -1)),
+                           (b - 1, np.arange(b, min(n, b + frames)))):  # fmt: skip
+            x = 1.0 - np.arange(1, len(zone) + 1) / (frames + 1)
+            w = x * x * (3 - 2 * x)
+            faded[zone] += w[:, None] * (anchor - point[edge])
+            fade_w[zone] += w
+    scale = np.where(fade_w > 1.0, 1.0 / np.maximum(fade_w, 1e-300), 1.0)
+    corr = np.where(mask[:, None], inside, faded * scale[:, None])
+    weight = np.where(mask, 1.0, np.minimum(fade_w, 1.0))
     return corr, weight
 
 
