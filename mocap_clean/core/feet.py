@@ -577,6 +577,9 @@ def lock_feet(
         out_loc[:, root] += shift @ skeleton.rest[root]  # into the root's rest frame
         pose = forward(skeleton, rotation, out_loc)
     for leg, _con, w_a, w_t, toe_goal, target, active in plans:
+        # where the hip went down, a foot in the air stays where it was too (the knee bends):
+        # lowered with the hip it went through the floor
+        active = active | root_moved
         if not active.any():
             continue
         k = np.flatnonzero(active)

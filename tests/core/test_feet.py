@@ -195,3 +195,28 @@ def test_the_hip_drop_covers_what_is_needed(rng):
     cover = feet._smooth_cover(x, 8)
     assert np.all(cover >= x - 1e-15)
     assert np.abs(np.diff(cover, 2)).max() < 0.05 / 8**2
+
+
+@pytest.mark.parametrize(
+    "mode", ["QUATERNION", "AXIS_ANGLE", "XYZ", "XZY", "YXZ", "YZX", "ZXY", "ZYX"]
+)
+def test_rotations_back_in_each_bone_mode_near_the_values_they_replace(mode, rng):
+    from mocap_clean.take.feet import matrices_in_mode, values_in_mode
+
+    mats = Rotation.random(200, random_state=3).as_matrix()
+    near_q = matrix_to_quat(mats) * -1.0  # the other hemisphere: kept
+    if mode == "QUATERNION":
+        near = near_q
+    elif mode == "AXIS_ANGLE":
+        rv = Rotation.from_matrix(mats).as_rotvec()
+        ang = np.linalg.norm(rv, axis=1, keepdims=True)
+        near = np.concatenate([ang + 2 * np.pi, rv / ang], axis=1)  # another winding: kept
+    else:
+        e = Rotation.from_matrix(mats).as_euler(mode.lower())  # extrinsic: X of "XYZ" first
+        near = np.zeros_like(e)
+        for k, c in enumerate(mode):
+            near[:, "XYZ".index(c)] = e[:, k]
+        near = near + 2 * np.pi  # another winding: kept
+    out = values_in_mode(mats, mode, near)
+    assert np.allclose(matrices_in_mode(out, mode), mats, atol=1e-9)
+    assert np.abs(out - near).max() < 1e-6

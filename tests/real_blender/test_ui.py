@@ -21,7 +21,7 @@ from .conftest import ROOT
 
 WIDTH, HEIGHT = 1600, 900
 CMU_M = 0.0254 / 0.45  # metres per unit of the CMU BVH conversion
-KEEP = ("01_panel", "02_cleaned", "05_ghost_zoom", "07_arm_ghost")  # the README's screenshots
+KEEP = ("01_panel", "02_cleaned", "05_ghost_zoom", "07_arm_ghost", "08_contacts")  # README
 ARM = "LeftElbow"  # its rotation gets noise and a pop: Clean Bones, the arm curve on screen
 
 
@@ -104,6 +104,7 @@ def test_ui_runs_without_errors(session):
         "06_zoom_no_ghost",
         "04_showing_raw",
         "07_arm_ghost",
+        "08_contacts",
     ]
     assert found["clean"] == ["FINISHED"] and found["ghost"] == ["FINISHED"]
     assert found["toggle"] == ["FINISHED"] and found["showing_raw"] is True
@@ -162,4 +163,16 @@ def test_ui_clean_bones_shows_the_arm_with_its_raw_ghost(session):
     assert found["arm_report"]["largest_correction_deg"] > 20
     assert found["has_arm_ghost"] is True
     colours, brightness = _png_stats(png("07_arm_ghost"))
+    assert colours > 200 and 10 < brightness < 245
+
+
+def test_ui_whole_body_locks_the_feet_and_shows_the_contacts(session):
+    found, png, _ = session
+    # Whole Body (Lock Feet on by default) locked both feet and said so in the panel's note
+    lines = found["feet_note"].split("\n")
+    assert lines[0].startswith("LeftAnkle:") and lines[1].startswith("RightAnkle:"), lines
+    assert all("sliding" in ln for ln in lines[:2])
+    assert found["detect_contacts"] == ["FINISHED"]
+    assert '["mocap_contact LeftAnkle"][0]' in found["visible_feet"], found["visible_feet"]
+    colours, brightness = _png_stats(png("08_contacts"))
     assert colours > 200 and 10 < brightness < 245

@@ -229,6 +229,32 @@ def step_arm():
 
 def step_arm_shot():
     shot("07_arm_ghost")
+    obj = bpy.context.active_object
+    found["feet_note"] = obj.mocap_clean.feet_note
+    with bpy.context.temp_override(**sidebar_override()):
+        found["detect_contacts"] = sorted(bpy.ops.mocap_clean.detect_contacts())
+    # the left foot: its ankle's rotation and its 0/1 contact curve on screen, the whole take
+    from bl_ext.user_default.mocap_clean.blender import feet, view
+
+    view.show_cleaned(bpy.context, obj, ["LeftAnkle"], "rotation", exclusive=True)
+    for fc in action_fcurves(obj, obj.animation_data.action):
+        if fc.data_path == feet.contact_path("LeftAnkle"):
+            fc.hide, fc.select = False, True
+    found["visible_feet"] = curve_names("visible_fcurves")
+    with bpy.context.temp_override(**sidebar_override()):
+        bpy.ops.mocap_clean.ghost_raw(clear=True)
+    win, area = graph_area()
+    area.spaces.active.use_normalization = True  # the 0/1 contact beside the angles
+    with bpy.context.temp_override(
+        window=win, screen=win.screen, area=area, region=region(area, "WINDOW")
+    ):
+        bpy.ops.graph.view_all()
+    area.tag_redraw()
+    return 1.0
+
+
+def step_feet_shot():
+    shot("08_contacts")
     return None
 
 
@@ -243,6 +269,7 @@ STEPS = [
     step_raw,
     step_arm,
     step_arm_shot,
+    step_feet_shot,
 ]
 
 
