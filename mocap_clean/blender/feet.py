@@ -12,6 +12,8 @@ not see holds the whole foot).
 
 from __future__ import annotations
 
+import hashlib
+import json
 from dataclasses import dataclass
 
 import bpy
@@ -146,13 +148,38 @@ def _contact_curve(container, foot: str):
     return container.fcurves.find(contact_path(foot))
 
 
+def _fingerprint(fc) -> str:
+    """A digest of a curve's keys (frames, values, interpolation): whether it changed."""
+    n = len(fc.keyframe_points)
+    co = np.empty(2 * n, np.float32)
+    interp = np.empty(n, np.int32)
+    fc.keyframe_points.foreach_get("co", co)
+    fc.keyframe_points.foreach_get("interpolation", interp)
+    return hashlib.sha1(co.tobytes() + interp.tobytes()).hexdigest()
+
+
+def _written(obj) -> dict:
+    """{foot: fingerprint} of the contact curves the add-on keyed itself."""
+    try:
+        return dict(json.loads(obj.mocap_clean.contacts_written or "{}"))
+    except ValueError:
+        return {}
+
+
+def _is_own(obj, fc, foot: str) -> bool:
+    """Whether a contact curve is as the add-on keyed it (not edited since)."""
+    return _written(obj).get(foot) == _fingerprint(fc)
+
+
 def read_contacts(obj, container, take: ArmatureTake, legs, auto: list[Contacts]):
     """The animator's contacts where keyed (the auto-detected heel/toe inside them), else
-    ``auto``; and whether any were keyed."""
+    ``auto``; and whether any were keyed. Curves the add-on keyed and nobody edited since are
+    found again (``auto``): a clean with other settings sees its own motion's contacts."""
     out, keyed = [], False
     for leg, det in zip(legs, auto, strict=True):
-        fc = _contact_curve(container, take.bones[leg.ankle])
-        if fc is None or not len(fc.keyframe_points):
+        foot = take.bones[leg.ankle]
+        fc = _contact_curve(container, foot)
+        if fc is None or not len(fc.keyframe_points) or _is_own(obj, fc, foot):
             out.append(det)
             continue
         keyed = True
@@ -195,6 +222,31 @@ def write_contacts(obj, container, take: ArmatureTake, legs, contacts) -> None:
         kp.foreach_set("co", co)
         kp.foreach_set("interpolation", np.full(k, _CONSTANT, np.int32))
         fc.update()
+        written = _written(obj)
+        written[foot] = _fingerprint(fc)
+        obj.mocap_clean.contacts_written = json.dumps(written)
+
+
+def forget_contacts(obj) -> tuple[list[str], list[str]]:
+    """After Revert: the contact curves the add-on keyed and nobody edited are removed (with
+    their properties), edited ones kept (the animator's work); the Lock Feet note cleared.
+    Returns (feet removed, feet kept)."""
+    container = compat.fcurve_container(obj)
+    removed, kept = [], []
+    if container is not None:
+        for foot in contact_feet(container):
+            fc = _contact_curve(container, foot)
+            if _is_own(obj, fc, foot):
+                container.fcurves.remove(fc)
+                if contact_property(foot) in obj.keys():
+                    del obj[contact_property(foot)]
+                removed.append(foot)
+            else:
+                kept.append(foot)
+    written = {k: v for k, v in _written(obj).items() if k not in removed}
+    obj.mocap_clean.contacts_written = json.dumps(written)
+    obj.mocap_clean.feet_note = ""
+    return removed, kept
 
 
 def contact_feet(container) -> list[str]:
@@ -290,10 +342,17 @@ def lock(obj, scene, unit: str, fps: float, keep_first: int = 0, bones=None) -> 
         )
         for g in legs
     ]
+    _check_rig(obj, target, take, legs)
     contacts, keyed = read_contacts(obj, target, take, legs, auto)
-    result = lock_feet(
-        take.skeleton, take.rotation, take.location, fps, contacts, legs, keep_first=keep_first
+    root = take.bones[_root_index(take.skeleton, legs[0].hip)]
+    # the hip is lowered only where the clean owns its location curves (Revert restores them)
+    lower = (bones is None or root in bones) and all(
+        fc is not None for fc in rig.location_curves(target).get(root, [None])
     )
+    result = lock_feet(
+        take.skeleton, take.rotation, take.location, fps, contacts, legs,
+        keep_first=keep_first, lower_hip=lower,
+    )  # fmt: skip
     _check_writable(obj, target, take, result)
     _write(obj, target, take, result)
     if not keyed:
@@ -305,12 +364,61 @@ def lock(obj, scene, unit: str, fps: float, keep_first: int = 0, bones=None) -> 
     return FeetResult(obj.name, summary, keyed)
 
 
+def _root_index(skeleton: Skeleton, j: int) -> int:
+    while skeleton.parents[j] >= 0:
+        j = skeleton.parents[j]
+    return j
+
+
+def _check_rig(obj, target, take: ArmatureTake, legs) -> None:
+    """Refuse, with a message, rigs whose legs the lock's forward kinematics does not model
+    (pose scale, no inherited rotation, local location, constraints) and leg joints without
+    rotation curves (the lock would add curves no clean made)."""
+    for g in legs:
+        chain, j = [], g.toe if g.toe >= 0 else g.ankle
+        while j >= 0:
+            chain.append(take.bones[j])
+            j = take.skeleton.parents[j]
+        for name in chain:
+            pb, bone = obj.pose.bones[name], obj.data.bones[name]
+            why = None
+            scales = [
+                fcurve_io.key_frames_values(fc)[1]
+                for fc in target.fcurves
+                if fc.data_path == rig.scale_path(name)
+            ]
+            scaled = any(len(v) and np.abs(v - 1.0).max() > 1e-6 for v in scales)
+            if scaled or any(abs(x - 1.0) > 1e-6 for x in pb.scale):
+                why = "is scaled"
+            elif not bone.use_inherit_rotation:
+                why = "does not inherit its parent's rotation"
+            elif not bone.use_local_location:
+                why = "uses a non-local location"
+            elif any(c.enabled and c.influence > 0 for c in pb.constraints):
+                why = "has constraints"
+            if why:
+                raise CleanError(
+                    f"{obj.name}: bone {name} {why}: Lock Feet works on plain FK legs "
+                    "(clean without Lock Feet)"
+                )
+        for j in (g.hip, g.knee, g.ankle):
+            name = take.bones[j]
+            curves = rig.rotation_curves(target, name, take.modes[j])
+            if not all(curves):
+                raise CleanError(
+                    f"{obj.name}: bone {name} has no {take.modes[j].lower()} rotation curves: "
+                    "Lock Feet turns the legs' own curves only"
+                )
+
+
 def _check_writable(obj, target, take: ArmatureTake, result: FootLock) -> None:
     for j in np.flatnonzero(result.changed.any(axis=0)):
         name = take.bones[j]
         pb = obj.pose.bones[name]
         curves = rig.rotation_curves(target, name, take.modes[j])
-        if any(pb.lock_rotation) or any(fc is not None and (fc.lock or fc.mute) for fc in curves):
+        four_d = pb.lock_rotations_4d and len(curves) == 4
+        locks = [*pb.lock_rotation] + ([pb.lock_rotation_w] if four_d else [])
+        if any(locks) or any(fc is not None and (fc.lock or fc.mute) for fc in curves):
             raise CleanError(
                 f"{obj.name}: {name}'s rotation is locked or muted: Lock Feet needs "
                 "to turn it (unlock it, or clean without Lock Feet)"
@@ -334,15 +442,13 @@ def _write(obj, target, take: ArmatureTake, result: FootLock) -> None:
         new = old.copy()
         new[rows] = values_in_mode(result.rotation[rows, j], mode, old[rows])
         path = rig.rotation_path(name, mode)
-        for c in range(new.shape[1]):
-            fc = target.fcurves.find(path, index=c) or compat.new_fcurve(target, path, c, name)
-            fcurve_io.write_baked(fc, take.frames, new[:, c])
+        for c in range(new.shape[1]):  # the curves exist (_check_rig)
+            fcurve_io.write_baked(target.fcurves.find(path, index=c), take.frames, new[:, c])
     if result.root_moved.any():
         name = take.bones[result.root]
         loc = take.location_units[:, result.root].copy()
         rows = result.root_moved
         loc[rows] = result.location[rows, result.root] / take.metres
         path = rig.location_path(name)
-        for c in range(3):
-            fc = target.fcurves.find(path, index=c) or compat.new_fcurve(target, path, c, name)
-            fcurve_io.write_baked(fc, take.frames, loc[:, c])
+        for c in range(3):  # the curves exist (lower_hip)
+            fcurve_io.write_baked(target.fcurves.find(path, index=c), take.frames, loc[:, c])

@@ -306,6 +306,9 @@ class MOCAP_CLEAN_OT_revert(bpy.types.Operator):
             except rig.RigError as exc:
                 self.report({"ERROR"}, str(exc))
                 return {"CANCELLED"}
+            removed, kept = feet.forget_contacts(obj)
+            if kept:
+                self.report({"INFO"}, f"{obj.name}: edited contact keys kept ({', '.join(kept)})")
         if not restored and not any(
             o.mocap_clean.raw_action is not None for o in _armatures(context)
         ):

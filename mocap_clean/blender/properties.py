@@ -342,6 +342,10 @@ class MOCAP_CLEAN_PG_object(bpy.types.PropertyGroup):
     rotation_reports: CollectionProperty(type=MOCAP_CLEAN_PG_rotation_report)
     rotation_note: StringProperty(name="Rotations")
     feet_note: StringProperty(name="Feet", description="What the last Lock Feet did")
+    contacts_written: StringProperty(
+        name="Contacts Keyed",
+        description="Fingerprints of the contact curves Lock Feet keyed (edited ones differ)",
+    )
     keys_note: StringProperty(name="Keys", description="What the last Reduce Keys did")
     unit_note: StringProperty(name="Unit")
     timing_note: StringProperty(name="Timing")

@@ -80,6 +80,10 @@ def location_path(bone: str) -> str:
     return f'pose.bones["{bpy.utils.escape_identifier(bone)}"].location'
 
 
+def scale_path(bone: str) -> str:
+    return f'pose.bones["{bpy.utils.escape_identifier(bone)}"].scale'
+
+
 def choose_bones(obj, curves: dict[str, list], requested: list[str]) -> list[str]:
     """The bones to clean: ``requested``, or the root bones and hip-named bones with curves
     (the rule: :func:`mocap_clean.take.pipeline.choose_bones`)."""

@@ -68,6 +68,10 @@ MAX_HIP_DROP_M = 0.05
 _INLINE_DEG = 3.0
 #: Legs: at least this fraction of the longest chain's thigh + shin.
 _LEG_FRACTION = 0.75
+#: A knee bent more than this has its own hinge axis; less is straight, deg.
+_CLEAR_BEND_DEG = 3.0
+#: A thigh and a shin are within this ratio of each other's length (or its inverse).
+_PAIR_RATIO = 0.6
 
 #: The measure of planted frames used to score sliding (issue 15), on the capture itself.
 PLANTED_ANKLE_M, PLANTED_TOE_M, PLANTED_SPEED_M_S, PLANTED_MIN_S = 0.08, 0.04, 0.15, 0.1
@@ -164,10 +168,12 @@ def _chain(skeleton: Skeleton, leaf: int) -> list[int]:
     return out[::-1]
 
 
-def _links(skeleton: Skeleton, pose: Pose, chain: list[int]) -> list[tuple[int, int, float]]:
+def _links(
+    skeleton: Skeleton, pose: Pose, chain: list[int], merge: bool = True
+) -> list[tuple[int, int, float]]:
     """(rotor, end, length m) of a chain's links: each segment is swung by the joint at its
-    start (the last of coincident joints); zero-length segments are dropped and in-line ones
-    (twist joints) merged into one link swung by the first."""
+    start (the last of coincident joints); zero-length segments are dropped and, with
+    ``merge``, in-line ones (twist joints) merged into one link swung by the first."""
     pos = pose.position
     segs = []
     for a, b in zip(chain[:-1], chain[1:], strict=True):
@@ -176,7 +182,7 @@ def _links(skeleton: Skeleton, pose: Pose, chain: list[int]) -> list[tuple[int, 
             segs.append([a, b, length])
     merged: list[list] = []
     for seg in segs:
-        if merged:
+        if merge and merged:
             prev = merged[-1]
             u = pos[:, prev[1]] - pos[:, prev[0]]
             v = pos[:, seg[1]] - pos[:, seg[0]]
@@ -190,41 +196,77 @@ def _links(skeleton: Skeleton, pose: Pose, chain: list[int]) -> list[tuple[int, 
     return [(int(a), int(b), float(n)) for a, b, n in merged]
 
 
-def find_legs(skeleton: Skeleton, pose: Pose) -> tuple[list[Leg], np.ndarray]:
-    """The legs of a skeleton and the take's up direction (3,), from the hierarchy and the
-    motion (see the module's notes). No legs: ``([], up)`` with up the median root-to-lowest
-    leaf direction reversed (or +Z)."""
-    leaves = [j for j in range(len(skeleton.names)) if not skeleton.children(j)]
-    cands: dict[tuple[int, int, int], tuple[float, int, tuple]] = {}
-    for leaf in leaves:
-        chain = _chain(skeleton, leaf)
-        links = _links(skeleton, pose, chain)
+def _thigh_and_shin(skeleton: Skeleton, pose: Pose, chain: list[int]):
+    """(links, i): a chain's links and the index of its thigh (the shin follows): the two
+    consecutive longest links. Links are merged over in-line joints only when the unmerged
+    pair is no plausible thigh and shin (lengths more than 1.67x apart: a twist joint splits
+    the thigh) - a leg held straight all take long is in line too, and stays two links."""
+    found = None
+    for merge in (False, True):
+        links = _links(skeleton, pose, chain, merge)
         if len(links) < 2:
             continue
         i = max(range(len(links) - 1), key=lambda k: links[k][2] + links[k + 1][2])
-        hip, knee, ankle = links[i][0], links[i + 1][0], links[i + 1][1]
-        if links[i][1] != knee:
+        if links[i][1] != links[i + 1][0]:
             continue
+        found = (links, i)
+        ratio = links[i][2] / links[i + 1][2]
+        if _PAIR_RATIO <= ratio <= 1.0 / _PAIR_RATIO:
+            break
+    return found
+
+
+def find_legs(skeleton: Skeleton, pose: Pose) -> tuple[list[Leg], np.ndarray]:
+    """The legs of a skeleton and the take's up direction (3,), from the hierarchy and the
+    motion (see the module's notes). Legs share no joint: of chains through the same hip or
+    knee (a twist bone hanging from the calf) the one reaching lowest is the leg; its toe is the
+    foot's point farthest from the ankle horizontally (the ball, not a heel bone). No legs:
+    ``([], +Z)``."""
+    if not np.isfinite(pose.position).all():
+        raise ValueError("the take has NaN or infinite joint positions: no legs to find")
+    leaves = [j for j in range(len(skeleton.names)) if not skeleton.children(j)]
+    cands: dict[tuple[int, int, int], tuple[float, list]] = {}
+    for leaf in leaves:
+        found = _thigh_and_shin(skeleton, pose, _chain(skeleton, leaf))
+        if found is None:
+            continue
+        links, i = found
+        hip, knee, ankle = links[i][0], links[i + 1][0], links[i + 1][1]
+        toes = cands.setdefault((hip, knee, ankle), (links[i][2] + links[i + 1][2], []))[1]
         if i + 2 < len(links) and links[i + 2][0] == ankle:
-            toe, local = links[i + 2][1], (0.0, 0.0, 0.0)
+            toes.append((links[i + 2][1], (0.0, 0.0, 0.0)))
         elif np.isfinite(skeleton.tips[ankle]).all():
-            toe, local = ankle, tuple(float(x) for x in skeleton.tips[ankle])
-        else:
-            toe, local = -1, (0.0, 0.0, 0.0)
-        cands.setdefault((hip, knee, ankle), (links[i][2] + links[i + 1][2], toe, local))
+            toes.append((ankle, tuple(float(x) for x in skeleton.tips[ankle])))
     if not cands:
         return [], np.array([0.0, 0.0, 1.0])
     best = max(c[0] for c in cands.values())
     kept = {k: v for k, v in cands.items() if v[0] >= _LEG_FRACTION * best}
     down = np.concatenate([pose.position[:, a] - pose.position[:, h] for h, _, a in kept])
     up = _snap(-np.median(down / np.linalg.norm(down, axis=1, keepdims=True), axis=0))
-    legs = []
-    for (hip, knee, ankle), (reach, toe, local) in kept.items():
+
+    def height(j):
+        return float(np.median(pose.position[:, j] @ up))
+
+    legs, used = [], set()
+    for (hip, knee, ankle), (reach, toes) in sorted(kept.items(), key=lambda kv: height(kv[0][2])):
         # a leg hangs: its ankle well below its hip (an arm as long as a leg does not)
-        drop = np.median((pose.position[:, hip] - pose.position[:, ankle]) @ up)
-        if drop > 0.5 * reach:
-            legs.append(Leg(hip, knee, ankle, toe, local))
+        if height(hip) - height(ankle) <= 0.5 * reach or {hip, knee, ankle} & used:
+            continue
+        used |= {hip, knee, ankle}
+        toe, local = -1, (0.0, 0.0, 0.0)
+        if toes:
+            toe, local = max(toes, key=lambda t: _reach_ahead(pose, ankle, t, up))
+        legs.append(Leg(hip, knee, ankle, toe, local))
+    legs.sort(key=lambda g: g.ankle)  # in the hierarchy's order
     return legs, up
+
+
+def _reach_ahead(pose: Pose, ankle: int, toe: tuple, up: np.ndarray) -> float:
+    """Median horizontal distance (m) of a toe option (joint, local point) from the ankle."""
+    j, local = toe
+    p = pose.position[:, j] + pose.rotation[:, j] @ np.asarray(local)
+    d = p - pose.position[:, ankle]
+    return float(np.median(np.linalg.norm(d - np.outer(d @ up, up), axis=1)))
 
 
 def _snap(v: np.ndarray) -> np.ndarray:
@@ -396,23 +438,26 @@ def _corrections(point: np.ndarray, mask: np.ndarray, frames: int, up: np.ndarra
 
 
 def _hinge_axes(thigh: np.ndarray, shin: np.ndarray, w_hip: np.ndarray, foot: np.ndarray):
-    """The knee's hinge axis (N, 3) in world: the normal of its bend, carried in the thigh's
-    frame through straight stretches (the previous bent frame's, or the next's); a leg
-    never bent bends towards the toes."""
+    """The knee's hinge axis (N, 3) in world, positive rotation about it bending the knee:
+    each frame's own where the knee is clearly bent (more than :data:`_CLEAR_BEND_DEG`: a
+    captured bend, forwards or back, stays on its side), elsewhere the leg's usual one - the
+    mean axis of its clearly bent frames in the thigh's frame, or, for a leg never bent,
+    towards the toes. Noise on a straight knee never flips the bend from frame to frame."""
     n = np.cross(thigh, shin)
     size = np.linalg.norm(n, axis=1)
-    ok = size > 1e-4 * np.linalg.norm(thigh, axis=1) * np.linalg.norm(shin, axis=1)
-    if not ok.any():
-        n = np.cross(foot, thigh)
-        return n / np.linalg.norm(n, axis=1, keepdims=True)
-    local = np.einsum("nba,nb->na", w_hip, n / np.maximum(size, 1e-300)[:, None])
-    idx = np.arange(len(n))
-    prev = np.maximum.accumulate(np.where(ok, idx, -1))
-    nxt = np.minimum.accumulate(np.where(ok, idx, len(n))[::-1])[::-1]
-    src = np.where(prev >= 0, prev, nxt)
-    local = local[src]
-    world = np.einsum("nab,nb->na", w_hip, local)
-    return world / np.linalg.norm(world, axis=1, keepdims=True)
+    bend = np.arctan2(size, np.sum(thigh * shin, axis=1))
+    clear = bend > math.radians(_CLEAR_BEND_DEG)
+    own = n / np.maximum(size, 1e-300)[:, None]
+    if clear.any():
+        usual_local = np.einsum("nba,nb->na", w_hip[clear], own[clear]).sum(axis=0)
+    else:
+        towards = np.cross(foot, thigh)
+        towards /= np.maximum(np.linalg.norm(towards, axis=1, keepdims=True), 1e-300)
+        usual_local = np.einsum("nba,nb->na", w_hip, towards).sum(axis=0)
+    usual_local /= np.linalg.norm(usual_local)
+    usual = np.einsum("nab,b->na", w_hip, usual_local)
+    out = np.where(clear[:, None], own, usual)
+    return out / np.linalg.norm(out, axis=1, keepdims=True)
 
 
 def two_bone_ik(hip, knee, ankle, target, axis):
@@ -495,6 +540,7 @@ def lock_feet(
     contacts: list[Contacts] | None = None,
     legs: list[Leg] | None = None,
     keep_first: int = 0,
+    lower_hip: bool = True,
 ) -> FootLock:
     """Lock the planted feet of a (cleaned) take.
 
@@ -514,6 +560,9 @@ def lock_feet(
         None: :func:`find_legs`.
     keep_first : int
         Leading frames never changed (a reference pose the cleaning kept as captured).
+    lower_hip : bool
+        Whether the root may be lowered to reach a foot (False: a foot out of reach is held
+        as far as the straight leg goes).
     """
     pose = forward(skeleton, rotation, location)
     found, up = find_legs(skeleton, pose)
@@ -571,6 +620,8 @@ def lock_feet(
         plans.append((leg, con, w_a, w_t, toe_goal, target, active))
     drop = _smooth_cover(np.minimum(drop, MAX_HIP_DROP_M), blend)
     drop[:keep_first] = 0.0
+    if not lower_hip:
+        drop[:] = 0.0
     root_moved = drop > 0
     if root_moved.any():
         shift = -drop[:, None] * up  # world; the root's parent is the world

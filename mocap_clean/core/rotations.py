@@ -686,6 +686,10 @@ def clean_rotations(
             np.sum(raw_q[held_rows] * q[held_rows], axis=1, keepdims=True) + 1e-300
         )
         repaired[held_rows] = False
+        extra_notes += (
+            f"{int(held_rows.sum())} frames held exactly kept as captured (a pose at a joint "
+            "limit or a clamped straight leg - or a frozen sensor: check the take there)",
+        )
     if weak.any():
         extra_notes += (
             f"{int(weak.sum())} frames that stood off the motion kept as captured: the bone "

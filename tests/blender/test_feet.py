@@ -76,7 +76,10 @@ def test_whole_body_with_lock_feet(blank, rotate_mode):
     assert raw_after.keys() == raw.keys() and all(same(raw[k], raw_after[k]) for k in raw)
     assert bpy.ops.mocap_clean.revert() == {"FINISHED"}
     now = all_snapshots(obj)
+    assert now.keys() == raw.keys()  # the contact curves the lock keyed are gone too
     assert all(same(raw[k], now[k]) for k in raw)
+    assert not any(k.startswith(feet.CONTACT_PREFIX) for k in obj.keys())
+    assert obj.mocap_clean.feet_note == ""
 
 
 def test_keyed_contacts_are_what_the_lock_reads(blank):
@@ -95,6 +98,9 @@ def test_keyed_contacts_are_what_the_lock_reads(blank):
     for key, snap in plain.items():
         assert same(snap, now[key]), key
     assert "as keyed" in obj.mocap_clean.feet_note
+    # Revert keeps the animator's contact keys (their work); unedited ones would go
+    assert bpy.ops.mocap_clean.revert() == {"FINISHED"}
+    assert sorted(feet.contact_feet(cont)) == ["LeftAnkle", "RightAnkle"]
     # Detect Contacts keys them anew from the motion
     assert bpy.ops.mocap_clean.detect_contacts() == {"FINISHED"}
     fc = cont.fcurves.find(feet.contact_path("LeftAnkle"))
@@ -111,3 +117,39 @@ def test_lock_feet_without_legs_in_scope_is_told(blank):
     assert bpy.ops.mocap_clean.clean_bones(scope="SELECTED", lock_feet=True) == {"FINISHED"}
     assert obj.mocap_clean.feet_note.startswith("feet not locked")
     assert not feet.contact_feet(compat.fcurve_container(obj))
+
+
+def test_contacts_the_lock_keyed_are_found_again_not_taken_as_keyed(blank):
+    obj = import_bvh("131_01.bvh")
+    assert whole_body(True) == {"FINISHED"}
+    assert "as keyed" not in obj.mocap_clean.feet_note
+    assert whole_body(True) == {"FINISHED"}  # its own contacts, unedited: detected again
+    assert "as keyed" not in obj.mocap_clean.feet_note
+
+
+def test_legs_alone_lock_the_feet_without_touching_the_hip_and_revert_exactly(blank):
+    obj = import_bvh("131_01.bvh")
+    raw = all_snapshots(obj)
+    legs = ("LeftHip", "LeftKnee", "LeftAnkle", "RightHip", "RightKnee", "RightAnkle")
+    for pb in obj.pose.bones:
+        compat.select_bone(obj, pb.name, pb.name in legs)
+    assert bpy.ops.mocap_clean.clean_bones(scope="SELECTED", lock_feet=True) == {"FINISHED"}
+    assert obj.mocap_clean.feet_note.startswith("LeftAnkle:")
+    now = all_snapshots(obj)
+    changed = {k for k in raw if not same(raw[k], now[k])}
+    assert changed and {k[0] for k in changed} <= {
+        f'pose.bones["{b}"].rotation_euler' for b in legs
+    }  # the hip's location is not the clean's: never lowered
+    assert bpy.ops.mocap_clean.revert() == {"FINISHED"}
+    now = all_snapshots(obj)
+    assert now.keys() == raw.keys() and all(same(raw[k], now[k]) for k in raw)
+
+
+def test_a_rig_the_lock_cannot_model_is_told_and_the_clean_stays(blank):
+    obj = import_bvh("131_01.bvh")
+    obj.pose.bones["LeftKnee"].constraints.new("LIMIT_ROTATION")
+    assert whole_body(True) == {"FINISHED"}
+    note = obj.mocap_clean.feet_note
+    assert note.startswith("feet not locked") and "LeftKnee has constraints" in note
+    assert not feet.contact_feet(compat.fcurve_container(obj))
+    assert len(obj.mocap_clean.rotation_reports) > 20  # the bones are cleaned all the same

@@ -38,7 +38,7 @@ def test_contacts_of_a_synthetic_walk(fps, up):
             assert precision >= 0.95 and recall >= 0.95, (precision, recall)
 
 
-def test_contacts_survive_noise_once_cleaned_and_a_pivot_is_no_ankle_lock(rng):
+def test_a_pivot_on_the_ball_of_the_foot_is_a_toe_contact_not_an_ankle_one():
     # a foot that spins on its ball (pirouette): the toe stays, the heel circles it 6 cm
     # away at 0.6 m/s - a toe contact, not an ankle one
     fps = 120.0
@@ -184,6 +184,7 @@ def test_out_of_reach_lowers_the_hip_smoothly():
     sk, rot, loc, truth = noisy_walk(120.0, np.random.default_rng(0), slide_m_s=0.3)
     lock = feet.lock_feet(sk, rot, loc, 120.0)
     drop = -(lock.location[:, 0] - loc[:, 0])[:, 2]
+    assert lock.hip_drop_m > 0.01 and np.isclose(drop.max(), lock.hip_drop_m)
     assert np.all(drop >= -1e-12)
     assert np.abs(np.diff(drop, 2)).max() < 1e-3  # smooth: no pop in the hip
 
@@ -220,3 +221,88 @@ def test_rotations_back_in_each_bone_mode_near_the_values_they_replace(mode, rng
     out = values_in_mode(mats, mode, near)
     assert np.allclose(matrices_in_mode(out, mode), mats, atol=1e-9)
     assert np.abs(out - near).max() < 1e-6
+
+
+def with_leaves(sk, rot, loc, leaves):
+    """The skeleton and motion with extra leaf joints ``[(name, parent name, offset)]``."""
+    from mocap_clean.core.skeleton import Skeleton
+
+    names = list(sk.names) + [n for n, _, _ in leaves]
+    parents = list(sk.parents) + [sk.names.index(p) for _, p, _ in leaves]
+    offsets = np.vstack([sk.offsets, [o for _, _, o in leaves]])
+    k = len(leaves)
+    rest = np.concatenate([sk.rest, np.broadcast_to(np.eye(3), (k, 3, 3))])
+    tips = np.vstack([sk.tips, np.full((k, 3), np.nan)])
+    n = len(rot)
+    rot = np.concatenate([rot, np.broadcast_to(np.eye(3), (n, k, 3, 3))], axis=1)
+    loc = np.concatenate([loc, np.zeros((n, k, 3))], axis=1)
+    return Skeleton(tuple(names), tuple(parents), offsets, rest, tips), rot, loc
+
+
+def test_a_calf_twist_or_a_heel_bone_is_no_leg_and_no_toe():
+    # review of issue 15: a twist bone hanging 0.25 m down the calf made two more "legs" (the
+    # feet then slid 29 cm/s), and a heel bone listed before the toe became the toe
+    sk, rot, loc, truth = noisy_walk(60.0, np.random.default_rng(0))
+    leaves = [
+        ("l_calf_twist", "l_knee", [0, 0, -0.25]),
+        ("r_calf_twist", "r_knee", [0, 0, -0.25]),
+        ("l_heel", "l_ankle", [-0.06, 0, -0.07]),
+        ("r_heel", "r_ankle", [-0.06, 0, -0.07]),
+    ]
+    sk2, rot2, loc2 = with_leaves(sk, rot, loc, leaves)
+    legs, _ = feet.find_legs(sk2, forward(sk2, rot2, loc2))
+    assert [(sk2.names[g.ankle], sk2.names[g.toe]) for g in legs] == [
+        ("l_ankle", "l_toe"),
+        ("r_ankle", "r_toe"),
+    ]
+    lock = feet.lock_feet(sk2, rot2, loc2, 60.0)
+    after = forward(sk2, lock.rotation, lock.location)
+    upv = np.array([0, 0, 1.0])
+    for g, side in zip(lock.legs, (0, 1), strict=True):
+        assert feet.sliding_cm_s(after.position[:, g.ankle], truth[:, side], upv, 60.0) < 0.5
+
+
+def test_a_take_with_straight_knees_keeps_its_knees():
+    # review of issue 15: standing with the knees straight all take long, thigh and shin were
+    # one "twist" link and the ankle and toe were bent as knee and ankle
+    sk = gait.skeleton()
+    n = 240
+    rot = np.broadcast_to(np.eye(3), (n, len(sk.names), 3, 3)).copy()
+    loc = np.zeros((n, len(sk.names), 3))
+    loc[:, 0] = [0, 0, 0.05 + gait.THIGH + gait.SHIN + gait.ANKLE_H]
+    loc[:, 0, 0] = 0.01 * np.sin(np.arange(n) / 30.0)  # a little sway
+    legs, _ = feet.find_legs(sk, forward(sk, rot, loc))
+    assert [(sk.names[g.hip], sk.names[g.knee], sk.names[g.ankle]) for g in legs] == [
+        ("l_hip", "l_knee", "l_ankle"),
+        ("r_hip", "r_knee", "r_ankle"),
+    ]
+
+
+def test_ik_on_a_nearly_straight_noisy_knee_bends_one_way():
+    # review of issue 15: on a straight leg with 0.3 degree of bend noise and a target 5 cm
+    # closer, the hinge's sign followed the noise: the knee went 14.5 cm fore and aft
+    rng = np.random.default_rng(4)
+    n = 100
+    a, b = 0.45, 0.43
+    hip = np.zeros((n, 3))
+    noise = np.radians(rng.normal(0, 0.3, (n, 2)))
+    thigh_dir = np.tile([0.0, 0, -1], (n, 1))
+    shin_dir = np.stack([np.sin(noise[:, 0]), np.sin(noise[:, 1]), -np.ones(n)], 1)
+    shin_dir /= np.linalg.norm(shin_dir, axis=1, keepdims=True)
+    knee = hip + a * thigh_dir
+    ankle = knee + b * shin_dir
+    target = ankle + [0, 0, 0.05]
+    eye = np.broadcast_to(np.eye(3), (n, 3, 3))
+    axis = feet._hinge_axes(knee - hip, ankle - knee, eye, np.tile([1.0, 0, 0], (n, 1)))
+    r_hip, r_knee = feet.two_bone_ik(hip, knee, ankle, target, axis)
+    new_knee = np.einsum("nab,nb->na", r_hip, knee - hip)
+    assert np.all(new_knee[:, 0] > 0.05)  # forwards, towards the toes, on every frame
+    assert np.ptp(new_knee[:, 0]) < 0.01
+
+
+def test_nan_joint_positions_are_refused_with_a_message():
+    sk, rot, loc, _ = noisy_walk(60.0, np.random.default_rng(0))
+    rot = rot.copy()
+    rot[10, 2] = np.nan
+    with pytest.raises(ValueError, match="NaN"):
+        feet.lock_feet(sk, rot, loc, 60.0)
