@@ -18,11 +18,9 @@ import dataclasses
 import json
 import os
 import sys
-from pathlib import Path
 
 from . import __version__
 from .batch.args import (
-    FORMATS,
     UsageError,
     build_parser,
     check_outputs,
@@ -30,8 +28,9 @@ from .batch.args import (
     params_from_args,
     rotation_settings_from_args,
 )
-from .batch.discover import find_takes, output_conflicts
+from .batch.discover import output_conflicts
 from .batch.jobs import run_jobs
+from .batch.plan import plan_jobs
 from .take.feet import feet_lines
 from .take.pipeline import parse_bones
 
@@ -54,30 +53,7 @@ def main(argv: list[str] | None = None, prog: str = "python -m mocap_clean") -> 
         parser.print_usage(sys.stderr)
         print(f"{parser.prog}: error: {exc}", file=sys.stderr)
         return 2
-    bones = parse_bones(args.bones)
-    unit = args.unit
-    jobs = []
-    for src, rel, err in find_takes(args.inputs, args.recursive):
-        fmt = args.format or (Path(src).suffix.lower().lstrip(".") if rel else "bvh")
-        fmt = fmt if fmt in FORMATS else "bvh"
-        dst = os.path.join(args.out, str(Path(rel).with_suffix("." + fmt))) if rel else None
-        jobs.append(
-            {
-                "input": src,
-                "output": dst,
-                "error": err,
-                "format": fmt,
-                "overwrite": args.overwrite,
-                "params": dataclasses.asdict(params),
-                "unit": unit,
-                "bones": bones,
-                "keys": dataclasses.asdict(tolerance) if tolerance else None,
-                "rotation": dataclasses.asdict(rotation),
-                "lock_feet": args.lock_feet,
-                "plot": args.plot,
-                "plot_name": str(Path(rel).with_suffix("")) if rel else Path(src).stem,
-            }
-        )
+    jobs = plan_jobs(args, params, tolerance, rotation)
     conflicts = check_outputs(args) + output_conflicts(jobs)
     if tolerance is not None:
         conflicts += [
