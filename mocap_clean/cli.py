@@ -28,14 +28,22 @@ from .batch.args import (
     params_from_args,
     rotation_settings_from_args,
 )
+from .batch.dask import run_dask
 from .batch.discover import output_conflicts
+from .batch.farm import check_farm_args, cleaning_flags
 from .batch.jobs import run_jobs
+from .batch.openjd import bundle_problems, write_bundle
 from .batch.plan import plan_jobs
 from .take.feet import feet_lines
 from .take.pipeline import parse_bones
 
 
 def main(argv: list[str] | None = None, prog: str = "python -m mocap_clean") -> int:
+    argv = sys.argv[1:] if argv is None else list(argv)
+    if argv[:1] == ["--farm-task"]:  # a farm chunk's FBX/.blend takes (batch/openjd.py)
+        from .batch.openjd import run_task_file
+
+        return run_task_file(*argv[1:3])
     parser = build_parser(prog)
     args = parser.parse_args(argv)
     try:
@@ -44,6 +52,7 @@ def main(argv: list[str] | None = None, prog: str = "python -m mocap_clean") -> 
         rotation = rotation_settings_from_args(args)
         if args.jobs < 1:
             raise UsageError("--jobs must be at least 1")
+        check_farm_args(args)
         if args.lock_feet and not parse_bones(args.bones):
             raise UsageError(
                 "--lock-feet works on the cleaned legs: give --bones all (or names that "
@@ -62,15 +71,22 @@ def main(argv: list[str] | None = None, prog: str = "python -m mocap_clean") -> 
             for j in jobs
             if j["output"] and j["format"] != "blend"
         ]
+    if args.job_bundle:
+        conflicts += bundle_problems(args)
     if conflicts:
         parser.print_usage(sys.stderr)
         for msg in conflicts:
             print(f"{parser.prog}: error: {msg}", file=sys.stderr)
         print(f"{parser.prog}: nothing was cleaned or written", file=sys.stderr)
         return 2
+    if args.job_bundle:
+        return write_bundle(parser, args, jobs, cleaning_flags(parser, args))
     entries: list[dict] = []
     try:
-        run_jobs(jobs, args.jobs, quiet=args.quiet, out=entries)
+        if args.dask:
+            run_dask(jobs, args.dask, quiet=args.quiet, out=entries)
+        else:
+            run_jobs(jobs, args.jobs, quiet=args.quiet, out=entries)
     except KeyboardInterrupt:
         done = [e for e in entries if e["status"] == "ok"]
         print(

@@ -85,6 +85,9 @@ def build_parser(prog: str = "python -m mocap_clean") -> argparse.ArgumentParser
         ".blend outputs only)",
     )
     _settings_flags(k, KeyTolerance, TOLERANCE_INFO, "key")
+    from .farm import add_farm_flags  # --job-bundle, --chunk-size, --dask
+
+    add_farm_flags(p)
     g = p.add_argument_group("cleaning parameters (SI units; default: the preset's)")
     for f, info in param_infos():
         flag = "--" + f.name.replace("_", "-")
