@@ -60,17 +60,21 @@ def add_farm_flags(parser: argparse.ArgumentParser) -> None:
 def check_farm_args(args: argparse.Namespace) -> None:
     """Usage errors of the farm flags (raised before anything runs)."""
     if args.job_bundle and args.dask:
-        raise UsageError("--job-bundle writes a job for a farm and --dask runs on a cluster: "
-                         "give one of them")
+        raise UsageError(
+            "--job-bundle writes a job for a farm and --dask runs on a cluster: give one of them"
+        )
     if args.chunk_size is not None:
         if not args.job_bundle:
-            raise UsageError("--chunk-size is the size of a --job-bundle's tasks: give "
-                             "--job-bundle DIR too")
+            raise UsageError(
+                "--chunk-size is the size of a --job-bundle's tasks: give --job-bundle DIR too"
+            )
         if args.chunk_size < 1:
             raise UsageError("--chunk-size must be at least 1")
         if args.chunk_size > MAX_CHUNK:
-            raise UsageError(f"--chunk-size must be at most {MAX_CHUNK} (Deadline Cloud "
-                             "runs at most 150 tasks in one chunk)")
+            raise UsageError(
+                f"--chunk-size must be at most {MAX_CHUNK} (Deadline Cloud "
+                "runs at most 150 tasks in one chunk)"
+            )
     if args.dask:
         try:
             import distributed  # noqa: F401

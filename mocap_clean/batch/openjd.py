@@ -156,9 +156,7 @@ def template_text(values: dict, n_takes: int, chunk: int) -> str:
     if "PlotDir" in values:
         lines += _path_param("PlotDir", "DIRECTORY", "OUT", "--plot")
     lines += [
-        *_str_param(
-            "CleaningFlags", values["CleaningFlags"], "the batch command's cleaning flags"
-        ),
+        *_str_param("CleaningFlags", values["CleaningFlags"], "the batch command's cleaning flags"),
         "  minLength: 0",
         *_str_param(
             "Python",
@@ -432,8 +430,10 @@ def chunk_main(opts) -> int:
             with open(results_file, encoding="utf-8") as f:
                 results = json.load(f)
         except (OSError, ValueError) as exc:
-            print(f"Blender ({opts.blender}) did not clean the FBX/.blend takes: {exc}",
-                  file=sys.stderr)
+            print(
+                f"Blender ({opts.blender}) did not clean the FBX/.blend takes: {exc}",
+                file=sys.stderr,
+            )
             return 1
         finally:
             for p in (jobs_file, results_file):
@@ -446,8 +446,10 @@ def chunk_main(opts) -> int:
     write_atomic(part_file, json.dumps({str(i): entries[i] for i in indices}))
     os.remove(claims_file)
     failed = sum(e["status"] != "ok" for e in entries.values())
-    print(f"{len(indices) - failed} of {len(indices)} takes cleaned, {failed} failed "
-          "(reported by the Report step)")
+    print(
+        f"{len(indices) - failed} of {len(indices)} takes cleaned, {failed} failed "
+        "(reported by the Report step)"
+    )
     return 0
 
 
