@@ -65,10 +65,18 @@ def bundle_problems(args) -> list[str]:
             return [f"--job-bundle {d} is not empty: give a new or empty folder"]
         if names and not args.overwrite:
             return [f"--job-bundle {d} holds a job bundle (use --overwrite to replace it)"]
-    from .args import _writable_folder
+        from .args import _writable_folder
 
-    why = _writable_folder(d)
-    return [f"--job-bundle {d} cannot be written: {why}"] if why else []
+        why = _writable_folder(d)
+        return [f"--job-bundle {d} cannot be written: {why}"] if why else []
+    parent = os.path.dirname(os.path.abspath(d))
+    while not os.path.lexists(parent):  # made only when the bundle is written
+        parent = os.path.dirname(parent)
+    if not os.path.isdir(parent):
+        return [f"--job-bundle {d} cannot be made: {parent} is not a folder"]
+    if not os.access(parent, os.W_OK | os.X_OK):
+        return [f"--job-bundle {d} cannot be made: {parent} is not writable"]
+    return []
 
 
 def _q(value) -> str:
