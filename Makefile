@@ -5,6 +5,7 @@
 #   .venv52    bpy 5.2 LTS on Python 3.13 (numpy 2)
 #   .venv53    bpy 5.3 on Python 3.13 (numpy 2)
 #   .venv-ext, .venv-ext53   bpy 5.0 / 5.3 WITHOUT PyWavelets: the installed zip must bring its own
+#   .venv-farm openjd-cli (Open Job Description's openjd check/summary/run) for tests/farm
 # and a Debian 13 chroot with Debian's Blender 4.3.2 binary (tools/debian_blender.sh, cached
 # outside the work tree) for the real-binary and UI tests.
 PYTHON ?= python3.11
@@ -18,6 +19,7 @@ VENV52 := .venv52
 VENV53 := .venv53
 VENVEXT := .venv-ext
 VENVEXT53 := .venv-ext53
+VENVFARM := .venv-farm
 BPY42  ?= 4.2.23
 BPY45  ?= 4.5.15
 BPY52  ?= 5.2.4
@@ -25,14 +27,14 @@ BPY53  ?= 5.3.1
 PY     := $(VENV)/bin/python
 export BLENDER_USER_RESOURCES ?= $(CURDIR)/.blender_user
 
-.PHONY: venv venv42 venv45 venv52 venv53 venv-ext venv-ext53 venvs debian-blender test \
+.PHONY: venv venv42 venv45 venv52 venv53 venv-ext venv-ext53 venv-farm venvs debian-blender test \
 	test-core test-real lint demo bench bench-publish bench-smoke extension screenshots clean
 
 venv: $(VENV)/.done
 $(VENV)/.done: pyproject.toml
 	$(PYTHON) -m venv $(VENV)
 	$(PY) -m pip install -q --upgrade pip
-	$(PY) -m pip install -q -e '.[test,dev,blender]'
+	$(PY) -m pip install -q -e '.[test,dev,blender,dask]'
 	touch $@
 
 # A virtualenv with one bpy release and optionally the project: the one recipe for them all.
@@ -60,7 +62,16 @@ venv-ext: $(VENVEXT)/.done
 $(eval $(call bpy_venv,$(VENVEXT),$(PYTHON),5.0.1,numpy<2,))
 venv-ext53: $(VENVEXT53)/.done
 $(eval $(call bpy_venv,$(VENVEXT53),$(PYTHON313),$(BPY53),numpy>=2,))
-venvs: venv venv42 venv45 venv52 venv53 venv-ext venv-ext53
+# openjd-cli in a venv of its own (tests/farm finds .venv-farm/bin/openjd; the job's tasks
+# run the project's .venv Python)
+venv-farm: $(VENVFARM)/.done
+$(VENVFARM)/.done: pyproject.toml
+	$(PYTHON) -m venv $(VENVFARM)
+	$(VENVFARM)/bin/python -m pip install -q --upgrade pip
+	$(VENVFARM)/bin/python -m pip install -q 'openjd-cli>=0.8'
+	touch $@
+
+venvs: venv venv42 venv45 venv52 venv53 venv-ext venv-ext53 venv-farm
 
 # Debian 13 with its own Blender 4.3.2 (Python 3.13, numpy 2.2) in a cached chroot
 debian-blender:
@@ -116,5 +127,6 @@ extension: venv
 	$(PY) tools/build_extension.py
 
 clean:
-	rm -rf $(VENV) $(VENV42) $(VENV45) $(VENV52) $(VENV53) $(VENVEXT) $(VENVEXT53) .blender_user \
+	rm -rf $(VENV) $(VENV42) $(VENV45) $(VENV52) $(VENV53) $(VENVEXT) $(VENVEXT53) $(VENVFARM) \
+		.blender_user \
 		build dist out .pytest_cache
