@@ -110,6 +110,15 @@ def _args(items: list[str], indent: str) -> list[str]:
     return [f"{indent}- {_q(a)}" for a in items]
 
 
+#: The job environment's action: OpenJD sets the variables a line "openjd_env: NAME=VALUE"
+#: on its output names for every task after it.
+_ENV_CODE = (
+    "import os, sys; p = sys.argv[1]; "
+    "p and print('openjd_env: PYTHONPATH=' + os.pathsep.join(filter(None, "
+    "[p, os.environ.get('PYTHONPATH')])))"
+)
+
+
 def template_text(values: dict, n_takes: int, chunk: int) -> str:
     """The job template; ``values``: the job parameters' values (their defaults here, so
     ``openjd run DIR/template.yaml`` runs this batch as it is)."""
@@ -192,9 +201,13 @@ def template_text(values: dict, n_takes: int, chunk: int) -> str:
         "  description: takes per task (Deadline Cloud runs at most 150 in one chunk)",
         "jobEnvironments:",
         "- name: MocapCleanPackage",
-        "  description: makes mocap_clean importable on the worker (PackagePath)",
-        "  variables:",
-        "    PYTHONPATH: '{{Param.PackagePath}}'",
+        "  description: puts PackagePath (if any) first on the worker's PYTHONPATH",
+        "  script:",
+        "    actions:",
+        "      onEnter:",
+        "        command: '{{Param.Python}}'",
+        "        args:",
+        *_args(["-c", _ENV_CODE, "{{Param.PackagePath}}"], "        "),
         "steps:",
         "- name: Clean",
         "  parameterSpace:",
