@@ -20,6 +20,7 @@ import sys
 import uuid
 
 from .jobs import process_take
+from .report import new_entry
 
 
 def _claim_path(dst: str, batch: str) -> str:
@@ -88,7 +89,12 @@ def run_dask(jobs: list[dict], address: str, quiet: bool, out: list[dict]) -> li
                 file=sys.stderr,
             )
         for done, fut in enumerate(as_completed(futures), 1):
-            entry, where = fut.result()
+            job = jobs[futures[fut]]
+            try:
+                entry, where = fut.result()
+            except Exception as exc:  # KilledWorker: this take's workers died every time
+                entry, where = new_entry(job["input"], job["output"]), "no worker"
+                entry["error"] = f"the cluster could not clean it ({type(exc).__name__}: {exc})"
             results[futures[fut]] = entry
             out.append(entry)
             if not quiet:

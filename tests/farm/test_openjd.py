@@ -130,7 +130,7 @@ def test_a_chunk_killed_midway_is_rerun_with_tasks(tmp_path, openjd):
     for name, sample in (("a", "131_01"), ("b", "05_20-mb"), ("c", "131_03")):
         shutil.copy(SAMPLES / f"{sample}.bvh", takes / f"{name}.bvh")
     flags = ["--bones", "all"]  # a few seconds a take: time to kill the chunk in the middle
-    local = run_cli(takes, "--out", tmp_path / "local", *flags)
+    local = run_cli(takes, "--out", tmp_path / "local", *flags, "--jobs", "2")
     assert local.returncode == 0, local.stderr
     bundle, out = tmp_path / "bundle", tmp_path / "farm"
     made = run_cli(takes, "--out", out, *flags, "--job-bundle", bundle, "--chunk-size", "3")
