@@ -40,7 +40,11 @@ def batch(tmp_path_factory, openjd):
     shutil.copy(SAMPLES / "131_01.bvh", takes / "sub" / "131_01.bvh")
     shutil.copy(SAMPLES / "05_20-mb.bvh", takes / "05_20-mb.bvh")
     broken = _broken_takes(takes)
-    local = run_cli(takes, "--out", base / "local", "--report", base / "local.json", *FLAGS)
+    local = run_cli(
+        takes,
+        *("--out", base / "local", "--report", base / "local.json", "--plot", base / "lplots"),
+        *FLAGS,
+    )
     assert local.returncode == 1, local.stderr
     bundle = base / "bundle"
     made = run_cli(
@@ -49,6 +53,8 @@ def batch(tmp_path_factory, openjd):
         base / "farm",
         "--report",
         base / "farm.json",
+        "--plot",
+        base / "fplots",
         *FLAGS,
         "--job-bundle",
         bundle,
@@ -122,6 +128,9 @@ def test_outputs_and_report_equal_a_local_run(batch):
     assert comparable_report(base / "farm.json", base / "farm") == comparable_report(
         base / "local.json", base / "local"
     )
+    plots = tree(base / "fplots")
+    assert sorted(plots) == ["05_20-mb_Hips.png", "sub/131_01_Hips.png"]
+    assert plots == tree(base / "lplots")
 
 
 def test_a_chunk_killed_midway_is_rerun_with_tasks(tmp_path, openjd):
