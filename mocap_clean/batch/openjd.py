@@ -323,8 +323,8 @@ def write_bundle(parser, args, jobs: list[dict], flags: list[str]) -> int:
         print(
             f"wrote the job bundle {args.job_bundle}: {len(takes)} takes in {n_chunks} "
             f"tasks of up to {chunk} (nothing was cleaned)\n"
-            f"  run it here:  openjd run {os.path.join(d, TEMPLATE)} --step Report "
-            f"--run-dependencies -p file://{os.path.join(d, OPENJD_PARAMS)}\n"
+            f"  run it here:  openjd run {os.path.join(d, TEMPLATE)} "
+            f"-p file://{os.path.join(d, OPENJD_PARAMS)}\n"
             f"  submit it:    deadline bundle submit {d}\n"
             "  (on the farm, set Python, Blender and PackagePath in parameter_values.yaml "
             "for the workers)",

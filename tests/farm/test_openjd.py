@@ -62,7 +62,7 @@ def batch(tmp_path_factory, openjd):
         "3",
     )
     written_before_run = (base / "farm").exists() and any((base / "farm").iterdir())
-    ran = openjd(*_run_args(bundle, "--step", "Report", "--run-dependencies"))
+    ran = openjd(*_run_args(bundle))  # every step, as the bundle's message says
     return {
         "base": base,
         "bundle": bundle,
@@ -93,7 +93,11 @@ def test_the_bundle_is_written_and_nothing_is_cleaned(batch, openjd):
     assert "--recursive" not in values  # which takes: in the manifest
     refs = (bundle / "asset_references.yaml").read_text()
     assert str(batch["base"] / "takes" / "sub" / "131_01.bvh") in refs
-    assert "openjd run" in made.stderr and f"deadline bundle submit {bundle}" in made.stderr
+    assert (
+        f"openjd run {bundle / 'template.yaml'} -p file://{bundle / 'openjd_params.json'}\n"
+        in made.stderr
+    )
+    assert f"deadline bundle submit {bundle}" in made.stderr
     check = openjd("check", bundle / "template.yaml")
     assert check.returncode == 0 and "passes validation" in check.stdout, check.stdout
 
@@ -244,4 +248,18 @@ def test_ten_thousand_takes_make_a_bundle_in_seconds(tmp_path, openjd):
     )
     assert summary.returncode == 0, summary.stdout
     assert "'Clean' (10000 total Tasks)" in summary.stdout
+    assert not (tmp_path / "out").exists()
+
+
+def test_the_report_step_alone_names_the_takes_not_run(tmp_path, openjd):
+    made = run_cli(
+        SAMPLES / "131_01.bvh",
+        SAMPLES / "131_03.bvh",
+        *("--out", tmp_path / "out", "--job-bundle", tmp_path / "b", "--chunk-size", "1"),
+    )
+    assert made.returncode == 0, made.stderr
+    ran = openjd(*_run_args(tmp_path / "b", "--step", "Report", "--no-run-dependencies"))
+    assert ran.returncode != 0
+    assert "2 of 2 takes were not run (their Clean tasks did not finish)" in ran.stdout
+    assert str(SAMPLES / "131_03.bvh") in ran.stdout
     assert not (tmp_path / "out").exists()
