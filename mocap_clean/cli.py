@@ -18,11 +18,9 @@ import dataclasses
 import json
 import os
 import sys
-from pathlib import Path
 
 from . import __version__
 from .batch.args import (
-    FORMATS,
     UsageError,
     build_parser,
     check_outputs,
@@ -30,13 +28,22 @@ from .batch.args import (
     params_from_args,
     rotation_settings_from_args,
 )
-from .batch.discover import find_takes, output_conflicts
+from .batch.dask import run_dask
+from .batch.discover import output_conflicts
+from .batch.farm import check_farm_args, cleaning_flags
 from .batch.jobs import run_jobs
+from .batch.openjd import bundle_problems, write_bundle
+from .batch.plan import plan_jobs
 from .take.feet import feet_lines
 from .take.pipeline import parse_bones
 
 
 def main(argv: list[str] | None = None, prog: str = "python -m mocap_clean") -> int:
+    argv = sys.argv[1:] if argv is None else list(argv)
+    if argv[:1] == ["--farm-task"]:  # a farm chunk's FBX/.blend takes (batch/openjd.py)
+        from .batch.openjd import run_task_file
+
+        return run_task_file(*argv[1:3])
     parser = build_parser(prog)
     args = parser.parse_args(argv)
     try:
@@ -45,6 +52,7 @@ def main(argv: list[str] | None = None, prog: str = "python -m mocap_clean") -> 
         rotation = rotation_settings_from_args(args)
         if args.jobs < 1:
             raise UsageError("--jobs must be at least 1")
+        check_farm_args(args)
         if args.lock_feet and not parse_bones(args.bones):
             raise UsageError(
                 "--lock-feet works on the cleaned legs: give --bones all (or names that "
@@ -54,30 +62,7 @@ def main(argv: list[str] | None = None, prog: str = "python -m mocap_clean") -> 
         parser.print_usage(sys.stderr)
         print(f"{parser.prog}: error: {exc}", file=sys.stderr)
         return 2
-    bones = parse_bones(args.bones)
-    unit = args.unit
-    jobs = []
-    for src, rel, err in find_takes(args.inputs, args.recursive):
-        fmt = args.format or (Path(src).suffix.lower().lstrip(".") if rel else "bvh")
-        fmt = fmt if fmt in FORMATS else "bvh"
-        dst = os.path.join(args.out, str(Path(rel).with_suffix("." + fmt))) if rel else None
-        jobs.append(
-            {
-                "input": src,
-                "output": dst,
-                "error": err,
-                "format": fmt,
-                "overwrite": args.overwrite,
-                "params": dataclasses.asdict(params),
-                "unit": unit,
-                "bones": bones,
-                "keys": dataclasses.asdict(tolerance) if tolerance else None,
-                "rotation": dataclasses.asdict(rotation),
-                "lock_feet": args.lock_feet,
-                "plot": args.plot,
-                "plot_name": str(Path(rel).with_suffix("")) if rel else Path(src).stem,
-            }
-        )
+    jobs = plan_jobs(args, params, tolerance, rotation)
     conflicts = check_outputs(args) + output_conflicts(jobs)
     if tolerance is not None:
         conflicts += [
@@ -86,15 +71,22 @@ def main(argv: list[str] | None = None, prog: str = "python -m mocap_clean") -> 
             for j in jobs
             if j["output"] and j["format"] != "blend"
         ]
+    if args.job_bundle:
+        conflicts += bundle_problems(args)
     if conflicts:
         parser.print_usage(sys.stderr)
         for msg in conflicts:
             print(f"{parser.prog}: error: {msg}", file=sys.stderr)
         print(f"{parser.prog}: nothing was cleaned or written", file=sys.stderr)
         return 2
+    if args.job_bundle:
+        return write_bundle(parser, args, jobs, cleaning_flags(parser, args))
     entries: list[dict] = []
     try:
-        run_jobs(jobs, args.jobs, quiet=args.quiet, out=entries)
+        if args.dask:
+            run_dask(jobs, args.dask, quiet=args.quiet, out=entries)
+        else:
+            run_jobs(jobs, args.jobs, quiet=args.quiet, out=entries)
     except KeyboardInterrupt:
         done = [e for e in entries if e["status"] == "ok"]
         print(
