@@ -31,15 +31,23 @@ from .batch.args import (
 from .batch.dask import run_dask
 from .batch.discover import output_conflicts
 from .batch.farm import check_farm_args, cleaning_flags
-from .batch.jobs import run_jobs
+from .batch.jobs import register_blender_loader, run_jobs
 from .batch.openjd import bundle_problems, write_bundle
 from .batch.plan import plan_jobs
 from .take.feet import feet_lines
 from .take.pipeline import parse_bones
 
 
+def load_blender_side() -> None:
+    """Load the Blender side (it registers its FBX/.blend cleaner with the batch); raises
+    ImportError without the bpy module. The entry points hand this to the batch, which
+    never names the Blender package (module level, so worker processes can get it)."""
+    from .blender import batch  # noqa: F401
+
+
 def main(argv: list[str] | None = None, prog: str = "python -m mocap_clean") -> int:
     argv = sys.argv[1:] if argv is None else list(argv)
+    register_blender_loader(load_blender_side)
     if argv[:1] == ["--farm-task"]:  # a farm chunk's FBX/.blend takes (batch/openjd.py)
         from .batch.openjd import run_task_file
 

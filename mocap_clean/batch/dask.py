@@ -19,7 +19,7 @@ import socket
 import sys
 import uuid
 
-from .jobs import process_take
+from .jobs import blender_loader, process_take, register_blender_loader
 from .report import new_entry
 
 
@@ -28,8 +28,11 @@ def _claim_path(dst: str, batch: str) -> str:
     return os.path.join(os.path.dirname(dst), f".{root}.mocap_clean-{batch}.claim")
 
 
-def clean_on_worker(job: dict, batch: str) -> tuple[dict, str]:
-    """One take on a Dask worker: ``(its report entry, where it ran)``."""
+def clean_on_worker(job: dict, batch: str, loader=None) -> tuple[dict, str]:
+    """One take on a Dask worker: ``(its report entry, where it ran)``; ``loader``: the
+    entry point's loader of the Blender side (:func:`.jobs.register_blender_loader`)."""
+    if loader is not None:
+        register_blender_loader(loader)
     dst = job["output"]
     if dst and not job.get("error"):
         claim = _claim_path(dst, batch)
@@ -78,7 +81,12 @@ def run_dask(jobs: list[dict], address: str, quiet: bool, out: list[dict]) -> li
     try:
         futures = {
             client.submit(
-                clean_on_worker, job, batch, key=f"mocap_clean-{batch}-{i}", pure=False
+                clean_on_worker,
+                job,
+                batch,
+                blender_loader(),
+                key=f"mocap_clean-{batch}-{i}",
+                pure=False,
             ): i
             for i, job in enumerate(jobs)
         }

@@ -4,7 +4,6 @@ takes in worker processes or one after another; nothing is left half written."""
 from __future__ import annotations
 
 import concurrent.futures as cf
-import importlib
 import multiprocessing
 import multiprocessing.connection
 import os
@@ -32,6 +31,10 @@ _CURRENT_TMP: dict[str, str] = {}
 #: first), "keys" (the key reduction's numbers or None), "feet" (the lock's summary or None),
 #: "tracks" (for plots), "unit", "timing".
 _BLENDER_CLEANER: list = []
+#: How to load the Blender side when a take needs it, registered by the entry point
+#: (``python -m mocap_clean`` with the bpy module): a picklable function that imports it, so
+#: that it registers its cleaner; worker processes get it too. This package never names it.
+_BLENDER_LOADER: list = []
 
 
 def register_blender_cleaner(fn) -> None:
@@ -39,18 +42,28 @@ def register_blender_cleaner(fn) -> None:
     _BLENDER_CLEANER[:] = [fn]
 
 
+def register_blender_loader(load) -> None:
+    """Called by the entry points: ``load()`` loads the Blender side (raising ImportError
+    without ``bpy``), which registers its cleaner; called when a take first needs it."""
+    _BLENDER_LOADER[:] = [load]
+
+
+def blender_loader():
+    """The registered loader of the Blender side, or None."""
+    return _BLENDER_LOADER[0] if _BLENDER_LOADER else None
+
+
 def _blender_cleaner():
-    if not _BLENDER_CLEANER:
-        # outside Blender (python -m mocap_clean with the bpy module), the Blender side is
-        # loaded as a plug-in, by name, when a take needs it
-        plugin = __package__.rsplit(".", 1)[0] + ".blender.batch"
+    if not _BLENDER_CLEANER and _BLENDER_LOADER:
         try:
-            importlib.import_module(plugin)
+            _BLENDER_LOADER[0]()
         except ImportError as exc:
             raise TakeError(
                 "FBX and .blend takes need Blender: run inside Blender or install the bpy "
                 f"module ({exc})"
             ) from exc
+    if not _BLENDER_CLEANER:
+        raise TakeError("FBX and .blend takes need Blender: run inside Blender")
     return _BLENDER_CLEANER[0]
 
 
@@ -170,7 +183,10 @@ def run_jobs(jobs: list[dict], n_jobs: int, quiet: bool, out: list[dict]) -> lis
     if pooled:
         ctx = multiprocessing.get_context("spawn")
         ex = cf.ProcessPoolExecutor(
-            max_workers=min(n_jobs, len(pooled)), mp_context=ctx, initializer=_die_with_parent
+            max_workers=min(n_jobs, len(pooled)),
+            mp_context=ctx,
+            initializer=_start_worker,
+            initargs=(blender_loader(),),
         )
         try:
             futures = {ex.submit(process_take, jobs[i]): i for i in pooled}
@@ -185,6 +201,13 @@ def run_jobs(jobs: list[dict], n_jobs: int, quiet: bool, out: list[dict]) -> lis
     bar.done()
     out[:] = [r for r in results if r is not None]
     return out
+
+
+def _start_worker(loader) -> None:
+    """A worker process: the parent's Blender loader, and death with the parent."""
+    if loader is not None:
+        register_blender_loader(loader)
+    _die_with_parent()
 
 
 def _die_with_parent() -> None:
