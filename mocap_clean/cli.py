@@ -30,9 +30,10 @@ from .batch.args import (
     params_from_args,
     rotation_settings_from_args,
 )
-from .batch.discover import find_takes, output_conflicts
+from .batch.discover import find_takes, output_conflicts, written_conflicts
+from .batch.files import CURRENT_TMP, os_error_text, partial_name, publish
 from .batch.jobs import run_jobs
-from .take.pipeline import parse_bones
+from .take.pipeline import TakeError, parse_bones
 
 
 def main(argv: list[str] | None = None, prog: str = "python -m mocap_clean") -> int:
@@ -71,7 +72,11 @@ def main(argv: list[str] | None = None, prog: str = "python -m mocap_clean") -> 
                 "plot_name": str(Path(rel).with_suffix("")) if rel else Path(src).stem,
             }
         )
-    conflicts = check_outputs(args) + output_conflicts(jobs)
+    conflicts = check_outputs(args)
+    if not conflicts:
+        conflicts = output_conflicts(jobs) + written_conflicts(
+            jobs, args.report, args.plot, args.overwrite
+        )
     if tolerance is not None:
         conflicts += [
             f"--reduce-keys: {j['input']} would be written as {j['format'].upper()}, which "
@@ -98,24 +103,37 @@ def main(argv: list[str] | None = None, prog: str = "python -m mocap_clean") -> 
         )
         return 130
     if args.report:
-        try:
-            os.makedirs(os.path.dirname(os.path.abspath(args.report)), exist_ok=True)
-            with open(args.report, "w", encoding="utf-8") as f:
-                json.dump(
-                    {
-                        "version": __version__,
-                        "params": dataclasses.asdict(params),
-                        "takes": entries,
-                    },
-                    f,
-                    indent=2,
-                )
-        except OSError as exc:
-            print(f"cannot write the report {args.report}: {exc}", file=sys.stderr)
+        report = {"version": __version__, "params": dataclasses.asdict(params), "takes": entries}
+        why = write_report(args.report, report, args.overwrite)
+        if why:
+            print(f"cannot write the report {args.report}: {why}", file=sys.stderr)
             return 1
     if not args.quiet:
         _summary(entries)
     return 0 if all(e["status"] == "ok" for e in entries) else 1
+
+
+def write_report(path: str, report: dict, overwrite: bool) -> str | None:
+    """Write the JSON report whole or not at all (a temporary file beside it, published when
+    complete); None, or why it could not be written."""
+    folder = os.path.dirname(path)
+    tmp = partial_name(path)
+    try:
+        if folder:
+            os.makedirs(folder, exist_ok=True)
+        CURRENT_TMP["report"] = tmp
+        with open(tmp, "w", encoding="utf-8") as f:
+            json.dump(report, f, indent=2)
+        publish(tmp, path, overwrite)
+    except OSError as exc:
+        return os_error_text(exc, tmp, path)
+    except TakeError as exc:
+        return str(exc)
+    finally:
+        CURRENT_TMP.pop("report", None)
+        if os.path.lexists(tmp):
+            os.remove(tmp)
+    return None
 
 
 def _summary(entries: list[dict]) -> None:

@@ -14,6 +14,7 @@ from ..core import Params
 from ..core.keys import TOLERANCE_INFO, KeyTolerance
 from ..core.params import PRESETS, param_infos
 from ..core.rotations import ROTATION_INFO, RotationSettings
+from .files import blocking_file
 
 FORMATS = ("bvh", "fbx", "blend")
 
@@ -147,6 +148,9 @@ def key_tolerance_from_args(args: argparse.Namespace) -> KeyTolerance | None:
 
 def _writable_folder(folder: str) -> str | None:
     """None if files can be created in ``folder`` (made if missing), else why not."""
+    blocker = blocking_file(folder)
+    if blocker is not None:
+        return f"{blocker} is a file, not a folder"
     try:
         os.makedirs(folder, exist_ok=True)
         with tempfile.NamedTemporaryFile(dir=folder, prefix=".mocap_clean_check_"):
@@ -159,8 +163,16 @@ def _writable_folder(folder: str) -> str | None:
 def check_outputs(args) -> list[str]:
     """What makes --out, --report or --plot unusable, found before anything is cleaned."""
     problems = []
+    for flag, value in (("--out", args.out), ("--report", args.report), ("--plot", args.plot)):
+        if value is not None and not value.strip():
+            problems.append(f"{flag} is empty: give a {'file' if flag == '--report' else 'folder'}")
+    if problems:
+        return problems
+    blocker = blocking_file(args.out)
     if os.path.lexists(args.out) and not os.path.isdir(args.out):
         problems.append(f"--out {args.out} is a file, not a folder: give a folder for the outputs")
+    elif blocker is not None:
+        problems.append(f"--out {args.out} cannot be made: {blocker} is a file, not a folder")
     if args.report:
         if os.path.isdir(args.report):
             problems.append(f"--report {args.report} is a folder: give a file name (.json)")

@@ -96,6 +96,50 @@ def output_conflicts(jobs: list[dict]) -> list[str]:
     return problems
 
 
+def written_conflicts(
+    jobs: list[dict], report: str | None, plot: str | None, overwrite: bool
+) -> list[str]:
+    """What is wrong with the other files the command writes (``--report``, the ``--plot``
+    pictures), found before anything runs: the report is never an input or an output (after
+    following symbolic links), and without ``overwrite`` neither replaces an existing file."""
+    problems = []
+    if report:
+        real = os.path.realpath(report)
+        inputs = {os.path.realpath(j["input"]): j["input"] for j in jobs}
+        outputs = {os.path.realpath(j["output"]): j["output"] for j in jobs if j["output"]}
+        if real in inputs:
+            problems.append(
+                f"--report {report} is the input {inputs[real]}: give the report a file name "
+                "of its own (.json)"
+            )
+        elif real in outputs:
+            problems.append(
+                f"--report {report} is the output {outputs[real]}: give the report a file "
+                "name of its own, outside --out"
+            )
+        elif os.path.lexists(report) and not overwrite:
+            problems.append(f"--report {report} exists (use --overwrite to replace it)")
+        elif os.path.exists(report) and not os.path.isfile(report):
+            problems.append(f"--report {report} is not a regular file: give a file name (.json)")
+    if plot and not overwrite:
+        for job in jobs:
+            if job["output"] is None:
+                continue
+            prefix = os.path.join(plot, job["plot_name"])
+            folder, stem = os.path.split(prefix)
+            try:
+                names = os.listdir(folder or ".")
+            except OSError:
+                continue  # a folder still to be made: nothing in it
+            for name in sorted(names):
+                if name.startswith(stem + "_") and name.endswith(".png"):
+                    problems.append(
+                        f"--plot: {os.path.join(folder, name)} exists (a plot of "
+                        f"{job['input']}; use --overwrite to replace it)"
+                    )
+    return problems
+
+
 #: How the files Blender reads begin (a .blend may be gzip- or zstd-compressed).
 _BLEND_MAGIC = (b"BLENDER", b"\x1f\x8b", b"\x28\xb5\x2f\xfd")
 

@@ -19,11 +19,16 @@ from ..core.rotations import RotationSettings
 from ..take.pipeline import TakeError
 from .bvh_takes import clean_bvh_take
 from .discover import check_take_file
+from .files import (
+    CURRENT_TMP,
+    make_folder,
+    os_error_text,
+    partial_name,
+    publish,
+    remove_current_tmp,
+)
 from .plot import plot_take
 from .report import fill_entry, fill_rotations, new_entry
-
-#: The temporary file this process is writing (for the parent-death watchdog of workers).
-_CURRENT_TMP: dict[str, str] = {}
 
 #: The cleaner of takes that need Blender (FBX, .blend; BVH written as FBX or .blend),
 #: registered by ``mocap_clean.blender.batch``: (src, tmp, fmt, params, unit, bones, keys,
@@ -81,10 +86,9 @@ def process_take(job: dict) -> dict:
             os.path.exists(dst) and os.path.samefile(dst, src)
         ):
             raise TakeError("the output would overwrite the input")
-        os.makedirs(os.path.dirname(dst) or ".", exist_ok=True)
-        root, ext = os.path.splitext(os.path.basename(dst))
-        tmp = os.path.join(os.path.dirname(dst), f".{root}.partial{os.getpid()}{ext}")
-        _CURRENT_TMP["path"] = tmp
+        make_folder(os.path.dirname(dst))
+        tmp = partial_name(dst)
+        CURRENT_TMP["output"] = tmp
         params = Params(**job["params"])
         rotation = RotationSettings(**job.get("rotation", {}))
         in_ext = os.path.splitext(src)[1].lower()
@@ -96,41 +100,38 @@ def process_take(job: dict) -> dict:
             tracks = _clean_blender(
                 src, tmp, job["format"], params, job["unit"], job["bones"], keys, rotation, entry
             )
-        _publish(tmp, dst, job["overwrite"])  # complete outputs only
+        publish(tmp, dst, job["overwrite"])  # complete outputs only
         tmp = None
         entry["status"] = "ok"
         if job.get("plot"):
-            entry["warnings"] += plot_take(tracks, job["plot"], job["plot_name"])
-    except (TakeError, OSError, ValueError) as exc:
+            try:
+                entry["warnings"] += plot_take(
+                    tracks, job["plot"], job["plot_name"], job["overwrite"]
+                )
+            except (TakeError, OSError, ValueError) as exc:
+                raise _PlotFailed(exc) from exc
+    except _PlotFailed as exc:
+        cause = exc.__cause__
+        why = os_error_text(cause) if isinstance(cause, OSError) else str(cause)
+        entry["status"] = "failed"
+        entry["error"] = f"the output {dst} was written, but its plot failed: {why}"
+    except OSError as exc:
+        entry["error"] = os_error_text(exc, tmp, dst)
+    except (TakeError, ValueError) as exc:
         entry["error"] = str(exc)
     except Exception as exc:  # a bug must not stop the batch: report it with its trace
         entry["error"] = f"{type(exc).__name__}: {exc}"
         entry["warnings"].append(traceback.format_exc(limit=3))
     finally:
-        _CURRENT_TMP.pop("path", None)
-        if tmp and os.path.exists(tmp):
+        CURRENT_TMP.pop("output", None)
+        if tmp and os.path.lexists(tmp):
             os.remove(tmp)
     entry["seconds"] = round(time.perf_counter() - t0, 4)
     return entry
 
 
-def _publish(tmp: str, dst: str, overwrite: bool) -> None:
-    """Move the finished temporary file to ``dst``; without ``overwrite``, only if ``dst``
-    does not exist at that moment (a hard link is created exclusively: two runs writing the
-    same output cannot both succeed)."""
-    if overwrite:
-        os.replace(tmp, dst)
-        return
-    try:
-        os.link(tmp, dst)
-    except FileExistsError:
-        raise TakeError(f"output {dst} exists (use --overwrite to replace it)") from None
-    except OSError:  # no hard links here (some network or FAT file systems): reserve it
-        fd = os.open(dst, os.O_CREAT | os.O_EXCL | os.O_WRONLY)
-        os.close(fd)
-        os.replace(tmp, dst)
-        return
-    os.remove(tmp)
+class _PlotFailed(Exception):
+    """A take's plot could not be written (its output was)."""
 
 
 def in_blender_binary() -> bool:
@@ -184,9 +185,7 @@ def _die_with_parent() -> None:
 
     def watch() -> None:
         multiprocessing.connection.wait([parent.sentinel])
-        tmp = _CURRENT_TMP.get("path")
-        if tmp and os.path.exists(tmp):
-            os.remove(tmp)
+        remove_current_tmp()
         os._exit(1)
 
     threading.Thread(target=watch, daemon=True).start()

@@ -6,6 +6,8 @@ import os
 
 import numpy as np
 
+from .files import CURRENT_TMP, make_folder, partial_name, publish
+
 
 def zoom_windows(correction_mm: np.ndarray, fps: float, count: int = 2) -> list[tuple]:
     """Frame windows worth a close look: the take's start and end (0.5 s each) and around its
@@ -27,10 +29,11 @@ def zoom_windows(correction_mm: np.ndarray, fps: float, count: int = 2) -> list[
     return out
 
 
-def plot_take(tracks, folder: str, name: str) -> list[str]:
+def plot_take(tracks, folder: str, name: str, overwrite: bool = False) -> list[str]:
     """One PNG per bone: the 3-D correction over the whole take, and zoomed raw-vs-clean
     panels at both ends and at the largest corrections (where a 20 mm pop or a bad first
-    frame can be seen). ``name`` is the take's path under --out without its suffix."""
+    frame can be seen). ``name`` is the take's path under --out without its suffix. Each
+    picture is written whole (:mod:`.files`); without ``overwrite`` never over a file."""
     try:
         import matplotlib
 
@@ -62,7 +65,15 @@ def plot_take(tracks, folder: str, name: str) -> list[str]:
         fig.axes[1].set_ylabel("mm (quadratic trend removed)", fontsize=8)
         fig.subplots_adjust(left=0.06, right=0.99, top=0.93, bottom=0.06, hspace=0.35)
         path = os.path.join(folder, f"{name}_{bone.replace(':', '_').replace(os.sep, '_')}.png")
-        os.makedirs(os.path.dirname(path) or ".", exist_ok=True)
-        fig.savefig(path, dpi=72)
-        plt.close(fig)
+        make_folder(os.path.dirname(path))
+        tmp = partial_name(path)
+        CURRENT_TMP["plot"] = tmp
+        try:
+            fig.savefig(tmp, dpi=72, format="png")
+            publish(tmp, path, overwrite)
+        finally:
+            plt.close(fig)
+            CURRENT_TMP.pop("plot", None)
+            if os.path.lexists(tmp):
+                os.remove(tmp)
     return []

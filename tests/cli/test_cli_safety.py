@@ -15,7 +15,7 @@ from pathlib import Path
 
 import pytest
 
-from mocap_clean.batch import jobs
+from mocap_clean.batch.files import publish
 from mocap_clean.take.pipeline import TakeError
 from tests.cli.test_cli import ROOT, SAMPLES, run_cli
 
@@ -82,10 +82,10 @@ def test_outputs_are_created_exclusively(tmp_path):
     dst.write_text("the other run's result")
     tmp.write_text("ours")
     with pytest.raises(TakeError, match="exists"):
-        jobs._publish(str(tmp), str(dst), overwrite=False)
+        publish(str(tmp), str(dst), overwrite=False)
     assert dst.read_text() == "the other run's result"
     assert not (tmp_path / "new.bvh").exists()  # nothing else written
-    jobs._publish(str(tmp), str(tmp_path / "new.bvh"), overwrite=False)
+    publish(str(tmp), str(tmp_path / "new.bvh"), overwrite=False)
     assert (tmp_path / "new.bvh").read_text() == "ours" and not tmp.exists()
 
 
@@ -178,3 +178,76 @@ def test_ctrl_c_stops_cleanly(tmp_path, jobs):
     assert proc.returncode == 130, err
     assert "interrupted:" in err and "Traceback" not in err
     assert not [p for p in out.iterdir() if ".partial" in p.name]
+
+
+def _in_and_out(tmp_path: Path) -> tuple[Path, Path, Path]:
+    """in/take.bvh (the run's input), in/other.bvh (not in the run), out/take.bvh (an
+    output of an earlier run)."""
+    (tmp_path / "in").mkdir()
+    (tmp_path / "out").mkdir()
+    shutil.copy(SAMPLES / "131_01.bvh", tmp_path / "in" / "take.bvh")
+    shutil.copy(SAMPLES / "05_20-mb.bvh", tmp_path / "in" / "other.bvh")
+    (tmp_path / "out" / "take.bvh").write_text("an earlier run's output")
+    (tmp_path / "link.bvh").symlink_to(tmp_path / "in" / "take.bvh")
+    return tmp_path / "in" / "take.bvh", tmp_path / "in" / "other.bvh", tmp_path / "out"
+
+
+@pytest.mark.parametrize(
+    ("report", "extra", "fragment"),
+    [
+        ("in/take.bvh", ["--overwrite"], "is the input"),
+        ("link.bvh", ["--overwrite"], "is the input"),  # through a symbolic link
+        ("out/take.bvh", ["--overwrite"], "is the output"),
+        ("in/other.bvh", [], "exists (use --overwrite"),
+    ],
+)
+def test_the_report_never_replaces_a_take_or_an_existing_file(tmp_path, report, extra, fragment):
+    src, _, out = _in_and_out(tmp_path)
+    files = {p: p.read_bytes() for p in tmp_path.rglob("*") if p.is_file()}
+    res = run_cli(src, "--out", out, "--report", tmp_path / report, "--jobs", "1", *extra)
+    assert res.returncode == 2, res.stderr
+    assert fragment in res.stderr and "nothing was cleaned" in res.stderr
+    assert {p: p.read_bytes() for p in tmp_path.rglob("*") if p.is_file()} == files
+
+
+def test_existing_plots_are_refused_up_front_without_overwrite(tmp_path):
+    pytest.importorskip("matplotlib")
+    src, _, out = _in_and_out(tmp_path)
+    (out / "take.bvh").unlink()
+    plots = tmp_path / "plots"
+    plots.mkdir()
+    (plots / "take_Hips.png").write_bytes(b"an earlier plot")
+    res = run_cli(src, "--out", out, "--plot", plots, "--jobs", "1")
+    assert res.returncode == 2, res.stderr
+    assert f"--plot: {plots / 'take_Hips.png'} exists" in res.stderr
+    assert (plots / "take_Hips.png").read_bytes() == b"an earlier plot"
+    assert not (out / "take.bvh").exists()
+    res = run_cli(src, "--out", out, "--plot", plots, "--jobs", "1", "--overwrite")
+    assert res.returncode == 0, res.stderr
+    assert (plots / "take_Hips.png").read_bytes()[:4] == b"\x89PNG"
+    assert sorted(p.name for p in plots.iterdir()) == ["take_Hips.png"]
+
+
+def test_a_plot_through_a_symbolic_link_replaces_the_link_not_its_target(tmp_path):
+    pytest.importorskip("matplotlib")
+    src, other, out = _in_and_out(tmp_path)
+    (out / "take.bvh").unlink()
+    plots = tmp_path / "plots"
+    plots.mkdir()
+    (plots / "take_Hips.png").symlink_to(other)
+    before = other.read_bytes()
+    res = run_cli(src, "--out", out, "--plot", plots, "--jobs", "1", "--overwrite")
+    assert res.returncode == 0, res.stderr
+    assert other.read_bytes() == before
+    assert not (plots / "take_Hips.png").is_symlink()
+
+
+@pytest.mark.parametrize("flag", ["--out", "--report", "--plot"])
+def test_empty_file_and_folder_names_are_usage_errors(tmp_path, flag):
+    args = {"--out": tmp_path / "o"}
+    args[flag] = ""
+    flat = [str(a) for kv in args.items() for a in kv]
+    res = run_cli(SAMPLES / "131_01.bvh", *flat, "--jobs", "1", cwd=tmp_path)
+    assert res.returncode == 2, res.stderr
+    assert f"{flag} is empty" in res.stderr
+    assert list(tmp_path.iterdir()) == [] or not any(tmp_path.rglob("*.bvh"))
