@@ -148,6 +148,17 @@ def read_bvh(path: str | os.PathLike) -> BVH:
             pending = Joint(name, stack[-1] if stack else -1, (0.0, 0.0, 0.0), [], column)
             joints.append(pending)
         elif key == "END":
+            after = next((k for k in range(i, len(lines)) if lines[k].strip()), None)
+            if after is None or lines[after].split()[0] != "{":
+                found = (
+                    f"{lines[after].strip()[:40]!r} on line {after + 1}"
+                    if after is not None
+                    else "the end of the file"
+                )
+                raise BVHError(
+                    f"line {i}: '{lines[i - 1].strip()}' must be followed by a '{{' line, "
+                    f"found {found}"
+                )
             in_end_site += 1
         elif key == "{":
             if in_end_site:
@@ -172,7 +183,9 @@ def read_bvh(path: str | os.PathLike) -> BVH:
             if not all(math.isfinite(v) and abs(v) < _MAX_VALUE for v in off):
                 raise BVHError(f"line {i}: OFFSET {' '.join(tok[1:4])} is not a finite length")
             if in_end_site:
-                owner = next(k for k in reversed(stack) if k >= 0)
+                owner = next((k for k in reversed(stack) if k >= 0), None)
+                if owner is None:
+                    raise BVHError(f"line {i}: an End Site outside every joint")
                 end_sites.append(EndSite(owner, off))  # type: ignore[arg-type]
                 continue
             joints[stack[-1]].offset = off  # type: ignore[assignment]

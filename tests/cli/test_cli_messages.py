@@ -22,6 +22,11 @@ def take(header: str = "Frames: 40\nFrame Time: 0.0083333\n", rows=None, head=HE
     return head + "MOTION\n" + header + "\n".join(rows) + "\n"
 
 
+def _without_brace_after_end_site(text: str) -> str:
+    at = text.index("{", text.index("End Site"))
+    return text[:at] + text[at + 1 :]
+
+
 BROKEN = {
     "no_frames_line": (take("Frame Time: 0.0083333\n"), "line 1", "expected 'Frames:'"),
     "no_frame_time_line": (take("Frames: 40\n"), "expected 'Frame Time:'", "after MOTION"),
@@ -41,6 +46,11 @@ BROKEN = {
         GOOD.replace("OFFSET", "OFFSET nan nan nan #", 1),
         "is not a finite length",
         "line ",
+    ),
+    "end_site_without_brace": (
+        _without_brace_after_end_site(GOOD),
+        "'End Site' must be followed by a '{' line, found 'OFFSET",
+        "line 26: ",
     ),
     "binary": (None, "binary data", ""),
     "empty": ("", "empty", ""),
