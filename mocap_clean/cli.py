@@ -17,6 +17,7 @@ from __future__ import annotations
 import dataclasses
 import json
 import os
+import signal
 import sys
 from pathlib import Path
 
@@ -32,7 +33,7 @@ from .batch.args import (
 )
 from .batch.discover import find_takes, output_conflicts, written_conflicts
 from .batch.files import CURRENT_TMP, os_error_text, partial_name, publish
-from .batch.jobs import run_jobs
+from .batch.jobs import raise_interrupted, run_jobs
 from .take.pipeline import TakeError, parse_bones
 
 
@@ -91,26 +92,85 @@ def main(argv: list[str] | None = None, prog: str = "python -m mocap_clean") -> 
         print(f"{parser.prog}: nothing was cleaned or written", file=sys.stderr)
         return 2
     entries: list[dict] = []
+    before = {j["output"]: _stat(j["output"]) for j in jobs if j["output"]}
+    handlers = _stop_on_signals()
+    STARTED[:] = [True]
     try:
         run_jobs(jobs, args.jobs, quiet=args.quiet, out=entries)
-    except KeyboardInterrupt:
-        done = [e for e in entries if e["status"] == "ok"]
+        if args.report:
+            report = {
+                "version": __version__,
+                "params": dataclasses.asdict(params),
+                "takes": entries,
+            }
+            why = write_report(args.report, report, args.overwrite)
+            if why:
+                print(f"cannot write the report {args.report}: {why}", file=sys.stderr)
+                return 1
+        if not args.quiet:
+            _summary(entries)
+        else:
+            _summary([e for e in entries if e["status"] != "ok"], failures_only=True)
+    except KeyboardInterrupt as exc:
+        _ignore_signals(handlers)  # a second Ctrl-C while this is said changes nothing
+        signum = getattr(exc, "signum", signal.SIGINT)
+        # a take published while the run stopped is complete (outputs appear whole): counted
+        done = {e["output"] for e in entries if e["status"] == "ok"}
+        done |= {dst for dst, st in before.items() if _stat(dst) not in (None, st)}
+        written = [j["output"] for j in jobs if j["output"] in done]
+        by = "" if signum == signal.SIGINT else f" (stopped by {signal.Signals(signum).name})"
         print(
-            f"\ninterrupted: {len(done)} of {len(jobs)} takes were written "
-            f"({', '.join(e['output'] for e in done) or 'none'}); the rest were not "
-            "(no partial files are left)",
+            f"\ninterrupted: {len(written)} of {len(jobs)} takes were written "
+            f"({', '.join(written) or 'none'}); the rest were not (no partial files are left)" + by,
             file=sys.stderr,
         )
-        return 130
-    if args.report:
-        report = {"version": __version__, "params": dataclasses.asdict(params), "takes": entries}
-        why = write_report(args.report, report, args.overwrite)
-        if why:
-            print(f"cannot write the report {args.report}: {why}", file=sys.stderr)
-            return 1
-    if not args.quiet:
-        _summary(entries)
+        return 128 + signum
+    finally:
+        _restore_signals(handlers)
     return 0 if all(e["status"] == "ok" for e in entries) else 1
+
+
+#: Whether a run began (``python -m mocap_clean``: a Ctrl-C after it says what it did itself).
+STARTED: list[bool] = []
+
+
+def _stat(path: str):
+    """What tells a file published during the run from the one there before (or None)."""
+    try:
+        st = os.lstat(path)
+    except OSError:
+        return None
+    return (st.st_ino, st.st_dev, st.st_mtime_ns, st.st_size)
+
+
+def _stop_on_signals() -> dict:
+    """SIGTERM and SIGHUP (a closed terminal) stop the run as Ctrl-C does: temporary files
+    removed, the takes written listed, exit 128 + the signal's number."""
+    handlers = {}
+    for name in ("SIGTERM", "SIGHUP"):
+        if hasattr(signal, name):
+            try:
+                handlers[name] = signal.signal(getattr(signal, name), raise_interrupted)
+            except ValueError:  # not the main thread (inside another program): left as is
+                pass
+    return handlers
+
+
+def _ignore_signals(handlers: dict) -> None:
+    """Ctrl-C and the signals of :func:`_stop_on_signals` ignored (the run is stopping); the
+    previous handlers kept in ``handlers`` for :func:`_restore_signals`."""
+    for name in ("SIGINT", "SIGTERM", "SIGHUP"):
+        if hasattr(signal, name):
+            try:
+                old = signal.signal(getattr(signal, name), signal.SIG_IGN)
+            except ValueError:
+                continue
+            handlers.setdefault(name, old)
+
+
+def _restore_signals(handlers: dict) -> None:
+    for name, old in handlers.items():
+        signal.signal(getattr(signal, name), old)
 
 
 def write_report(path: str, report: dict, overwrite: bool) -> str | None:
@@ -136,7 +196,9 @@ def write_report(path: str, report: dict, overwrite: bool) -> str | None:
     return None
 
 
-def _summary(entries: list[dict]) -> None:
+def _summary(entries: list[dict], failures_only: bool = False) -> None:
+    """A line per take and the totals (``failures_only``, for --quiet: the failed takes'
+    lines, which say why, and nothing else)."""
     ok = [e for e in entries if e["status"] == "ok"]
     for e in entries:
         if e["status"] == "ok":
@@ -167,10 +229,11 @@ def _summary(entries: list[dict]) -> None:
         for w in e["warnings"]:
             if not w.startswith("Traceback"):
                 print(f"        warning: {w}", file=sys.stderr)
-    print(
-        f"{len(ok)} of {len(entries)} takes cleaned, {len(entries) - len(ok)} failed",
-        file=sys.stderr,
-    )
+    if not failures_only:
+        print(
+            f"{len(ok)} of {len(entries)} takes cleaned, {len(entries) - len(ok)} failed",
+            file=sys.stderr,
+        )
 
 
 def blender_command(argv: list[str]) -> int:

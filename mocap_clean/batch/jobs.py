@@ -8,6 +8,7 @@ import importlib
 import multiprocessing
 import multiprocessing.connection
 import os
+import signal
 import sys
 import threading
 import time
@@ -157,28 +158,146 @@ def run_jobs(jobs: list[dict], n_jobs: int, quiet: bool, out: list[dict]) -> lis
         out.append(results[i])
         bar.step()
     if pooled:
-        ctx = multiprocessing.get_context("spawn")
-        ex = cf.ProcessPoolExecutor(
-            max_workers=min(n_jobs, len(pooled)), mp_context=ctx, initializer=_die_with_parent
-        )
-        try:
-            futures = {ex.submit(process_take, jobs[i]): i for i in pooled}
-            for fut in cf.as_completed(futures):
-                results[futures[fut]] = fut.result()
-                out.append(results[futures[fut]])
-                bar.step()
-        except KeyboardInterrupt:
-            ex.shutdown(wait=True, cancel_futures=True)  # workers finish or clean up their take
-            raise
-        ex.shutdown(wait=True)
+        _run_pool(jobs, pooled, n_jobs, results, out, bar)
     bar.done()
     out[:] = [r for r in results if r is not None]
     return out
 
 
-def _die_with_parent() -> None:
-    """In a worker: exit as soon as the parent process is gone (even killed with SIGKILL),
-    removing the take being written, so no worker goes on writing outputs on its own."""
+class Interrupted(KeyboardInterrupt):
+    """The run was stopped by a signal (Ctrl-C: SIGINT; SIGTERM; SIGHUP: a closed terminal);
+    the exit code is 128 + its number."""
+
+    def __init__(self, signum: int = signal.SIGINT):
+        super().__init__(signum)
+        self.signum = int(signum)
+
+
+def raise_interrupted(signum, _frame) -> None:
+    """The signal handler of the parent process for SIGTERM and SIGHUP: stop like Ctrl-C."""
+    raise Interrupted(signum)
+
+
+def _run_pool(jobs, pooled, n_jobs, results, out, bar) -> None:
+    """The pooled jobs in worker processes, as many at a time as there are workers (none
+    waits in a queue: stopping cancels nothing). Ctrl-C: no new take starts, the takes being
+    cleaned are finished (and counted); a second Ctrl-C, SIGTERM or SIGHUP: the workers are
+    stopped now (each removes the file it was writing)."""
+    workers = min(n_jobs, len(pooled))
+    ctx = multiprocessing.get_context("spawn")
+    todo = list(pooled)
+    running: dict = {}
+    with _parent_signals_held():  # workers and their helper start with them set aside
+        _start_resource_tracker()
+        ex = cf.ProcessPoolExecutor(max_workers=workers, mp_context=ctx, initializer=_worker_init)
+        while todo and len(running) < workers:
+            i = todo.pop(0)
+            running[ex.submit(process_take, jobs[i])] = i
+
+    def collect(fut) -> None:
+        i = running.pop(fut)
+        if fut.exception() is None:
+            results[i] = fut.result()
+            out.append(results[i])
+            bar.step()
+
+    try:
+        while running:
+            done, _ = cf.wait(running, return_when=cf.FIRST_COMPLETED)
+            for fut in done:
+                fut.result()  # a broken pool raises here
+                collect(fut)
+                if todo:
+                    i = todo.pop(0)
+                    running[ex.submit(process_take, jobs[i])] = i
+    except KeyboardInterrupt as exc:
+        stop = exc if isinstance(exc, Interrupted) else Interrupted(signal.SIGINT)
+        try:
+            if stop.signum == signal.SIGINT:
+                cf.wait(running)  # the takes being cleaned are finished...
+        except KeyboardInterrupt:
+            pass  # ...or stopped by a second Ctrl-C
+        old = signal.signal(signal.SIGINT, signal.SIG_IGN)  # stopping: nothing left to stop
+        try:
+            _stop_workers(ex)  # idle ones after a Ctrl-C; each removes its unfinished take
+            cf.wait(running, timeout=10)  # a stopped worker's take: a broken-pool error
+            for fut in [f for f in running if f.done()]:
+                collect(fut)
+            ex.shutdown(wait=True)  # nothing left for the interpreter to wait for at exit
+        finally:
+            signal.signal(signal.SIGINT, old)
+        raise stop from None
+    ex.shutdown(wait=True)
+
+
+class _parent_signals_held:
+    """While child processes start, Ctrl-C and SIGHUP are ignored, which they inherit (a
+    worker interrupted while importing printed a traceback; the resource tracker, which
+    ignores SIGINT and SIGTERM itself, died of a closed terminal's SIGHUP); SIGINT is also
+    blocked, so that a Ctrl-C meanwhile stays pending and reaches the parent afterwards."""
+
+    def __enter__(self):
+        self.masked = hasattr(signal, "pthread_sigmask")
+        if self.masked:
+            signal.pthread_sigmask(signal.SIG_BLOCK, {signal.SIGINT})
+        self.old = {}
+        for name in ("SIGINT", "SIGHUP"):
+            if hasattr(signal, name):
+                try:
+                    self.old[name] = signal.signal(getattr(signal, name), signal.SIG_IGN)
+                except ValueError:  # not the main thread
+                    pass
+        return self
+
+    def __exit__(self, *exc):
+        for name, old in self.old.items():
+            signal.signal(getattr(signal, name), old)
+        if self.masked:
+            signal.pthread_sigmask(signal.SIG_UNBLOCK, {signal.SIGINT})
+        return False
+
+
+def _start_resource_tracker() -> None:
+    """multiprocessing's resource tracker, started now (inside :class:`_parent_signals_held`)
+    rather than by the first worker."""
+    try:
+        from multiprocessing import resource_tracker
+
+        resource_tracker.ensure_running()
+    except (ImportError, OSError):
+        pass
+
+
+def _stop_workers(ex) -> None:
+    """SIGTERM to every worker (each removes its temporary file and exits), then SIGKILL to
+    any still alive after 5 s."""
+    procs = list(getattr(ex, "_processes", {}).values())
+    for p in procs:
+        if p.is_alive():
+            p.terminate()
+    deadline = time.monotonic() + 5.0
+    for p in procs:
+        p.join(max(0.0, deadline - time.monotonic()))
+        if p.is_alive():
+            p.kill()
+            p.join(1.0)
+
+
+def _worker_exit(signum, _frame) -> None:
+    remove_current_tmp()
+    os._exit(128 + signum)
+
+
+def _worker_init() -> None:
+    """In a worker: Ctrl-C is left to the parent; SIGTERM and SIGHUP remove the take being
+    written and exit; and the worker exits as soon as the parent process is gone (even
+    killed with SIGKILL), removing it too, so no worker goes on writing outputs on its own."""
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+    if hasattr(signal, "pthread_sigmask"):
+        signal.pthread_sigmask(signal.SIG_UNBLOCK, {signal.SIGINT})
+    for name in ("SIGTERM", "SIGHUP"):
+        if hasattr(signal, name):
+            signal.signal(getattr(signal, name), _worker_exit)
     parent = multiprocessing.parent_process()
     if parent is None:
         return

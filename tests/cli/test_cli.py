@@ -237,3 +237,12 @@ def test_plots(tmp_path):
     assert res.returncode == 0, res.stderr
     png = tmp_path / "plots" / "131_01_Hips.png"
     assert png.is_file() and png.read_bytes()[:4] == b"\x89PNG"
+
+
+def test_quiet_still_says_why_a_take_failed(tmp_path):
+    bad = tmp_path / "bad.bvh"
+    bad.write_text("HIERARCHY\nROOT Hips\n{\n")
+    res = run_cli(SAMPLES / "131_01.bvh", bad, "--out", tmp_path / "o", "--quiet", "--jobs", "1")
+    assert res.returncode == 1
+    assert f"FAILED  {bad}: the hierarchy is cut short" in res.stderr, res.stderr
+    assert "ok  " not in res.stderr and "takes cleaned" not in res.stderr

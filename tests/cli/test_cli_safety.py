@@ -22,7 +22,9 @@ from tests.cli.test_cli import ROOT, SAMPLES, run_cli
 pytestmark = pytest.mark.skipif(sys.platform == "win32", reason="POSIX process control")
 
 
-def _start(*args) -> subprocess.Popen:
+def _start(*args, group: bool = False) -> subprocess.Popen:
+    """The command in a process of its own (``group``: in a session of its own, as a shell
+    runs it, so that a signal can be sent to its whole process group)."""
     env = dict(os.environ)
     env["BLENDER_USER_RESOURCES"] = tempfile.mkdtemp(prefix="mocap_clean_bur_")
     return subprocess.Popen(
@@ -32,15 +34,16 @@ def _start(*args) -> subprocess.Popen:
         text=True,
         cwd=ROOT,
         env=env,
+        start_new_session=group,
     )
 
 
-def _many_takes(folder: Path, count: int) -> list[Path]:
+def _many_takes(folder: Path, count: int, src: Path = SAMPLES / "05_20-mb.bvh") -> list[Path]:
     folder.mkdir()
     out = []
     for i in range(count):
         p = folder / f"take_{i:02d}.bvh"
-        shutil.copy(SAMPLES / "05_20-mb.bvh", p)
+        shutil.copy(src, p)
         out.append(p)
     return out
 
@@ -251,3 +254,109 @@ def test_empty_file_and_folder_names_are_usage_errors(tmp_path, flag):
     assert res.returncode == 2, res.stderr
     assert f"{flag} is empty" in res.stderr
     assert list(tmp_path.iterdir()) == [] or not any(tmp_path.rglob("*.bvh"))
+
+
+def _in_session(sid: int) -> list[int]:
+    """The live (not zombie) processes of session ``sid``."""
+    alive = []
+    for stat in Path("/proc").glob("[0-9]*/stat"):
+        try:
+            fields = stat.read_text().rsplit(")", 1)[1].split()
+        except (OSError, IndexError):
+            continue
+        if fields[0] != "Z" and fields[3] == str(sid):
+            alive.append(int(stat.parent.name))
+    return alive
+
+
+def _wait_for_an_output(proc, out: Path) -> None:
+    deadline = time.time() + 60
+    while time.time() < deadline and not (out.exists() and any(out.iterdir())):
+        assert proc.poll() is None, proc.communicate()
+        time.sleep(0.02)
+
+
+def _check_stopped(proc, err: str, out: Path, code: int, reference: bytes) -> None:
+    """Exit ``code``, no traceback, no partial file, every output complete and counted, and
+    no process of the run left."""
+    assert proc.returncode == code, err
+    assert "Traceback" not in err and "Error" not in err, err
+    files = sorted(out.iterdir()) if out.exists() else []
+    assert not [p for p in files if ".partial" in p.name], files
+    assert all(p.read_bytes() == reference for p in files)
+    said = int(err.split("interrupted: ")[1].split(" of ")[0])
+    assert said == len(files), err
+    deadline = time.time() + 15
+    while time.time() < deadline and _in_session(proc.pid):
+        time.sleep(0.1)
+    assert not _in_session(proc.pid)
+
+
+@pytest.fixture
+def reference_output(tmp_path) -> bytes:
+    """05_20-mb cleaned alone: what every complete output of _many_takes must be."""
+    res = run_cli(SAMPLES / "05_20-mb.bvh", "--out", tmp_path / "ref", "--jobs", "1")
+    assert res.returncode == 0, res.stderr
+    return (tmp_path / "ref" / "05_20-mb.bvh").read_bytes()
+
+
+@pytest.mark.skipif(not Path("/proc/self/stat").exists(), reason="needs /proc")
+@pytest.mark.parametrize(
+    ("name", "jobs", "to_group"),
+    [("SIGTERM", "1", False), ("SIGTERM", "2", False), ("SIGTERM", "2", True),
+     ("SIGHUP", "2", True)],
+)  # fmt: skip
+def test_sigterm_and_sighup_leave_only_complete_files(
+    tmp_path, reference_output, name, jobs, to_group
+):
+    _many_takes(tmp_path / "in", 16)
+    out = tmp_path / "o"
+    proc = _start(tmp_path / "in", "--out", out, "--jobs", jobs, group=True)
+    _wait_for_an_output(proc, out)
+    sig = getattr(signal, name)
+    os.killpg(proc.pid, sig) if to_group else proc.send_signal(sig)  # a closed terminal: group
+    _, err = proc.communicate(timeout=60)
+    _check_stopped(proc, err, out, 128 + sig, reference_output)
+    # and a later folder run over --out picks up nothing but complete takes
+    again = run_cli(out, "--out", tmp_path / "again", "--jobs", "1")
+    assert "partial" not in again.stderr
+
+
+@pytest.mark.skipif(not Path("/proc/self/stat").exists(), reason="needs /proc")
+@pytest.mark.parametrize("repeat", [1, 12])  # 12: the second Ctrl-C while takes are cleaned
+def test_ctrl_c_twice_stops_the_workers_at_once(tmp_path, repeat):
+    head, motion = (SAMPLES / "05_20-mb.bvh").read_text().split("MOTION", 1)
+    rows = motion.strip("\n").split("\n")[2:] * repeat
+    long = tmp_path / "long.bvh"
+    long.write_text(
+        head + f"MOTION\nFrames: {len(rows)}\nFrame Time: 0.0083333\n" + "\n".join(rows)
+    )
+    assert run_cli(long, "--out", tmp_path / "ref", "--jobs", "1").returncode == 0
+    _many_takes(tmp_path / "in", 16, long)
+    out = tmp_path / "o"
+    proc = _start(tmp_path / "in", "--out", out, "--jobs", "2", group=True)
+    _wait_for_an_output(proc, out)
+    os.killpg(proc.pid, signal.SIGINT)  # Ctrl-C in a terminal: the whole foreground group
+    time.sleep(0.3)
+    os.killpg(proc.pid, signal.SIGINT)
+    t0 = time.time()
+    _, err = proc.communicate(timeout=30)  # it used to hang after "interrupted"
+    assert time.time() - t0 < 10
+    _check_stopped(proc, err, out, 130, (tmp_path / "ref" / "long.bvh").read_bytes())
+
+
+@pytest.mark.skipif(not Path("/proc/self/stat").exists(), reason="needs /proc")
+@pytest.mark.parametrize("delay", [0.05, 0.2])
+def test_ctrl_c_while_the_workers_start_prints_no_traceback(tmp_path, reference_output, delay):
+    _many_takes(tmp_path / "in", 16)
+    out = tmp_path / "o"
+    proc = _start(tmp_path / "in", "--out", out, "--jobs", "2", group=True)
+    deadline = time.time() + 60
+    while time.time() < deadline and not [
+        k for k in _children(proc.pid) if "spawn_main" in _cmdline(k)
+    ]:
+        time.sleep(0.005)
+    time.sleep(delay)
+    os.killpg(proc.pid, signal.SIGINT)  # the workers are still importing
+    _, err = proc.communicate(timeout=60)
+    _check_stopped(proc, err, out, 130, reference_output)
