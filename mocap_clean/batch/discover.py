@@ -11,39 +11,69 @@ import stat
 from pathlib import Path
 
 from ..take.pipeline import TakeError
+from .files import is_partial_name
 
 TAKE_EXTS = (".bvh", ".fbx", ".blend")
 
 
 def find_takes(inputs: list[str], recursive: bool) -> list[tuple[str, str | None, str | None]]:
-    """(path, relative output name or None, error or None) for every take named."""
+    """(path, relative output name or None, error or None) for every take named. A name
+    that exists is taken as it is (``take[1].bvh``), otherwise as a glob pattern. Inside a
+    folder or a pattern's matches, every entry with a take's suffix that cannot be read as
+    a take (a FIFO, a broken link, a link loop, a leftover temporary file) is reported."""
     found: list[tuple[str, str | None, str | None]] = []
     for arg in inputs:
-        if any(ch in arg for ch in "*?["):
-            matches = sorted(glob.glob(arg, recursive=True))
-            if not matches:
-                found.append((arg, None, "no file matches this pattern"))
-            for m in matches:
-                if os.path.isfile(m):
-                    found.append(_file_take(m))
-            continue
-        if os.path.isdir(arg):
+        if os.path.lexists(arg) and os.path.isdir(arg):
             base = Path(arg)
             pattern = "**/*" if recursive else "*"
-            files = sorted(
-                p for p in base.glob(pattern) if p.is_file() and p.suffix.lower() in TAKE_EXTS
-            )
-            if not files:
-                found.append((arg, None, "no .bvh, .fbx or .blend takes in this folder"))
-            found += [(str(p), str(p.relative_to(base)), None) for p in files]
+            takes = [
+                t
+                for p in sorted(base.glob(pattern))
+                if not p.is_dir()
+                and (t := _listed_take(str(p), str(p.relative_to(base)))) is not None
+            ]
+            if not takes:
+                takes = [(arg, None, "no .bvh, .fbx or .blend takes in this folder")]
+            found += takes
         elif os.path.lexists(arg):
             found.append(_file_take(arg))
+        elif any(ch in arg for ch in "*?["):
+            matches = sorted(glob.glob(arg, recursive=True))
+            takes = [
+                t
+                for m in matches
+                if not os.path.isdir(m) and (t := _listed_take(m, Path(m).name)) is not None
+            ]
+            if not takes:
+                folders = [m for m in matches if os.path.isdir(m)]
+                why = "no file matches this pattern"
+                if folders:
+                    why = (
+                        f"this pattern matches only folders ({', '.join(folders[:3])}"
+                        f"{', ...' if len(folders) > 3 else ''}), no take files: name the "
+                        "folders themselves, or a pattern of files (folder/*.bvh)"
+                    )
+                elif matches:
+                    why = "this pattern matches no .bvh, .fbx or .blend file"
+                takes = [(arg, None, why)]
+            found += takes
         else:
             found.append((arg, None, "no such file or folder"))
     return found
 
 
+def _listed_take(path: str, rel: str) -> tuple[str, str | None, str | None] | None:
+    """A folder's or a pattern's entry as a take (with its output name ``rel``), as a
+    refusal saying why it is not one, or None for a file that is no take by its name."""
+    if Path(path).suffix.lower() not in TAKE_EXTS:
+        return None
+    src, name, err = _file_take(path)
+    return (src, rel if err is None else None, err)
+
+
 def _file_take(path: str) -> tuple[str, str | None, str | None]:
+    if is_partial_name(path):
+        return path, None, "a temporary file left by an interrupted run, not a take: delete it"
     try:
         mode = os.stat(path).st_mode
     except OSError as exc:

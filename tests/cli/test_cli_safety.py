@@ -360,3 +360,84 @@ def test_ctrl_c_while_the_workers_start_prints_no_traceback(tmp_path, reference_
     os.killpg(proc.pid, signal.SIGINT)  # the workers are still importing
     _, err = proc.communicate(timeout=60)
     _check_stopped(proc, err, out, 130, reference_output)
+
+
+def test_what_a_folder_or_a_pattern_holds_besides_takes_is_reported(tmp_path):
+    takes = tmp_path / "in"
+    takes.mkdir()
+    shutil.copy(SAMPLES / "131_01.bvh", takes / "good.bvh")
+    (takes / ".good.partial4242.bvh").write_text("half a take of an interrupted run")
+    (takes / "broken.bvh").symlink_to(tmp_path / "gone.bvh")
+    (takes / "loop.bvh").symlink_to(takes / "loop.bvh")
+    os.mkfifo(takes / "pipe.bvh")
+    (takes / "notes.txt").write_text("not a take by its name: passed over")
+    expected = {
+        ".good.partial4242.bvh": "a temporary file left by an interrupted run",
+        "broken.bvh": "a broken symbolic link",
+        "loop.bvh": "a symbolic link loop",
+        "pipe.bvh": "not a regular file (a FIFO)",
+    }
+    for inputs in ([takes], [takes / "*.bvh"], [takes / "*"]):
+        out = tmp_path / f"o{len(list(tmp_path.iterdir()))}"
+        res = subprocess.run(
+            [sys.executable, "-m", "mocap_clean", *map(str, inputs), "--out", str(out),
+             "--jobs", "1"],
+            capture_output=True, text=True, timeout=60, cwd=ROOT,
+        )  # fmt: skip
+        assert res.returncode == 1, res.stderr
+        assert sorted(p.name for p in out.iterdir()) == ["good.bvh"]
+        # a pattern's '*' passes over hidden files, as the shell's does
+        shown = {k: v for k, v in expected.items() if inputs == [takes] or k[0] != "."}
+        for name, why in shown.items():
+            assert f"FAILED  {takes / name}: {why}" in res.stderr, (inputs, res.stderr)
+        assert "partial" not in res.stderr or inputs == [takes]
+        assert "notes.txt" not in res.stderr
+        assert f"1 of {len(shown) + 1} takes cleaned" in res.stderr
+
+
+def test_a_pattern_that_matches_no_take_file_is_not_a_success(tmp_path):
+    (tmp_path / "takes_a").mkdir()
+    os.mkfifo(tmp_path / "pipe")
+    for pattern, why in (
+        ("takes_*", "matches only folders"),
+        ("pip?", "matches no .bvh, .fbx or .blend file"),
+    ):
+        res = run_cli(tmp_path / pattern, "--out", tmp_path / "o", "--jobs", "1")
+        assert res.returncode != 0, res.stderr
+        assert why in res.stderr and "0 of 0" not in res.stderr, res.stderr
+
+
+def test_an_existing_name_with_glob_characters_is_that_file(tmp_path):
+    shutil.copy(SAMPLES / "131_01.bvh", tmp_path / "take[1].bvh")
+    shutil.copy(SAMPLES / "05_20-mb.bvh", tmp_path / "take1.bvh")  # what the pattern matches
+    res = run_cli(tmp_path / "take[1].bvh", "--out", tmp_path / "o", "--jobs", "1")
+    assert res.returncode == 0, res.stderr
+    assert sorted(p.name for p in (tmp_path / "o").iterdir()) == ["take[1].bvh"]
+
+
+def test_a_full_disk_while_writing_the_report_leaves_the_old_report_whole(
+    tmp_path, monkeypatch, capsys
+):
+    import errno
+    import json
+
+    from mocap_clean import cli
+
+    report = tmp_path / "r.json"
+    report.write_text('{"takes": []}')
+    real_dump = json.dump
+
+    def dump_then_fill_the_disk(obj, f, **kw):
+        real_dump(obj, f, **kw)
+        f.flush()
+        raise OSError(errno.ENOSPC, os.strerror(errno.ENOSPC))
+
+    monkeypatch.setattr(cli.json, "dump", dump_then_fill_the_disk)
+    args = [str(SAMPLES / "131_01.bvh"), "--out", str(tmp_path / "o"), "--jobs", "1"]
+    code = cli.main([*args, "--report", str(report), "--overwrite"])
+    err = capsys.readouterr().err
+    assert code == 1
+    assert f"cannot write the report {report}: No space left on device: {report}" in err
+    assert ".partial" not in err  # the temporary name is no business of the user's
+    assert json.loads(report.read_text()) == {"takes": []}
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["o", "r.json"]
