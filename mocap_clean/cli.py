@@ -186,7 +186,9 @@ def write_report(path: str, report: dict, overwrite: bool) -> str | None:
             json.dump(report, f, indent=2)
         publish(tmp, path, overwrite)
     except OSError as exc:
-        return os_error_text(exc, tmp, path)
+        if exc.filename in (None, tmp, path):
+            return exc.strerror or str(exc)  # the message names the report already
+        return os_error_text(exc)
     except TakeError as exc:
         return str(exc)
     finally:

@@ -65,7 +65,7 @@ def os_error_text(exc: OSError, tmp: str | None = None, dst: str | None = None) 
     if tmp and dst and path == tmp:
         path = dst
     why = exc.strerror or str(exc)
-    return f"{why}: {path}" if path else why
+    return f"{path}: {why}" if path else why
 
 
 def make_folder(folder: str) -> None:

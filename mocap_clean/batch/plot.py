@@ -6,7 +6,8 @@ import os
 
 import numpy as np
 
-from .files import CURRENT_TMP, make_folder, partial_name, publish
+from ..take.pipeline import TakeError
+from .files import CURRENT_TMP, make_folder, os_error_text, partial_name, publish
 
 
 def zoom_windows(correction_mm: np.ndarray, fps: float, count: int = 2) -> list[tuple]:
@@ -71,6 +72,8 @@ def plot_take(tracks, folder: str, name: str, overwrite: bool = False) -> list[s
         try:
             fig.savefig(tmp, dpi=72, format="png")
             publish(tmp, path, overwrite)
+        except OSError as exc:
+            raise TakeError(f"cannot write {os_error_text(exc, tmp, path)}") from exc
         finally:
             plt.close(fig)
             CURRENT_TMP.pop("plot", None)

@@ -246,3 +246,23 @@ def test_quiet_still_says_why_a_take_failed(tmp_path):
     assert res.returncode == 1
     assert f"FAILED  {bad}: the hierarchy is cut short" in res.stderr, res.stderr
     assert "ok  " not in res.stderr and "takes cleaned" not in res.stderr
+
+
+def test_a_failed_plot_is_a_failure_not_ok(tmp_path):
+    pytest.importorskip("matplotlib")
+    long_name = "Hips" + "x" * 300  # the plot's file name is too long for the file system
+    src = tmp_path / "take.bvh"
+    src.write_text((SAMPLES / "131_01.bvh").read_text().replace("ROOT Hips", f"ROOT {long_name}"))
+    report = tmp_path / "r.json"
+    res = run_cli(src, "--out", tmp_path / "o", "--plot", tmp_path / "p", "--report", report,
+                  "--jobs", "1")  # fmt: skip
+    assert res.returncode == 1, res.stderr
+    assert (tmp_path / "o" / "take.bvh").is_file()  # the cleaned take itself is written
+    assert f"the output {tmp_path / 'o' / 'take.bvh'} was written, but its plot failed: " \
+        f"cannot write {tmp_path / 'p' / 'take_'}{long_name}.png: File name too long" \
+        in res.stderr  # fmt: skip
+    assert ".partial" not in res.stderr  # no temporary name
+    entry = json.loads(report.read_text())["takes"][0]
+    assert entry["status"] == "failed" and "plot failed" in entry["error"]
+    assert "ok  " not in res.stderr and "0 of 1 takes cleaned" in res.stderr
+    assert not list((tmp_path / "p").iterdir())

@@ -437,7 +437,29 @@ def test_a_full_disk_while_writing_the_report_leaves_the_old_report_whole(
     code = cli.main([*args, "--report", str(report), "--overwrite"])
     err = capsys.readouterr().err
     assert code == 1
-    assert f"cannot write the report {report}: No space left on device: {report}" in err
+    assert f"cannot write the report {report}: No space left on device\n" in err
     assert ".partial" not in err  # the temporary name is no business of the user's
     assert json.loads(report.read_text()) == {"takes": []}
     assert sorted(p.name for p in tmp_path.iterdir()) == ["o", "r.json"]
+
+
+@pytest.mark.parametrize("named", [False, True])
+def test_os_errors_name_the_output_never_its_temporary_file(tmp_path, monkeypatch, capsys, named):
+    import errno
+
+    from mocap_clean import cli
+    from mocap_clean.batch import bvh_takes
+
+    def full_disk(bvh, columns, path):
+        with open(path, "w") as f:
+            f.write("half a take")
+        # a failed write names no file; a failed open names the one it opened
+        raise OSError(errno.ENOSPC, os.strerror(errno.ENOSPC), *([str(path)] if named else []))
+
+    monkeypatch.setattr(bvh_takes, "write_bvh", full_disk)
+    out = tmp_path / "o"
+    code = cli.main([str(SAMPLES / "131_01.bvh"), "--out", str(out), "--jobs", "1"])
+    err = capsys.readouterr().err
+    assert code == 1
+    assert f"{out / '131_01.bvh'}: No space left on device" in err, err
+    assert ".partial" not in err and list(out.iterdir()) == []
