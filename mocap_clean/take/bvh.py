@@ -6,6 +6,7 @@ channel order, frame time and every other channel's text are kept as they were.
 
 from __future__ import annotations
 
+import codecs
 import math
 import os
 import re
@@ -27,6 +28,7 @@ class Joint:
     offset: tuple[float, float, float]
     channels: list[str]
     first_column: int  # index of this joint's first channel in a motion row
+    line: int = 0  # the line of its ROOT or JOINT keyword (1-based), for messages
 
 
 @dataclass
@@ -114,6 +116,12 @@ def read_bvh(path: str | os.PathLike) -> BVH:
             raw = f.read()
     except OSError as exc:
         raise BVHError(f"cannot read the file: {exc.strerror}") from exc
+    wide = _wide_text(raw[:4096])
+    if wide:
+        raise BVHError(
+            f"a {wide} text file: BVH files are read as ASCII, UTF-8 or Latin-1 text (as "
+            "Blender's importer reads them); save it as UTF-8"
+        )
     if b"\x00" in raw[:4096]:
         raise BVHError("not a BVH text file: it holds binary data")
     try:
@@ -145,7 +153,7 @@ def read_bvh(path: str | os.PathLike) -> BVH:
             break
         if key in ("ROOT", "JOINT"):
             name = " ".join(tok[1:]) or f"joint{len(joints)}"
-            pending = Joint(name, stack[-1] if stack else -1, (0.0, 0.0, 0.0), [], column)
+            pending = Joint(name, stack[-1] if stack else -1, (0.0, 0.0, 0.0), [], column, i)
             joints.append(pending)
         elif key == "END":
             after = next((k for k in range(i, len(lines)) if lines[k].strip()), None)
@@ -199,10 +207,13 @@ def read_bvh(path: str | os.PathLike) -> BVH:
                 raise BVHError(f"line {i}: CHANNELS needs a channel count, got {got!r}") from exc
             if count < 0:
                 raise BVHError(f"line {i}: CHANNELS needs a count of 0 or more, got {count}")
-            names = tok[2 : 2 + count]
-            if len(names) != count:
-                raise BVHError(f"line {i}: CHANNELS says {count} channels but names {len(names)}")
+            names = tok[2:]
             j = joints[stack[-1]]
+            if len(names) != count:
+                raise BVHError(
+                    f"line {i}: joint {j.name} (line {j.line}): CHANNELS says {count} "
+                    f"channels but names {len(names)} ({' '.join(names) or 'none'})"
+                )
             j.channels = names
             j.first_column = column
             column += count
@@ -257,7 +268,10 @@ def read_bvh(path: str | os.PathLike) -> BVH:
                 warnings.append(f"last motion row is cut short ({len(parts)} of {column} values)")
                 rows, endings = rows[:-1], endings[:-1]
                 break
-            raise BVHError(f"motion row {k + 1} has {len(parts)} values, expected {column}")
+            raise BVHError(
+                f"line {row_at[k] + 1} (motion row {k + 1}) has {len(parts)} values, but the "
+                f"CHANNELS lines declare {column}: {_channel_layout(joints)}"
+            )
         try:
             values.append([float(v) for v in parts])
         except ValueError as exc:
@@ -267,6 +281,9 @@ def read_bvh(path: str | os.PathLike) -> BVH:
             ) from exc
     if not values:
         raise BVHError("no complete motion rows")
+    cut = _cut_in_last_number(rows, endings, tail)
+    if cut:
+        warnings.append(f"line {row_at[len(rows) - 1] + 1}: {cut}")
     if frames_declared != len(values):
         warnings.append(f"'Frames: {frames_declared}' but the file has {len(values)} complete rows")
     data = np.array(values, dtype=np.float64)
@@ -280,6 +297,53 @@ def read_bvh(path: str | os.PathLike) -> BVH:
             f"{data[r, c]:g}, not a usable value (finite, below {_MAX_VALUE:g})"
         )
     return BVH(joints, end_sites, frame_time, data, header, rows, endings, tail, warnings, encoding)
+
+
+def _wide_text(head: bytes) -> str | None:
+    """ "UTF-16" or "UTF-32" for text in those encodings (with or without a byte order
+    mark), else None."""
+    n = len(head) // 4 * 4
+    for kind, codecs_ in (
+        ("UTF-32", ("utf-32",) if head.startswith((codecs.BOM_UTF32_LE, codecs.BOM_UTF32_BE))
+         else ("utf-32-le", "utf-32-be")),
+        ("UTF-16", ("utf-16",) if head.startswith((codecs.BOM_UTF16_LE, codecs.BOM_UTF16_BE))
+         else ("utf-16-le", "utf-16-be")),
+    ):  # fmt: skip
+        for codec in codecs_:
+            text = head[:n].decode(codec, errors="replace")
+            plain = sum(ch.isascii() and (ch.isprintable() or ch in "\t\r\n") for ch in text)
+            if len(text) >= 4 and plain >= 0.9 * len(text):
+                return kind
+    return None
+
+
+def _decimals(token: str) -> int:
+    mantissa = token.lower().split("e")[0]
+    return len(mantissa.split(".")[1]) if "." in mantissa else 0
+
+
+def _cut_in_last_number(rows: list[str], endings: list[str], tail: str) -> str | None:
+    """Why the file seems to end inside its last number (no line break after it, and fewer
+    decimals than that column has in every row before), or None."""
+    if len(rows) < 2 or endings[-1] or tail:
+        return None
+    last = rows[-1].split()[-1]
+    before = {_decimals(r.split()[-1]) for r in rows[-11:-1]}
+    if len(before) == 1 and "e" not in last.lower() and _decimals(last) < min(before):
+        return (
+            f"the file ends inside its last number? {last!r} has {_decimals(last)} decimals "
+            f"where the rows before have {min(before)}, and no line break follows: the file "
+            "may be cut short (its last row is kept; check the take's end)"
+        )
+    return None
+
+
+def _channel_layout(joints: list[Joint]) -> str:
+    """Which joint declares how many channels where, for a row whose count disagrees."""
+    parts = [f"{j.name} {len(j.channels)} (line {j.line})" for j in joints]
+    if len(parts) > 8:
+        parts = parts[:4] + [f"... {len(parts) - 8} more ..."] + parts[-4:]
+    return ", ".join(parts)
 
 
 def _is_number(text: str) -> bool:
@@ -296,7 +360,7 @@ _HEADER_LINE = re.compile(r"^(frames|frame\s+time)\s*:\s*(\S*)", re.IGNORECASE)
 #: these a number is a corruption, not a take (1e300 overflows every later computation).
 _MIN_FRAME_TIME, _MAX_FRAME_TIME = 1e-4, 10.0
 _MAX_VALUE = 1e9
-_FRAMES_LINE = re.compile(r"^(\s*Frames:\s*)(\S+)(.*)$", re.IGNORECASE | re.MULTILINE)
+_FRAMES_LINE = re.compile(r"^(\s*Frames\s*:\s*)(\S+)(.*)$", re.IGNORECASE | re.MULTILINE)
 
 
 def format_value(v: float) -> str:

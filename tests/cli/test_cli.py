@@ -266,3 +266,28 @@ def test_a_failed_plot_is_a_failure_not_ok(tmp_path):
     assert entry["status"] == "failed" and "plot failed" in entry["error"]
     assert "ok  " not in res.stderr and "0 of 1 takes cleaned" in res.stderr
     assert not list((tmp_path / "p").iterdir())
+
+
+def test_a_frames_count_with_a_space_before_its_colon_is_corrected(tmp_path):
+    text = (SAMPLES / "131_01.bvh").read_text().replace("Frames: 994", "Frames : 1000")
+    (tmp_path / "spaced.bvh").write_text(text)
+    res = run_cli(tmp_path / "spaced.bvh", "--out", tmp_path / "o", "--jobs", "1")
+    assert res.returncode == 0, res.stderr
+    assert "'Frames: 1000' but the file has 994 complete rows" in res.stderr
+    out = (tmp_path / "o" / "spaced.bvh").read_text()
+    assert "Frames : 994\n" in out and "1000" not in out.split("MOTION")[1].split("\n")[1]
+    assert read_bvh(tmp_path / "o" / "spaced.bvh").warnings == []
+
+
+def test_a_file_cut_inside_its_last_number_is_warned_about(tmp_path):
+    text = (SAMPLES / "131_01.bvh").read_text()
+    assert text.endswith(" 19.734\n")  # the sample's last number, complete
+    (tmp_path / "whole.bvh").write_text(text)
+    (tmp_path / "no_break.bvh").write_text(text[: -len("19.734\n")] + "19.7340")
+    (tmp_path / "cut.bvh").write_text(text[: -len("734\n")])  # "19.734" -> "19."
+    res = run_cli(*(tmp_path / f"{n}.bvh" for n in ("whole", "no_break", "cut")),
+                  "--out", tmp_path / "o", "--jobs", "1")  # fmt: skip
+    assert res.returncode == 0, res.stderr
+    warned = [ln for ln in res.stderr.splitlines() if "ends inside its last number" in ln]
+    assert len(warned) == 1 and "line 1181: " in warned[0] and "'19.'" in warned[0], res.stderr
+    assert res.stderr.index(warned[0]) > res.stderr.index("cut.bvh")

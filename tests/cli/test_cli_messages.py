@@ -52,6 +52,16 @@ BROKEN = {
         "'End Site' must be followed by a '{' line, found 'OFFSET",
         "line 26: ",
     ),
+    "channels_count_and_names_differ": (
+        GOOD.replace("CHANNELS 6", "CHANNELS 3", 1),
+        "joint Hips (line 2): CHANNELS says 3 channels but names 6",
+        "line 5: ",
+    ),
+    "rows_longer_than_the_channels": (
+        GOOD.replace("CHANNELS 3 Zrotation Yrotation Xrotation", "CHANNELS 0", 1),
+        "has 96 values, but the CHANNELS lines declare 93",
+        "LHipJoint 0 (line 6)",
+    ),
     "binary": (None, "binary data", ""),
     "empty": ("", "empty", ""),
 }
@@ -173,3 +183,17 @@ def test_zoom_windows_show_the_ends_and_a_small_pop():
     assert wins[0][1:] == (0, 60) and wins[1][1:] == (1140, 1200)
     assert wins[2][1] <= 700 < wins[2][2] and "20.0 mm" in wins[2][0]
     assert wins[3][1] <= 100 < wins[3][2]
+
+
+@pytest.mark.parametrize(
+    ("codec", "kind"),
+    [("utf-16", "UTF-16"), ("utf-16-le", "UTF-16"), ("utf-16-be", "UTF-16"),
+     ("utf-32", "UTF-32"), ("utf-32-le", "UTF-32")],
+)  # fmt: skip
+def test_wide_text_encodings_are_named(tmp_path, codec, kind):
+    path = tmp_path / "wide.bvh"
+    path.write_bytes(take().encode(codec))
+    res = run_cli(path, "--out", tmp_path / "o", "--jobs", "1")
+    assert res.returncode == 1
+    assert f"FAILED  {path}: a {kind} text file" in res.stderr and "save it as UTF-8" in res.stderr
+    assert "binary" not in res.stderr
