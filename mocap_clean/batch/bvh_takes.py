@@ -20,8 +20,20 @@ from ..take.body import (
     worst_first,
 )
 from ..take.bvh import read_bvh, write_bvh
-from ..take.pipeline import choose_bones, resolve_unit
+from ..take.pipeline import TakeError, choose_bones, resolve_unit
 from .report import fill_entry, fill_rotations
+
+
+def _unique(bvh, chosen: list[str], owner: str) -> None:
+    """Refuse cleaning a joint whose name another joint has too: the channels cleaned and
+    the report (by name) could only ever be the first one's."""
+    for name in dict.fromkeys(chosen):
+        lines = [str(j.line) for j in bvh.joints if j.name == name]
+        if len(lines) > 1:
+            raise TakeError(
+                f"{owner}: {len(lines)} joints are named {name} (lines {', '.join(lines)}): "
+                "they cannot be told apart to be cleaned; rename all but one"
+            )
 
 
 def _hip_joints(bvh, requested: list[str], owner: str) -> list[int]:
@@ -36,6 +48,7 @@ def _hip_joints(bvh, requested: list[str], owner: str) -> list[int]:
         kind="joint",
         what="X/Y/Z position channels",
     )
+    _unique(bvh, chosen, owner)
     return [names.index(b) for b in chosen]
 
 
@@ -50,6 +63,7 @@ def _body_joints(bvh, requested: list[str], owner: str) -> tuple[list[int], list
         owner,
         kind="joint",
     )
+    _unique(bvh, [*rot, *loc], owner)
     return [names.index(b) for b in rot], [names.index(b) for b in loc]
 
 

@@ -207,3 +207,20 @@ def test_all_bones_on_short_takes_and_odd_frame_rates(tmp_path, frames, frame_ti
         # a capture without glitches: smoothed by about its noise at most
         moved = angle_deg(out.data[:, cols], raw.data[:, cols], order)
         assert moved.max() < 2.0, (j.name, moved.max())
+
+
+def test_two_joints_with_one_name_are_refused_with_their_lines(tmp_path):
+    text = (SAMPLES / "131_01.bvh").read_text()
+    assert text.count("JOINT LeftHip\n") == 1 and "JOINT RightHip\n" in text
+    src = tmp_path / "twins.bvh"
+    src.write_text(text.replace("JOINT RightHip\n", "JOINT LeftHip\n"))
+    lines = [
+        str(k + 1) for k, ln in enumerate(src.read_text().splitlines()) if "JOINT LeftHip" in ln
+    ]
+    for bones in ("all", "LeftHip"):
+        r = run_cli(src, "--out", tmp_path / "out", "--bones", bones, "--jobs", "1")
+        assert r.returncode == 1, r.stderr
+        assert f"2 joints are named LeftHip (lines {', '.join(lines)})" in r.stderr, r.stderr
+        assert not (tmp_path / "out" / "twins.bvh").exists()
+    # the hip alone (the default) is not ambiguous: cleaned as before
+    assert run_cli(src, "--out", tmp_path / "out", "--jobs", "1").returncode == 0
