@@ -7,6 +7,7 @@ from __future__ import annotations
 import argparse
 import dataclasses
 import os
+import re
 import tempfile
 
 from .. import __version__
@@ -113,7 +114,7 @@ def params_from_args(args: argparse.Namespace) -> Params:
     try:
         return dataclasses.replace(base, **changes)
     except ValueError as exc:
-        raise UsageError(str(exc)) from exc
+        raise UsageError(_with_flags(str(exc), Params, "")) from exc
 
 
 def _settings_flags(group, cls, infos: dict, prefix: str) -> None:
@@ -133,7 +134,25 @@ def _settings_from_args(cls, args: argparse.Namespace, prefix: str):
     try:
         return cls(**{f.name: getattr(args, f"{prefix}_{f.name}") for f in dataclasses.fields(cls)})
     except ValueError as exc:
-        raise UsageError(str(exc)) from exc
+        raise UsageError(_with_flags(str(exc), cls, prefix + "-")) from exc
+
+
+def _with_flags(message: str, cls, prefix: str) -> str:
+    """A settings class's message with its field names replaced by their flags
+    (``location_mm must be in ...`` -> ``--key-location-mm must be in ...``): a name with an
+    underscore anywhere, a plain word only before "must", "needs" or "cannot" ("wavelet
+    must be a discrete PyWavelets wavelet name": the first only)."""
+    names = sorted((f.name for f in dataclasses.fields(cls)), key=len, reverse=True)
+    pattern = re.compile(r"(?<![\w-])(" + "|".join(map(re.escape, names)) + r")\b")
+    verb = re.compile(r"\s+(must|needs|cannot)\b")
+
+    def flag(m: re.Match) -> str:
+        name = m.group(1)
+        if "_" in name or verb.match(message, m.end()):
+            return f"--{prefix}{name.replace('_', '-')}"
+        return name
+
+    return pattern.sub(flag, message)
 
 
 def rotation_settings_from_args(args: argparse.Namespace) -> RotationSettings:

@@ -183,7 +183,11 @@ def test_jobs_2_equals_jobs_1(tmp_path):
 def test_usage_errors_exit_2(tmp_path):
     assert run_cli(SAMPLES / "131_01.bvh").returncode == 2  # no --out
     res = run_cli(SAMPLES / "131_01.bvh", "--out", tmp_path, "--weak-tracking", "3")
-    assert res.returncode == 2 and "weak_tracking" in res.stderr
+    assert res.returncode == 2 and "--weak-tracking must be" in res.stderr, res.stderr
+    assert "weak_tracking" not in res.stderr  # the flag the user typed, not the field
+    res = run_cli(SAMPLES / "131_01.bvh", "--out", tmp_path, "--reduce-keys",
+                  "--key-location-mm", "-1")  # fmt: skip
+    assert res.returncode == 2 and "--key-location-mm must be in" in res.stderr, res.stderr
     assert run_cli("--help").returncode == 0
 
 

@@ -99,7 +99,7 @@ def test_rotation_min_pop_flag_reaches_the_cleaner(tmp_path, rng):
     # the 40-degree glitch is below 60 degrees: kept as captured
     assert angle_deg(out.data[400:402][:, cols], truth[400:402], order).min() > 30.0
     r = run_cli(src, "--out", tmp_path / "o2", "--bones", "all", "--rotation-pop-min-deg", "0.5")
-    assert r.returncode == 2 and "pop_min_deg must be in [1, 90]" in r.stderr
+    assert r.returncode == 2 and "--rotation-pop-min-deg must be in [1, 90]" in r.stderr
     assert not (tmp_path / "o2").exists()
 
 
