@@ -16,6 +16,7 @@ from ..take.body import (
     clean_locations,
     clean_rotation_tracks,
     location_keep_first,
+    means_all_bones,
     reference_pose_frames,
     worst_first,
 )
@@ -67,6 +68,24 @@ def _body_joints(bvh, requested: list[str], owner: str) -> tuple[list[int], list
     return [names.index(b) for b in rot], [names.index(b) for b in loc]
 
 
+def _partial_rotations(bvh, requested: list[str]) -> list[str]:
+    """Notes for the joints asked for whose rotation channels are not a set of three (left
+    as captured: one or two angles are no rotation to clean)."""
+    notes = []
+    for j in bvh.joints:
+        rot = [c for c in j.channels if c.lower().endswith("rotation")]
+        if (
+            rot
+            and bvh_rotation_mode(j.channels) is None
+            and (means_all_bones(requested) or j.name in requested)
+        ):
+            notes.append(
+                f"joint {j.name} (line {j.line}): its rotation channels ({' '.join(rot)}) are "
+                "not one each of X, Y and Z: its rotation is left as captured"
+            )
+    return notes
+
+
 def _rotation_columns(bvh, joint: int) -> tuple[list[int], str]:
     """A joint's rotation columns in x, y, z order and its Blender Euler order."""
     j = bvh.joints[joint]
@@ -91,6 +110,7 @@ def clean_bvh_take(
     owner = os.path.basename(src)
     if bones:
         rot_joints, joints = _body_joints(bvh, bones, owner)
+        entry["warnings"] += _partial_rotations(bvh, bones)
     else:
         rot_joints, joints = [], _hip_joints(bvh, bones, owner)
     m_per_unit, note = resolve_unit(unit, bvh.skeleton_size(), 1.0, "m")

@@ -142,6 +142,7 @@ def read_bvh(path: str | os.PathLike) -> BVH:
     pending: Joint | None = None
     in_end_site = 0
     motion_at = None
+    channel_notes: list[str] = []
     while i < len(lines):
         tok = lines[i].split()
         i += 1
@@ -217,6 +218,12 @@ def read_bvh(path: str | os.PathLike) -> BVH:
             j.channels = names
             j.first_column = column
             column += count
+            unknown = [c for c in names if c.lower() not in _CHANNEL_NAMES]
+            if unknown:
+                channel_notes.append(
+                    f"line {i}: joint {j.name}: {', '.join(map(repr, unknown))} is not a BVH "
+                    "channel (Xposition ... Zrotation): its values are kept as they are"
+                )
     if not joints:
         raise BVHError("no HIERARCHY with a ROOT joint")
     if motion_at is None:
@@ -259,7 +266,7 @@ def read_bvh(path: str | os.PathLike) -> BVH:
     rows = [lines[k] for k in row_at]
     endings = [with_ends[k][len(lines[k]) :] for k in row_at]
     tail = "".join(with_ends[row_at[-1] + 1 :]) if row_at else ""
-    warnings: list[str] = []
+    warnings: list[str] = list(channel_notes)
     values = []
     for k, row in enumerate(rows):
         parts = row.split()
@@ -355,6 +362,7 @@ def _is_number(text: str) -> bool:
 
 
 _NUMBER = re.compile(r"\S+")
+_CHANNEL_NAMES = {f"{axis}{kind}" for axis in "xyz" for kind in ("position", "rotation")}
 _HEADER_LINE = re.compile(r"^(frames|frame\s+time)\s*:\s*(\S*)", re.IGNORECASE)
 #: Frame times a take can have, s (10 kHz to 0.1 Hz), and the largest value in a file: beyond
 #: these a number is a corruption, not a take (1e300 overflows every later computation).

@@ -224,3 +224,21 @@ def test_two_joints_with_one_name_are_refused_with_their_lines(tmp_path):
         assert not (tmp_path / "out" / "twins.bvh").exists()
     # the hip alone (the default) is not ambiguous: cleaned as before
     assert run_cli(src, "--out", tmp_path / "out", "--jobs", "1").returncode == 0
+
+
+def test_a_misspelt_or_missing_rotation_channel_is_said(tmp_path):
+    text = (SAMPLES / "131_01.bvh").read_text()
+    line = "CHANNELS 3 Zrotation Yrotation Xrotation"
+    at = text.index(line, text.index("JOINT LeftHip\n"))
+    src = tmp_path / "odd.bvh"
+    src.write_text(text[:at] + "CHANNELS 3 Zrotation Yrotation Xrotatoin" + text[at + len(line) :])
+    number = src.read_text()[:at].count("\n") + 1
+    r = run_cli(src, "--out", tmp_path / "out", "--bones", "all", "--jobs", "1")
+    assert r.returncode == 0, r.stderr
+    assert f"line {number}: joint LeftHip: 'Xrotatoin' is not a BVH channel" in r.stderr, r.stderr
+    assert "joint LeftHip (line " in r.stderr
+    assert "its rotation channels (Zrotation Yrotation) are not one each of X, Y and Z" in r.stderr
+    raw, out = read_bvh(src), read_bvh(tmp_path / "out" / "odd.bvh")
+    j = next(x for x in raw.joints if x.name == "LeftHip")
+    cols = slice(j.first_column, j.first_column + 3)
+    assert np.array_equal(raw.data[:, cols], out.data[:, cols])  # left as captured
