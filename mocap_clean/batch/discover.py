@@ -11,7 +11,7 @@ import stat
 from pathlib import Path
 
 from ..take.pipeline import TakeError
-from .files import is_partial_name
+from .files import blocking_file, is_partial_name
 
 TAKE_EXTS = (".bvh", ".fbx", ".blend")
 
@@ -109,7 +109,13 @@ def output_conflicts(jobs: list[dict]) -> list[str]:
         if job["output"] is None:
             continue
         real = os.path.realpath(job["output"])
-        if real in inputs:
+        blocker = blocking_file(os.path.dirname(job["output"]))
+        if blocker is not None:
+            problems.append(
+                f"{job['input']}: its output {job['output']} cannot be written: {blocker} is "
+                "a file, not a folder"
+            )
+        elif real in inputs:
             problems.append(
                 f"{job['input']}: its output {job['output']} is the input "
                 f"{inputs[real]} (through --out {os.path.dirname(job['output']) or '.'}): "

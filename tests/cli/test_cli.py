@@ -221,14 +221,14 @@ def test_an_out_folder_under_a_file_is_refused_up_front_and_named(tmp_path):
     res = run_cli(SAMPLES / "131_01.bvh", "--out", blocker / "out", "--jobs", "1")
     assert res.returncode == 2, res.stderr  # the README: refused before any take is cleaned
     assert f"{blocker} is a file, not a folder" in res.stderr and "File exists" not in res.stderr
-    # a take's own sub-folder under --out that is a file: that take fails, saying which
+    # a take's own sub-folder under --out that is a file: refused up front too, saying which
     (tmp_path / "in" / "sub").mkdir(parents=True)
     shutil.copy(SAMPLES / "131_01.bvh", tmp_path / "in" / "sub" / "t.bvh")
     shutil.copy(SAMPLES / "131_01.bvh", tmp_path / "in" / "u.bvh")
     (tmp_path / "o").mkdir()
     (tmp_path / "o" / "sub").write_text("x")
     res = run_cli(tmp_path / "in", "--recursive", "--out", tmp_path / "o", "--jobs", "1")
-    assert res.returncode == 1 and (tmp_path / "o" / "u.bvh").is_file()
+    assert res.returncode == 2 and not (tmp_path / "o" / "u.bvh").exists()
     assert f"{tmp_path / 'o' / 'sub'} is a file, not a folder" in res.stderr, res.stderr
     assert "File exists" not in res.stderr and "Errno" not in res.stderr
 
