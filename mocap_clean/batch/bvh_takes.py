@@ -115,6 +115,12 @@ def clean_bvh_take(
         rot_joints, joints = [], _hip_joints(bvh, bones, owner)
     m_per_unit, note = resolve_unit(unit, bvh.skeleton_size(), 1.0, "m")
     entry["unit"] = note
+    lone = bvh.lone_offset() if unit.lower() == "auto" else None
+    if lone:
+        entry["warnings"].append(
+            f"{lone}: a corrupt value? The unit guess ({note}) rests on it: check the file, "
+            "or give the unit (--unit)"
+        )
     entry["timing"] = f"frame time {bvh.frame_time:g} s"
     columns: dict[int, np.ndarray] = {}
     tracks = []

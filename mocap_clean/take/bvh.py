@@ -89,6 +89,34 @@ class BVH:
     def root_position_columns(self) -> list[int] | None:
         return self.position_columns(0)
 
+    def lone_offset(self, factor: float = 10.0) -> str | None:
+        """Which one OFFSET makes the rest skeleton more than ``factor`` times larger than
+        all the others do (a corrupt value the unit guess would rest on), or None."""
+        size = self.skeleton_size()
+        items = [(float(np.linalg.norm(j.offset)), "joint", k) for k, j in enumerate(self.joints)]
+        items += [(float(np.linalg.norm(e.offset)), "end", k) for k, e in enumerate(self.end_sites)]
+        length, kind, k = max(items)
+        if not length > 0:
+            return None
+        owner = self.joints[k] if kind == "joint" else self.end_sites[k]
+        saved = owner.offset
+        owner.offset = (0.0, 0.0, 0.0)
+        try:
+            rest = self.skeleton_size()
+        finally:
+            owner.offset = saved
+        if not (rest > 0 and size > factor * rest):
+            return None
+        where = (
+            f"joint {owner.name} (line {owner.line})"
+            if kind == "joint"
+            else f"the End Site of {self.joints[owner.parent].name}"
+        )
+        return (
+            f"the OFFSET of {where}, {length:.4g} units, makes the skeleton {size / rest:.0f}"
+            f" times the size all other joints give it ({rest:.4g} units)"
+        )
+
     def skeleton_size(self) -> float:
         """Largest extent of the rest skeleton (joints and end sites), file units."""
         pos = np.zeros((len(self.joints), 3))

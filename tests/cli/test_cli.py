@@ -295,3 +295,16 @@ def test_a_file_cut_inside_its_last_number_is_warned_about(tmp_path):
     warned = [ln for ln in res.stderr.splitlines() if "ends inside its last number" in ln]
     assert len(warned) == 1 and "line 1181: " in warned[0] and "'19.'" in warned[0], res.stderr
     assert res.stderr.index(warned[0]) > res.stderr.index("cut.bvh")
+
+
+def test_one_corrupt_offset_that_decides_the_unit_is_warned_about(tmp_path):
+    text = (SAMPLES / "131_01.bvh").read_text()
+    src = tmp_path / "corrupt.bvh"
+    src.write_text(text.replace("OFFSET 1.24777 -1.64261 0.71711", "OFFSET 1e8 0 0", 1))
+    res = run_cli(src, SAMPLES / "131_01.bvh", "--out", tmp_path / "o", "--jobs", "1")
+    assert res.returncode == 0, res.stderr
+    warned = [ln for ln in res.stderr.splitlines() if "a corrupt value?" in ln]
+    assert len(warned) == 1 and "OFFSET of joint LeftHip (line 10), 1e+08 units" in warned[0]
+    assert "--unit" in warned[0]
+    res = run_cli(src, "--out", tmp_path / "o2", "--unit", "cmu", "--jobs", "1")
+    assert res.returncode == 0 and "corrupt" not in res.stderr  # the user said the unit
