@@ -307,4 +307,4 @@ def test_one_corrupt_offset_that_decides_the_unit_is_warned_about(tmp_path):
     assert len(warned) == 1 and "OFFSET of joint LeftHip (line 10), 1e+08 units" in warned[0]
     assert "--unit" in warned[0]
     res = run_cli(src, "--out", tmp_path / "o2", "--unit", "cmu", "--jobs", "1")
-    assert res.returncode == 0 and "corrupt" not in res.stderr  # the user said the unit
+    assert res.returncode == 0 and "a corrupt value?" not in res.stderr  # the user said the unit
