@@ -17,10 +17,12 @@ CURRENT_TMP: dict[str, str] = {}
 _PARTIAL = re.compile(r"^\..+\.partial\d*(\.[^.]*)?$")
 
 
-def partial_name(dst: str) -> str:
-    """The hidden temporary name ``dst`` is written to first: ``.<name>.partial<pid><ext>``."""
+def partial_name(dst: str, pid: int | None = None) -> str:
+    """The hidden temporary name ``dst`` is written to first by process ``pid`` (None: this
+    one): ``.<name>.partial<pid><ext>``."""
     root, ext = os.path.splitext(os.path.basename(dst))
-    return os.path.join(os.path.dirname(dst), f".{root}.partial{os.getpid()}{ext}")
+    pid = os.getpid() if pid is None else pid
+    return os.path.join(os.path.dirname(dst), f".{root}.partial{pid}{ext}")
 
 
 def is_partial_name(path: str) -> bool:

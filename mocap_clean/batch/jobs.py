@@ -13,6 +13,7 @@ import sys
 import threading
 import time
 import traceback
+from concurrent.futures.process import BrokenProcessPool
 
 from ..core import Params
 from ..core.keys import KeyTolerance
@@ -187,29 +188,59 @@ def _run_pool(jobs, pooled, n_jobs, results, out, bar) -> None:
     ctx = multiprocessing.get_context("spawn")
     todo = list(pooled)
     running: dict = {}
-    with _parent_signals_held():  # workers and their helper start with them set aside
-        _start_resource_tracker()
-        ex = cf.ProcessPoolExecutor(max_workers=workers, mp_context=ctx, initializer=_worker_init)
-        while todo and len(running) < workers:
-            i = todo.pop(0)
-            running[ex.submit(process_take, jobs[i])] = i
+
+    def start_pool():
+        with _parent_signals_held():  # workers and their helper start with them set aside
+            _start_resource_tracker()
+            pool = cf.ProcessPoolExecutor(
+                max_workers=workers, mp_context=ctx, initializer=_worker_init
+            )
+            while todo and len(running) < workers:
+                i = todo.pop(0)
+                running[pool.submit(process_take, jobs[i])] = i
+        pids.update(getattr(pool, "_processes", None) or {})
+        return pool
+
+    pids: set[int] = set()
 
     def collect(fut) -> None:
         i = running.pop(fut)
-        if fut.exception() is None:
+        if fut.done() and fut.exception() is None:
             results[i] = fut.result()
-            out.append(results[i])
-            bar.step()
+        elif not fut.done() or isinstance(fut.exception(), BrokenProcessPool):
+            # a worker died on its own (the out-of-memory killer, a signal to it alone):
+            # the takes it and the others were cleaning are lost, the rest go on
+            for pid in pids:  # what a worker killed outright left (it cannot remove it)
+                tmp = partial_name(jobs[i]["output"], pid)
+                if os.path.lexists(tmp):
+                    os.remove(tmp)
+            results[i] = new_entry(jobs[i]["input"], jobs[i]["output"])
+            results[i]["error"] = (
+                "a worker process died while this take was being cleaned (killed by a "
+                "signal, or out of memory?): it was not written"
+            )
+        else:
+            raise fut.exception()
+        out.append(results[i])
+        bar.step()
 
+    ex = start_pool()
     try:
         while running:
             done, _ = cf.wait(running, return_when=cf.FIRST_COMPLETED)
+            broken = any(isinstance(f.exception(), BrokenProcessPool) for f in done)
             for fut in done:
-                fut.result()  # a broken pool raises here
                 collect(fut)
-                if todo:
-                    i = todo.pop(0)
-                    running[ex.submit(process_take, jobs[i])] = i
+            if broken:
+                cf.wait(running, timeout=10)  # the others fail with it
+                for fut in list(running):
+                    collect(fut)
+                ex.shutdown(wait=True)
+                ex = start_pool()
+                continue
+            while todo and len(running) < workers:
+                i = todo.pop(0)
+                running[ex.submit(process_take, jobs[i])] = i
     except KeyboardInterrupt as exc:
         stop = exc if isinstance(exc, Interrupted) else Interrupted(signal.SIGINT)
         try:

@@ -463,3 +463,22 @@ def test_os_errors_name_the_output_never_its_temporary_file(tmp_path, monkeypatc
     assert code == 1
     assert f"{out / '131_01.bvh'}: No space left on device" in err, err
     assert ".partial" not in err and list(out.iterdir()) == []
+
+
+@pytest.mark.skipif(not Path("/proc/self/stat").exists(), reason="needs /proc")
+def test_a_worker_killed_alone_fails_its_take_and_the_run_goes_on(tmp_path, reference_output):
+    _many_takes(tmp_path / "in", 12)
+    out = tmp_path / "o"
+    proc = _start(tmp_path / "in", "--out", out, "--jobs", "2", group=True)
+    _wait_for_an_output(proc, out)
+    workers = [k for k in _children(proc.pid) if "spawn_main" in _cmdline(k)]
+    assert workers
+    os.kill(workers[0], signal.SIGKILL)  # the out-of-memory killer's way
+    _, err = proc.communicate(timeout=120)
+    assert proc.returncode == 1, err
+    assert "Traceback" not in err and "a worker process died" in err, err
+    files = sorted(out.iterdir())
+    assert not [p for p in files if ".partial" in p.name], files
+    assert all(p.read_bytes() == reference_output for p in files)
+    failed = err.count("FAILED")
+    assert 1 <= failed <= 2 and len(files) == 12 - failed, err
