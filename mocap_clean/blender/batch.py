@@ -6,6 +6,7 @@ an empty scene.
 
 from __future__ import annotations
 
+import math
 import os
 
 import bpy
@@ -50,6 +51,21 @@ def _export(path: str, fmt: str, armatures) -> None:
     if fmt == "blend":
         bpy.ops.wm.save_as_mainfile(filepath=path, copy=True, check_existing=False)
         return
+    # FBX and BVH carry the cleaned take only: the raw copy the clean keeps for Revert was
+    # written as a second take, and the scene's range (a .blend's 100-200 of a 1-994
+    # action) cut the BVH short while the summary counted every frame
+    start, end = None, None
+    for obj in armatures:
+        action = obj.animation_data.action
+        lo, hi = action.frame_range
+        start = lo if start is None else min(start, lo)
+        end = hi if end is None else max(end, hi)
+        raw = obj.mocap_clean.raw_action
+        if raw is not None and raw != action:
+            obj.mocap_clean.raw_action = None
+            bpy.data.actions.remove(raw)
+    scene = bpy.context.scene
+    scene.frame_start, scene.frame_end = int(math.floor(start)), int(math.ceil(end))
     bpy.ops.object.select_all(action="DESELECT")
     for obj in armatures:
         obj.select_set(True)

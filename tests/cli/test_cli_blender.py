@@ -103,3 +103,30 @@ def test_whole_body_to_blend_with_reduced_keys(registered, tmp_path, capsys):
     n_keys = sum(len(fc.keyframe_points) for fc in cleaned)  # (+ a few curves not baked)
     assert keys["keys_after"] <= n_keys < keys["keys_before"] / 4
     assert arm.mocap_clean.raw_action is not None  # the raw take travels with the file
+
+
+def test_fbx_and_bvh_outputs_carry_the_cleaned_take_whole_and_only_it(registered, tmp_path):
+    from mocap_clean.take.bvh import read_bvh
+
+    # a .blend whose scene shows frames 100-200 of a 994-frame take
+    bpy.ops.wm.read_factory_settings(use_empty=True)
+    bpy.ops.import_anim.bvh(filepath=str(SAMPLES / "131_01.bvh"), update_scene_fps=True)
+    scene = bpy.context.scene
+    scene.frame_start, scene.frame_end = 100, 200
+    src = tmp_path / "short_range.blend"
+    bpy.ops.wm.save_as_mainfile(filepath=str(src))
+    out, report = tmp_path / "out", tmp_path / "r.json"
+    code = registered([str(src), "--out", str(out), "--format", "bvh", "--jobs", "1",
+                       "--report", str(report)])  # fmt: skip
+    assert code == 0
+    entry = json.loads(report.read_text())["takes"][0]
+    assert entry["frames"] == 994
+    assert len(read_bvh(out / "short_range.bvh").rows) == 994  # was 101
+    # FBX: the raw copy the clean keeps (for Revert, in .blend outputs) is no second take
+    code = registered([str(SAMPLES / "131_01.bvh"), "--out", str(out), "--format", "fbx",
+                       "--jobs", "1"])  # fmt: skip
+    assert code == 0
+    bpy.ops.wm.read_factory_settings(use_empty=True)
+    bpy.ops.import_scene.fbx(filepath=str(out / "131_01.fbx"))
+    names = [a.name for a in bpy.data.actions]
+    assert len(names) == 1 and not names[0].endswith(".raw"), names
