@@ -6,8 +6,13 @@ an empty scene.
 
 from __future__ import annotations
 
+import contextlib
+import io
 import math
 import os
+import re
+import sys
+import tempfile
 
 import bpy
 
@@ -34,22 +39,83 @@ def _reset() -> None:
     _ensure_registered()
 
 
+def _blender_reason(exc: RuntimeError) -> str:
+    """What Blender's error says, without its traceback, "Error:" prefixes or the name of a
+    temporary file (``.take.partial123.fbx`` is shown as ``take.fbx``)."""
+    lines = [ln.strip() for ln in str(exc).splitlines() if ln.strip()]
+    lines = [
+        ln
+        for ln in lines
+        if not ln.startswith(("Traceback", "File ", "Location:", "Error: Python: Traceback"))
+    ]
+    text = lines[-1] if lines else type(exc).__name__
+    text = re.sub(r"^(Error:\s*)+", "", text)
+    return _PARTIAL_PATH.sub(lambda m: m.group(1) + m.group(2) + m.group(3), text)
+
+
+_PARTIAL_PATH = re.compile(r"((?:[^\s'\"]*/)?)\.([^/\s'\"]+)\.partial\d+(\.\w+)")
+
+
+@contextlib.contextmanager
+def _quiet_tracebacks():
+    """Python's stderr held while Blender's importers and exporters run: the traceback one
+    prints on a damaged file is dropped (the error is said once, by the take's message);
+    what they print otherwise is passed on."""
+    held = io.StringIO()
+    with contextlib.redirect_stderr(held):
+        yield  # an error leaves here, without what was held
+    sys.stderr.write(held.getvalue())
+
+
 def _import(path: str) -> None:
     ext = os.path.splitext(path)[1].lower()
-    if ext == ".blend":
-        bpy.ops.wm.open_mainfile(filepath=path)
-        _ensure_registered()
-    elif ext == ".fbx":
-        bpy.ops.import_scene.fbx(filepath=path)
-    elif ext == ".bvh":
-        bpy.ops.import_anim.bvh(filepath=path, update_scene_fps=True, update_scene_duration=True)
-    else:
-        raise RigError(f"cannot import {ext} files")
+    try:
+        if ext == ".blend":
+            bpy.ops.wm.open_mainfile(filepath=path)
+            _ensure_registered()
+        elif ext == ".fbx":
+            with _quiet_tracebacks():
+                bpy.ops.import_scene.fbx(filepath=path)
+        elif ext == ".bvh":
+            with _utf8_bvh(path) as readable, _quiet_tracebacks():
+                bpy.ops.import_anim.bvh(
+                    filepath=readable, update_scene_fps=True, update_scene_duration=True
+                )
+        else:
+            raise RigError(f"cannot import {ext} files")
+    except RuntimeError as exc:
+        kind = {".blend": ".blend", ".fbx": "FBX", ".bvh": "BVH"}[ext]
+        raise RigError(
+            f"Blender cannot read this {kind} file (cut short or damaged?): {_blender_reason(exc)}"
+        ) from None
+
+
+@contextlib.contextmanager
+def _utf8_bvh(path: str):
+    """``path``, or a UTF-8 copy of it under the same name in a temporary folder when it is
+    not UTF-8 (joint names in Latin-1, which Blender's importer cannot decode)."""
+    with open(path, "rb") as f:
+        raw = f.read()
+    try:
+        raw.decode("utf-8")
+    except UnicodeDecodeError:
+        with tempfile.TemporaryDirectory(prefix="mocap_clean_") as folder:
+            copy = os.path.join(folder, os.path.basename(path))
+            with open(copy, "w", encoding="utf-8", newline="") as f:
+                f.write(raw.decode("latin-1"))
+            yield copy
+        return
+    yield path
 
 
 def _export(path: str, fmt: str, armatures) -> None:
     if fmt == "blend":
-        bpy.ops.wm.save_as_mainfile(filepath=path, copy=True, check_existing=False)
+        try:
+            bpy.ops.wm.save_as_mainfile(filepath=path, copy=True, check_existing=False)
+        except RuntimeError as exc:
+            raise RigError(
+                f"Blender could not write the .blend output: {_blender_reason(exc)}"
+            ) from None
         return
     # FBX and BVH carry the cleaned take only: the raw copy the clean keeps for Revert was
     # written as a second take, and the scene's range (a .blend's 100-200 of a 1-994
@@ -70,21 +136,25 @@ def _export(path: str, fmt: str, armatures) -> None:
     for obj in armatures:
         obj.select_set(True)
     bpy.context.view_layer.objects.active = armatures[0]
-    if fmt == "fbx":
-        bpy.ops.export_scene.fbx(
-            filepath=path,
-            use_selection=True,
-            object_types={"ARMATURE"},
-            bake_anim_simplify_factor=0.0,
-            add_leaf_bones=False,
-        )
-    elif fmt == "bvh":
-        scene = bpy.context.scene
-        bpy.ops.export_anim.bvh(
-            filepath=path, frame_start=scene.frame_start, frame_end=scene.frame_end
-        )
-    else:
-        raise RigError(f"cannot write {fmt} files")
+    try:
+        if fmt == "fbx":
+            with _quiet_tracebacks():
+                bpy.ops.export_scene.fbx(
+                    filepath=path,
+                    use_selection=True,
+                    object_types={"ARMATURE"},
+                    bake_anim_simplify_factor=0.0,
+                    add_leaf_bones=False,
+                )
+        elif fmt == "bvh":
+            bpy.ops.export_anim.bvh(
+                filepath=path, frame_start=scene.frame_start, frame_end=scene.frame_end
+            )
+        else:
+            raise RigError(f"cannot write {fmt} files")
+    except RuntimeError as exc:
+        raise RigError(f"Blender could not write the {fmt.upper()} output: "
+                       f"{_blender_reason(exc)}") from None  # fmt: skip
 
 
 def clean_file(

@@ -130,3 +130,34 @@ def test_fbx_and_bvh_outputs_carry_the_cleaned_take_whole_and_only_it(registered
     bpy.ops.import_scene.fbx(filepath=str(out / "131_01.fbx"))
     names = [a.name for a in bpy.data.actions]
     assert len(names) == 1 and not names[0].endswith(".raw"), names
+
+
+def test_files_blender_cannot_read_are_named_and_latin1_names_are_read(
+    registered, tmp_path, capsys
+):
+    fbx = (SAMPLES / "07_01_cmu.fbx").read_bytes()
+    (tmp_path / "cut.fbx").write_bytes(fbx[: len(fbx) // 2])
+    bpy.ops.wm.read_factory_settings(use_empty=True)
+    bpy.ops.import_anim.bvh(filepath=str(SAMPLES / "131_01.bvh"))
+    bpy.ops.wm.save_as_mainfile(filepath=str(tmp_path / "whole.blend"))
+    blend = (tmp_path / "whole.blend").read_bytes()
+    (tmp_path / "cut.blend").write_bytes(blend[: len(blend) // 3])
+    text = (SAMPLES / "131_01.bvh").read_text().replace("JOINT LHipJoint", "JOINT Cuisse_\xe9", 1)
+    (tmp_path / "latin1.bvh").write_bytes(text.encode("latin-1"))
+    out = tmp_path / "out"
+    capsys.readouterr()
+    code = registered([str(tmp_path / n) for n in ("cut.fbx", "cut.blend")]
+                      + ["--out", str(out), "--jobs", "1"])  # fmt: skip
+    err = capsys.readouterr().err
+    assert code == 1
+    assert f"FAILED  {tmp_path / 'cut.fbx'}: Blender cannot read this FBX file (cut short" in err
+    assert f"FAILED  {tmp_path / 'cut.blend'}: Blender cannot read this .blend file (cut" in err
+    assert "RuntimeError" not in err and "Traceback" not in err, err
+    # Blender's BVH importer reads UTF-8 only: a Latin-1 take is read as what it says
+    code = registered([str(tmp_path / "latin1.bvh"), "--out", str(out), "--format", "fbx",
+                       "--jobs", "1"])  # fmt: skip
+    assert code == 0, capsys.readouterr().err
+    bpy.ops.wm.read_factory_settings(use_empty=True)
+    bpy.ops.import_scene.fbx(filepath=str(out / "latin1.fbx"))
+    arm = next(o for o in bpy.data.objects if o.type == "ARMATURE")
+    assert "Cuisse_\xe9" in arm.data.bones
