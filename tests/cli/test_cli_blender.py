@@ -161,3 +161,17 @@ def test_files_blender_cannot_read_are_named_and_latin1_names_are_read(
     bpy.ops.import_scene.fbx(filepath=str(out / "latin1.fbx"))
     arm = next(o for o in bpy.data.objects if o.type == "ARMATURE")
     assert "Cuisse_\xe9" in arm.data.bones
+
+
+def test_blender_errors_are_said_without_traceback_or_temporary_name(registered):
+    from mocap_clean.blender.batch import _blender_reason
+
+    exc = RuntimeError(
+        "Error: Python: Traceback (most recent call last):\n"
+        '  File "export_fbx_bin.py", line 3000, in save\n'
+        "OSError: [Errno 28] No space left on device: '/data/o/sub/.take_01.partial4242.fbx'\n"
+        "Location: /blender/scripts/modules/bpy/ops.py:109\n"
+    )
+    assert _blender_reason(exc) == (
+        "OSError: [Errno 28] No space left on device: '/data/o/sub/take_01.fbx'"
+    )
