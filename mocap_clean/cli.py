@@ -33,7 +33,7 @@ from .batch.args import (
 )
 from .batch.discover import find_takes, output_conflicts, written_conflicts
 from .batch.files import CURRENT_TMP, os_error_text, partial_name, publish
-from .batch.jobs import raise_interrupted, run_jobs
+from .batch.jobs import default_jobs, raise_interrupted, run_jobs
 from .take.pipeline import TakeError, parse_bones
 
 
@@ -44,7 +44,7 @@ def main(argv: list[str] | None = None, prog: str = "python -m mocap_clean") -> 
         params = params_from_args(args)
         tolerance = key_tolerance_from_args(args)
         rotation = rotation_settings_from_args(args)
-        if args.jobs < 1:
+        if args.jobs is not None and args.jobs < 1:
             raise UsageError("--jobs must be at least 1")
     except UsageError as exc:
         parser.print_usage(sys.stderr)
@@ -96,7 +96,8 @@ def main(argv: list[str] | None = None, prog: str = "python -m mocap_clean") -> 
     handlers = _stop_on_signals()
     STARTED[:] = [True]
     try:
-        run_jobs(jobs, args.jobs, quiet=args.quiet, out=entries)
+        n_jobs = args.jobs if args.jobs is not None else default_jobs(jobs)
+        run_jobs(jobs, n_jobs, quiet=args.quiet, out=entries)
         if args.report:
             report = {
                 "version": __version__,

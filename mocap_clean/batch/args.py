@@ -42,9 +42,10 @@ def build_parser(prog: str = "python -m mocap_clean") -> argparse.ArgumentParser
     p.add_argument(
         "--jobs",
         type=int,
-        default=os.cpu_count() or 1,
-        help="parallel processes (python -m mocap_clean; inside Blender takes run "
-        "one after another)",
+        default=None,
+        help="parallel processes (default: one per CPU, as many as the free memory holds "
+        "for the largest take; python -m mocap_clean; inside Blender takes run one after "
+        "another)",
     )
     p.add_argument(
         "--preset",

@@ -136,6 +136,44 @@ class _PlotFailed(Exception):
     """A take's plot could not be written (its output was)."""
 
 
+#: Peak memory of cleaning one take, in multiples of its file's size (measured: 8.7 GB for
+#: 1,000,000 frames x 96 channels, a 0.95 GB file): what --jobs's default budgets per worker.
+MEMORY_PER_FILE_BYTE = 10
+
+
+def available_memory() -> int | None:
+    """Bytes of memory free for new processes (Linux: MemAvailable), None if unknown."""
+    try:
+        with open("/proc/meminfo", encoding="ascii") as f:
+            for line in f:
+                if line.startswith("MemAvailable:"):
+                    return int(line.split()[1]) * 1024
+    except (OSError, ValueError, IndexError):
+        pass
+    try:
+        return os.sysconf("SC_AVPHYS_PAGES") * os.sysconf("SC_PAGE_SIZE")
+    except (ValueError, OSError, AttributeError):
+        return None
+
+
+def default_jobs(jobs: list[dict], cpus: int | None = None, memory: int | None = None) -> int:
+    """Worker processes when --jobs is not given: one per CPU, no more than there are takes,
+    and no more than the free memory holds at :data:`MEMORY_PER_FILE_BYTE` times the largest
+    take's size (two 1-GB takes at once needed 17 GB)."""
+    cpus = cpus if cpus is not None else (os.cpu_count() or 1)
+    memory = memory if memory is not None else available_memory()
+    sizes = []
+    for job in jobs:
+        try:
+            sizes.append(os.path.getsize(job["input"]))
+        except OSError:
+            pass
+    n = min(cpus, max(1, len(jobs)))
+    if memory is not None and sizes and max(sizes) > 0:
+        n = min(n, memory // (MEMORY_PER_FILE_BYTE * max(sizes)))
+    return max(1, int(n))
+
+
 def in_blender_binary() -> bool:
     bpy = sys.modules.get("bpy")
     return bool(bpy is not None and getattr(bpy.app, "binary_path", ""))

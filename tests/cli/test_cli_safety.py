@@ -482,3 +482,28 @@ def test_a_worker_killed_alone_fails_its_take_and_the_run_goes_on(tmp_path, refe
     assert all(p.read_bytes() == reference_output for p in files)
     failed = err.count("FAILED")
     assert 1 <= failed <= 2 and len(files) == 12 - failed, err
+
+
+def test_the_default_jobs_fit_the_free_memory(tmp_path, monkeypatch):
+    from mocap_clean.batch import jobs
+    from mocap_clean.batch.jobs import available_memory, default_jobs
+
+    big = []
+    for name in ("a.bvh", "b.bvh", "c.bvh"):
+        with open(tmp_path / name, "wb") as f:
+            f.truncate(10**9)  # 1 GB each (sparse): about 9 GB to clean one
+        big.append({"input": str(tmp_path / name)})
+    gb = 10**9
+    assert default_jobs(big, cpus=8, memory=17 * gb) == 1  # two at once needed 17 GB
+    assert default_jobs(big, cpus=8, memory=25 * gb) == 2
+    assert default_jobs(big, cpus=8, memory=64 * gb) == 3  # no more than there are takes
+    assert default_jobs(big, cpus=2, memory=64 * gb) == 2
+    assert default_jobs(big, cpus=8, memory=1 * gb) == 1  # always one
+    monkeypatch.setattr(jobs, "available_memory", lambda: None)
+    assert default_jobs(big, cpus=4) == 3  # unknown memory: the CPUs
+    monkeypatch.setattr(jobs, "available_memory", lambda: 12 * gb)
+    assert default_jobs(big, cpus=4) == 1  # the system's free memory when none is given
+    monkeypatch.undo()
+    small = [{"input": str(SAMPLES / "131_01.bvh")}] * 6
+    assert default_jobs(small, cpus=4, memory=8 * gb) == 4
+    assert available_memory() is None or available_memory() > 0
