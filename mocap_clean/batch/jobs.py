@@ -136,9 +136,10 @@ class _PlotFailed(Exception):
     """A take's plot could not be written (its output was)."""
 
 
-#: Peak memory of cleaning one take, in multiples of its file's size (measured: 8.7 GB for
-#: 1,000,000 frames x 96 channels, a 0.95 GB file): what --jobs's default budgets per worker.
-MEMORY_PER_FILE_BYTE = 10
+#: Peak memory of cleaning one take, in multiples of its file's size: what --jobs's default
+#: budgets per worker (issue 18 measured 8.7 GB for 1,000,000 frames x 96 channels, a file of
+#: 0.7-0.9 GB at the samples' 7.5-9 bytes a value: 10-12 times).
+MEMORY_PER_FILE_BYTE = 12
 
 
 def available_memory() -> int | None:

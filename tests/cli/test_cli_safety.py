@@ -491,7 +491,7 @@ def test_the_default_jobs_fit_the_free_memory(tmp_path, monkeypatch):
     big = []
     for name in ("a.bvh", "b.bvh", "c.bvh"):
         with open(tmp_path / name, "wb") as f:
-            f.truncate(10**9)  # 1 GB each (sparse): about 9 GB to clean one
+            f.truncate(10**9)  # 1 GB each (sparse): up to 12 GB to clean one
         big.append({"input": str(tmp_path / name)})
     gb = 10**9
     assert default_jobs(big, cpus=8, memory=17 * gb) == 1  # two at once needed 17 GB
