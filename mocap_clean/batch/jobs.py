@@ -137,9 +137,10 @@ class _PlotFailed(Exception):
 
 
 #: Peak memory of cleaning one take, in multiples of its file's size: what --jobs's default
-#: budgets per worker (issue 18 measured 8.7 GB for 1,000,000 frames x 96 channels, a file of
-#: 0.7-0.9 GB at the samples' 7.5-9 bytes a value: 10-12 times).
-MEMORY_PER_FILE_BYTE = 12
+#: budgets per worker. Measured on 100,000 frames x 96 channels (a 72 MB file): 5.1 times
+#: for the hip, 8.5 times with --bones all (before the reader filled one array row by row:
+#: 12.6 times, and 8.7 GB for 1,000,000 frames).
+MEMORY_PER_FILE_BYTE = 10
 
 
 def available_memory() -> int | None:

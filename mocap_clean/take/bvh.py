@@ -158,9 +158,11 @@ def read_bvh(path: str | os.PathLike) -> BVH:
         # joint names from older tools are often Latin-1; every byte decodes, and writing
         # back in the same encoding keeps the file byte for byte
         text, encoding = raw.decode("latin-1"), "latin-1"
+    del raw  # a big take is held as few times as can be (its text, then its lines)
     if not text.strip():
         raise BVHError("the file is empty")
     with_ends = text.splitlines(keepends=True)
+    del text
     lines = [ln.rstrip("\r\n") for ln in with_ends]
     joints: list[Joint] = []
     end_sites: list[EndSite] = []
@@ -294,8 +296,10 @@ def read_bvh(path: str | os.PathLike) -> BVH:
     rows = [lines[k] for k in row_at]
     endings = [with_ends[k][len(lines[k]) :] for k in row_at]
     tail = "".join(with_ends[row_at[-1] + 1 :]) if row_at else ""
+    del with_ends
     warnings: list[str] = list(channel_notes)
-    values = []
+    data = np.empty((len(rows), column), dtype=np.float64)  # filled row by row
+    count = 0
     for k, row in enumerate(rows):
         parts = row.split()
         if len(parts) != column:
@@ -308,20 +312,21 @@ def read_bvh(path: str | os.PathLike) -> BVH:
                 f"CHANNELS lines declare {column}: {_channel_layout(joints)}"
             )
         try:
-            values.append([float(v) for v in parts])
+            data[k] = [float(v) for v in parts]
+            count += 1
         except ValueError as exc:
             bad = next(v for v in parts if not _is_number(v))
             raise BVHError(
                 f"line {row_at[k] + 1} (motion row {k + 1}): {bad!r} is not a number"
             ) from exc
-    if not values:
+    if not count:
         raise BVHError("no complete motion rows")
+    data = data[:count]
     cut = _cut_in_last_number(rows, endings, tail)
     if cut:
         warnings.append(f"line {row_at[len(rows) - 1] + 1}: {cut}")
-    if frames_declared != len(values):
-        warnings.append(f"'Frames: {frames_declared}' but the file has {len(values)} complete rows")
-    data = np.array(values, dtype=np.float64)
+    if frames_declared != count:
+        warnings.append(f"'Frames: {frames_declared}' but the file has {count} complete rows")
     bad = ~np.isfinite(data) | (np.abs(data) >= _MAX_VALUE)
     if bad.any():
         r, c = (int(v) for v in np.argwhere(bad)[0])
@@ -415,18 +420,22 @@ def write_bvh(bvh: BVH, columns: dict[int, np.ndarray], path: str | os.PathLike)
     if m is not None and m.group(2) != str(len(bvh.rows)):
         header = header[: m.start(2)] + str(len(bvh.rows)) + header[m.end(2) :]
     cols = sorted(columns)
-    out = [header]
-    for k, row in enumerate(bvh.rows):
-        spans = [mm.span() for mm in _NUMBER.finditer(row)]
-        pieces = []
-        last = 0
-        for c in cols:
-            a, b = spans[c]
-            pieces.append(row[last:a])
-            pieces.append(format_value(float(columns[c][k])))
-            last = b
-        pieces.append(row[last:])
-        out.append("".join(pieces) + (bvh.endings[k] or "\n"))
-    out.append(bvh.tail)
+    # written a block of rows at a time: a big take is not held twice more as text
     with open(path, "w", encoding=bvh.encoding, newline="") as f:
-        f.write("".join(out))
+        f.write(header)
+        block: list[str] = []
+        for k, row in enumerate(bvh.rows):
+            if len(block) == 4096:
+                f.write("".join(block))
+                block.clear()
+            spans = [mm.span() for mm in _NUMBER.finditer(row)] if cols else []
+            pieces = []
+            last = 0
+            for c in cols:
+                a, b = spans[c]
+                pieces.append(row[last:a])
+                pieces.append(format_value(float(columns[c][k])))
+                last = b
+            pieces.append(row[last:])
+            block.append("".join(pieces) + (bvh.endings[k] or "\n"))
+        f.write("".join(block) + bvh.tail)

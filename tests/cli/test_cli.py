@@ -308,3 +308,27 @@ def test_one_corrupt_offset_that_decides_the_unit_is_warned_about(tmp_path):
     assert "--unit" in warned[0]
     res = run_cli(src, "--out", tmp_path / "o2", "--unit", "cmu", "--jobs", "1")
     assert res.returncode == 0 and "a corrupt value?" not in res.stderr  # the user said the unit
+
+
+def test_a_big_take_is_read_and_written_holding_it_few_times(tmp_path):
+    head, motion = (SAMPLES / "131_01.bvh").read_text().split("MOTION", 1)
+    rows = (motion.strip().splitlines()[2:] * 31)[:30000]
+    src = tmp_path / "big.bvh"
+    src.write_text(head + f"MOTION\nFrames: {len(rows)}\nFrame Time: 0.0083333\n" + "\n".join(rows))
+    size = src.stat().st_size  # about 21 MB
+
+    def peak_mb(code: str) -> float:
+        script = (
+            "import resource\nfrom mocap_clean.take.bvh import read_bvh, write_bvh\n"
+            + code
+            + "\nprint(resource.getrusage(resource.RUSAGE_SELF).ru_maxrss)"
+        )
+        res = subprocess.run([sys.executable, "-c", script], capture_output=True, text=True,
+                             cwd=ROOT, check=True)  # fmt: skip
+        return int(res.stdout.split()[-1]) * 1024  # kB on Linux
+
+    base = peak_mb("")
+    used = peak_mb(f"b = read_bvh({str(src)!r})\nwrite_bvh(b, {{0: b.data[:, 0]}}, "
+                   f"{str(tmp_path / 'out.bvh')!r})")  # fmt: skip
+    assert np.array_equal(read_bvh(tmp_path / "out.bvh").data, read_bvh(src).data)
+    assert used - base < 5 * size, (used - base) / size  # it was 11 times

@@ -491,11 +491,12 @@ def test_the_default_jobs_fit_the_free_memory(tmp_path, monkeypatch):
     big = []
     for name in ("a.bvh", "b.bvh", "c.bvh"):
         with open(tmp_path / name, "wb") as f:
-            f.truncate(10**9)  # 1 GB each (sparse): up to 12 GB to clean one
+            f.truncate(10**9)  # 1 GB each (sparse): up to 10 GB to clean one
         big.append({"input": str(tmp_path / name)})
     gb = 10**9
     assert default_jobs(big, cpus=8, memory=17 * gb) == 1  # two at once needed 17 GB
     assert default_jobs(big, cpus=8, memory=25 * gb) == 2
+    assert default_jobs(big, cpus=8, memory=29 * gb) == 2
     assert default_jobs(big, cpus=8, memory=64 * gb) == 3  # no more than there are takes
     assert default_jobs(big, cpus=2, memory=64 * gb) == 2
     assert default_jobs(big, cpus=8, memory=1 * gb) == 1  # always one
