@@ -9,6 +9,7 @@ import os
 import numpy as np
 
 from ..core import Params
+from ..core.params import MIN_FRAMES
 from ..core.rotations import RotationSettings
 from ..take.body import (
     bvh_rotation_mode,
@@ -107,6 +108,11 @@ def clean_bvh_take(
 ):
     bvh = read_bvh(src)
     entry["warnings"] += bvh.warnings
+    if len(bvh.data) < MIN_FRAMES:
+        raise TakeError(
+            f"{len(bvh.data)} complete motion rows: cleaning needs at least {MIN_FRAMES} valid "
+            "frames"
+        )
     owner = os.path.basename(src)
     if bones:
         rot_joints, joints = _body_joints(bvh, bones, owner)

@@ -217,8 +217,13 @@ def read_bvh(path: str | os.PathLike) -> BVH:
                 off = tuple(float(v) for v in tok[1:4])
             except ValueError as exc:
                 raise BVHError(f"line {i}: OFFSET needs 3 numbers, got {tok[1:4]}") from exc
-            if len(off) != 3 or not joints or not stack:
-                raise BVHError(f"line {i}: OFFSET needs 3 numbers inside a joint, got {tok[1:]}")
+            if len(off) != 3:
+                raise BVHError(f"line {i}: OFFSET needs 3 numbers, got {tok[1:]}")
+            if not joints or not stack:
+                raise BVHError(
+                    f"line {i}: OFFSET outside every joint (before a joint's '{{' or after "
+                    "the last '}')"
+                )
             if not all(math.isfinite(v) and abs(v) < _MAX_VALUE for v in off):
                 raise BVHError(f"line {i}: OFFSET {' '.join(tok[1:4])} is not a finite length")
             if in_end_site:
@@ -307,6 +312,11 @@ def read_bvh(path: str | os.PathLike) -> BVH:
                 warnings.append(f"last motion row is cut short ({len(parts)} of {column} values)")
                 rows, endings = rows[:-1], endings[:-1]
                 break
+            if k:  # the rows before are right: this one is cut short or two rows joined
+                raise BVHError(
+                    f"line {row_at[k] + 1} (motion row {k + 1}) has {len(parts)} values where "
+                    f"the rows before have {column}, as the CHANNELS lines declare"
+                )
             raise BVHError(
                 f"line {row_at[k] + 1} (motion row {k + 1}) has {len(parts)} values, but the "
                 f"CHANNELS lines declare {column}: {_channel_layout(joints)}"

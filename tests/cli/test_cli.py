@@ -57,7 +57,7 @@ def _broken_takes(folder: Path) -> dict[str, str]:
         ),
         "too_short.bvh": (
             head + "MOTION\nFrames: 5\nFrame Time: 0.0083333\n" + "\n".join(rows[:5]) + "\n",
-            "at least 16 valid frames",
+            "5 complete motion rows: cleaning needs at least 16 valid frames",
         ),
     }
     for name, (text, _) in cases.items():

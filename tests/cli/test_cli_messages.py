@@ -62,6 +62,16 @@ BROKEN = {
         "has 96 values, but the CHANNELS lines declare 93",
         "LHipJoint 0 (line 6)",
     ),
+    "offset_outside_every_joint": (
+        GOOD.replace("HIERARCHY\n", "HIERARCHY\nOFFSET 0 0 0\n", 1),
+        "OFFSET outside every joint",
+        "line 2: ",
+    ),
+    "a_row_cut_in_the_middle": (
+        take(rows=[ROWS[0], " ".join(ROWS[1].split()[:50]), *ROWS[2:40]]),
+        "(motion row 2) has 50 values where the rows before have 96",
+        "line ",
+    ),
     "binary": (None, "binary data", ""),
     "empty": ("", "empty", ""),
 }
