@@ -153,6 +153,11 @@ def written_conflicts(
                 f"--report {report} is the output {outputs[real]}: give the report a file "
                 "name of its own, outside --out"
             )
+        elif plot and _is_plot_of(report, plot, jobs):
+            problems.append(
+                f"--report {report} is the name of a --plot picture: give the report a file "
+                "name of its own (.json)"
+            )
         elif os.path.lexists(report) and not overwrite:
             problems.append(f"--report {report} exists (use --overwrite to replace it)")
         elif os.path.exists(report) and not os.path.isfile(report):
@@ -174,6 +179,19 @@ def written_conflicts(
                         f"{job['input']}; use --overwrite to replace it)"
                     )
     return problems
+
+
+def _is_plot_of(path: str, plot: str, jobs: list[dict]) -> bool:
+    """Whether ``path`` is named like a --plot picture of one of ``jobs``."""
+    folder, name = os.path.split(os.path.realpath(path))
+    for job in jobs:
+        if job["output"] is None:
+            continue
+        pfolder, stem = os.path.split(os.path.join(plot, job["plot_name"]))
+        same = os.path.realpath(pfolder or ".") == folder
+        if same and name.startswith(stem + "_") and name.endswith(".png"):
+            return True
+    return False
 
 
 #: How the files Blender reads begin (a .blend may be gzip- or zstd-compressed).

@@ -202,11 +202,13 @@ def _in_and_out(tmp_path: Path) -> tuple[Path, Path, Path]:
         ("link.bvh", ["--overwrite"], "is the input"),  # through a symbolic link
         ("out/take.bvh", ["--overwrite"], "is the output"),
         ("in/other.bvh", [], "exists (use --overwrite"),
+        ("plots/take_Hips.png", ["--overwrite", "--plot", "plots"], "name of a --plot picture"),
     ],
 )
 def test_the_report_never_replaces_a_take_or_an_existing_file(tmp_path, report, extra, fragment):
     src, _, out = _in_and_out(tmp_path)
     files = {p: p.read_bytes() for p in tmp_path.rglob("*") if p.is_file()}
+    extra = [str(tmp_path / e) if e == "plots" else e for e in extra]
     res = run_cli(src, "--out", out, "--report", tmp_path / report, "--jobs", "1", *extra)
     assert res.returncode == 2, res.stderr
     assert fragment in res.stderr and "nothing was cleaned" in res.stderr
