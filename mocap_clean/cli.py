@@ -26,6 +26,7 @@ from .batch.args import (
     FORMATS,
     UsageError,
     build_parser,
+    check_out_folder,
     check_outputs,
     key_tolerance_from_args,
     params_from_args,
@@ -78,6 +79,8 @@ def main(argv: list[str] | None = None, prog: str = "python -m mocap_clean") -> 
         conflicts = output_conflicts(jobs) + written_conflicts(
             jobs, args.report, args.plot, args.overwrite
         )
+    if not conflicts:
+        conflicts = check_out_folder(args)
     if tolerance is not None:
         conflicts += [
             f"--reduce-keys: {j['input']} would be written as {j['format'].upper()}, which "

@@ -15,7 +15,7 @@ from ..core import Params
 from ..core.keys import TOLERANCE_INFO, KeyTolerance
 from ..core.params import PRESETS, param_infos
 from ..core.rotations import ROTATION_INFO, RotationSettings
-from .files import blocking_file
+from .files import blocking_file, not_a_folder
 
 FORMATS = ("bvh", "fbx", "blend")
 
@@ -170,7 +170,7 @@ def _writable_folder(folder: str) -> str | None:
     """None if files can be created in ``folder`` (made if missing), else why not."""
     blocker = blocking_file(folder)
     if blocker is not None:
-        return f"{blocker} is a file, not a folder"
+        return not_a_folder(blocker)
     try:
         os.makedirs(folder, exist_ok=True)
         with tempfile.NamedTemporaryFile(dir=folder, prefix=".mocap_clean_check_"):
@@ -178,6 +178,13 @@ def _writable_folder(folder: str) -> str | None:
     except OSError as exc:
         return exc.strerror or str(exc)
     return None
+
+
+def check_out_folder(args) -> list[str]:
+    """Whether files can be created in --out (made if missing): checked last, once nothing
+    else refuses the run (a refused run leaves no new folder)."""
+    why = _writable_folder(args.out)
+    return [f"--out {args.out} cannot be written to: {why}"] if why else []
 
 
 def check_outputs(args) -> list[str]:
@@ -192,7 +199,7 @@ def check_outputs(args) -> list[str]:
     if os.path.lexists(args.out) and not os.path.isdir(args.out):
         problems.append(f"--out {args.out} is a file, not a folder: give a folder for the outputs")
     elif blocker is not None:
-        problems.append(f"--out {args.out} cannot be made: {blocker} is a file, not a folder")
+        problems.append(f"--out {args.out} cannot be made: {not_a_folder(blocker)}")
     if args.report:
         if os.path.isdir(args.report):
             problems.append(f"--report {args.report} is a folder: give a file name (.json)")

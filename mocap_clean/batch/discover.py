@@ -11,7 +11,7 @@ import stat
 from pathlib import Path
 
 from ..take.pipeline import TakeError
-from .files import blocking_file, is_partial_name
+from .files import blocking_file, is_partial_name, not_a_folder
 
 TAKE_EXTS = (".bvh", ".fbx", ".blend")
 
@@ -112,8 +112,8 @@ def output_conflicts(jobs: list[dict]) -> list[str]:
         blocker = blocking_file(os.path.dirname(job["output"]))
         if blocker is not None:
             problems.append(
-                f"{job['input']}: its output {job['output']} cannot be written: {blocker} is "
-                "a file, not a folder"
+                f"{job['input']}: its output {job['output']} cannot be written: "
+                f"{not_a_folder(blocker)}"
             )
         elif real in inputs:
             problems.append(

@@ -80,9 +80,7 @@ def make_folder(folder: str) -> None:
         blocker = blocking_file(folder)
         if blocker is None:
             raise TakeError(f"cannot create the folder {folder}: {exc.strerror}") from None
-        raise TakeError(
-            f"cannot create the folder {folder}: {blocker} is a file, not a folder"
-        ) from None
+        raise TakeError(f"cannot create the folder {folder}: {not_a_folder(blocker)}") from None
 
 
 def blocking_file(folder: str) -> str | None:
@@ -98,3 +96,8 @@ def blocking_file(folder: str) -> str | None:
         if not os.path.isdir(p):
             return p
     return None
+
+
+def not_a_folder(path: str) -> str:
+    """``<path> is a file, not a folder`` (or ``is not a folder``: a device, a FIFO)."""
+    return f"{path} is a file, not a folder" if os.path.isfile(path) else f"{path} is not a folder"

@@ -4,6 +4,7 @@ importer reads, the batch command reads too (issue 10)."""
 from __future__ import annotations
 
 import json
+import os
 import shutil
 
 import numpy as np
@@ -138,9 +139,13 @@ def test_latin1_joint_names_round_trip_byte_for_byte(tmp_path):
         (["--out", "{tmp}/o", "--report", "{file}/r.json"], "cannot be written"),
         (["--out", "{tmp}/o", "--report", "{tmp}"], "is a folder"),
         (["--out", "{tmp}/o", "--plot", "{file}/plots"], "cannot be written to"),
+        (["--out", "{tmp}/o", "--plot", "/dev/null"], "/dev/null is not a folder"),
+        (["--out", "/proc/mocap_clean_out"], "--out /proc/mocap_clean_out cannot be written to"),
     ],
 )
 def test_unusable_outputs_are_refused_before_cleaning(tmp_path, args, fragment):
+    if any(a.startswith(("/proc", "/dev")) for a in args) and not os.path.isdir("/proc/self"):
+        pytest.skip("needs Linux's /proc and /dev")
     afile = tmp_path / "a_file.txt"
     afile.write_text("x")
     args = [a.format(file=afile, tmp=tmp_path) for a in args]
