@@ -4,6 +4,7 @@ takes in worker processes or one after another; nothing is left half written."""
 from __future__ import annotations
 
 import concurrent.futures as cf
+import contextlib
 import importlib
 import multiprocessing
 import multiprocessing.connection
@@ -126,8 +127,9 @@ def process_take(job: dict) -> dict:
         entry["warnings"].append(traceback.format_exc(limit=3))
     finally:
         CURRENT_TMP.pop("output", None)
-        if tmp and os.path.lexists(tmp):
-            os.remove(tmp)
+        if tmp:
+            with contextlib.suppress(FileNotFoundError):
+                os.remove(tmp)
     entry["seconds"] = round(time.perf_counter() - t0, 4)
     return entry
 
