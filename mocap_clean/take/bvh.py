@@ -255,9 +255,10 @@ def read_bvh(path: str | os.PathLike) -> BVH:
             column += count
             unknown = [c for c in names if c.lower() not in _CHANNEL_NAMES]
             if unknown:
+                what = "is not a BVH channel" if len(unknown) == 1 else "are not BVH channels"
                 channel_notes.append(
-                    f"line {i}: joint {j.name}: {', '.join(map(repr, unknown))} is not a BVH "
-                    "channel (Xposition ... Zrotation): its values are kept as they are"
+                    f"line {i}: joint {j.name}: {', '.join(map(repr, unknown))} {what} "
+                    "(Xposition ... Zrotation): their values are kept as they are"
                 )
     if not joints:
         raise BVHError("no HIERARCHY with a ROOT joint")
