@@ -3,6 +3,18 @@
 import signal
 import sys
 
+
+def _before_the_run(signum, _frame):
+    """SIGTERM or SIGHUP before any take started (the run installs its own handlers)."""
+    print(f"\ninterrupted: nothing was cleaned or written ({signal.Signals(signum).name})",
+          file=sys.stderr)  # fmt: skip
+    raise SystemExit(128 + signum)
+
+
+for _name in ("SIGTERM", "SIGHUP"):
+    if hasattr(signal, _name):
+        signal.signal(getattr(signal, _name), _before_the_run)
+
 try:
     from . import cli
 
@@ -13,6 +25,9 @@ except KeyboardInterrupt:  # before any take started, or once the run has said w
         print("\ninterrupted: nothing was cleaned or written", file=sys.stderr)
     code = 130
 finally:
-    signal.signal(signal.SIGINT, signal.SIG_IGN)  # exiting: a late Ctrl-C changes nothing
+    # exiting: a late signal changes nothing
+    for _name in ("SIGINT", "SIGTERM", "SIGHUP"):
+        if hasattr(signal, _name):
+            signal.signal(getattr(signal, _name), signal.SIG_IGN)
 
 raise SystemExit(code)
