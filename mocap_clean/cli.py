@@ -79,8 +79,6 @@ def main(argv: list[str] | None = None, prog: str = "python -m mocap_clean") -> 
         conflicts = output_conflicts(jobs) + written_conflicts(
             jobs, args.report, args.plot, args.overwrite
         )
-    if not conflicts:
-        conflicts = check_out_folder(args)
     if tolerance is not None:
         conflicts += [
             f"--reduce-keys: {j['input']} would be written as {j['format'].upper()}, which "
@@ -88,6 +86,8 @@ def main(argv: list[str] | None = None, prog: str = "python -m mocap_clean") -> 
             for j in jobs
             if j["output"] and j["format"] != "blend"
         ]
+    if not conflicts:  # last: it makes the folder
+        conflicts = check_out_folder(args)
     if conflicts:
         parser.print_usage(sys.stderr)
         for msg in conflicts:
@@ -101,6 +101,10 @@ def main(argv: list[str] | None = None, prog: str = "python -m mocap_clean") -> 
     try:
         n_jobs = args.jobs if args.jobs is not None else default_jobs(jobs)
         run_jobs(jobs, n_jobs, quiet=args.quiet, out=entries)
+        if not args.quiet:
+            _summary(entries)
+        else:
+            _summary([e for e in entries if e["status"] != "ok"], failures_only=True)
         if args.report:
             report = {
                 "version": __version__,
@@ -111,10 +115,6 @@ def main(argv: list[str] | None = None, prog: str = "python -m mocap_clean") -> 
             if why:
                 print(f"cannot write the report {args.report}: {why}", file=sys.stderr)
                 return 1
-        if not args.quiet:
-            _summary(entries)
-        else:
-            _summary([e for e in entries if e["status"] != "ok"], failures_only=True)
     except KeyboardInterrupt as exc:
         _ignore_signals(handlers)  # a second Ctrl-C while this is said changes nothing
         signum = getattr(exc, "signum", signal.SIGINT)

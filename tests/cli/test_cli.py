@@ -332,3 +332,16 @@ def test_a_big_take_is_read_and_written_holding_it_few_times(tmp_path):
                    f"{str(tmp_path / 'out.bvh')!r})")  # fmt: skip
     assert np.array_equal(read_bvh(tmp_path / "out.bvh").data, read_bvh(src).data)
     assert used - base < 5 * size, (used - base) / size  # it was 11 times
+
+
+def test_the_summary_is_printed_when_the_report_cannot_be_written(tmp_path, monkeypatch, capsys):
+    from mocap_clean import cli
+
+    monkeypatch.setattr(cli, "write_report", lambda *a: "No space left on device")
+    code = cli.main([str(SAMPLES / "131_01.bvh"), "--out", str(tmp_path / "o"), "--jobs", "1",
+                     "--report", str(tmp_path / "r.json")])  # fmt: skip
+    err = capsys.readouterr().err
+    assert code == 1
+    assert "ok      " in err and "1 of 1 takes cleaned" in err  # what was done is still said
+    assert err.rstrip().endswith(f"cannot write the report {tmp_path / 'r.json'}: No space left "
+                                 "on device")  # fmt: skip
