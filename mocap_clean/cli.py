@@ -6,7 +6,8 @@
 BVH takes are read and written directly (only the hip position columns change); FBX and
 .blend takes (and BVH written as FBX/.blend) go through Blender's importers and exporters and
 the same world-space cleaning as the panel. Exit codes: 0 all takes cleaned, 1 some failed
-(the others are still written), 2 usage error (nothing is cleaned), 130 interrupted.
+(the others are still written), 2 usage error (nothing is cleaned), 130 interrupted (Ctrl-C;
+143 SIGTERM, 129 SIGHUP).
 
 The work is done by :mod:`mocap_clean.batch` (args, discover, bvh_takes, plot, jobs); this
 module puts it together and prints the summary.

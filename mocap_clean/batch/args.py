@@ -30,7 +30,8 @@ def build_parser(prog: str = "python -m mocap_clean") -> argparse.ArgumentParser
     p = argparse.ArgumentParser(
         prog=prog,
         description="Clean the hip (root) trajectory of motion-capture takes (BVH, FBX, .blend).",
-        epilog="Exit codes: 0 all takes cleaned, 1 some takes failed, 2 usage error.",
+        epilog="Exit codes: 0 all takes cleaned, 1 some takes failed, 2 usage error, 130 "
+        "interrupted (Ctrl-C; 143 SIGTERM, 129 SIGHUP).",
     )
     p.add_argument("inputs", nargs="+", help="take files, folders or glob patterns")
     p.add_argument("--out", required=True, help="output folder (inputs are never overwritten)")
