@@ -17,6 +17,7 @@ from __future__ import annotations
 
 import dataclasses
 import json
+import math
 import os
 import signal
 import sys
@@ -178,6 +179,18 @@ def _restore_signals(handlers: dict) -> None:
         signal.signal(getattr(signal, name), old)
 
 
+def _strict_json(value):
+    """``value`` with NaN and infinite numbers as None: JSON has no NaN, and readers other
+    than Python's refuse a report that holds one."""
+    if isinstance(value, float):
+        return value if math.isfinite(value) else None
+    if isinstance(value, dict):
+        return {k: _strict_json(v) for k, v in value.items()}
+    if isinstance(value, (list, tuple)):
+        return [_strict_json(v) for v in value]
+    return value
+
+
 def write_report(path: str, report: dict, overwrite: bool) -> str | None:
     """Write the JSON report whole or not at all (a temporary file beside it, published when
     complete); None, or why it could not be written."""
@@ -188,7 +201,7 @@ def write_report(path: str, report: dict, overwrite: bool) -> str | None:
             os.makedirs(folder, exist_ok=True)
         CURRENT_TMP["report"] = tmp
         with open(tmp, "w", encoding="utf-8") as f:
-            json.dump(report, f, indent=2)
+            json.dump(_strict_json(report), f, indent=2, allow_nan=False)
         publish(tmp, path, overwrite)
     except OSError as exc:
         if exc.filename in (None, tmp, path):

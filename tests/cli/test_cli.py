@@ -345,3 +345,16 @@ def test_the_summary_is_printed_when_the_report_cannot_be_written(tmp_path, monk
     assert "ok      " in err and "1 of 1 takes cleaned" in err  # what was done is still said
     assert err.rstrip().endswith(f"cannot write the report {tmp_path / 'r.json'}: No space left "
                                  "on device")  # fmt: skip
+
+
+def test_the_report_is_strict_json(tmp_path):
+    from mocap_clean.cli import write_report
+
+    def refuse(name):
+        raise ValueError(f"{name} is no JSON")
+
+    path = tmp_path / "r.json"
+    report = {"takes": [{"noise_mm": {"Hips": [float("nan"), 1.5]}, "jerk": float("inf")}]}
+    assert write_report(str(path), report, overwrite=False) is None
+    data = json.loads(path.read_text(), parse_constant=refuse)
+    assert data == {"takes": [{"noise_mm": {"Hips": [None, 1.5]}, "jerk": None}]}
