@@ -58,13 +58,15 @@ _PARTIAL_PATH = re.compile(r"((?:[^\s'\"]*/)?)\.([^/\s'\"]+)\.partial\d+(\.\w+)"
 
 @contextlib.contextmanager
 def _quiet_tracebacks():
-    """Python's stderr held while Blender's importers and exporters run: the traceback one
-    prints on a damaged file is dropped (the error is said once, by the take's message);
-    what they print otherwise is passed on."""
-    held = io.StringIO()
-    with contextlib.redirect_stderr(held):
+    """Python's stderr and stdout held while Blender's importers and exporters run: the
+    traceback one prints on a damaged file is dropped (the error is said once, by the take's
+    message); what they print otherwise is passed on, with the output's own name for the
+    temporary file it is written to ("FBX export starting... 'o/take.fbx'")."""
+    err, out = io.StringIO(), io.StringIO()
+    with contextlib.redirect_stderr(err), contextlib.redirect_stdout(out):
         yield  # an error leaves here, without what was held
-    sys.stderr.write(held.getvalue())
+    for stream, text in ((sys.stdout, out.getvalue()), (sys.stderr, err.getvalue())):
+        stream.write(_PARTIAL_PATH.sub(lambda m: m.group(1) + m.group(2) + m.group(3), text))
 
 
 def _import(path: str) -> None:
@@ -147,9 +149,10 @@ def _export(path: str, fmt: str, armatures) -> None:
                     add_leaf_bones=False,
                 )
         elif fmt == "bvh":
-            bpy.ops.export_anim.bvh(
-                filepath=path, frame_start=scene.frame_start, frame_end=scene.frame_end
-            )
+            with _quiet_tracebacks():
+                bpy.ops.export_anim.bvh(
+                    filepath=path, frame_start=scene.frame_start, frame_end=scene.frame_end
+                )
         else:
             raise RigError(f"cannot write {fmt} files")
     except RuntimeError as exc:

@@ -175,3 +175,16 @@ def test_blender_errors_are_said_without_traceback_or_temporary_name(registered)
     assert _blender_reason(exc) == (
         "OSError: [Errno 28] No space left on device: '/data/o/sub/take_01.fbx'"
     )
+
+
+def test_blender_exporters_print_the_outputs_name_not_the_temporary_one(
+    registered, tmp_path, capfd
+):
+    out = tmp_path / "out"
+    for fmt in ("fbx", "bvh"):
+        code = registered([str(SAMPLES / "131_01.bvh"), "--out", str(out), "--format", fmt,
+                           "--jobs", "1"])  # fmt: skip
+        assert code == 0
+    printed = capfd.readouterr()
+    assert ".partial" not in printed.out + printed.err
+    assert str(out / "131_01.fbx") in printed.out
