@@ -306,13 +306,14 @@ def _run_pool(jobs, pooled, n_jobs, results, out, bar) -> None:
 class _parent_signals_held:
     """While child processes start, Ctrl-C and SIGHUP are ignored, which they inherit (a
     worker interrupted while importing printed a traceback; the resource tracker, which
-    ignores SIGINT and SIGTERM itself, died of a closed terminal's SIGHUP); SIGINT is also
-    blocked, so that a Ctrl-C meanwhile stays pending and reaches the parent afterwards."""
+    ignores SIGINT and SIGTERM itself, died of a closed terminal's SIGHUP); both are also
+    blocked, so that one sent meanwhile stays pending and reaches the parent afterwards."""
 
     def __enter__(self):
         self.masked = hasattr(signal, "pthread_sigmask")
+        self.blocked = {signal.SIGINT, *([signal.SIGHUP] if hasattr(signal, "SIGHUP") else [])}
         if self.masked:
-            signal.pthread_sigmask(signal.SIG_BLOCK, {signal.SIGINT})
+            signal.pthread_sigmask(signal.SIG_BLOCK, self.blocked)
         self.old = {}
         for name in ("SIGINT", "SIGHUP"):
             if hasattr(signal, name):
@@ -326,7 +327,7 @@ class _parent_signals_held:
         for name, old in self.old.items():
             signal.signal(getattr(signal, name), old)
         if self.masked:
-            signal.pthread_sigmask(signal.SIG_UNBLOCK, {signal.SIGINT})
+            signal.pthread_sigmask(signal.SIG_UNBLOCK, self.blocked)
         return False
 
 
