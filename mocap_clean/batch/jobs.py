@@ -286,7 +286,13 @@ def _run_pool(jobs, pooled, n_jobs, results, out, bar) -> None:
     except KeyboardInterrupt as exc:
         stop = exc if isinstance(exc, Interrupted) else Interrupted(signal.SIGINT)
         try:
-            if stop.signum == signal.SIGINT:
+            if stop.signum == signal.SIGINT and running:
+                print(
+                    f"\nstopping: finishing the {len(running)} takes being cleaned (Ctrl-C "
+                    "again to stop them now)",
+                    file=sys.stderr,
+                    flush=True,
+                )
                 cf.wait(running)  # the takes being cleaned are finished...
         except KeyboardInterrupt:
             pass  # ...or stopped by a second Ctrl-C

@@ -345,6 +345,8 @@ def test_ctrl_c_twice_stops_the_workers_at_once(tmp_path, repeat):
     _, err = proc.communicate(timeout=30)  # it used to hang after "interrupted"
     assert time.time() - t0 < 10
     _check_stopped(proc, err, out, 130, (tmp_path / "ref" / "long.bvh").read_bytes())
+    if repeat > 1:  # the first Ctrl-C said what it waits for
+        assert "stopping: finishing the 2 takes being cleaned (Ctrl-C again" in err, err
 
 
 @pytest.mark.skipif(not Path("/proc/self/stat").exists(), reason="needs /proc")
