@@ -6,7 +6,8 @@
 BVH takes are read and written directly (only the hip position columns change); FBX and
 .blend takes (and BVH written as FBX/.blend) go through Blender's importers and exporters and
 the same world-space cleaning as the panel. Exit codes: 0 all takes cleaned, 1 some failed
-(the others are still written), 2 usage error (nothing is cleaned), 130 interrupted.
+(the others are still written), 2 usage error (nothing is cleaned), 130 interrupted (Ctrl-C;
+143 SIGTERM, 129 SIGHUP).
 
 The work is done by :mod:`mocap_clean.batch` (args, discover, bvh_takes, plot, jobs); this
 module puts it together and prints the summary.
@@ -16,26 +17,30 @@ from __future__ import annotations
 
 import dataclasses
 import json
+import math
 import os
+import signal
 import sys
 
 from . import __version__
 from .batch.args import (
     UsageError,
     build_parser,
+    check_out_folder,
     check_outputs,
     key_tolerance_from_args,
     params_from_args,
     rotation_settings_from_args,
 )
 from .batch.dask import run_dask
-from .batch.discover import output_conflicts
+from .batch.discover import output_conflicts, written_conflicts
 from .batch.farm import check_farm_args, cleaning_flags
-from .batch.jobs import register_blender_loader, run_jobs
+from .batch.files import CURRENT_TMP, os_error_text, partial_name, publish
+from .batch.jobs import default_jobs, raise_interrupted, register_blender_loader, run_jobs
 from .batch.openjd import bundle_problems, write_bundle
 from .batch.plan import plan_jobs
 from .take.feet import feet_lines
-from .take.pipeline import parse_bones
+from .take.pipeline import TakeError, parse_bones
 
 
 def load_blender_side() -> None:
@@ -58,7 +63,7 @@ def main(argv: list[str] | None = None, prog: str = "python -m mocap_clean") -> 
         params = params_from_args(args)
         tolerance = key_tolerance_from_args(args)
         rotation = rotation_settings_from_args(args)
-        if args.jobs < 1:
+        if args.jobs is not None and args.jobs < 1:
             raise UsageError("--jobs must be at least 1")
         check_farm_args(args)
         if args.lock_feet and not parse_bones(args.bones):
@@ -71,7 +76,11 @@ def main(argv: list[str] | None = None, prog: str = "python -m mocap_clean") -> 
         print(f"{parser.prog}: error: {exc}", file=sys.stderr)
         return 2
     jobs = plan_jobs(args, params, tolerance, rotation)
-    conflicts = check_outputs(args) + output_conflicts(jobs)
+    conflicts = check_outputs(args)
+    if not conflicts:
+        conflicts = output_conflicts(jobs) + written_conflicts(
+            jobs, args.report, args.plot, args.overwrite
+        )
     if tolerance is not None:
         conflicts += [
             f"--reduce-keys: {j['input']} would be written as {j['format'].upper()}, which "
@@ -81,6 +90,8 @@ def main(argv: list[str] | None = None, prog: str = "python -m mocap_clean") -> 
         ]
     if args.job_bundle:
         conflicts += bundle_problems(args)
+    elif not conflicts:  # last: it makes the folder
+        conflicts = check_out_folder(args)
     if conflicts:
         parser.print_usage(sys.stderr)
         for msg in conflicts:
@@ -90,42 +101,131 @@ def main(argv: list[str] | None = None, prog: str = "python -m mocap_clean") -> 
     if args.job_bundle:
         return write_bundle(parser, args, jobs, cleaning_flags(parser, args))
     entries: list[dict] = []
+    before = {j["output"]: _stat(j["output"]) for j in jobs if j["output"]}
+    handlers = _stop_on_signals()
+    STARTED[:] = [True]
     try:
         if args.dask:
             run_dask(jobs, args.dask, quiet=args.quiet, out=entries)
         else:
-            run_jobs(jobs, args.jobs, quiet=args.quiet, out=entries)
-    except KeyboardInterrupt:
-        done = [e for e in entries if e["status"] == "ok"]
+            n_jobs = args.jobs if args.jobs is not None else default_jobs(jobs)
+            run_jobs(jobs, n_jobs, quiet=args.quiet, out=entries)
+        if not args.quiet:
+            _summary(entries)
+        else:
+            _summary([e for e in entries if e["status"] != "ok"], failures_only=True)
+        if args.report:
+            report = {
+                "version": __version__,
+                "params": dataclasses.asdict(params),
+                "takes": entries,
+            }
+            why = write_report(args.report, report, args.overwrite)
+            if why:
+                print(f"cannot write the report {args.report}: {why}", file=sys.stderr)
+                return 1
+    except KeyboardInterrupt as exc:
+        _ignore_signals(handlers)  # a second Ctrl-C while this is said changes nothing
+        signum = getattr(exc, "signum", signal.SIGINT)
+        # a take published while the run stopped is complete (outputs appear whole): counted
+        done = {e["output"] for e in entries if e["status"] == "ok"}
+        done |= {dst for dst, st in before.items() if _stat(dst) not in (None, st)}
+        written = [j["output"] for j in jobs if j["output"] in done]
+        by = "" if signum == signal.SIGINT else f" (stopped by {signal.Signals(signum).name})"
         print(
-            f"\ninterrupted: {len(done)} of {len(jobs)} takes were written "
-            f"({', '.join(e['output'] for e in done) or 'none'}); the rest were not "
-            "(no partial files are left)",
+            f"\ninterrupted: {len(written)} of {len(jobs)} takes were written "
+            f"({', '.join(written) or 'none'}); the rest were not (no partial files are left)" + by,
             file=sys.stderr,
         )
-        return 130
-    if args.report:
-        try:
-            os.makedirs(os.path.dirname(os.path.abspath(args.report)), exist_ok=True)
-            with open(args.report, "w", encoding="utf-8") as f:
-                json.dump(
-                    {
-                        "version": __version__,
-                        "params": dataclasses.asdict(params),
-                        "takes": entries,
-                    },
-                    f,
-                    indent=2,
-                )
-        except OSError as exc:
-            print(f"cannot write the report {args.report}: {exc}", file=sys.stderr)
-            return 1
-    if not args.quiet:
-        _summary(entries)
+        return 128 + signum
+    finally:
+        _restore_signals(handlers)
     return 0 if all(e["status"] == "ok" for e in entries) else 1
 
 
-def _summary(entries: list[dict]) -> None:
+#: Whether a run began (``python -m mocap_clean``: a Ctrl-C after it says what it did itself).
+STARTED: list[bool] = []
+
+
+def _stat(path: str):
+    """What tells a file published during the run from the one there before (or None)."""
+    try:
+        st = os.lstat(path)
+    except OSError:
+        return None
+    return (st.st_ino, st.st_dev, st.st_mtime_ns, st.st_size)
+
+
+def _stop_on_signals() -> dict:
+    """SIGTERM and SIGHUP (a closed terminal) stop the run as Ctrl-C does: temporary files
+    removed, the takes written listed, exit 128 + the signal's number."""
+    handlers = {}
+    for name in ("SIGTERM", "SIGHUP"):
+        if hasattr(signal, name):
+            try:
+                handlers[name] = signal.signal(getattr(signal, name), raise_interrupted)
+            except ValueError:  # not the main thread (inside another program): left as is
+                pass
+    return handlers
+
+
+def _ignore_signals(handlers: dict) -> None:
+    """Ctrl-C and the signals of :func:`_stop_on_signals` ignored (the run is stopping); the
+    previous handlers kept in ``handlers`` for :func:`_restore_signals`."""
+    for name in ("SIGINT", "SIGTERM", "SIGHUP"):
+        if hasattr(signal, name):
+            try:
+                old = signal.signal(getattr(signal, name), signal.SIG_IGN)
+            except ValueError:
+                continue
+            handlers.setdefault(name, old)
+
+
+def _restore_signals(handlers: dict) -> None:
+    for name, old in handlers.items():
+        signal.signal(getattr(signal, name), old)
+
+
+def _strict_json(value):
+    """``value`` with NaN and infinite numbers as None: JSON has no NaN, and readers other
+    than Python's refuse a report that holds one."""
+    if isinstance(value, float):
+        return value if math.isfinite(value) else None
+    if isinstance(value, dict):
+        return {k: _strict_json(v) for k, v in value.items()}
+    if isinstance(value, (list, tuple)):
+        return [_strict_json(v) for v in value]
+    return value
+
+
+def write_report(path: str, report: dict, overwrite: bool) -> str | None:
+    """Write the JSON report whole or not at all (a temporary file beside it, published when
+    complete); None, or why it could not be written."""
+    folder = os.path.dirname(path)
+    tmp = partial_name(path)
+    try:
+        if folder:
+            os.makedirs(folder, exist_ok=True)
+        CURRENT_TMP["report"] = tmp
+        with open(tmp, "w", encoding="utf-8") as f:
+            json.dump(_strict_json(report), f, indent=2, allow_nan=False)
+        publish(tmp, path, overwrite)
+    except OSError as exc:
+        if exc.filename in (None, tmp, path):
+            return exc.strerror or str(exc)  # the message names the report already
+        return os_error_text(exc)
+    except TakeError as exc:
+        return str(exc)
+    finally:
+        CURRENT_TMP.pop("report", None)
+        if os.path.lexists(tmp):
+            os.remove(tmp)
+    return None
+
+
+def _summary(entries: list[dict], failures_only: bool = False) -> None:
+    """A line per take and the totals (``failures_only``, for --quiet: the failed takes'
+    lines, which say why, and nothing else)."""
     ok = [e for e in entries if e["status"] == "ok"]
     for e in entries:
         if e["status"] == "ok":
@@ -158,10 +258,11 @@ def _summary(entries: list[dict]) -> None:
         for w in e["warnings"]:
             if not w.startswith("Traceback"):
                 print(f"        warning: {w}", file=sys.stderr)
-    print(
-        f"{len(ok)} of {len(entries)} takes cleaned, {len(entries) - len(ok)} failed",
-        file=sys.stderr,
-    )
+    if not failures_only:
+        print(
+            f"{len(ok)} of {len(entries)} takes cleaned, {len(entries) - len(ok)} failed",
+            file=sys.stderr,
+        )
 
 
 def blender_command(argv: list[str]) -> int:

@@ -7,6 +7,7 @@ from __future__ import annotations
 import argparse
 import dataclasses
 import os
+import re
 import tempfile
 
 from .. import __version__
@@ -14,6 +15,7 @@ from ..core import Params
 from ..core.keys import TOLERANCE_INFO, KeyTolerance
 from ..core.params import PRESETS, param_infos
 from ..core.rotations import ROTATION_INFO, RotationSettings
+from .files import blocking_file, not_a_folder
 
 FORMATS = ("bvh", "fbx", "blend")
 
@@ -28,7 +30,8 @@ def build_parser(prog: str = "python -m mocap_clean") -> argparse.ArgumentParser
     p = argparse.ArgumentParser(
         prog=prog,
         description="Clean the hip (root) trajectory of motion-capture takes (BVH, FBX, .blend).",
-        epilog="Exit codes: 0 all takes cleaned, 1 some takes failed, 2 usage error.",
+        epilog="Exit codes: 0 all takes cleaned, 1 some takes failed, 2 usage error, 130 "
+        "interrupted (Ctrl-C; 143 SIGTERM, 129 SIGHUP).",
     )
     p.add_argument("inputs", nargs="+", help="take files, folders or glob patterns")
     p.add_argument("--out", required=True, help="output folder (inputs are never overwritten)")
@@ -40,9 +43,10 @@ def build_parser(prog: str = "python -m mocap_clean") -> argparse.ArgumentParser
     p.add_argument(
         "--jobs",
         type=int,
-        default=os.cpu_count() or 1,
-        help="parallel processes (python -m mocap_clean; inside Blender takes run "
-        "one after another)",
+        default=None,
+        help="parallel processes (default: one per CPU, as many as the free memory holds "
+        "for the largest take; python -m mocap_clean; inside Blender takes run one after "
+        "another)",
     )
     p.add_argument(
         "--preset",
@@ -122,7 +126,7 @@ def params_from_args(args: argparse.Namespace) -> Params:
     try:
         return dataclasses.replace(base, **changes)
     except ValueError as exc:
-        raise UsageError(str(exc)) from exc
+        raise UsageError(_with_flags(str(exc), Params, "")) from exc
 
 
 def _settings_flags(group, cls, infos: dict, prefix: str) -> None:
@@ -142,7 +146,25 @@ def _settings_from_args(cls, args: argparse.Namespace, prefix: str):
     try:
         return cls(**{f.name: getattr(args, f"{prefix}_{f.name}") for f in dataclasses.fields(cls)})
     except ValueError as exc:
-        raise UsageError(str(exc)) from exc
+        raise UsageError(_with_flags(str(exc), cls, prefix + "-")) from exc
+
+
+def _with_flags(message: str, cls, prefix: str) -> str:
+    """A settings class's message with its field names replaced by their flags
+    (``location_mm must be in ...`` -> ``--key-location-mm must be in ...``): a name with an
+    underscore anywhere, a plain word only before "must", "needs" or "cannot" ("wavelet
+    must be a discrete PyWavelets wavelet name": the first only)."""
+    names = sorted((f.name for f in dataclasses.fields(cls)), key=len, reverse=True)
+    pattern = re.compile(r"(?<![\w-])(" + "|".join(map(re.escape, names)) + r")\b")
+    verb = re.compile(r"\s+(must|needs|cannot)\b")
+
+    def flag(m: re.Match) -> str:
+        name = m.group(1)
+        if "_" in name or verb.match(message, m.end()):
+            return f"--{prefix}{name.replace('_', '-')}"
+        return name
+
+    return pattern.sub(flag, message)
 
 
 def rotation_settings_from_args(args: argparse.Namespace) -> RotationSettings:
@@ -157,6 +179,9 @@ def key_tolerance_from_args(args: argparse.Namespace) -> KeyTolerance | None:
 
 def _writable_folder(folder: str) -> str | None:
     """None if files can be created in ``folder`` (made if missing), else why not."""
+    blocker = blocking_file(folder)
+    if blocker is not None:
+        return not_a_folder(blocker)
     try:
         os.makedirs(folder, exist_ok=True)
         with tempfile.NamedTemporaryFile(dir=folder, prefix=".mocap_clean_check_"):
@@ -166,11 +191,26 @@ def _writable_folder(folder: str) -> str | None:
     return None
 
 
+def check_out_folder(args) -> list[str]:
+    """Whether files can be created in --out (made if missing): checked last, once nothing
+    else refuses the run (a refused run leaves no new folder)."""
+    why = _writable_folder(args.out)
+    return [f"--out {args.out} cannot be written to: {why}"] if why else []
+
+
 def check_outputs(args) -> list[str]:
     """What makes --out, --report or --plot unusable, found before anything is cleaned."""
     problems = []
+    for flag, value in (("--out", args.out), ("--report", args.report), ("--plot", args.plot)):
+        if value is not None and not value.strip():
+            problems.append(f"{flag} is empty: give a {'file' if flag == '--report' else 'folder'}")
+    if problems:
+        return problems
+    blocker = blocking_file(args.out)
     if os.path.lexists(args.out) and not os.path.isdir(args.out):
         problems.append(f"--out {args.out} is a file, not a folder: give a folder for the outputs")
+    elif blocker is not None:
+        problems.append(f"--out {args.out} cannot be made: {not_a_folder(blocker)}")
     if args.report:
         if os.path.isdir(args.report):
             problems.append(f"--report {args.report} is a folder: give a file name (.json)")

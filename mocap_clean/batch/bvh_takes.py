@@ -9,6 +9,7 @@ import os
 import numpy as np
 
 from ..core import Params
+from ..core.params import MIN_FRAMES
 from ..core.rotations import RotationSettings
 from ..take.body import (
     bvh_rotation_mode,
@@ -16,6 +17,7 @@ from ..take.body import (
     clean_locations,
     clean_rotation_tracks,
     location_keep_first,
+    means_all_bones,
     reference_pose_frames,
     worst_first,
 )
@@ -23,6 +25,18 @@ from ..take.bvh import read_bvh, write_bvh
 from ..take.feet import feet_summary, lock_bvh
 from ..take.pipeline import TakeError, choose_bones, resolve_unit
 from .report import fill_entry, fill_rotations
+
+
+def _unique(bvh, chosen: list[str], owner: str) -> None:
+    """Refuse cleaning a joint whose name another joint has too: the channels cleaned and
+    the report (by name) could only ever be the first one's."""
+    for name in dict.fromkeys(chosen):
+        lines = [str(j.line) for j in bvh.joints if j.name == name]
+        if len(lines) > 1:
+            raise TakeError(
+                f"{owner}: {len(lines)} joints are named {name} (lines {', '.join(lines)}): "
+                "they cannot be told apart to be cleaned; rename all but one"
+            )
 
 
 def _hip_joints(bvh, requested: list[str], owner: str) -> list[int]:
@@ -37,6 +51,7 @@ def _hip_joints(bvh, requested: list[str], owner: str) -> list[int]:
         kind="joint",
         what="X/Y/Z position channels",
     )
+    _unique(bvh, chosen, owner)
     return [names.index(b) for b in chosen]
 
 
@@ -51,7 +66,26 @@ def _body_joints(bvh, requested: list[str], owner: str) -> tuple[list[int], list
         owner,
         kind="joint",
     )
+    _unique(bvh, [*rot, *loc], owner)
     return [names.index(b) for b in rot], [names.index(b) for b in loc]
+
+
+def _partial_rotations(bvh, requested: list[str]) -> list[str]:
+    """Notes for the joints asked for whose rotation channels are not a set of three (left
+    as captured: one or two angles are no rotation to clean)."""
+    notes = []
+    for j in bvh.joints:
+        rot = [c for c in j.channels if c.lower().endswith("rotation")]
+        if (
+            rot
+            and bvh_rotation_mode(j.channels) is None
+            and (means_all_bones(requested) or j.name in requested)
+        ):
+            notes.append(
+                f"joint {j.name} (line {j.line}): its rotation channels ({' '.join(rot)}) are "
+                "not one each of X, Y and Z: its rotation is left as captured"
+            )
+    return notes
 
 
 def _rotation_columns(bvh, joint: int) -> tuple[list[int], str]:
@@ -100,13 +134,25 @@ def clean_bvh_take(
 ):
     bvh = read_bvh(src)
     entry["warnings"] += bvh.warnings
+    if len(bvh.data) < MIN_FRAMES:
+        raise TakeError(
+            f"{len(bvh.data)} complete motion rows: cleaning needs at least {MIN_FRAMES} valid "
+            "frames"
+        )
     owner = os.path.basename(src)
     if bones:
         rot_joints, joints = _body_joints(bvh, bones, owner)
+        entry["warnings"] += _partial_rotations(bvh, bones)
     else:
         rot_joints, joints = [], _hip_joints(bvh, bones, owner)
     m_per_unit, note = resolve_unit(unit, bvh.skeleton_size(), 1.0, "m")
     entry["unit"] = note
+    lone = bvh.lone_offset() if unit.lower() == "auto" else None
+    if lone:
+        entry["warnings"].append(
+            f"{lone}: a corrupt value? The unit guess ({note}) rests on it: check the file, "
+            "or give the unit (--unit)"
+        )
     entry["timing"] = f"frame time {bvh.frame_time:g} s"
     columns: dict[int, np.ndarray] = {}
     tracks = []

@@ -11,39 +11,69 @@ import stat
 from pathlib import Path
 
 from ..take.pipeline import TakeError
+from .files import blocking_file, is_partial_name, not_a_folder
 
 TAKE_EXTS = (".bvh", ".fbx", ".blend")
 
 
 def find_takes(inputs: list[str], recursive: bool) -> list[tuple[str, str | None, str | None]]:
-    """(path, relative output name or None, error or None) for every take named."""
+    """(path, relative output name or None, error or None) for every take named. A name
+    that exists is taken as it is (``take[1].bvh``), otherwise as a glob pattern. Inside a
+    folder or a pattern's matches, every entry with a take's suffix that cannot be read as
+    a take (a FIFO, a broken link, a link loop, a leftover temporary file) is reported."""
     found: list[tuple[str, str | None, str | None]] = []
     for arg in inputs:
-        if any(ch in arg for ch in "*?["):
-            matches = sorted(glob.glob(arg, recursive=True))
-            if not matches:
-                found.append((arg, None, "no file matches this pattern"))
-            for m in matches:
-                if os.path.isfile(m):
-                    found.append(_file_take(m))
-            continue
-        if os.path.isdir(arg):
+        if os.path.lexists(arg) and os.path.isdir(arg):
             base = Path(arg)
             pattern = "**/*" if recursive else "*"
-            files = sorted(
-                p for p in base.glob(pattern) if p.is_file() and p.suffix.lower() in TAKE_EXTS
-            )
-            if not files:
-                found.append((arg, None, "no .bvh, .fbx or .blend takes in this folder"))
-            found += [(str(p), str(p.relative_to(base)), None) for p in files]
+            takes = [
+                t
+                for p in sorted(base.glob(pattern))
+                if not p.is_dir()
+                and (t := _listed_take(str(p), str(p.relative_to(base)))) is not None
+            ]
+            if not takes:
+                takes = [(arg, None, "no .bvh, .fbx or .blend takes in this folder")]
+            found += takes
         elif os.path.lexists(arg):
             found.append(_file_take(arg))
+        elif any(ch in arg for ch in "*?["):
+            matches = sorted(glob.glob(arg, recursive=True))
+            takes = [
+                t
+                for m in matches
+                if not os.path.isdir(m) and (t := _listed_take(m, Path(m).name)) is not None
+            ]
+            if not takes:
+                folders = [m for m in matches if os.path.isdir(m)]
+                why = "no file matches this pattern"
+                if folders:
+                    why = (
+                        f"this pattern matches only folders ({', '.join(folders[:3])}"
+                        f"{', ...' if len(folders) > 3 else ''}), no take files: name the "
+                        "folders themselves, or a pattern of files (folder/*.bvh)"
+                    )
+                elif matches:
+                    why = "this pattern matches no .bvh, .fbx or .blend file"
+                takes = [(arg, None, why)]
+            found += takes
         else:
             found.append((arg, None, "no such file or folder"))
     return found
 
 
+def _listed_take(path: str, rel: str) -> tuple[str, str | None, str | None] | None:
+    """A folder's or a pattern's entry as a take (with its output name ``rel``), as a
+    refusal saying why it is not one, or None for a file that is no take by its name."""
+    if Path(path).suffix.lower() not in TAKE_EXTS:
+        return None
+    src, name, err = _file_take(path)
+    return (src, rel if err is None else None, err)
+
+
 def _file_take(path: str) -> tuple[str, str | None, str | None]:
+    if is_partial_name(path):
+        return path, None, "a temporary file left by an interrupted run, not a take: delete it"
     try:
         mode = os.stat(path).st_mode
     except OSError as exc:
@@ -79,7 +109,13 @@ def output_conflicts(jobs: list[dict]) -> list[str]:
         if job["output"] is None:
             continue
         real = os.path.realpath(job["output"])
-        if real in inputs:
+        blocker = blocking_file(os.path.dirname(job["output"]))
+        if blocker is not None:
+            problems.append(
+                f"{job['input']}: its output {job['output']} cannot be written: "
+                f"{not_a_folder(blocker)}"
+            )
+        elif real in inputs:
             problems.append(
                 f"{job['input']}: its output {job['output']} is the input "
                 f"{inputs[real]} (through --out {os.path.dirname(job['output']) or '.'}): "
@@ -94,6 +130,68 @@ def output_conflicts(jobs: list[dict]) -> list[str]:
         else:
             seen[real] = job["input"]
     return problems
+
+
+def written_conflicts(
+    jobs: list[dict], report: str | None, plot: str | None, overwrite: bool
+) -> list[str]:
+    """What is wrong with the other files the command writes (``--report``, the ``--plot``
+    pictures), found before anything runs: the report is never an input or an output (after
+    following symbolic links), and without ``overwrite`` neither replaces an existing file."""
+    problems = []
+    if report:
+        real = os.path.realpath(report)
+        inputs = {os.path.realpath(j["input"]): j["input"] for j in jobs}
+        outputs = {os.path.realpath(j["output"]): j["output"] for j in jobs if j["output"]}
+        if real in inputs:
+            problems.append(
+                f"--report {report} is the input {inputs[real]}: give the report a file name "
+                "of its own (.json)"
+            )
+        elif real in outputs:
+            problems.append(
+                f"--report {report} is the output {outputs[real]}: give the report a file "
+                "name of its own, outside --out"
+            )
+        elif plot and _is_plot_of(report, plot, jobs):
+            problems.append(
+                f"--report {report} is the name of a --plot picture: give the report a file "
+                "name of its own (.json)"
+            )
+        elif os.path.lexists(report) and not overwrite:
+            problems.append(f"--report {report} exists (use --overwrite to replace it)")
+        elif os.path.exists(report) and not os.path.isfile(report):
+            problems.append(f"--report {report} is not a regular file: give a file name (.json)")
+    if plot and not overwrite:
+        for job in jobs:
+            if job["output"] is None:
+                continue
+            prefix = os.path.join(plot, job["plot_name"])
+            folder, stem = os.path.split(prefix)
+            try:
+                names = os.listdir(folder or ".")
+            except OSError:
+                continue  # a folder still to be made: nothing in it
+            for name in sorted(names):
+                if name.startswith(stem + "_") and name.endswith(".png"):
+                    problems.append(
+                        f"--plot: {os.path.join(folder, name)} exists (a plot of "
+                        f"{job['input']}; use --overwrite to replace it)"
+                    )
+    return problems
+
+
+def _is_plot_of(path: str, plot: str, jobs: list[dict]) -> bool:
+    """Whether ``path`` is named like a --plot picture of one of ``jobs``."""
+    folder, name = os.path.split(os.path.realpath(path))
+    for job in jobs:
+        if job["output"] is None:
+            continue
+        pfolder, stem = os.path.split(os.path.join(plot, job["plot_name"]))
+        same = os.path.realpath(pfolder or ".") == folder
+        if same and name.startswith(stem + "_") and name.endswith(".png"):
+            return True
+    return False
 
 
 #: How the files Blender reads begin (a .blend may be gzip- or zstd-compressed).

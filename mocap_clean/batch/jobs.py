@@ -4,13 +4,16 @@ takes in worker processes or one after another; nothing is left half written."""
 from __future__ import annotations
 
 import concurrent.futures as cf
+import contextlib
 import multiprocessing
 import multiprocessing.connection
 import os
+import signal
 import sys
 import threading
 import time
 import traceback
+from concurrent.futures.process import BrokenProcessPool
 
 from ..core import Params
 from ..core.keys import KeyTolerance
@@ -18,11 +21,16 @@ from ..core.rotations import RotationSettings
 from ..take.pipeline import TakeError
 from .bvh_takes import clean_bvh_take
 from .discover import check_take_file
+from .files import (
+    CURRENT_TMP,
+    make_folder,
+    os_error_text,
+    partial_name,
+    publish,
+    remove_current_tmp,
+)
 from .plot import plot_take
 from .report import fill_entry, fill_rotations, new_entry
-
-#: The temporary file this process is writing (for the parent-death watchdog of workers).
-_CURRENT_TMP: dict[str, str] = {}
 
 #: The cleaner of takes that need Blender (FBX, .blend; BVH written as FBX or .blend),
 #: registered by ``mocap_clean.blender.batch``: (src, tmp, fmt, params, unit, bones, keys,
@@ -95,10 +103,9 @@ def process_take(job: dict) -> dict:
             os.path.exists(dst) and os.path.samefile(dst, src)
         ):
             raise TakeError("the output would overwrite the input")
-        os.makedirs(os.path.dirname(dst) or ".", exist_ok=True)
-        root, ext = os.path.splitext(os.path.basename(dst))
-        tmp = os.path.join(os.path.dirname(dst), f".{root}.partial{os.getpid()}{ext}")
-        _CURRENT_TMP["path"] = tmp
+        make_folder(os.path.dirname(dst))
+        tmp = partial_name(dst)
+        CURRENT_TMP["output"] = tmp
         params = Params(**job["params"])
         rotation = RotationSettings(**job.get("rotation", {}))
         in_ext = os.path.splitext(src)[1].lower()
@@ -121,41 +128,79 @@ def process_take(job: dict) -> dict:
                 entry,
                 job.get("lock_feet", False),
             )
-        _publish(tmp, dst, job["overwrite"])  # complete outputs only
+        publish(tmp, dst, job["overwrite"])  # complete outputs only
         tmp = None
         entry["status"] = "ok"
         if job.get("plot"):
-            entry["warnings"] += plot_take(tracks, job["plot"], job["plot_name"])
-    except (TakeError, OSError, ValueError) as exc:
+            try:
+                entry["warnings"] += plot_take(
+                    tracks, job["plot"], job["plot_name"], job["overwrite"]
+                )
+            except (TakeError, OSError, ValueError) as exc:
+                raise _PlotFailed(exc) from exc
+    except _PlotFailed as exc:
+        cause = exc.__cause__
+        why = os_error_text(cause) if isinstance(cause, OSError) else str(cause)
+        entry["status"] = "failed"
+        entry["error"] = f"the output {dst} was written, but its plot failed: {why}"
+    except OSError as exc:
+        entry["error"] = os_error_text(exc, tmp, dst)
+    except (TakeError, ValueError) as exc:
         entry["error"] = str(exc)
     except Exception as exc:  # a bug must not stop the batch: report it with its trace
         entry["error"] = f"{type(exc).__name__}: {exc}"
         entry["warnings"].append(traceback.format_exc(limit=3))
     finally:
-        _CURRENT_TMP.pop("path", None)
-        if tmp and os.path.exists(tmp):
-            os.remove(tmp)
+        CURRENT_TMP.pop("output", None)
+        if tmp:
+            with contextlib.suppress(FileNotFoundError):
+                os.remove(tmp)
     entry["seconds"] = round(time.perf_counter() - t0, 4)
     return entry
 
 
-def _publish(tmp: str, dst: str, overwrite: bool) -> None:
-    """Move the finished temporary file to ``dst``; without ``overwrite``, only if ``dst``
-    does not exist at that moment (a hard link is created exclusively: two runs writing the
-    same output cannot both succeed)."""
-    if overwrite:
-        os.replace(tmp, dst)
-        return
+class _PlotFailed(Exception):
+    """A take's plot could not be written (its output was)."""
+
+
+#: Peak memory of cleaning one take, in multiples of its file's size: what --jobs's default
+#: budgets per worker. Measured on 100,000 frames x 96 channels (a 72 MB file): 5.1 times
+#: for the hip, 8.5 times with --bones all (before the reader filled one array row by row:
+#: 12.6 times, and 8.7 GB for 1,000,000 frames).
+MEMORY_PER_FILE_BYTE = 10
+
+
+def available_memory() -> int | None:
+    """Bytes of memory free for new processes (Linux: MemAvailable), None if unknown."""
     try:
-        os.link(tmp, dst)
-    except FileExistsError:
-        raise TakeError(f"output {dst} exists (use --overwrite to replace it)") from None
-    except OSError:  # no hard links here (some network or FAT file systems): reserve it
-        fd = os.open(dst, os.O_CREAT | os.O_EXCL | os.O_WRONLY)
-        os.close(fd)
-        os.replace(tmp, dst)
-        return
-    os.remove(tmp)
+        with open("/proc/meminfo", encoding="ascii") as f:
+            for line in f:
+                if line.startswith("MemAvailable:"):
+                    return int(line.split()[1]) * 1024
+    except (OSError, ValueError, IndexError):
+        pass
+    try:
+        return os.sysconf("SC_AVPHYS_PAGES") * os.sysconf("SC_PAGE_SIZE")
+    except (ValueError, OSError, AttributeError):
+        return None
+
+
+def default_jobs(jobs: list[dict], cpus: int | None = None, memory: int | None = None) -> int:
+    """Worker processes when --jobs is not given: one per CPU, no more than there are takes,
+    and no more than the free memory holds at :data:`MEMORY_PER_FILE_BYTE` times the largest
+    take's size (two 1-GB takes at once needed 17 GB)."""
+    cpus = cpus if cpus is not None else (os.cpu_count() or 1)
+    memory = memory if memory is not None else available_memory()
+    sizes = []
+    for job in jobs:
+        try:
+            sizes.append(os.path.getsize(job["input"]))
+        except OSError:
+            pass
+    n = min(cpus, max(1, len(jobs)))
+    if memory is not None and sizes and max(sizes) > 0:
+        n = min(n, memory // (MEMORY_PER_FILE_BYTE * max(sizes)))
+    return max(1, int(n))
 
 
 def in_blender_binary() -> bool:
@@ -181,47 +226,196 @@ def run_jobs(jobs: list[dict], n_jobs: int, quiet: bool, out: list[dict]) -> lis
         out.append(results[i])
         bar.step()
     if pooled:
-        ctx = multiprocessing.get_context("spawn")
-        ex = cf.ProcessPoolExecutor(
-            max_workers=min(n_jobs, len(pooled)),
-            mp_context=ctx,
-            initializer=_start_worker,
-            initargs=(blender_loader(),),
-        )
-        try:
-            futures = {ex.submit(process_take, jobs[i]): i for i in pooled}
-            for fut in cf.as_completed(futures):
-                results[futures[fut]] = fut.result()
-                out.append(results[futures[fut]])
-                bar.step()
-        except KeyboardInterrupt:
-            ex.shutdown(wait=True, cancel_futures=True)  # workers finish or clean up their take
-            raise
-        ex.shutdown(wait=True)
+        _run_pool(jobs, pooled, n_jobs, results, out, bar)
     bar.done()
     out[:] = [r for r in results if r is not None]
     return out
 
 
-def _start_worker(loader) -> None:
-    """A worker process: the parent's Blender loader, and death with the parent."""
+class Interrupted(KeyboardInterrupt):
+    """The run was stopped by a signal (Ctrl-C: SIGINT; SIGTERM; SIGHUP: a closed terminal);
+    the exit code is 128 + its number."""
+
+    def __init__(self, signum: int = signal.SIGINT):
+        super().__init__(signum)
+        self.signum = int(signum)
+
+
+def raise_interrupted(signum, _frame) -> None:
+    """The signal handler of the parent process for SIGTERM and SIGHUP: stop like Ctrl-C."""
+    raise Interrupted(signum)
+
+
+def _run_pool(jobs, pooled, n_jobs, results, out, bar) -> None:
+    """The pooled jobs in worker processes, as many at a time as there are workers (none
+    waits in a queue: stopping cancels nothing). Ctrl-C: no new take starts, the takes being
+    cleaned are finished (and counted); a second Ctrl-C, SIGTERM or SIGHUP: the workers are
+    stopped now (each removes the file it was writing)."""
+    workers = min(n_jobs, len(pooled))
+    ctx = multiprocessing.get_context("spawn")
+    todo = list(pooled)
+    running: dict = {}
+
+    def start_pool():
+        with _parent_signals_held():  # workers and their helper start with them set aside
+            _start_resource_tracker()
+            pool = cf.ProcessPoolExecutor(
+                max_workers=workers,
+                mp_context=ctx,
+                initializer=_worker_init,
+                initargs=(blender_loader(),),
+            )
+            while todo and len(running) < workers:
+                i = todo.pop(0)
+                running[pool.submit(process_take, jobs[i])] = i
+        pids.update(getattr(pool, "_processes", None) or {})
+        return pool
+
+    pids: set[int] = set()
+
+    def collect(fut) -> None:
+        i = running.pop(fut)
+        if fut.done() and fut.exception() is None:
+            results[i] = fut.result()
+        elif not fut.done() or isinstance(fut.exception(), BrokenProcessPool):
+            # a worker died on its own (the out-of-memory killer, a signal to it alone):
+            # the takes it and the others were cleaning are lost, the rest go on
+            for pid in pids:  # what a worker killed outright left (it cannot remove it)
+                tmp = partial_name(jobs[i]["output"], pid)
+                if os.path.lexists(tmp):
+                    os.remove(tmp)
+            results[i] = new_entry(jobs[i]["input"], jobs[i]["output"])
+            results[i]["error"] = (
+                "a worker process died while this take was being cleaned (killed by a "
+                "signal, or out of memory?): it was not written"
+            )
+        else:
+            raise fut.exception()
+        out.append(results[i])
+        bar.step()
+
+    ex = start_pool()
+    try:
+        while running:
+            done, _ = cf.wait(running, return_when=cf.FIRST_COMPLETED)
+            broken = any(isinstance(f.exception(), BrokenProcessPool) for f in done)
+            for fut in done:
+                collect(fut)
+            if broken:
+                cf.wait(running, timeout=10)  # the others fail with it
+                for fut in list(running):
+                    collect(fut)
+                ex.shutdown(wait=True)
+                ex = start_pool()
+                continue
+            while todo and len(running) < workers:
+                i = todo.pop(0)
+                running[ex.submit(process_take, jobs[i])] = i
+    except KeyboardInterrupt as exc:
+        stop = exc if isinstance(exc, Interrupted) else Interrupted(signal.SIGINT)
+        try:
+            if stop.signum == signal.SIGINT and running:
+                print(
+                    f"\nstopping: finishing the {len(running)} takes being cleaned (Ctrl-C "
+                    "again to stop them now)",
+                    file=sys.stderr,
+                    flush=True,
+                )
+                cf.wait(running)  # the takes being cleaned are finished...
+        except KeyboardInterrupt:
+            pass  # ...or stopped by a second Ctrl-C
+        old = signal.signal(signal.SIGINT, signal.SIG_IGN)  # stopping: nothing left to stop
+        try:
+            _stop_workers(ex)  # idle ones after a Ctrl-C; each removes its unfinished take
+            cf.wait(running, timeout=10)  # a stopped worker's take: a broken-pool error
+            for fut in [f for f in running if f.done()]:
+                collect(fut)
+            ex.shutdown(wait=True)  # nothing left for the interpreter to wait for at exit
+        finally:
+            signal.signal(signal.SIGINT, old)
+        raise stop from None
+    ex.shutdown(wait=True)
+
+
+class _parent_signals_held:
+    """While child processes start, Ctrl-C and SIGHUP are ignored, which they inherit (a
+    worker interrupted while importing printed a traceback; the resource tracker, which
+    ignores SIGINT and SIGTERM itself, died of a closed terminal's SIGHUP); both are also
+    blocked, so that one sent meanwhile stays pending and reaches the parent afterwards."""
+
+    def __enter__(self):
+        self.masked = hasattr(signal, "pthread_sigmask")
+        self.blocked = {signal.SIGINT, *([signal.SIGHUP] if hasattr(signal, "SIGHUP") else [])}
+        if self.masked:
+            signal.pthread_sigmask(signal.SIG_BLOCK, self.blocked)
+        self.old = {}
+        for name in ("SIGINT", "SIGHUP"):
+            if hasattr(signal, name):
+                try:
+                    self.old[name] = signal.signal(getattr(signal, name), signal.SIG_IGN)
+                except ValueError:  # not the main thread
+                    pass
+        return self
+
+    def __exit__(self, *exc):
+        for name, old in self.old.items():
+            signal.signal(getattr(signal, name), old)
+        if self.masked:
+            signal.pthread_sigmask(signal.SIG_UNBLOCK, self.blocked)
+        return False
+
+
+def _start_resource_tracker() -> None:
+    """multiprocessing's resource tracker, started now (inside :class:`_parent_signals_held`)
+    rather than by the first worker."""
+    try:
+        from multiprocessing import resource_tracker
+
+        resource_tracker.ensure_running()
+    except (ImportError, OSError):
+        pass
+
+
+def _stop_workers(ex) -> None:
+    """SIGTERM to every worker (each removes its temporary file and exits), then SIGKILL to
+    any still alive after 5 s."""
+    procs = list(getattr(ex, "_processes", {}).values())
+    for p in procs:
+        if p.is_alive():
+            p.terminate()
+    deadline = time.monotonic() + 5.0
+    for p in procs:
+        p.join(max(0.0, deadline - time.monotonic()))
+        if p.is_alive():
+            p.kill()
+            p.join(1.0)
+
+
+def _worker_exit(signum, _frame) -> None:
+    remove_current_tmp()
+    os._exit(128 + signum)
+
+
+def _worker_init(loader=None) -> None:
+    """In a worker: the parent's loader of the Blender side (:func:`register_blender_loader`);
+    Ctrl-C is left to the parent; SIGTERM and SIGHUP remove the take being written and exit;
+    and the worker exits as soon as the parent process is gone (even killed with SIGKILL),
+    removing it too, so no worker goes on writing outputs on its own."""
     if loader is not None:
         register_blender_loader(loader)
-    _die_with_parent()
-
-
-def _die_with_parent() -> None:
-    """In a worker: exit as soon as the parent process is gone (even killed with SIGKILL),
-    removing the take being written, so no worker goes on writing outputs on its own."""
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+    if hasattr(signal, "pthread_sigmask"):
+        signal.pthread_sigmask(signal.SIG_UNBLOCK, {signal.SIGINT})
+    for name in ("SIGTERM", "SIGHUP"):
+        if hasattr(signal, name):
+            signal.signal(getattr(signal, name), _worker_exit)
     parent = multiprocessing.parent_process()
     if parent is None:
         return
 
     def watch() -> None:
         multiprocessing.connection.wait([parent.sentinel])
-        tmp = _CURRENT_TMP.get("path")
-        if tmp and os.path.exists(tmp):
-            os.remove(tmp)
+        remove_current_tmp()
         os._exit(1)
 
     threading.Thread(target=watch, daemon=True).start()

@@ -6,6 +6,7 @@ channel order, frame time and every other channel's text are kept as they were.
 
 from __future__ import annotations
 
+import codecs
 import math
 import os
 import re
@@ -27,6 +28,7 @@ class Joint:
     offset: tuple[float, float, float]
     channels: list[str]
     first_column: int  # index of this joint's first channel in a motion row
+    line: int = 0  # the line of its ROOT or JOINT keyword (1-based), for messages
 
 
 @dataclass
@@ -87,6 +89,34 @@ class BVH:
     def root_position_columns(self) -> list[int] | None:
         return self.position_columns(0)
 
+    def lone_offset(self, factor: float = 10.0) -> str | None:
+        """Which one OFFSET makes the rest skeleton more than ``factor`` times larger than
+        all the others do (a corrupt value the unit guess would rest on), or None."""
+        size = self.skeleton_size()
+        items = [(float(np.linalg.norm(j.offset)), "joint", k) for k, j in enumerate(self.joints)]
+        items += [(float(np.linalg.norm(e.offset)), "end", k) for k, e in enumerate(self.end_sites)]
+        length, kind, k = max(items)
+        if not length > 0:
+            return None
+        owner = self.joints[k] if kind == "joint" else self.end_sites[k]
+        saved = owner.offset
+        owner.offset = (0.0, 0.0, 0.0)
+        try:
+            rest = self.skeleton_size()
+        finally:
+            owner.offset = saved
+        if not (rest > 0 and size > factor * rest):
+            return None
+        where = (
+            f"joint {owner.name} (line {owner.line})"
+            if kind == "joint"
+            else f"the End Site of {self.joints[owner.parent].name}"
+        )
+        return (
+            f"the OFFSET of {where}, {length:.4g} units, makes the skeleton {size / rest:.0f}"
+            f" times the size all other joints give it ({rest:.4g} units)"
+        )
+
     def skeleton_size(self) -> float:
         """Largest extent of the rest skeleton (joints and end sites), file units."""
         pos = np.zeros((len(self.joints), 3))
@@ -114,6 +144,12 @@ def read_bvh(path: str | os.PathLike) -> BVH:
             raw = f.read()
     except OSError as exc:
         raise BVHError(f"cannot read the file: {exc.strerror}") from exc
+    wide = _wide_text(raw[:4096])
+    if wide:
+        raise BVHError(
+            f"a {wide} text file: BVH files are read as ASCII, UTF-8 or Latin-1 text (as "
+            "Blender's importer reads them); save it as UTF-8"
+        )
     if b"\x00" in raw[:4096]:
         raise BVHError("not a BVH text file: it holds binary data")
     try:
@@ -122,9 +158,11 @@ def read_bvh(path: str | os.PathLike) -> BVH:
         # joint names from older tools are often Latin-1; every byte decodes, and writing
         # back in the same encoding keeps the file byte for byte
         text, encoding = raw.decode("latin-1"), "latin-1"
+    del raw  # a big take is held as few times as can be (its text, then its lines)
     if not text.strip():
         raise BVHError("the file is empty")
     with_ends = text.splitlines(keepends=True)
+    del text
     lines = [ln.rstrip("\r\n") for ln in with_ends]
     joints: list[Joint] = []
     end_sites: list[EndSite] = []
@@ -134,6 +172,7 @@ def read_bvh(path: str | os.PathLike) -> BVH:
     pending: Joint | None = None
     in_end_site = 0
     motion_at = None
+    channel_notes: list[str] = []
     while i < len(lines):
         tok = lines[i].split()
         i += 1
@@ -145,9 +184,20 @@ def read_bvh(path: str | os.PathLike) -> BVH:
             break
         if key in ("ROOT", "JOINT"):
             name = " ".join(tok[1:]) or f"joint{len(joints)}"
-            pending = Joint(name, stack[-1] if stack else -1, (0.0, 0.0, 0.0), [], column)
+            pending = Joint(name, stack[-1] if stack else -1, (0.0, 0.0, 0.0), [], column, i)
             joints.append(pending)
         elif key == "END":
+            after = next((k for k in range(i, len(lines)) if lines[k].strip()), None)
+            if after is None or lines[after].split()[0] != "{":
+                found = (
+                    f"{lines[after].strip()[:40]!r} on line {after + 1}"
+                    if after is not None
+                    else "the end of the file"
+                )
+                raise BVHError(
+                    f"line {i}: '{lines[i - 1].strip()}' must be followed by a '{{' line, "
+                    f"found {found}"
+                )
             in_end_site += 1
         elif key == "{":
             if in_end_site:
@@ -167,12 +217,19 @@ def read_bvh(path: str | os.PathLike) -> BVH:
                 off = tuple(float(v) for v in tok[1:4])
             except ValueError as exc:
                 raise BVHError(f"line {i}: OFFSET needs 3 numbers, got {tok[1:4]}") from exc
-            if len(off) != 3 or not joints or not stack:
-                raise BVHError(f"line {i}: OFFSET needs 3 numbers inside a joint, got {tok[1:]}")
+            if len(off) != 3:
+                raise BVHError(f"line {i}: OFFSET needs 3 numbers, got {tok[1:]}")
+            if not joints or not stack:
+                raise BVHError(
+                    f"line {i}: OFFSET outside every joint (before a joint's '{{' or after "
+                    "the last '}')"
+                )
             if not all(math.isfinite(v) and abs(v) < _MAX_VALUE for v in off):
                 raise BVHError(f"line {i}: OFFSET {' '.join(tok[1:4])} is not a finite length")
             if in_end_site:
-                owner = next(k for k in reversed(stack) if k >= 0)
+                owner = next((k for k in reversed(stack) if k >= 0), None)
+                if owner is None:
+                    raise BVHError(f"line {i}: an End Site outside every joint")
                 end_sites.append(EndSite(owner, off))  # type: ignore[arg-type]
                 continue
             joints[stack[-1]].offset = off  # type: ignore[assignment]
@@ -186,13 +243,23 @@ def read_bvh(path: str | os.PathLike) -> BVH:
                 raise BVHError(f"line {i}: CHANNELS needs a channel count, got {got!r}") from exc
             if count < 0:
                 raise BVHError(f"line {i}: CHANNELS needs a count of 0 or more, got {count}")
-            names = tok[2 : 2 + count]
-            if len(names) != count:
-                raise BVHError(f"line {i}: CHANNELS says {count} channels but names {len(names)}")
+            names = tok[2:]
             j = joints[stack[-1]]
+            if len(names) != count:
+                raise BVHError(
+                    f"line {i}: joint {j.name} (line {j.line}): CHANNELS says {count} "
+                    f"channels but names {len(names)} ({' '.join(names) or 'none'})"
+                )
             j.channels = names
             j.first_column = column
             column += count
+            unknown = [c for c in names if c.lower() not in _CHANNEL_NAMES]
+            if unknown:
+                what = "is not a BVH channel" if len(unknown) == 1 else "are not BVH channels"
+                channel_notes.append(
+                    f"line {i}: joint {j.name}: {', '.join(map(repr, unknown))} {what} "
+                    "(Xposition ... Zrotation): their values are kept as they are"
+                )
     if not joints:
         raise BVHError("no HIERARCHY with a ROOT joint")
     if motion_at is None:
@@ -235,8 +302,10 @@ def read_bvh(path: str | os.PathLike) -> BVH:
     rows = [lines[k] for k in row_at]
     endings = [with_ends[k][len(lines[k]) :] for k in row_at]
     tail = "".join(with_ends[row_at[-1] + 1 :]) if row_at else ""
-    warnings: list[str] = []
-    values = []
+    del with_ends
+    warnings: list[str] = list(channel_notes)
+    data = np.empty((len(rows), column), dtype=np.float64)  # filled row by row
+    count = 0
     for k, row in enumerate(rows):
         parts = row.split()
         if len(parts) != column:
@@ -244,19 +313,31 @@ def read_bvh(path: str | os.PathLike) -> BVH:
                 warnings.append(f"last motion row is cut short ({len(parts)} of {column} values)")
                 rows, endings = rows[:-1], endings[:-1]
                 break
-            raise BVHError(f"motion row {k + 1} has {len(parts)} values, expected {column}")
+            if k:  # the rows before are right: this one is cut short or two rows joined
+                raise BVHError(
+                    f"line {row_at[k] + 1} (motion row {k + 1}) has {len(parts)} values where "
+                    f"the rows before have {column}, as the CHANNELS lines declare"
+                )
+            raise BVHError(
+                f"line {row_at[k] + 1} (motion row {k + 1}) has {len(parts)} values, but the "
+                f"CHANNELS lines declare {column}: {_channel_layout(joints)}"
+            )
         try:
-            values.append([float(v) for v in parts])
+            data[k] = [float(v) for v in parts]
+            count += 1
         except ValueError as exc:
             bad = next(v for v in parts if not _is_number(v))
             raise BVHError(
                 f"line {row_at[k] + 1} (motion row {k + 1}): {bad!r} is not a number"
             ) from exc
-    if not values:
+    if not count:
         raise BVHError("no complete motion rows")
-    if frames_declared != len(values):
-        warnings.append(f"'Frames: {frames_declared}' but the file has {len(values)} complete rows")
-    data = np.array(values, dtype=np.float64)
+    data = data[:count]
+    cut = _cut_in_last_number(rows, endings, tail)
+    if cut:
+        warnings.append(f"line {row_at[len(rows) - 1] + 1}: {cut}")
+    if frames_declared != count:
+        warnings.append(f"'Frames: {frames_declared}' but the file has {count} complete rows")
     bad = ~np.isfinite(data) | (np.abs(data) >= _MAX_VALUE)
     if bad.any():
         r, c = (int(v) for v in np.argwhere(bad)[0])
@@ -269,6 +350,53 @@ def read_bvh(path: str | os.PathLike) -> BVH:
     return BVH(joints, end_sites, frame_time, data, header, rows, endings, tail, warnings, encoding)
 
 
+def _wide_text(head: bytes) -> str | None:
+    """ "UTF-16" or "UTF-32" for text in those encodings (with or without a byte order
+    mark), else None."""
+    n = len(head) // 4 * 4
+    for kind, codecs_ in (
+        ("UTF-32", ("utf-32",) if head.startswith((codecs.BOM_UTF32_LE, codecs.BOM_UTF32_BE))
+         else ("utf-32-le", "utf-32-be")),
+        ("UTF-16", ("utf-16",) if head.startswith((codecs.BOM_UTF16_LE, codecs.BOM_UTF16_BE))
+         else ("utf-16-le", "utf-16-be")),
+    ):  # fmt: skip
+        for codec in codecs_:
+            text = head[:n].decode(codec, errors="replace")
+            plain = sum(ch.isascii() and (ch.isprintable() or ch in "\t\r\n") for ch in text)
+            if len(text) >= 4 and plain >= 0.9 * len(text):
+                return kind
+    return None
+
+
+def _decimals(token: str) -> int:
+    mantissa = token.lower().split("e")[0]
+    return len(mantissa.split(".")[1]) if "." in mantissa else 0
+
+
+def _cut_in_last_number(rows: list[str], endings: list[str], tail: str) -> str | None:
+    """Why the file seems to end inside its last number (no line break after it, and fewer
+    decimals than that column has in every row before), or None."""
+    if len(rows) < 2 or endings[-1] or tail:
+        return None
+    last = rows[-1].split()[-1]
+    before = {_decimals(r.split()[-1]) for r in rows[-11:-1]}
+    if len(before) == 1 and "e" not in last.lower() and _decimals(last) < min(before):
+        return (
+            f"the file ends inside its last number? {last!r} has {_decimals(last)} decimals "
+            f"where the rows before have {min(before)}, and no line break follows: the file "
+            "may be cut short (its last row is kept; check the take's end)"
+        )
+    return None
+
+
+def _channel_layout(joints: list[Joint]) -> str:
+    """Which joint declares how many channels where, for a row whose count disagrees."""
+    parts = [f"{j.name} {len(j.channels)} (line {j.line})" for j in joints]
+    if len(parts) > 8:
+        parts = parts[:4] + [f"... {len(parts) - 8} more ..."] + parts[-4:]
+    return ", ".join(parts)
+
+
 def _is_number(text: str) -> bool:
     try:
         float(text)
@@ -278,12 +406,13 @@ def _is_number(text: str) -> bool:
 
 
 _NUMBER = re.compile(r"\S+")
+_CHANNEL_NAMES = {f"{axis}{kind}" for axis in "xyz" for kind in ("position", "rotation")}
 _HEADER_LINE = re.compile(r"^(frames|frame\s+time)\s*:\s*(\S*)", re.IGNORECASE)
 #: Frame times a take can have, s (10 kHz to 0.1 Hz), and the largest value in a file: beyond
 #: these a number is a corruption, not a take (1e300 overflows every later computation).
 _MIN_FRAME_TIME, _MAX_FRAME_TIME = 1e-4, 10.0
 _MAX_VALUE = 1e9
-_FRAMES_LINE = re.compile(r"^(\s*Frames:\s*)(\S+)(.*)$", re.IGNORECASE | re.MULTILINE)
+_FRAMES_LINE = re.compile(r"^(\s*Frames\s*:\s*)(\S+)(.*)$", re.IGNORECASE | re.MULTILINE)
 
 
 def format_value(v: float) -> str:
@@ -302,18 +431,22 @@ def write_bvh(bvh: BVH, columns: dict[int, np.ndarray], path: str | os.PathLike)
     if m is not None and m.group(2) != str(len(bvh.rows)):
         header = header[: m.start(2)] + str(len(bvh.rows)) + header[m.end(2) :]
     cols = sorted(columns)
-    out = [header]
-    for k, row in enumerate(bvh.rows):
-        spans = [mm.span() for mm in _NUMBER.finditer(row)]
-        pieces = []
-        last = 0
-        for c in cols:
-            a, b = spans[c]
-            pieces.append(row[last:a])
-            pieces.append(format_value(float(columns[c][k])))
-            last = b
-        pieces.append(row[last:])
-        out.append("".join(pieces) + (bvh.endings[k] or "\n"))
-    out.append(bvh.tail)
+    # written a block of rows at a time: a big take is not held twice more as text
     with open(path, "w", encoding=bvh.encoding, newline="") as f:
-        f.write("".join(out))
+        f.write(header)
+        block: list[str] = []
+        for k, row in enumerate(bvh.rows):
+            if len(block) == 4096:
+                f.write("".join(block))
+                block.clear()
+            spans = [mm.span() for mm in _NUMBER.finditer(row)] if cols else []
+            pieces = []
+            last = 0
+            for c in cols:
+                a, b = spans[c]
+                pieces.append(row[last:a])
+                pieces.append(format_value(float(columns[c][k])))
+                last = b
+            pieces.append(row[last:])
+            block.append("".join(pieces) + (bvh.endings[k] or "\n"))
+        f.write("".join(block) + bvh.tail)

@@ -57,7 +57,7 @@ def _broken_takes(folder: Path) -> dict[str, str]:
         ),
         "too_short.bvh": (
             head + "MOTION\nFrames: 5\nFrame Time: 0.0083333\n" + "\n".join(rows[:5]) + "\n",
-            "at least 16 valid frames",
+            "5 complete motion rows: cleaning needs at least 16 valid frames",
         ),
     }
     for name, (text, _) in cases.items():
@@ -183,7 +183,11 @@ def test_jobs_2_equals_jobs_1(tmp_path):
 def test_usage_errors_exit_2(tmp_path):
     assert run_cli(SAMPLES / "131_01.bvh").returncode == 2  # no --out
     res = run_cli(SAMPLES / "131_01.bvh", "--out", tmp_path, "--weak-tracking", "3")
-    assert res.returncode == 2 and "weak_tracking" in res.stderr
+    assert res.returncode == 2 and "--weak-tracking must be" in res.stderr, res.stderr
+    assert "weak_tracking" not in res.stderr  # the flag the user typed, not the field
+    res = run_cli(SAMPLES / "131_01.bvh", "--out", tmp_path, "--reduce-keys",
+                  "--key-location-mm", "-1")  # fmt: skip
+    assert res.returncode == 2 and "--key-location-mm must be in" in res.stderr, res.stderr
     assert run_cli("--help").returncode == 0
 
 
@@ -211,11 +215,22 @@ def test_flags_reach_the_core(tmp_path):
     assert np.abs(got - expected).max() < 1e-6
 
 
-def test_unwritable_output_is_a_per_take_error(tmp_path):
+def test_an_out_folder_under_a_file_is_refused_up_front_and_named(tmp_path):
     blocker = tmp_path / "file"
     blocker.write_text("x")
     res = run_cli(SAMPLES / "131_01.bvh", "--out", blocker / "out", "--jobs", "1")
-    assert res.returncode == 1 and "FAILED" in res.stderr
+    assert res.returncode == 2, res.stderr  # the README: refused before any take is cleaned
+    assert f"{blocker} is a file, not a folder" in res.stderr and "File exists" not in res.stderr
+    # a take's own sub-folder under --out that is a file: refused up front too, saying which
+    (tmp_path / "in" / "sub").mkdir(parents=True)
+    shutil.copy(SAMPLES / "131_01.bvh", tmp_path / "in" / "sub" / "t.bvh")
+    shutil.copy(SAMPLES / "131_01.bvh", tmp_path / "in" / "u.bvh")
+    (tmp_path / "o").mkdir()
+    (tmp_path / "o" / "sub").write_text("x")
+    res = run_cli(tmp_path / "in", "--recursive", "--out", tmp_path / "o", "--jobs", "1")
+    assert res.returncode == 2 and not (tmp_path / "o" / "u.bvh").exists()
+    assert f"{tmp_path / 'o' / 'sub'} is a file, not a folder" in res.stderr, res.stderr
+    assert "File exists" not in res.stderr and "Errno" not in res.stderr
 
 
 def test_plots(tmp_path):
@@ -226,3 +241,120 @@ def test_plots(tmp_path):
     assert res.returncode == 0, res.stderr
     png = tmp_path / "plots" / "131_01_Hips.png"
     assert png.is_file() and png.read_bytes()[:4] == b"\x89PNG"
+
+
+def test_quiet_still_says_why_a_take_failed(tmp_path):
+    bad = tmp_path / "bad.bvh"
+    bad.write_text("HIERARCHY\nROOT Hips\n{\n")
+    res = run_cli(SAMPLES / "131_01.bvh", bad, "--out", tmp_path / "o", "--quiet", "--jobs", "1")
+    assert res.returncode == 1
+    assert f"FAILED  {bad}: the hierarchy is cut short" in res.stderr, res.stderr
+    assert "ok  " not in res.stderr and "takes cleaned" not in res.stderr
+
+
+def test_a_failed_plot_is_a_failure_not_ok(tmp_path):
+    pytest.importorskip("matplotlib")
+    long_name = "Hips" + "x" * 300  # the plot's file name is too long for the file system
+    src = tmp_path / "take.bvh"
+    src.write_text((SAMPLES / "131_01.bvh").read_text().replace("ROOT Hips", f"ROOT {long_name}"))
+    report = tmp_path / "r.json"
+    res = run_cli(src, "--out", tmp_path / "o", "--plot", tmp_path / "p", "--report", report,
+                  "--jobs", "1")  # fmt: skip
+    assert res.returncode == 1, res.stderr
+    assert (tmp_path / "o" / "take.bvh").is_file()  # the cleaned take itself is written
+    assert f"the output {tmp_path / 'o' / 'take.bvh'} was written, but its plot failed: " \
+        f"cannot write {tmp_path / 'p' / 'take_'}{long_name}.png: File name too long" \
+        in res.stderr  # fmt: skip
+    assert ".partial" not in res.stderr  # no temporary name
+    entry = json.loads(report.read_text())["takes"][0]
+    assert entry["status"] == "failed" and "plot failed" in entry["error"]
+    assert "ok  " not in res.stderr and "0 of 1 takes cleaned" in res.stderr
+    assert not list((tmp_path / "p").iterdir())
+
+
+def test_a_frames_count_with_a_space_before_its_colon_is_corrected(tmp_path):
+    text = (SAMPLES / "131_01.bvh").read_text().replace("Frames: 994", "Frames : 1000")
+    (tmp_path / "spaced.bvh").write_text(text)
+    res = run_cli(tmp_path / "spaced.bvh", "--out", tmp_path / "o", "--jobs", "1")
+    assert res.returncode == 0, res.stderr
+    assert "'Frames: 1000' but the file has 994 complete rows" in res.stderr
+    out = (tmp_path / "o" / "spaced.bvh").read_text()
+    assert "Frames : 994\n" in out and "1000" not in out.split("MOTION")[1].split("\n")[1]
+    assert read_bvh(tmp_path / "o" / "spaced.bvh").warnings == []
+
+
+def test_a_file_cut_inside_its_last_number_is_warned_about(tmp_path):
+    text = (SAMPLES / "131_01.bvh").read_text()
+    assert text.endswith(" 19.734\n")  # the sample's last number, complete
+    (tmp_path / "whole.bvh").write_text(text)
+    (tmp_path / "no_break.bvh").write_text(text[: -len("19.734\n")] + "19.7340")
+    (tmp_path / "cut.bvh").write_text(text[: -len("734\n")])  # "19.734" -> "19."
+    res = run_cli(*(tmp_path / f"{n}.bvh" for n in ("whole", "no_break", "cut")),
+                  "--out", tmp_path / "o", "--jobs", "1")  # fmt: skip
+    assert res.returncode == 0, res.stderr
+    warned = [ln for ln in res.stderr.splitlines() if "ends inside its last number" in ln]
+    assert len(warned) == 1 and "line 1181: " in warned[0] and "'19.'" in warned[0], res.stderr
+    assert res.stderr.index(warned[0]) > res.stderr.index("cut.bvh")
+
+
+def test_one_corrupt_offset_that_decides_the_unit_is_warned_about(tmp_path):
+    text = (SAMPLES / "131_01.bvh").read_text()
+    src = tmp_path / "corrupt.bvh"
+    src.write_text(text.replace("OFFSET 1.24777 -1.64261 0.71711", "OFFSET 1e8 0 0", 1))
+    res = run_cli(src, SAMPLES / "131_01.bvh", "--out", tmp_path / "o", "--jobs", "1")
+    assert res.returncode == 0, res.stderr
+    warned = [ln for ln in res.stderr.splitlines() if "a corrupt value?" in ln]
+    assert len(warned) == 1 and "OFFSET of joint LeftHip (line 10), 1e+08 units" in warned[0]
+    assert "--unit" in warned[0]
+    res = run_cli(src, "--out", tmp_path / "o2", "--unit", "cmu", "--jobs", "1")
+    assert res.returncode == 0 and "a corrupt value?" not in res.stderr  # the user said the unit
+
+
+def test_a_big_take_is_read_and_written_holding_it_few_times(tmp_path):
+    head, motion = (SAMPLES / "131_01.bvh").read_text().split("MOTION", 1)
+    rows = (motion.strip().splitlines()[2:] * 31)[:30000]
+    src = tmp_path / "big.bvh"
+    src.write_text(head + f"MOTION\nFrames: {len(rows)}\nFrame Time: 0.0083333\n" + "\n".join(rows))
+    size = src.stat().st_size  # about 21 MB
+
+    def peak_mb(code: str) -> float:
+        script = (
+            "import resource\nfrom mocap_clean.take.bvh import read_bvh, write_bvh\n"
+            + code
+            + "\nprint(resource.getrusage(resource.RUSAGE_SELF).ru_maxrss)"
+        )
+        res = subprocess.run([sys.executable, "-c", script], capture_output=True, text=True,
+                             cwd=ROOT, check=True)  # fmt: skip
+        return int(res.stdout.split()[-1]) * 1024  # kB on Linux
+
+    base = peak_mb("")
+    used = peak_mb(f"b = read_bvh({str(src)!r})\nwrite_bvh(b, {{0: b.data[:, 0]}}, "
+                   f"{str(tmp_path / 'out.bvh')!r})")  # fmt: skip
+    assert np.array_equal(read_bvh(tmp_path / "out.bvh").data, read_bvh(src).data)
+    assert used - base < 5 * size, (used - base) / size  # it was 11 times
+
+
+def test_the_summary_is_printed_when_the_report_cannot_be_written(tmp_path, monkeypatch, capsys):
+    from mocap_clean import cli
+
+    monkeypatch.setattr(cli, "write_report", lambda *a: "No space left on device")
+    code = cli.main([str(SAMPLES / "131_01.bvh"), "--out", str(tmp_path / "o"), "--jobs", "1",
+                     "--report", str(tmp_path / "r.json")])  # fmt: skip
+    err = capsys.readouterr().err
+    assert code == 1
+    assert "ok      " in err and "1 of 1 takes cleaned" in err  # what was done is still said
+    assert err.rstrip().endswith(f"cannot write the report {tmp_path / 'r.json'}: No space left "
+                                 "on device")  # fmt: skip
+
+
+def test_the_report_is_strict_json(tmp_path):
+    from mocap_clean.cli import write_report
+
+    def refuse(name):
+        raise ValueError(f"{name} is no JSON")
+
+    path = tmp_path / "r.json"
+    report = {"takes": [{"noise_mm": {"Hips": [float("nan"), 1.5]}, "jerk": float("inf")}]}
+    assert write_report(str(path), report, overwrite=False) is None
+    data = json.loads(path.read_text(), parse_constant=refuse)
+    assert data == {"takes": [{"noise_mm": {"Hips": [None, 1.5]}, "jerk": None}]}

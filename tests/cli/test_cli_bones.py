@@ -7,6 +7,7 @@ import json
 import re
 
 import numpy as np
+import pytest
 
 from mocap_clean.core.rotations import euler_to_quat, quat_conj, quat_log, quat_mul
 from mocap_clean.take.body import bvh_rotation_mode
@@ -98,7 +99,7 @@ def test_rotation_min_pop_flag_reaches_the_cleaner(tmp_path, rng):
     # the 40-degree glitch is below 60 degrees: kept as captured
     assert angle_deg(out.data[400:402][:, cols], truth[400:402], order).min() > 30.0
     r = run_cli(src, "--out", tmp_path / "o2", "--bones", "all", "--rotation-pop-min-deg", "0.5")
-    assert r.returncode == 2 and "pop_min_deg must be in [1, 90]" in r.stderr
+    assert r.returncode == 2 and "--rotation-pop-min-deg must be in [1, 90]" in r.stderr
     assert not (tmp_path / "o2").exists()
 
 
@@ -157,3 +158,87 @@ def test_the_reference_pose_keeps_its_hip_position(tmp_path):
     rep = json.loads((tmp_path / "r.json").read_text())["takes"][0]
     assert any("frame 0 kept as captured" in n for n in rep["notes"]["Hips"])
     assert not any("largest correction" in w and "Hips:" in w for w in rep["warnings"])
+
+
+def _smooth_take(tmp_path, frames: int, frame_time: float):
+    """A hip and a 3-joint chain turning smoothly (sines of 20 degrees, 0.5 Hz or 20 frames a
+    period, whichever is slower), with 0.2 degrees of noise: nothing to repair."""
+    rng = np.random.default_rng(18)
+    names = ["Hips", "Spine", "Neck", "Head"]
+    head = "HIERARCHY\nROOT Hips\n{\n  OFFSET 0 0 0\n"
+    head += "  CHANNELS 6 Xposition Yposition Zposition Zrotation Xrotation Yrotation\n"
+    for k, n in enumerate(names[1:]):
+        head += "  " * (k + 1) + f"JOINT {n}\n" + "  " * (k + 1) + "{\n"
+        head += "  " * (k + 2) + "OFFSET 0 20 0\n"
+        head += "  " * (k + 2) + "CHANNELS 3 Zrotation Xrotation Yrotation\n"
+    head += "  " * 4 + "End Site\n" + "  " * 4 + "{\n" + "  " * 5 + "OFFSET 0 10 0\n"
+    head += "  " * 4 + "}\n" + "".join("  " * k + "}\n" for k in range(3, -1, -1))
+    t = np.arange(frames) * frame_time
+    phase = 2 * np.pi * min(0.5, 1 / (20 * frame_time)) * t
+    cols = [100 * np.sin(phase), 90 + 0 * t, 30 * t]
+    for k in range(len(names)):
+        cols += [20 * np.sin(phase + k + a) + rng.normal(0, 0.2, frames) for a in range(3)]
+    data = np.stack(cols, 1)
+    rows = "\n".join(" ".join(f"{v:.4f}" for v in r) for r in data)
+    path = tmp_path / f"take_{frames}.bvh"
+    path.write_text(head + f"MOTION\nFrames: {frames}\nFrame Time: {frame_time}\n" + rows + "\n")
+    return path
+
+
+@pytest.mark.parametrize(
+    ("frames", "frame_time"),
+    [(16, 1 / 120), (24, 1 / 120), (200, 0.0005), (40, 5.0)],
+)
+def test_all_bones_on_short_takes_and_odd_frame_rates(tmp_path, frames, frame_time):
+    # 16-24 frames at 120 fps or 2 kHz: the rotation references were wider than the take
+    # (broadcast error); a frame every 5 s: the longest repair was out of its own range
+    src = _smooth_take(tmp_path, frames, frame_time)
+    r = run_cli(src, "--out", tmp_path / "out", "--bones", "all", "--jobs", "1")
+    assert r.returncode == 0, r.stderr
+    assert "Traceback" not in r.stderr and "must be in" not in r.stderr
+    raw, out = read_bvh(src), read_bvh(tmp_path / "out" / src.name)
+    assert out.data.shape == raw.data.shape
+    for j in raw.joints:
+        order = bvh_rotation_mode(j.channels)
+        if order is None:
+            continue
+        cols = [j.first_column + k for k, c in enumerate(j.channels) if c.endswith("rotation")]
+        cols = sorted(cols, key=lambda c: j.channels[c - j.first_column][0].lower())
+        # a capture without glitches: smoothed by about its noise at most
+        moved = angle_deg(out.data[:, cols], raw.data[:, cols], order)
+        assert moved.max() < 2.0, (j.name, moved.max())
+
+
+def test_two_joints_with_one_name_are_refused_with_their_lines(tmp_path):
+    text = (SAMPLES / "131_01.bvh").read_text()
+    assert text.count("JOINT LeftHip\n") == 1 and "JOINT RightHip\n" in text
+    src = tmp_path / "twins.bvh"
+    src.write_text(text.replace("JOINT RightHip\n", "JOINT LeftHip\n"))
+    lines = [
+        str(k + 1) for k, ln in enumerate(src.read_text().splitlines()) if "JOINT LeftHip" in ln
+    ]
+    for bones in ("all", "LeftHip"):
+        r = run_cli(src, "--out", tmp_path / "out", "--bones", bones, "--jobs", "1")
+        assert r.returncode == 1, r.stderr
+        assert f"2 joints are named LeftHip (lines {', '.join(lines)})" in r.stderr, r.stderr
+        assert not (tmp_path / "out" / "twins.bvh").exists()
+    # the hip alone (the default) is not ambiguous: cleaned as before
+    assert run_cli(src, "--out", tmp_path / "out", "--jobs", "1").returncode == 0
+
+
+def test_a_misspelt_or_missing_rotation_channel_is_said(tmp_path):
+    text = (SAMPLES / "131_01.bvh").read_text()
+    line = "CHANNELS 3 Zrotation Yrotation Xrotation"
+    at = text.index(line, text.index("JOINT LeftHip\n"))
+    src = tmp_path / "odd.bvh"
+    src.write_text(text[:at] + "CHANNELS 3 Zrotation Yrotation Xrotatoin" + text[at + len(line) :])
+    number = src.read_text()[:at].count("\n") + 1
+    r = run_cli(src, "--out", tmp_path / "out", "--bones", "all", "--jobs", "1")
+    assert r.returncode == 0, r.stderr
+    assert f"line {number}: joint LeftHip: 'Xrotatoin' is not a BVH channel" in r.stderr, r.stderr
+    assert "joint LeftHip (line " in r.stderr
+    assert "its rotation channels (Zrotation Yrotation) are not one each of X, Y and Z" in r.stderr
+    raw, out = read_bvh(src), read_bvh(tmp_path / "out" / "odd.bvh")
+    j = next(x for x in raw.joints if x.name == "LeftHip")
+    cols = slice(j.first_column, j.first_column + 3)
+    assert np.array_equal(raw.data[:, cols], out.data[:, cols])  # left as captured

@@ -4,6 +4,7 @@ importer reads, the batch command reads too (issue 10)."""
 from __future__ import annotations
 
 import json
+import os
 import shutil
 
 import numpy as np
@@ -20,6 +21,11 @@ ROWS = _MOTION.strip().splitlines()[2:]
 def take(header: str = "Frames: 40\nFrame Time: 0.0083333\n", rows=None, head=HEAD) -> str:
     rows = ROWS[:40] if rows is None else rows
     return head + "MOTION\n" + header + "\n".join(rows) + "\n"
+
+
+def _without_brace_after_end_site(text: str) -> str:
+    at = text.index("{", text.index("End Site"))
+    return text[:at] + text[at + 1 :]
 
 
 BROKEN = {
@@ -40,6 +46,31 @@ BROKEN = {
     "nan_offset": (
         GOOD.replace("OFFSET", "OFFSET nan nan nan #", 1),
         "is not a finite length",
+        "line ",
+    ),
+    "end_site_without_brace": (
+        _without_brace_after_end_site(GOOD),
+        "'End Site' must be followed by a '{' line, found 'OFFSET",
+        "line 26: ",
+    ),
+    "channels_count_and_names_differ": (
+        GOOD.replace("CHANNELS 6", "CHANNELS 3", 1),
+        "joint Hips (line 2): CHANNELS says 3 channels but names 6",
+        "line 5: ",
+    ),
+    "rows_longer_than_the_channels": (
+        GOOD.replace("CHANNELS 3 Zrotation Yrotation Xrotation", "CHANNELS 0", 1),
+        "has 96 values, but the CHANNELS lines declare 93",
+        "LHipJoint 0 (line 6)",
+    ),
+    "offset_outside_every_joint": (
+        GOOD.replace("HIERARCHY\n", "HIERARCHY\nOFFSET 0 0 0\n", 1),
+        "OFFSET outside every joint",
+        "line 2: ",
+    ),
+    "a_row_cut_in_the_middle": (
+        take(rows=[ROWS[0], " ".join(ROWS[1].split()[:50]), *ROWS[2:40]]),
+        "(motion row 2) has 50 values where the rows before have 96",
         "line ",
     ),
     "binary": (None, "binary data", ""),
@@ -108,9 +139,13 @@ def test_latin1_joint_names_round_trip_byte_for_byte(tmp_path):
         (["--out", "{tmp}/o", "--report", "{file}/r.json"], "cannot be written"),
         (["--out", "{tmp}/o", "--report", "{tmp}"], "is a folder"),
         (["--out", "{tmp}/o", "--plot", "{file}/plots"], "cannot be written to"),
+        (["--out", "{tmp}/o", "--plot", "/dev/null"], "/dev/null is not a folder"),
+        (["--out", "/proc/mocap_clean_out"], "--out /proc/mocap_clean_out cannot be written to"),
     ],
 )
 def test_unusable_outputs_are_refused_before_cleaning(tmp_path, args, fragment):
+    if any(a.startswith(("/proc", "/dev")) for a in args) and not os.path.isdir("/proc/self"):
+        pytest.skip("needs Linux's /proc and /dev")
     afile = tmp_path / "a_file.txt"
     afile.write_text("x")
     args = [a.format(file=afile, tmp=tmp_path) for a in args]
@@ -163,3 +198,17 @@ def test_zoom_windows_show_the_ends_and_a_small_pop():
     assert wins[0][1:] == (0, 60) and wins[1][1:] == (1140, 1200)
     assert wins[2][1] <= 700 < wins[2][2] and "20.0 mm" in wins[2][0]
     assert wins[3][1] <= 100 < wins[3][2]
+
+
+@pytest.mark.parametrize(
+    ("codec", "kind"),
+    [("utf-16", "UTF-16"), ("utf-16-le", "UTF-16"), ("utf-16-be", "UTF-16"),
+     ("utf-32", "UTF-32"), ("utf-32-le", "UTF-32")],
+)  # fmt: skip
+def test_wide_text_encodings_are_named(tmp_path, codec, kind):
+    path = tmp_path / "wide.bvh"
+    path.write_bytes(take().encode(codec))
+    res = run_cli(path, "--out", tmp_path / "o", "--jobs", "1")
+    assert res.returncode == 1
+    assert f"FAILED  {path}: a {kind} text file" in res.stderr and "save it as UTF-8" in res.stderr
+    assert "binary" not in res.stderr
