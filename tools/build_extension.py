@@ -112,5 +112,10 @@ def build(dist: Path = DIST) -> list[Path]:
 
 
 if __name__ == "__main__":
+    import argparse
+
+    argparse.ArgumentParser(
+        description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter
+    ).parse_args()  # --help prints how and exits; no other options
     for z in build():
         print(z)

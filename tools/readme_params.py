@@ -1,8 +1,9 @@
-"""Write the README's parameter table from the core's one parameter table.
+"""Write the documented parameter table (docs/parameters.md) from the core's one parameter
+table.
 
     .venv/bin/python tools/readme_params.py
 
-tests/core/test_params_table.py fails when the README and the code disagree.
+tests/core/test_params_table.py fails when the documentation and the code disagree.
 """
 
 from __future__ import annotations
@@ -21,7 +22,7 @@ END = "<!-- end of parameter table -->"
 
 
 def main() -> None:
-    readme = ROOT / "README.md"
+    readme = ROOT / "docs" / "parameters.md"
     text = readme.read_text()
     new = re.sub(
         re.escape(START) + ".*?" + re.escape(END),

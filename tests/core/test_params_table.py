@@ -12,7 +12,7 @@ from mocap_clean.batch.args import build_parser, params_from_args
 from mocap_clean.core import Params
 from mocap_clean.core.params import PRESETS, param_infos, parameter_table
 
-README = Path(__file__).resolve().parents[2] / "README.md"
+README = Path(__file__).resolve().parents[2] / "docs" / "parameters.md"
 
 
 def test_every_field_is_described_once():

@@ -99,3 +99,12 @@ def test_install_where_pywavelets_is_absent(zips, tmp_path):
     assert found["cli_code"] == 0 and (tmp_path / "out" / "131_01.bvh").is_file()
     assert found["after_disable"] is False and found["after_enable"] is True
     assert found["uninstall"] == ["FINISHED"] and found["after_uninstall"] is False
+
+
+def test_build_extension_help_prints_and_builds_nothing():
+    tool = Path(__file__).resolve().parents[2] / "tools" / "build_extension.py"
+    res = subprocess.run(
+        [sys.executable, str(tool), "--help"], capture_output=True, text=True, timeout=60
+    )
+    assert res.returncode == 0 and "Build the installable extension" in res.stdout
+    assert "building:" not in res.stdout + res.stderr
