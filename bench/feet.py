@@ -292,7 +292,7 @@ def main() -> None:
     picture = plot_foot()
     lines += [
         "",
-        f"Picture: `{Path(picture).relative_to(ROOT)}` (the left ankle of 131_03 at 30 fps).",
+        f"Picture: `{Path(picture).name}` beside this table (the left ankle of 131_03 at 30 fps).",
     ]
     publish(lines, "feet.md")
 
