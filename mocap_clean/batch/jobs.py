@@ -116,20 +116,24 @@ def process_take(job: dict) -> dict:
             )
         else:
             keys = KeyTolerance(**job["keys"]) if job.get("keys") else None
-            tracks = _clean_blender(
-                src,
-                tmp,
-                job["format"],
-                params,
-                job["unit"],
-                job["bones"],
-                keys,
-                rotation,
-                entry,
-                job.get("lock_feet", False),
-            )
-        publish(tmp, dst, job["overwrite"])  # complete outputs only
-        tmp = None
+            with signals_deferred():  # Blender loading or working: a signal waits for the take
+                tracks = _clean_blender(
+                    src,
+                    tmp,
+                    job["format"],
+                    params,
+                    job["unit"],
+                    job["bones"],
+                    keys,
+                    rotation,
+                    entry,
+                    job.get("lock_feet", False),
+                )
+                publish(tmp, dst, job["overwrite"])
+                tmp = None
+        if tmp is not None:
+            publish(tmp, dst, job["overwrite"])  # complete outputs only
+            tmp = None
         entry["status"] = "ok"
         if job.get("plot"):
             try:
@@ -239,6 +243,28 @@ class Interrupted(KeyboardInterrupt):
     def __init__(self, signum: int = signal.SIGINT):
         super().__init__(signum)
         self.signum = int(signum)
+
+
+@contextlib.contextmanager
+def signals_deferred():
+    """Ctrl-C, SIGTERM and SIGHUP held while Blender loads or cleans a take in this process,
+    then acted on: Blender's importers, exporters and add-on loader catch KeyboardInterrupt (a
+    signal was lost and the run ended 0, a good take was called damaged, or Blender crashed),
+    so the take is finished and published first, and the run stops right after it as the
+    signal asked. (Outside the main thread signals cannot be set: nothing is held.)"""
+    if threading.current_thread() is not threading.main_thread():
+        yield
+        return
+    pending: list[int] = []
+    names = [n for n in ("SIGINT", "SIGTERM", "SIGHUP") if hasattr(signal, n)]
+    old = {n: signal.signal(getattr(signal, n), lambda s, _f: pending.append(s)) for n in names}
+    try:
+        yield
+    finally:
+        for n, handler in old.items():
+            signal.signal(getattr(signal, n), handler)
+        if pending:
+            raise Interrupted(pending[0])
 
 
 def raise_interrupted(signum, _frame) -> None:

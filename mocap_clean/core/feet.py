@@ -70,6 +70,8 @@ _INLINE_DEG = 3.0
 _LEG_FRACTION = 0.75
 #: A knee bent more than this has its own hinge axis; less is straight, deg.
 _CLEAR_BEND_DEG = 3.0
+#: A leg's hip joint is within this fraction of the leg's reach from the root.
+_PELVIS_FRACTION = 0.35
 #: A thigh and a shin are within this ratio of each other's length (or its inverse).
 _PAIR_RATIO = 0.6
 
@@ -247,7 +249,7 @@ def find_legs(skeleton: Skeleton, pose: Pose) -> tuple[list[Leg], np.ndarray]:
     def height(j):
         return float(np.median(pose.position[:, j] @ up))
 
-    legs, used = [], set()
+    legs, used, reaches = [], set(), {}
     for (hip, knee, ankle), (reach, toes) in sorted(kept.items(), key=lambda kv: height(kv[0][2])):
         # a leg hangs: its ankle well below its hip (an arm as long as a leg does not)
         if height(hip) - height(ankle) <= 0.5 * reach or {hip, knee, ankle} & used:
@@ -257,8 +259,28 @@ def find_legs(skeleton: Skeleton, pose: Pose) -> tuple[list[Leg], np.ndarray]:
         if toes:
             toe, local = max(toes, key=lambda t: _reach_ahead(pose, ankle, t, up))
         legs.append(Leg(hip, knee, ankle, toe, local))
+        reaches[ankle] = reach
+
+    def reach_of(g: Leg) -> float:
+        return reaches[g.ankle]
+
+    # legs come in pairs and hang from the pelvis: a neck and head alone, or arms hanging
+    # from the shoulders, are no legs (their "up" would be their own downward line)
+    legs = [g for g in legs if _from_pelvis(skeleton, pose, g.hip, reach_of(g))]
+    if len(legs) < 2:
+        return [], up
     legs.sort(key=lambda g: g.ankle)  # in the hierarchy's order
     return legs, up
+
+
+def _from_pelvis(skeleton: Skeleton, pose: Pose, hip: int, reach: float) -> bool:
+    """Whether a leg's hip joint sits at the pelvis: within 0.35x the leg's reach of the root
+    (a shoulder is half a leg above it)."""
+    root = hip
+    while skeleton.parents[root] >= 0:
+        root = skeleton.parents[root]
+    d = np.median(np.linalg.norm(pose.position[:, hip] - pose.position[:, root], axis=1))
+    return bool(d <= _PELVIS_FRACTION * reach)
 
 
 def _reach_ahead(pose: Pose, ankle: int, toe: tuple, up: np.ndarray) -> float:

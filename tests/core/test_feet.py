@@ -306,3 +306,29 @@ def test_nan_joint_positions_are_refused_with_a_message():
     rot[10, 2] = np.nan
     with pytest.raises(ValueError, match="NaN"):
         feet.lock_feet(sk, rot, loc, 60.0)
+
+
+def test_a_head_or_arms_alone_are_no_legs():
+    # the torture run: Hips -> Spine -> Head was taken for a leg, the spine bent by 10.8
+    # degrees; arms hanging from the shoulders would be too
+    sk = gait.skeleton()
+    rot, loc, _ = gait.walk(60.0)
+    pose = forward(sk, rot, loc)
+    keep = [sk.names.index(n) for n in ("pelvis", "spine", "head")]
+    arms = keep + [
+        sk.names.index(n) for n in ("l_arm", "l_elbow", "l_hand", "r_arm", "r_elbow", "r_hand")
+    ]
+    from mocap_clean.core.skeleton import Skeleton
+
+    for joints in (keep, arms):
+        index = {j: k for k, j in enumerate(joints)}
+        sub = Skeleton(
+            tuple(sk.names[j] for j in joints),
+            tuple(index.get(sk.parents[j], -1) for j in joints),
+            sk.offsets[joints],
+            sk.rest[joints],
+            sk.tips[joints],
+        )
+        sub_pose = forward(sub, rot[:, joints], loc[:, joints])
+        assert feet.find_legs(sub, sub_pose)[0] == []
+    assert len(feet.find_legs(sk, pose)[0]) == 2
