@@ -33,7 +33,7 @@ import numpy as np
 
 from . import noise
 from .api import _validate_fps, clean_many
-from .params import ParamInfo, Params, check_ranges
+from .params import ParamInfo, Params, check_ranges, param_infos
 
 #: Blender's Euler orders (the first letter is the axis applied first).
 ORDERS = ("XYZ", "XZY", "YXZ", "YZX", "ZXY", "ZYX")
@@ -103,6 +103,8 @@ _HOLD_FRAMES, _HOLD_S = 3, 0.05
 RANGE_MARGIN_DEG = 0.5
 _RANGE_REACH_DEG = 5.0
 _GIMBAL_DEG = 20.0
+#: The range the longest repair must stay in (at a frame every 5 s, 3.4 frames is 17 s).
+_SEGMENT_INFO = {f.name: i for f, i in param_infos()}["outlier_max_segment_s"]
 
 
 def rotation_params(fps: float, settings: RotationSettings | None = None) -> Params:
@@ -112,6 +114,7 @@ def rotation_params(fps: float, settings: RotationSettings | None = None) -> Par
     settings = RotationSettings() if settings is None else settings
     pop = math.radians(settings.pop_min_deg)
     longest = max((_LONGEST_GLITCH_FRAMES + 0.4) / fps, _LONGEST_GLITCH_S)
+    longest = min(longest, _SEGMENT_INFO.hi)  # a frame every 5 s: within the setting's range
     # a rotation held exactly is a pose (a solver's clamped limit, a straight knee), never a
     # marker dropout: filled as missing it became a smooth bump across the hold (a support
     # knee held at 0 degrees for 0.4 s bent backwards by 30)
@@ -585,8 +588,10 @@ def clean_rotations(
         raise ValueError("quaternions of zero length are not rotations")
     raw_q = continuous(as_quaternions(filled, representation, order))
 
-    search_span = max(5, int(round(_SEARCH_REFERENCE_S * fps)) | 1)
-    smooth_span = max(3, int(round(_SMOOTH_REFERENCE_S * fps)) | 1)
+    # the references are never wider than the take (20 frames at 120 fps; 2 kHz)
+    widest = len(arr) - 1 + len(arr) % 2
+    search_span = min(max(5, int(round(_SEARCH_REFERENCE_S * fps)) | 1), widest)
+    smooth_span = min(max(3, int(round(_SMOOTH_REFERENCE_S * fps)) | 1), widest)
     # pass 1 (search): the default on the deviation from a glitch-blind reference of the raw
     # rotation (gaps: their interpolated values make the reference there)
     ref = _reference(

@@ -7,6 +7,7 @@ import json
 import re
 
 import numpy as np
+import pytest
 
 from mocap_clean.core.rotations import euler_to_quat, quat_conj, quat_log, quat_mul
 from mocap_clean.take.body import bvh_rotation_mode
@@ -157,3 +158,52 @@ def test_the_reference_pose_keeps_its_hip_position(tmp_path):
     rep = json.loads((tmp_path / "r.json").read_text())["takes"][0]
     assert any("frame 0 kept as captured" in n for n in rep["notes"]["Hips"])
     assert not any("largest correction" in w and "Hips:" in w for w in rep["warnings"])
+
+
+def _smooth_take(tmp_path, frames: int, frame_time: float):
+    """A hip and a 3-joint chain turning smoothly (sines of 20 degrees, 0.5 Hz or 20 frames a
+    period, whichever is slower), with 0.2 degrees of noise: nothing to repair."""
+    rng = np.random.default_rng(18)
+    names = ["Hips", "Spine", "Neck", "Head"]
+    head = "HIERARCHY\nROOT Hips\n{\n  OFFSET 0 0 0\n"
+    head += "  CHANNELS 6 Xposition Yposition Zposition Zrotation Xrotation Yrotation\n"
+    for k, n in enumerate(names[1:]):
+        head += "  " * (k + 1) + f"JOINT {n}\n" + "  " * (k + 1) + "{\n"
+        head += "  " * (k + 2) + "OFFSET 0 20 0\n"
+        head += "  " * (k + 2) + "CHANNELS 3 Zrotation Xrotation Yrotation\n"
+    head += "  " * 4 + "End Site\n" + "  " * 4 + "{\n" + "  " * 5 + "OFFSET 0 10 0\n"
+    head += "  " * 4 + "}\n" + "".join("  " * k + "}\n" for k in range(3, -1, -1))
+    t = np.arange(frames) * frame_time
+    phase = 2 * np.pi * min(0.5, 1 / (20 * frame_time)) * t
+    cols = [100 * np.sin(phase), 90 + 0 * t, 30 * t]
+    for k in range(len(names)):
+        cols += [20 * np.sin(phase + k + a) + rng.normal(0, 0.2, frames) for a in range(3)]
+    data = np.stack(cols, 1)
+    rows = "\n".join(" ".join(f"{v:.4f}" for v in r) for r in data)
+    path = tmp_path / f"take_{frames}.bvh"
+    path.write_text(head + f"MOTION\nFrames: {frames}\nFrame Time: {frame_time}\n" + rows + "\n")
+    return path
+
+
+@pytest.mark.parametrize(
+    ("frames", "frame_time"),
+    [(16, 1 / 120), (24, 1 / 120), (200, 0.0005), (40, 5.0)],
+)
+def test_all_bones_on_short_takes_and_odd_frame_rates(tmp_path, frames, frame_time):
+    # 16-24 frames at 120 fps or 2 kHz: the rotation references were wider than the take
+    # (broadcast error); a frame every 5 s: the longest repair was out of its own range
+    src = _smooth_take(tmp_path, frames, frame_time)
+    r = run_cli(src, "--out", tmp_path / "out", "--bones", "all", "--jobs", "1")
+    assert r.returncode == 0, r.stderr
+    assert "Traceback" not in r.stderr and "must be in" not in r.stderr
+    raw, out = read_bvh(src), read_bvh(tmp_path / "out" / src.name)
+    assert out.data.shape == raw.data.shape
+    for j in raw.joints:
+        order = bvh_rotation_mode(j.channels)
+        if order is None:
+            continue
+        cols = [j.first_column + k for k, c in enumerate(j.channels) if c.endswith("rotation")]
+        cols = sorted(cols, key=lambda c: j.channels[c - j.first_column][0].lower())
+        # a capture without glitches: smoothed by about its noise at most
+        moved = angle_deg(out.data[:, cols], raw.data[:, cols], order)
+        assert moved.max() < 2.0, (j.name, moved.max())
