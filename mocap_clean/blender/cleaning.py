@@ -354,5 +354,11 @@ def show_raw(obj, raw: bool) -> None:
     st = _state(obj)
     if st.raw_action is None or st.clean_action is None:
         raise _not_cleaned(obj, forgotten, "there is no raw copy to show")
+    adt = obj.animation_data
+    if adt.use_tweak_mode:  # the tweaked strip's action is assigned, read-only
+        raise CleanError(
+            f"{obj.name} is in NLA tweak mode (editing a strip's action): leave tweak mode "
+            "(Tab in the NLA Editor) to show the raw or the clean take"
+        )
     compat.assign_action(obj, st.raw_action if raw else st.clean_action)
     st.showing_raw = raw
