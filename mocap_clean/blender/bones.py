@@ -39,6 +39,7 @@ class RotationsResult:
     bones: list[tuple[str, str, RotationReport]]  # (bone, rotation mode, report), worst first
     skipped: list[str] = field(default_factory=list)
     fps: float = 0.0  # the rate the rotations were cleaned at, Hz
+    warnings: list[str] = field(default_factory=list)  # for the user, in full
 
     def summary(self) -> str:
         if not self.bones:
@@ -131,13 +132,18 @@ def clean_bone_rotations(
     cleaned = clean_rotation_tracks([(j[3], j[1]) for j in jobs], fps, rotation, progress)
     results = [(*job[:3], res) for job, res in zip(jobs, cleaned, strict=True)]
 
-    cleaning.ensure_raw_copy(obj, target_action)
+    target, notes = cleaning.prepare_write(obj)
+    changes = cleaning.Changes(obj, target)
+    edited = []
     for name, mode, frames, res in results:
-        out_curves = rig.rotation_curves(target, name, mode)
-        for i, fc in enumerate(out_curves):
-            fcurve_io.write_baked(fc, frames, res.rotations[:, i])
+        path = rig.rotation_path(name, mode)
+        for i in range(res.rotations.shape[1]):
+            if changes.write(path, i, name, fcurve_io.write_baked, frames, res.rotations[:, i]):
+                edited.append(f"{name} rotation")
     ordered = worst_first(results, lambda r: r[3].report)
     result = RotationsResult(obj.name, [(n, m, r.report) for n, m, _, r in ordered], skipped, fps)
+    result.warnings = [f"{obj.name}: {n}" for n in notes]
+    result.warnings += cleaning.replaced_edits(obj, list(dict.fromkeys(edited)))
     st.rotation_reports.clear()
     for bone, mode, rep in result.bones:
         item = st.rotation_reports.add()

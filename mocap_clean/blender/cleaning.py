@@ -2,8 +2,17 @@
 
 Non-destructive design: the first Clean copies the object's action to ``<name>.raw`` (fake
 user, so it survives saving) and remembers both actions on the object. Every Clean reads the
-raw copy and bakes into the working action, so cleaning twice gives identical keys, and Revert
-copies the raw keys back bit for bit. Nothing is changed until every check has passed.
+raw copy and bakes into the working action, so cleaning twice gives identical keys. Nothing is
+changed until every check has passed.
+
+Every curve a clean changes goes through :class:`Changes`: the first time since the last
+Revert it keeps the curve as it was in ``<name>.before`` (fake user), with a digest of what it
+wrote. Revert puts back exactly those curves, bit for bit, and nothing else. Once the animator
+edits a curve a clean wrote, the next clean keeps the take as it is then (hand edits and all)
+for Revert, and says when it replaces hand edits. The raw copy and ``<name>.before`` carry
+:data:`KEPT_MARK`: no clean, Reduce Keys or Revert ever writes into them (Show Raw shows a
+copy of the raw take). An armature sharing its action with others gets its own copy at its
+first clean, so their take and the raw copy stay as they were.
 """
 
 from __future__ import annotations
@@ -11,6 +20,7 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass, field
 
+import bpy
 import numpy as np
 
 from ..core import MIN_FRAMES, CleanReport, Params
@@ -58,12 +68,53 @@ def _state(obj):
     return obj.mocap_clean
 
 
+#: ID property on the actions Mocap Clean keeps (the raw copy, the curves before the cleans),
+#: saying what it is: nothing is ever cleaned or reverted into them.
+KEPT_MARK = "mocap_clean_kept"
+
+
+def kept_role(action) -> str | None:
+    """What a kept action is ("the raw take of ...") or None for an ordinary action."""
+    if action is None:
+        return None
+    role = action.get(KEPT_MARK)
+    if role:
+        return str(role)
+    for other in bpy.data.objects:  # raw copies made before the mark
+        st = getattr(other, "mocap_clean", None)
+        if st is not None and st.raw_action == action:
+            return f"the raw take {other.name} keeps"
+    return None
+
+
+def _mark(action, role: str) -> None:
+    action[KEPT_MARK] = role
+    action.use_fake_user = True
+
+
 def working_action(obj):
-    """The action Clean writes to: the assigned one, or the clean one while raw is shown."""
+    """The action Clean writes to: the assigned one, or the clean one while raw is shown.
+
+    Raises
+    ------
+    CleanError
+        The assigned action is one Mocap Clean keeps (the raw copy picked in the Action
+        Editor): writing into it would lose the capture.
+    """
     st = _state(obj)
     if st.showing_raw and st.clean_action is not None:
-        return st.clean_action
-    return compat.assigned_action(obj)
+        action = st.clean_action
+    else:
+        action = compat.assigned_action(obj)
+    role = kept_role(action)
+    if role is not None:
+        clean = st.clean_action.name if st.clean_action is not None else "the take"
+        raise CleanError(
+            f"{obj.name}: its action {action.name} is {role}, kept as it is so that nothing "
+            f"is lost: it is never cleaned, reduced or reverted. Assign {clean} in the Action "
+            "Editor (Show Raw shows the raw take safely)"
+        )
+    return action
 
 
 def _forget_other_take(obj) -> str | None:
@@ -72,11 +123,20 @@ def _forget_other_take(obj) -> str | None:
     the old raw copy when that happened."""
     st = _state(obj)
     current = compat.assigned_action(obj)
-    if st.raw_action is not None and current not in (st.raw_action, st.clean_action):
+    if st.raw_action is not None and current not in (
+        st.raw_action,
+        st.clean_action,
+        st.raw_view,
+    ):
         old = st.raw_action.name
         st.raw_action = None
         st.clean_action = None
         st.showing_raw = False
+        st.raw_view = None
+        st.raw_digest = ""
+        # the earlier take's curves kept for Revert stay in the file (<take>.before)
+        st.changed.clear()
+        st.before_action = None
         st.reports.clear()
         st.rotation_reports.clear()
         st.summary = ""
@@ -255,18 +315,21 @@ def clean_armature(
                 BoneResult(bone, out.report[j], world[j], out.position[j], out.acceleration[j])
             )
 
-    ensure_raw_copy(obj, target_action)
-    path_curves = rig.location_curves(target)
+    target, notes = prepare_write(obj)
+    changes = Changes(obj, target)
+    edited = []
     for bone, frames, local in baked:
-        existing = path_curves.get(bone, [None, None, None])
         keep = {s.split()[0] for s in skipped.get(bone, ())}
         for i in range(3):
             if "XYZ"[i] in keep:
                 continue
-            fc = existing[i] or compat.new_fcurve(target, rig.location_path(bone), i, bone)
-            fcurve_io.write_baked(fc, frames, local[:, i])
+            path = rig.location_path(bone)
+            if changes.write(path, i, bone, fcurve_io.write_baked, frames, local[:, i]):
+                edited.append(f"{bone} location {'XYZ'[i]}")
     timing = "; ".join(dict.fromkeys(g[3] for g in gathered))
-    warnings = [f"{obj.name} {b.bone}: {w}" for b in results for w in b.report.warnings]
+    warnings = [f"{obj.name}: {n}" for n in notes]
+    warnings += replaced_edits(obj, edited)
+    warnings += [f"{obj.name} {b.bone}: {w}" for b in results for w in b.report.warnings]
     warnings += [
         f"{obj.name} {bone}: location {', '.join(axes)} left as it was"
         for bone, axes in skipped.items()
@@ -276,15 +339,146 @@ def clean_armature(
     return result
 
 
-def ensure_raw_copy(obj, target_action) -> None:
-    """Before the first change to a take: keep it as ``<action>.raw`` (fake user)."""
+def prepare_write(obj) -> tuple[object, list[str]]:
+    """Before a clean changes anything: the raw copy made (the first time), and an action of
+    the object's own when it shares its action with other armatures (their take stays as it
+    is). Returns the working action's F-curve container and notes for the report."""
     st = _state(obj)
+    action = working_action(obj)
+    notes = []
     if st.raw_action is None:
-        raw = target_action.copy()
-        raw.name = target_action.name + ".raw"
-        raw.use_fake_user = True
+        raw = action.copy()
+        raw.name = action.name + ".raw"
+        _mark(raw, f"the raw take of {action.name}")
+        others = compat.other_users(obj, action)
+        if others:
+            own = action.copy()
+            own.name = f"{action.name} {obj.name}"
+            compat.assign_action(obj, own)
+            notes.append(
+                f"its action {action.name} is shared with {', '.join(others)}: {obj.name} now "
+                f"has its own copy {own.name} (cleaned), theirs is left as it was"
+            )
+            action = own
         st.raw_action = raw
-        st.clean_action = target_action
+        st.clean_action = action
+        st.raw_digest = fcurve_io.container_digest(compat.fcurve_container(obj, raw))
+    else:
+        raw = compat.fcurve_container(obj, st.raw_action)
+        if st.raw_digest and raw is not None and fcurve_io.container_digest(raw) != st.raw_digest:
+            notes.append(
+                f"the raw copy {st.raw_action.name} was edited since the first clean made it; "
+                "this clean started from it as it is now"
+            )
+    return compat.fcurve_container(obj, action), notes
+
+
+def replaced_edits(obj, curves: list[str]) -> list[str]:
+    """The warning for curves a clean rewrote over hand edits (none: no warning)."""
+    if not curves:
+        return []
+    shown = ", ".join(curves[:6]) + (f" and {len(curves) - 6} more" if len(curves) > 6 else "")
+    return [
+        f"{obj.name}: this clean replaced hand edits made since the last clean on {shown} "
+        "(Revert brings them back)"
+    ]
+
+
+class Changes:
+    """The writes of one clean into the working action's container ``target``, kept for
+    Revert (the module docstring)."""
+
+    def __init__(self, obj, target):
+        self.obj = obj
+        self.st = _state(obj)
+        self.target = target
+        self.items = {(c.data_path, c.index): c for c in self.st.changed}
+        raw = self.st.raw_action
+        self.raw = compat.fcurve_container(obj, raw) if raw is not None else None
+        current = {key: target.fcurves.find(key[0], index=key[1]) for key in self.items}
+        digests = {key: fcurve_io.digest(fc) if fc else "" for key, fc in current.items()}
+        if any(digests[key] != item.digest for key, item in self.items.items()):
+            # the animator edited what a clean wrote: Revert now goes back to the take as it
+            # is, hand edits and all (the raw take stays in its copy)
+            for key, item in self.items.items():
+                item.edited = item.edited or digests[key] != item.digest
+                self._keep(item, current[key])
+                item.digest = digests[key]
+
+    def write(self, path: str, index: int, group: str, fn, *args) -> bool:
+        """``fn(fcurve, *args)`` on the curve ``path[index]`` (created, in ``group``, if
+        missing), its state before kept. True: it replaced hand edits."""
+        fc = self.target.fcurves.find(path, index=index)
+        item = self.items.get((path, index))
+        if item is None:
+            item = self.st.changed.add()
+            item.data_path, item.index, item.group = path, index, group
+            self.items[path, index] = item
+            edited = self._differs_from_raw(path, index, fc)
+            self._keep(item, fc)
+        else:
+            edited, item.edited = item.edited, False
+        if fc is None:
+            fc = compat.new_fcurve(self.target, path, index, group)
+        fn(fc, *args)
+        item.digest = fcurve_io.digest(fc)
+        return edited
+
+    def _differs_from_raw(self, path: str, index: int, fc) -> bool:
+        raw = self.raw.fcurves.find(path, index=index) if self.raw is not None else None
+        if raw is None or fc is None:
+            return (raw is None) != (fc is None)
+        return fcurve_io.digest(raw) != fcurve_io.digest(fc)
+
+    def _keep(self, item, fc) -> None:
+        item.existed = fc is not None
+        before = _before_container(self.obj)
+        kept = before.fcurves.find(item.data_path, index=item.index)
+        if fc is None:
+            if kept is not None:
+                before.fcurves.remove(kept)
+            return
+        if kept is None:
+            kept = compat.new_fcurve(before, item.data_path, item.index, item.group)
+        fcurve_io.restore(kept, fcurve_io.snapshot(fc))
+
+
+def _before_container(obj):
+    """The F-curve container of ``<take>.before`` (made empty the first time)."""
+    st = _state(obj)
+    if st.before_action is None:
+        action = working_action(obj)
+        before = action.copy()  # the object's slot with it (4.4+)
+        before.name = action.name + ".before"
+        _mark(before, f"where Revert keeps the curves of {action.name} the cleans changed")
+        cont = compat.fcurve_container(obj, before)
+        for fc in list(cont.fcurves):
+            cont.fcurves.remove(fc)
+        st.before_action = before
+    return compat.fcurve_container(obj, st.before_action)
+
+
+def describe_curves(paths) -> str:
+    """'the rotation and location curves of 31 bones' for the data paths ``paths``."""
+    kinds: dict[str, set[str]] = {}
+    for path in paths:
+        bone = rig.bone_of_path(path)
+        if path.endswith(".location"):
+            kind = "location"
+        elif rig.is_rotation_path(path):
+            kind = "rotation"
+        else:
+            kind = path.rsplit(".", 1)[-1] if bone is not None else path
+        kinds.setdefault(bone if bone is not None else "the armature", set()).add(kind)
+    order = {"rotation": 0, "location": 1}
+    groups: dict[tuple, list[str]] = {}
+    for bone, ks in kinds.items():
+        groups.setdefault(tuple(sorted(ks, key=lambda k: (order.get(k, 2), k))), []).append(bone)
+    phrases = []
+    for ks, bones in groups.items():
+        who = ", ".join(bones) if len(bones) <= 3 else f"{len(bones)} bones"
+        phrases.append(f"the {' and '.join(ks)} curves of {who}")
+    return " and ".join(phrases)
 
 
 def _store_report(obj, result: ObjectResult, fps: float, fps_note: str, skipped: dict) -> None:
@@ -308,57 +502,120 @@ def _store_report(obj, result: ObjectResult, fps: float, fps_note: str, skipped:
     st.summary = result.summary()
 
 
-def revert(obj) -> list[str]:
-    """Put the raw keys of the cleaned bones back, bit for bit. Returns the bones restored."""
+class NothingToRevert(CleanError):
+    """Nothing was cleaned since the last Revert; nothing changed."""
+
+
+def revert(obj) -> str:
+    """Put back exactly the curves the cleans since the last Revert changed, bit for bit, as
+    they were before (hand edits made between cleans included). Returns what was restored.
+
+    Raises
+    ------
+    NothingToRevert
+        Nothing cleaned since the last Revert.
+    CleanError
+        Not cleaned, or the working action cannot be edited; nothing changed.
+    """
     if obj is None or obj.type != "ARMATURE":
         raise CleanError("select an armature that was cleaned")
+    target_action = working_action(obj) if obj.animation_data is not None else None
     forgotten = _forget_other_take(obj)
     st = _state(obj)
     if st.raw_action is None:
         raise _not_cleaned(obj, forgotten, "nothing to revert")
-    target_action = working_action(obj)
+    if not len(st.changed):
+        raise NothingToRevert(
+            f"{obj.name}: nothing was cleaned since the last Revert, so nothing was changed"
+        )
     if not compat.action_is_editable(target_action):
         raise CleanError(f"action {target_action.name} is linked and cannot be edited")
-    raw = compat.fcurve_container(obj, st.raw_action)
     target = compat.fcurve_container(obj, target_action)
-    bones = [r.bone for r in st.reports] or (
-        [] if len(st.rotation_reports) else list(rig.location_curves(raw))
-    )
-    raw_curves = rig.location_curves(raw)
-    tgt_curves = rig.location_curves(target)
-    for bone in bones:
-        src = raw_curves.get(bone, [None, None, None])
-        dst = tgt_curves.get(bone, [None, None, None])
-        for i in range(3):
-            if src[i] is None:
-                if dst[i] is not None:  # an axis Clean created
-                    target.fcurves.remove(dst[i])
-                continue
-            fc = dst[i] or compat.new_fcurve(target, rig.location_path(bone), i, bone)
-            fcurve_io.restore(fc, fcurve_io.snapshot(src[i]))
-    # rotation curves (Clean Bones changes them in place, never adds any)
-    for src in raw.fcurves:
-        if rig.is_rotation_path(src.data_path):
-            dst = target.fcurves.find(src.data_path, index=src.array_index)
-            if dst is not None:
-                fcurve_io.restore(dst, fcurve_io.snapshot(src))
+    before = compat.fcurve_container(obj, st.before_action) if st.before_action else None
+    kept = {}
+    for item in st.changed:
+        src = before.fcurves.find(item.data_path, index=item.index) if before else None
+        if item.existed and src is None:
+            raise CleanError(
+                f"{obj.name}: the curves kept for Revert ({st.raw_action.name[:-4]}.before) "
+                f"miss {item.data_path}[{item.index}]: nothing was changed"
+            )
+        kept[item.data_path, item.index] = src
+    edited = 0
+    for item in st.changed:
+        fc = target.fcurves.find(item.data_path, index=item.index)
+        if fc is not None and fcurve_io.digest(fc) != item.digest:
+            edited += 1
+        src = kept[item.data_path, item.index]
+        if src is None:  # a curve the cleans created
+            if fc is not None:
+                target.fcurves.remove(fc)
+            continue
+        if fc is None:
+            fc = compat.new_fcurve(target, item.data_path, item.index, item.group)
+        fcurve_io.restore(fc, fcurve_io.snapshot(src))
+    message = f"{obj.name}: restored {describe_curves(c.data_path for c in st.changed)}"
+    message += " as they were before the cleans"
+    if edited:
+        message += f" (replacing hand edits made since on {edited} curves; Undo brings them back)"
+    st.changed.clear()
+    if st.before_action is not None:
+        bpy.data.actions.remove(st.before_action)
+        st.before_action = None
     st.reports.clear()
     st.rotation_reports.clear()
     st.summary = ""
-    return bones
+    st.rotation_note = st.feet_note = st.keys_note = ""
+    return message
 
 
-def show_raw(obj, raw: bool) -> None:
-    """Assign the raw copy (``raw=True``) or the cleaned action, for an A/B look."""
-    forgotten = _forget_other_take(obj)
-    st = _state(obj)
-    if st.raw_action is None or st.clean_action is None:
-        raise _not_cleaned(obj, forgotten, "there is no raw copy to show")
+def check_assignable(obj) -> None:
+    """Show Raw and Ghost assign actions: not possible in NLA tweak mode."""
     adt = obj.animation_data
-    if adt.use_tweak_mode:  # the tweaked strip's action is assigned, read-only
+    if adt is not None and adt.use_tweak_mode:  # the tweaked strip's action is read-only
         raise CleanError(
             f"{obj.name} is in NLA tweak mode (editing a strip's action): leave tweak mode "
             "(Tab in the NLA Editor) to show the raw or the clean take"
         )
-    compat.assign_action(obj, st.raw_action if raw else st.clean_action)
-    st.showing_raw = raw
+
+
+def show_raw(obj, raw: bool) -> str:
+    """Show a copy of the raw take (``raw=True``: edits there never reach the raw copy) or
+    the cleaned action, for an A/B look. Returns what was done."""
+    forgotten = _forget_other_take(obj)
+    st = _state(obj)
+    if st.raw_action is None or st.clean_action is None:
+        raise _not_cleaned(obj, forgotten, "there is no raw copy to show")
+    check_assignable(obj)
+    if raw:
+        if st.raw_view is None:
+            view = st.raw_action.copy()
+            del view[KEPT_MARK]
+            view.use_fake_user = False
+            view.name = st.raw_action.name + " shown"
+            st.raw_view = view
+        compat.assign_action(obj, st.raw_view)
+        st.showing_raw = True
+        return (
+            f"{obj.name}: showing the raw take (a copy: edits there never reach "
+            f"{st.raw_action.name})"
+        )
+    compat.assign_action(obj, st.clean_action)
+    st.showing_raw = False
+    view, st.raw_view = st.raw_view, None
+    message = f"{obj.name}: showing the clean take"
+    if view is not None:
+        raw_cont = compat.fcurve_container(obj, st.raw_action)
+        view_cont = compat.fcurve_container(obj, view)
+        if view_cont is not None and fcurve_io.container_digest(
+            view_cont
+        ) != fcurve_io.container_digest(raw_cont):
+            view.name = st.raw_action.name + " edited"
+            view.use_fake_user = True
+            message += (
+                f"; the edits made while the raw take was shown are kept in {view.name} "
+                f"({st.raw_action.name} is as captured)"
+            )
+        else:
+            bpy.data.actions.remove(view)
+    return message

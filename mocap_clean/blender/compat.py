@@ -78,6 +78,22 @@ def assign_action(id_data: bpy.types.ID, action: bpy.types.Action) -> None:
         adt.action_slot = slot
 
 
+def other_users(id_data: bpy.types.ID, action: bpy.types.Action) -> list[str]:
+    """Names of the other objects that ``action`` animates through the same curves as
+    ``id_data`` (on 4.4+ the same slot; before, any object it is assigned to)."""
+    adt = id_data.animation_data
+    slot = adt.action_slot if HAS_SLOTS and adt is not None else None
+    out = []
+    for other in bpy.data.objects:
+        oadt = other.animation_data
+        if other == id_data or oadt is None or oadt.action != action:
+            continue
+        if HAS_SLOTS and oadt.action_slot != slot:
+            continue
+        out.append(other.name)
+    return out
+
+
 def new_fcurve(container, data_path: str, index: int, group: str):
     """Create an F-curve in ``container`` grouped under ``group`` (bone name)."""
     if not HAS_SLOTS:

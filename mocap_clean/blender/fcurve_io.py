@@ -7,6 +7,7 @@ FBX files), where no bulk evaluation exists.
 
 from __future__ import annotations
 
+import hashlib
 from dataclasses import dataclass
 
 import numpy as np
@@ -109,3 +110,21 @@ def restore(fc, snap: KeySnapshot) -> None:
         kp.add(snap.count)
     for name, a in snap.arrays.items():
         kp.foreach_set(name, a)
+
+
+def digest(fc) -> str:
+    """A fingerprint of every stored attribute of the curve's keys (:func:`snapshot`): equal
+    digests, the same keys bit for bit."""
+    snap = snapshot(fc)
+    h = hashlib.blake2b(str(snap.count).encode(), digest_size=16)
+    for name in sorted(snap.arrays):
+        h.update(snap.arrays[name].tobytes())
+    return h.hexdigest()
+
+
+def container_digest(container) -> str:
+    """A fingerprint of every curve's keys in an F-curve container, with their paths."""
+    h = hashlib.blake2b(digest_size=16)
+    for fc in sorted(container.fcurves, key=lambda c: (c.data_path, c.array_index)):
+        h.update(f"{fc.data_path}[{fc.array_index}]={digest(fc)};".encode())
+    return h.hexdigest()

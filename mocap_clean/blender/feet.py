@@ -327,6 +327,7 @@ def _check_writable(obj, target, take: ArmatureTake, result: FootLock) -> None:
 
 
 def _write(obj, target, take: ArmatureTake, result: FootLock) -> None:
+    changes = cleaning.Changes(obj, target)  # Revert puts back what the lock changed too
     for j in np.flatnonzero(result.changed.any(axis=0)):
         name, mode = take.bones[j], take.modes[j]
         rows = result.changed[:, j]
@@ -335,8 +336,7 @@ def _write(obj, target, take: ArmatureTake, result: FootLock) -> None:
         new[rows] = values_in_mode(result.rotation[rows, j], mode, old[rows])
         path = rig.rotation_path(name, mode)
         for c in range(new.shape[1]):
-            fc = target.fcurves.find(path, index=c) or compat.new_fcurve(target, path, c, name)
-            fcurve_io.write_baked(fc, take.frames, new[:, c])
+            changes.write(path, c, name, fcurve_io.write_baked, take.frames, new[:, c])
     if result.root_moved.any():
         name = take.bones[result.root]
         loc = take.location_units[:, result.root].copy()
@@ -344,5 +344,4 @@ def _write(obj, target, take: ArmatureTake, result: FootLock) -> None:
         loc[rows] = result.location[rows, result.root] / take.metres
         path = rig.location_path(name)
         for c in range(3):
-            fc = target.fcurves.find(path, index=c) or compat.new_fcurve(target, path, c, name)
-            fcurve_io.write_baked(fc, take.frames, loc[:, c])
+            changes.write(path, c, name, fcurve_io.write_baked, take.frames, loc[:, c])

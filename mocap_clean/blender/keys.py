@@ -21,7 +21,7 @@ from ..core.keys import ROTATION_CHANNEL_SHARE, KeyTolerance, reduce_curves
 from ..core.rotations import as_quaternions, quat_conj, quat_log, quat_mul
 from ..take.body import rotation_representation
 from . import compat, fcurve_io, rig
-from .cleaning import CleanError, working_action
+from .cleaning import Changes, CleanError, working_action
 
 
 @dataclass
@@ -113,6 +113,7 @@ def reduce_object_keys(obj, scene, tolerance: KeyTolerance, unit: str = "AUTO") 
         rep = rotation_representation(mode)[0]
         tol = math.radians(tolerance.rotation_deg) * ROTATION_CHANNEL_SHARE[rep]
         jobs.append((item.bone, "rotation", mode, curves, dense, tol, None))
+    changes = Changes(obj, cont)  # Revert puts back what the cleans and this changed
     for bone, kind, mode, curves, dense, tol, space in jobs:
         frames = dense[0][0]
         if any(len(d[0]) != len(frames) or np.any(d[0] != frames) for d in dense):
@@ -129,7 +130,7 @@ def reduce_object_keys(obj, scene, tolerance: KeyTolerance, unit: str = "AUTO") 
             ang = np.linalg.norm(quat_log(quat_mul(quat_conj(qa), qb)), axis=1)
             result.worst_deg = max(result.worst_deg, math.degrees(float(ang.max())))
         for fc, r in zip(curves, reduced, strict=True):
-            _write(fc, r)
+            changes.write(fc.data_path, fc.array_index, bone, _write, r)
         result.curves += len(curves)
         result.keys_before += values.size
         result.keys_after += sum(len(r.frames) for r in reduced)

@@ -194,6 +194,8 @@ class MOCAP_CLEAN_OT_clean_bones(bpy.types.Operator):
             wm.progress_end()
         if res.rotations is not None:
             self.report({"INFO"}, res.rotations.summary())
+            for msg in res.rotations.warnings:
+                self.report({"WARNING"}, msg)
             for msg in res.rotations.skipped:
                 self.report({"WARNING"}, f"{obj.name} {msg}: left as it was")
         if res.locations is not None:
@@ -292,33 +294,37 @@ class MOCAP_CLEAN_OT_reduce_keys(bpy.types.Operator):
 
 
 class MOCAP_CLEAN_OT_revert(bpy.types.Operator):
-    """Put the raw (imported) hip curves back, exactly"""
+    """Put back exactly the curves the cleans since the last Revert changed, as they were"""
 
     bl_idname = "mocap_clean.revert"
-    bl_label = "Revert to Raw"
+    bl_label = "Revert"
     bl_options = {"REGISTER", "UNDO"}
 
     def execute(self, context):
-        restored = []
+        restored, nothing = [], []
         for obj in _armatures(context):
             try:
-                restored += cleaning.revert(obj)
+                restored.append(cleaning.revert(obj))
+            except cleaning.NothingToRevert as exc:
+                nothing.append(str(exc))
             except rig.RigError as exc:
                 self.report({"ERROR"}, str(exc))
                 return {"CANCELLED"}
-        if not restored and not any(
-            o.mocap_clean.raw_action is not None for o in _armatures(context)
-        ):
+        if not restored and not nothing:
             self.report({"ERROR"}, "select an armature that was cleaned")
             return {"CANCELLED"}
-        self.report(
-            {"INFO"}, f"restored the raw curves of {', '.join(restored) or 'the rotations'}"
-        )
+        for msg in nothing:
+            self.report({"WARNING"} if not restored else {"INFO"}, msg)
+        if not restored:
+            return {"CANCELLED"}
+        for msg in restored:
+            self.report({"INFO"}, msg)
         return {"FINISHED"}
 
 
 class MOCAP_CLEAN_OT_toggle_raw(bpy.types.Operator):
-    """Show the raw take or the cleaned one (A/B comparison in the viewport)"""
+    """Show the raw take (a copy of it: edits there never reach the raw copy) or the cleaned
+    one (A/B comparison in the viewport)"""
 
     bl_idname = "mocap_clean.toggle_raw"
     bl_label = "Show Raw / Clean"
@@ -329,13 +335,11 @@ class MOCAP_CLEAN_OT_toggle_raw(bpy.types.Operator):
         try:
             if obj is None or obj.type != "ARMATURE":
                 raise cleaning.CleanError("select an armature that was cleaned")
-            cleaning.show_raw(obj, not obj.mocap_clean.showing_raw)
+            message = cleaning.show_raw(obj, not obj.mocap_clean.showing_raw)
         except rig.RigError as exc:
             self.report({"ERROR"}, str(exc))
             return {"CANCELLED"}
-        self.report(
-            {"INFO"}, "showing raw take" if obj.mocap_clean.showing_raw else "showing clean"
-        )
+        self.report({"WARNING"} if "edits made" in message else {"INFO"}, message)
         return {"FINISHED"}
 
 
@@ -355,6 +359,12 @@ class MOCAP_CLEAN_OT_ghost_raw(bpy.types.Operator):
         if not self.clear and (st is None or st.raw_action is None or st.clean_action is None):
             self.report({"ERROR"}, "clean an armature first: the ghost shows its raw take")
             return {"CANCELLED"}
+        if not self.clear:
+            try:
+                cleaning.check_assignable(obj)
+            except rig.RigError as exc:
+                self.report({"ERROR"}, str(exc))
+                return {"CANCELLED"}
         if self.clear:
             error = view.clear_ghosts(context)
         else:

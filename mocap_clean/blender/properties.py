@@ -328,6 +328,19 @@ class MOCAP_CLEAN_PG_rotation_report(bpy.types.PropertyGroup):
     largest_correction_deg: FloatProperty(name="Largest Correction (degrees)")
 
 
+class MOCAP_CLEAN_PG_changed_curve(bpy.types.PropertyGroup):
+    """A curve the cleans since the last Revert changed (``cleaning.write_curve``)."""
+
+    data_path: StringProperty(name="Data Path")
+    index: IntProperty(name="Index")
+    group: StringProperty(name="Group", description="Its group when Revert recreates it")
+    existed: BoolProperty(
+        name="Existed", description="False: a clean created it, and Revert removes it"
+    )
+    digest: StringProperty(name="Digest", description="Of the keys the last clean wrote")
+    edited: BoolProperty(name="Edited", description="Hand edits since a clean wrote it")
+
+
 class MOCAP_CLEAN_PG_object(bpy.types.PropertyGroup):
     """Per-armature state: the raw copy, the working action and the last report."""
 
@@ -338,6 +351,18 @@ class MOCAP_CLEAN_PG_object(bpy.types.PropertyGroup):
     )
     clean_action: PointerProperty(name="Cleaned Take", type=bpy.types.Action)
     showing_raw: BoolProperty(name="Showing Raw", default=False)
+    raw_view: PointerProperty(
+        name="Raw Take Shown",
+        type=bpy.types.Action,
+        description="The copy of the raw take Show Raw shows (edits there never reach it)",
+    )
+    raw_digest: StringProperty(name="Raw Digest", description="Of the raw copy's keys")
+    changed: CollectionProperty(type=MOCAP_CLEAN_PG_changed_curve)
+    before_action: PointerProperty(
+        name="Before the Cleans",
+        type=bpy.types.Action,
+        description="The curves the cleans since the last Revert changed, as they were",
+    )
     reports: CollectionProperty(type=MOCAP_CLEAN_PG_bone_report)
     rotation_reports: CollectionProperty(type=MOCAP_CLEAN_PG_rotation_report)
     rotation_note: StringProperty(name="Rotations")
@@ -352,6 +377,7 @@ CLASSES = (
     MOCAP_CLEAN_PG_settings,
     MOCAP_CLEAN_PG_bone_report,
     MOCAP_CLEAN_PG_rotation_report,
+    MOCAP_CLEAN_PG_changed_curve,
     MOCAP_CLEAN_PG_object,
 )
 

@@ -6,8 +6,17 @@ from __future__ import annotations
 
 import pytest
 
-from mocap_clean.blender import compat
-from tests.blender.conftest import bpy, import_bvh, key_co, same_snapshots, set_keys, snapshots
+from mocap_clean.blender import bones, cleaning, compat, fcurve_io, rig
+from mocap_clean.core import Params
+from tests.blender.conftest import (
+    bpy,
+    hip_curves,
+    import_bvh,
+    key_co,
+    same_snapshots,
+    set_keys,
+    snapshots,
+)
 
 
 def test_whole_body_on_a_take_of_18_frames(blank):
@@ -37,3 +46,190 @@ def test_show_raw_in_nla_tweak_mode_is_a_message(blank):
     adt.use_tweak_mode = False
     assert bpy.ops.mocap_clean.toggle_raw() == {"FINISHED"}
     assert obj.mocap_clean.showing_raw
+
+
+def rot_curves(obj, bone: str, action=None) -> list:
+    path = rig.rotation_path(bone, obj.pose.bones[bone].rotation_mode)
+    cont = compat.fcurve_container(obj, action)
+    return [cont.fcurves.find(path, index=i) for i in range(3)]
+
+
+def curve_snapshots(curves) -> list:
+    return [fcurve_io.snapshot(fc) for fc in curves]
+
+
+def hand_edit(fc, frame_index: int = 200, delta: float = 0.3) -> None:
+    """Move one key, as dragging it in the Graph Editor would."""
+    co = key_co(fc)
+    co[frame_index, 1] += delta
+    set_keys(fc, co)
+
+
+def test_revert_leaves_a_hand_edit_on_a_bone_the_clean_never_touched(blank):
+    obj = import_bvh()
+    raw_hip = snapshots(obj)
+    assert bpy.ops.mocap_clean.clean() == {"FINISHED"}  # Clean Hip: the hip's location only
+    hand_edit(rot_curves(obj, "LeftKnee")[0])
+    edited = curve_snapshots(rot_curves(obj, "LeftKnee"))
+    assert bpy.ops.mocap_clean.revert() == {"FINISHED"}
+    assert same_snapshots(curve_snapshots(rot_curves(obj, "LeftKnee")), edited)  # kept
+    assert same_snapshots(snapshots(obj), raw_hip)
+    # Clean bones on one bone: only that bone's rotation comes back
+    for pb in obj.pose.bones:  # (Clean Hip selected the hip, to show its curves)
+        compat.select_bone(obj, pb.name, pb.name == "LeftShoulder")
+    assert bpy.ops.mocap_clean.clean_bones(scope="SELECTED") == {"FINISHED"}
+    hand_edit(rot_curves(obj, "RightKnee")[1])
+    right = curve_snapshots(rot_curves(obj, "RightKnee"))
+    message = cleaning.revert(obj)
+    assert message == (
+        "131_01: restored the rotation curves of LeftShoulder as they were before the cleans"
+    )
+    assert same_snapshots(curve_snapshots(rot_curves(obj, "RightKnee")), right)
+    assert same_snapshots(curve_snapshots(rot_curves(obj, "LeftKnee")), edited)
+
+
+def test_a_second_revert_changes_nothing_and_says_so(blank):
+    obj = import_bvh()
+    assert bpy.ops.mocap_clean.clean() == {"FINISHED"}
+    assert bpy.ops.mocap_clean.revert() == {"FINISHED"}
+    hand_edit(hip_curves(obj)[1])
+    edited = snapshots(obj)
+    assert bpy.ops.mocap_clean.revert() == {"CANCELLED"}  # a warning, not an error
+    assert same_snapshots(snapshots(obj), edited)
+    with pytest.raises(cleaning.NothingToRevert, match="nothing was cleaned since the last"):
+        cleaning.revert(obj)
+    assert same_snapshots(snapshots(obj), edited)
+
+
+def test_a_reclean_over_hand_edits_warns_and_revert_brings_them_back(blank):
+    obj = import_bvh()
+    raw = snapshots(obj)
+    first = cleaning.clean_armature(obj, bpy.context.scene, Params())
+    assert not [w for w in first.warnings if "hand edits" in w]
+    cleaned = snapshots(obj)
+    hand_edit(hip_curves(obj)[2])
+    edited = snapshots(obj)
+    again = cleaning.clean_armature(obj, bpy.context.scene, Params())
+    assert [w for w in again.warnings if "replaced hand edits" in w and "Hips location Z" in w]
+    assert same_snapshots(snapshots(obj), cleaned)  # cleaned from the raw take again
+    # a third clean over its own keys replaces nothing of the animator's
+    third = cleaning.clean_armature(obj, bpy.context.scene, Params())
+    assert not [w for w in third.warnings if "hand edits" in w]
+    assert bpy.ops.mocap_clean.revert() == {"FINISHED"}
+    assert same_snapshots(snapshots(obj), edited)  # the hand-edited version, bit for bit
+    assert same_snapshots(snapshots(obj, action=obj.mocap_clean.raw_action), raw)
+    # Whole Body over a hand-edited baked rotation key says so too
+    assert bpy.ops.mocap_clean.clean_bones(scope="ALL", lock_feet=False) == {"FINISHED"}
+    body = snapshots(obj)
+    hand_edit(rot_curves(obj, "LeftKnee")[0])
+    knee = curve_snapshots(rot_curves(obj, "LeftKnee"))
+    res = bones.clean_bones(
+        obj, bpy.context.scene, Params(), "AUTO", bones.bones_in_scope(obj, "ALL")
+    )
+    assert [w for w in res.rotations.warnings if "LeftKnee rotation" in w]
+    assert bpy.ops.mocap_clean.revert() == {"FINISHED"}
+    # the take as it was before that clean: the hand-edited knee on the cleaned body
+    assert same_snapshots(curve_snapshots(rot_curves(obj, "LeftKnee")), knee)
+    assert same_snapshots(snapshots(obj), body)
+
+
+def test_revert_after_whole_body_with_lock_feet_says_what_it_restored(blank):
+    obj = import_bvh()
+    cont = compat.fcurve_container(obj)
+    raw = {(fc.data_path, fc.array_index): fcurve_io.snapshot(fc) for fc in cont.fcurves}
+    assert bpy.ops.mocap_clean.clean_bones(scope="ALL", lock_feet=True) == {"FINISHED"}
+    rotated = len(obj.mocap_clean.rotation_reports)
+    assert rotated > 20
+    message = cleaning.revert(obj)
+    assert message == (
+        f"131_01: restored the rotation and location curves of Hips and the rotation curves "
+        f"of {rotated - 1} bones as they were before the cleans"
+    )
+    for key, snap in raw.items():  # every curve the clean and the lock changed, bit for bit
+        fc = cont.fcurves.find(key[0], index=key[1])
+        assert same_snapshots([fcurve_io.snapshot(fc)], [snap]), key
+    assert obj.mocap_clean.before_action is None
+
+
+def all_curves(obj, action=None) -> dict:
+    cont = compat.fcurve_container(obj, action)
+    return {(fc.data_path, fc.array_index): fcurve_io.snapshot(fc) for fc in cont.fcurves}
+
+
+def same_curves(a: dict, b: dict) -> bool:
+    return a.keys() == b.keys() and all(same_snapshots([a[k]], [b[k]]) for k in a)
+
+
+def test_the_raw_copy_picked_in_the_action_editor_is_never_written(blank):
+    obj = import_bvh()
+    raw = all_curves(obj)
+    assert bpy.ops.mocap_clean.clean_bones(scope="ALL") == {"FINISHED"}
+    st = obj.mocap_clean
+    raw_action = st.raw_action
+    compat.assign_action(obj, raw_action)  # picked in the Action Editor
+    for op, kw in (
+        (bpy.ops.mocap_clean.clean, {}),
+        (bpy.ops.mocap_clean.clean_bones, {"scope": "ALL"}),
+        (bpy.ops.mocap_clean.reduce_keys, {}),
+        (bpy.ops.mocap_clean.detect_contacts, {}),
+        (bpy.ops.mocap_clean.revert, {}),
+    ):
+        with pytest.raises(RuntimeError, match=r"131_01\.raw is the raw take of 131_01"):
+            op(**kw)
+    assert st.raw_action == raw_action and compat.assigned_action(obj) == raw_action
+    assert same_curves(all_curves(obj, raw_action), raw)  # bit for bit
+    compat.assign_action(obj, st.clean_action)
+    assert bpy.ops.mocap_clean.revert() == {"FINISHED"}
+    now = all_curves(obj)  # (the contact curves Lock Feet keyed stay)
+    assert same_curves({k: now[k] for k in raw}, raw)
+
+
+def test_edits_while_the_raw_take_is_shown_never_reach_the_raw_copy(blank):
+    obj = import_bvh()
+    raw = all_curves(obj)
+    assert bpy.ops.mocap_clean.clean() == {"FINISHED"}
+    st = obj.mocap_clean
+    cleaned = snapshots(obj)
+    actions = set(bpy.data.actions)
+    assert bpy.ops.mocap_clean.toggle_raw() == {"FINISHED"}
+    shown = compat.assigned_action(obj)
+    assert shown != st.raw_action and same_curves(all_curves(obj), raw)
+    assert bpy.ops.mocap_clean.toggle_raw() == {"FINISHED"}  # nothing edited: nothing left
+    assert set(bpy.data.actions) == actions
+    assert bpy.ops.mocap_clean.toggle_raw() == {"FINISHED"}
+    hand_edit(hip_curves(obj)[1])  # an edit while looking at the raw take
+    edited = snapshots(obj)
+    assert same_curves(all_curves(obj, st.raw_action), raw)
+    message = cleaning.show_raw(obj, False)
+    assert "131_01.raw edited" in message
+    assert same_snapshots(snapshots(obj, action=bpy.data.actions["131_01.raw edited"]), edited)
+    assert same_snapshots(snapshots(obj), cleaned)
+    assert bpy.ops.mocap_clean.clean() == {"FINISHED"}  # from the raw take as captured
+    assert same_snapshots(snapshots(obj), cleaned)
+    assert same_curves(all_curves(obj, st.raw_action), raw)
+    # an edit of the raw copy itself (there is no stopping a script) is told at the next clean
+    hand_edit(hip_curves(obj, action=st.raw_action)[0])
+    res = cleaning.clean_armature(obj, bpy.context.scene, Params())
+    assert [w for w in res.warnings if "131_01.raw was edited since" in w]
+
+
+def test_two_armatures_sharing_one_action(blank):
+    a = import_bvh()
+    b = a.copy()  # a linked duplicate: the same action (and slot)
+    bpy.context.scene.collection.objects.link(b)
+    assert b.animation_data.action == a.animation_data.action
+    raw = all_curves(a)
+    b.select_set(False)
+    res = cleaning.clean_armature(a, bpy.context.scene, Params())
+    assert [w for w in res.warnings if "shared with" in w and b.name in w]
+    assert compat.assigned_action(a) != compat.assigned_action(b)
+    assert same_curves(all_curves(b), raw)  # the other armature's take is left as it was
+    assert not same_snapshots(snapshots(a), [raw[rig.location_path("Hips"), i] for i in range(3)])
+    cleaning.clean_armature(b, bpy.context.scene, Params())
+    assert same_curves(all_curves(b, b.mocap_clean.raw_action), raw)
+    assert same_curves(all_curves(a, a.mocap_clean.raw_action), raw)
+    assert same_snapshots(snapshots(a), snapshots(b))  # the same take, cleaned alike
+    cleaning.revert(b)
+    assert same_curves(all_curves(b), raw)
+    cleaning.revert(a)
+    assert same_curves(all_curves(a), raw)
