@@ -144,6 +144,14 @@ def clean_bone_rotations(
     result = RotationsResult(obj.name, [(n, m, r.report) for n, m, _, r in ordered], skipped, fps)
     result.warnings = [f"{obj.name}: {n}" for n in notes]
     result.warnings += cleaning.replaced_edits(obj, list(dict.fromkeys(edited)))
+    result.warnings += cleaning.modifier_notes(
+        obj,
+        {
+            f"{name} rotation[{i}]": fc
+            for name, mode, _, _ in results
+            for i, fc in enumerate(rig.rotation_curves(target, name, mode))
+        },
+    )
     st.rotation_reports.clear()
     for bone, mode, rep in result.bones:
         item = st.rotation_reports.add()

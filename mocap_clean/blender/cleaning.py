@@ -329,6 +329,15 @@ def clean_armature(
     timing = "; ".join(dict.fromkeys(g[3] for g in gathered))
     warnings = [f"{obj.name}: {n}" for n in notes]
     warnings += replaced_edits(obj, edited)
+    written = rig.location_curves(target)
+    warnings += modifier_notes(
+        obj,
+        {
+            f"{bone} location {'XYZ'[i]}": fc
+            for bone, _, _ in baked
+            for i, fc in enumerate(written.get(bone, ()))
+        },
+    )
     warnings += [f"{obj.name} {b.bone}: {w}" for b in results for w in b.report.warnings]
     warnings += [
         f"{obj.name} {bone}: location {', '.join(axes)} left as it was"
@@ -371,6 +380,23 @@ def prepare_write(obj) -> tuple[object, list[str]]:
                 "this clean started from it as it is now"
             )
     return compat.fcurve_container(obj, action), notes
+
+
+def modifier_notes(obj, curves: dict[str, object]) -> list[str]:
+    """What a clean did with the F-curve modifiers of the curves it wrote ({label: curve}):
+    baked the keys without them and left them on (:func:`fcurve_io.sample`)."""
+    out = []
+    for label, fc in curves.items():
+        mods = fcurve_io.active_modifiers(fc) if fc is not None else []
+        if mods:
+            one = len(mods) == 1
+            out.append(
+                f"{obj.name} {label}: its F-curve modifier{'' if one else 's'} "
+                f"{', '.join(mods)} {'was' if one else 'were'} left on and not baked: the clean "
+                f"read and wrote the keys without {'it' if one else 'them'}, so "
+                f"{'it applies' if one else 'they apply'} once, on top of the cleaned keys"
+            )
+    return out
 
 
 def replaced_edits(obj, curves: list[str]) -> list[str]:

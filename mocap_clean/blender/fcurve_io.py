@@ -28,29 +28,43 @@ def key_frames_values(fc) -> tuple[np.ndarray, np.ndarray]:
 
 
 def is_linear(fc) -> bool:
-    """True if every segment is linear and no modifier changes the curve."""
+    """True if every segment of the keys is linear (F-curve modifiers aside: the cleans read
+    and write keys, see :func:`sample`)."""
     kp = fc.keyframe_points
     interp = np.empty(len(kp), np.int32)
     kp.foreach_get("interpolation", interp)
-    active_mods = any(not m.mute for m in fc.modifiers)
     # the last key's interpolation does not matter (no segment after it)
-    return not active_mods and bool(np.all(interp[:-1] == LINEAR))
+    return bool(np.all(interp[:-1] == LINEAR))
+
+
+def active_modifiers(fc) -> list[str]:
+    """The names of the curve's F-curve modifiers that are on (not muted)."""
+    return [getattr(m, "name", "") or m.type.title() for m in fc.modifiers if not m.mute]
 
 
 def sample(fc, frames: np.ndarray, keys: tuple | None = None) -> np.ndarray:
-    """Values of ``fc`` at ``frames`` (inside its key range), exactly as Blender evaluates.
+    """Values of ``fc``'s keys at ``frames`` (inside its key range), exactly as Blender
+    evaluates them, **without its F-curve modifiers**: a clean bakes keys and leaves the
+    modifiers on, so a modifier read into the keys would apply twice.
 
     Linear curves are interpolated in bulk from their keys (exact: at a key frame, its value);
-    other curves are evaluated frame by frame with ``FCurve.evaluate``. ``keys``: the curve's
-    :func:`key_frames_values`, if already read.
+    other curves are evaluated frame by frame with ``FCurve.evaluate``, their modifiers muted
+    meanwhile. ``keys``: the curve's :func:`key_frames_values`, if already read.
     """
     kf, kv = keys if keys is not None else key_frames_values(fc)
     if len(kf) == 1:
         return np.full(len(frames), kv[0])
     if is_linear(fc):
         return np.interp(frames, kf, kv)
-    evaluate = fc.evaluate
-    return np.fromiter((evaluate(f) for f in frames.tolist()), np.float64, len(frames))
+    on = [m for m in fc.modifiers if not m.mute]
+    for m in on:
+        m.mute = True
+    try:
+        evaluate = fc.evaluate
+        return np.fromiter((evaluate(f) for f in frames.tolist()), np.float64, len(frames))
+    finally:
+        for m in on:
+            m.mute = False
 
 
 def write_baked(fc, frames: np.ndarray, values: np.ndarray) -> None:

@@ -4,12 +4,14 @@ modifiers, and no internal error reaches the user."""
 
 from __future__ import annotations
 
+import numpy as np
 import pytest
 
 from mocap_clean.blender import bones, cleaning, compat, fcurve_io, rig
 from mocap_clean.core import Params
 from tests.blender.conftest import (
     bpy,
+    ensure_registered,
     hip_curves,
     import_bvh,
     key_co,
@@ -233,3 +235,54 @@ def test_two_armatures_sharing_one_action(blank):
     assert same_curves(all_curves(b), raw)
     cleaning.revert(a)
     assert same_curves(all_curves(a), raw)
+
+
+def test_a_noise_modifier_is_neither_baked_nor_applied_twice(blank):
+    obj = import_bvh()
+    frames = key_co(hip_curves(obj)[0])[:, 0].astype(float)
+    assert bpy.ops.mocap_clean.clean() == {"FINISHED"}
+    reference = snapshots(obj)  # the clean of the keys alone
+    bpy.ops.wm.read_factory_settings(use_empty=True)
+    ensure_registered()
+    obj = import_bvh()  # the same take, with a Noise modifier on the hip before any clean
+    fc = hip_curves(obj)[0]
+    noise = fc.modifiers.new("NOISE")
+    noise.strength, noise.scale = 4.0, 3.0  # CMU units: 23 cm of noise
+    with_noise = np.array([fc.evaluate(f) for f in frames])
+    keys_only = key_co(fc)[:, 1].astype(float)
+    assert np.abs(with_noise - keys_only).max() > 0.5
+    res = cleaning.clean_armature(obj, bpy.context.scene, Params())
+    assert same_snapshots(snapshots(obj), reference)  # baked without the modifier
+    fc = hip_curves(obj)[0]
+    assert [m.type for m in fc.modifiers] == ["NOISE"] and not fc.modifiers[0].mute
+    cleaned = key_co(fc)[:, 1].astype(float)
+    got = np.array([fc.evaluate(f) for f in frames])  # the noise once, on the cleaned keys
+    assert np.abs(got - (cleaned + (with_noise - keys_only))).max() < 1e-4
+    assert [w for w in res.warnings if "Hips location X" in w and "Noise" in w and "left on" in w]
+    raw_fc = hip_curves(obj, action=obj.mocap_clean.raw_action)[0]
+    assert [m.mute for m in raw_fc.modifiers] == [False]  # muted only while it was read
+    # Whole Body says it for a rotation curve
+    rot_curves(obj, "LeftKnee")[0].modifiers.new("NOISE").strength = 0.5
+    res = bones.clean_bones(
+        obj, bpy.context.scene, Params(), "AUTO", bones.bones_in_scope(obj, "ALL")
+    )
+    assert [w for w in res.rotations.warnings if "LeftKnee rotation[0]" in w and "Noise" in w]
+    # and Reduce Keys reduces the keys of a bake with a modifier (it was "not a bake")
+    dense = len(rot_curves(obj, "LeftKnee")[0].keyframe_points)
+    assert bpy.ops.mocap_clean.reduce_keys() == {"FINISHED"}
+    assert len(rot_curves(obj, "LeftKnee")[0].keyframe_points) < dense / 3
+    assert len(hip_curves(obj)[0].keyframe_points) < dense / 3
+
+
+def test_a_bezier_curve_is_sampled_without_its_modifiers(blank):
+    obj = import_bvh()
+    fc = rot_curves(obj, "LeftKnee")[0]
+    kp = fc.keyframe_points
+    kp.foreach_set("interpolation", np.full(len(kp), compat.BEZIER, np.int32))
+    fc.update()
+    frames = np.arange(1.0, 200.0, 0.5)
+    plain = np.array([fc.evaluate(f) for f in frames])
+    fc.modifiers.new("NOISE").strength = 2.0
+    assert np.abs(np.array([fc.evaluate(f) for f in frames]) - plain).max() > 0.1
+    assert np.array_equal(fcurve_io.sample(fc, frames), plain)
+    assert not fc.modifiers[0].mute
