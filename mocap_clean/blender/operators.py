@@ -293,12 +293,36 @@ class MOCAP_CLEAN_OT_reduce_keys(bpy.types.Operator):
         return {"FINISHED"}
 
 
+def _cleaned(obj) -> bool:
+    return obj is not None and obj.type == "ARMATURE" and obj.mocap_clean.raw_action is not None
+
+
+def _poll_cleaned(cls, context, what: str) -> bool:
+    """Poll of Show Raw and Ghost: the active armature has a raw copy (a clean was done)."""
+    if _cleaned(context.active_object):
+        return True
+    cls.poll_message_set(f"{what}: clean an armature first (there is no raw copy yet)")
+    return False
+
+
 class MOCAP_CLEAN_OT_revert(bpy.types.Operator):
     """Put back exactly the curves the cleans since the last Revert changed, as they were"""
 
     bl_idname = "mocap_clean.revert"
     bl_label = "Revert"
     bl_options = {"REGISTER", "UNDO"}
+
+    @classmethod
+    def poll(cls, context):
+        objs = [o for o in _armatures(context) if _cleaned(o)]
+        if any(len(o.mocap_clean.changed) for o in objs):
+            return True
+        cls.poll_message_set(
+            "nothing was cleaned since the last Revert, so there is nothing to revert"
+            if objs
+            else "clean first: nothing to revert"
+        )
+        return False
 
     def execute(self, context):
         restored, nothing = [], []
@@ -330,6 +354,10 @@ class MOCAP_CLEAN_OT_toggle_raw(bpy.types.Operator):
     bl_label = "Show Raw / Clean"
     bl_options = {"REGISTER", "UNDO"}
 
+    @classmethod
+    def poll(cls, context):
+        return _poll_cleaned(cls, context, "no raw copy to show")
+
     def execute(self, context):
         obj = context.active_object
         try:
@@ -352,6 +380,10 @@ class MOCAP_CLEAN_OT_ghost_raw(bpy.types.Operator):
     bl_options = {"REGISTER"}
 
     clear: BoolProperty(name="Clear", description="Clear the ghost curves", default=False)
+
+    @classmethod
+    def poll(cls, context):
+        return _poll_cleaned(cls, context, "no raw take to ghost")
 
     def execute(self, context):
         obj = context.active_object

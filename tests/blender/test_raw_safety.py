@@ -7,7 +7,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from mocap_clean.blender import bones, cleaning, compat, fcurve_io, rig
+from mocap_clean.blender import bones, cleaning, compat, fcurve_io, panels, rig
 from mocap_clean.core import Params
 from tests.blender.conftest import (
     bpy,
@@ -41,9 +41,10 @@ def test_show_raw_in_nla_tweak_mode_is_a_message(blank):
     adt = obj.animation_data
     adt.nla_tracks.new().strips.new("take", 1, adt.action)
     adt.use_tweak_mode = True
-    with pytest.raises(RuntimeError, match="NLA tweak mode") as info:
-        bpy.ops.mocap_clean.toggle_raw()
-    assert "Traceback" not in str(info.value)
+    for op in (bpy.ops.mocap_clean.toggle_raw, bpy.ops.mocap_clean.ghost_raw):
+        with pytest.raises(RuntimeError, match="NLA tweak mode") as info:
+            op()
+        assert "Traceback" not in str(info.value)
     assert not obj.mocap_clean.showing_raw
     adt.use_tweak_mode = False
     assert bpy.ops.mocap_clean.toggle_raw() == {"FINISHED"}
@@ -96,7 +97,8 @@ def test_a_second_revert_changes_nothing_and_says_so(blank):
     assert bpy.ops.mocap_clean.revert() == {"FINISHED"}
     hand_edit(hip_curves(obj)[1])
     edited = snapshots(obj)
-    assert bpy.ops.mocap_clean.revert() == {"CANCELLED"}  # a warning, not an error
+    with pytest.raises(RuntimeError, match="nothing was cleaned since the last Revert"):
+        bpy.ops.mocap_clean.revert()  # disabled, and its tooltip says why
     assert same_snapshots(snapshots(obj), edited)
     with pytest.raises(cleaning.NothingToRevert, match="nothing was cleaned since the last"):
         cleaning.revert(obj)
@@ -286,3 +288,20 @@ def test_a_bezier_curve_is_sampled_without_its_modifiers(blank):
     assert np.abs(np.array([fc.evaluate(f) for f in frames]) - plain).max() > 0.1
     assert np.array_equal(fcurve_io.sample(fc, frames), plain)
     assert not fc.modifiers[0].mute
+
+
+def test_revert_show_raw_and_ghost_are_off_until_a_clean_and_revert_clears_its_notes(blank):
+    obj = import_bvh()
+    for op in ("revert", "toggle_raw", "ghost_raw"):
+        assert not getattr(bpy.ops.mocap_clean, op).poll()
+    assert bpy.ops.mocap_clean.clean_bones(scope="ALL") == {"FINISHED"}
+    assert all(getattr(bpy.ops.mocap_clean, op).poll() for op in ("revert", "toggle_raw"))
+    assert bpy.ops.mocap_clean.reduce_keys() == {"FINISHED"}
+    st = obj.mocap_clean
+    assert st.keys_note and st.feet_note and st.rotation_note
+    assert panels._keys_lines(obj)
+    assert bpy.ops.mocap_clean.revert() == {"FINISHED"}
+    assert not (st.keys_note or st.feet_note or st.rotation_note or st.summary)
+    assert not panels._keys_lines(obj) and not panels.report_lines(bpy.context, obj)
+    assert not bpy.ops.mocap_clean.revert.poll()  # nothing left to revert
+    assert bpy.ops.mocap_clean.toggle_raw.poll()  # the raw copy is still there to look at
