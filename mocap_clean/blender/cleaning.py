@@ -548,7 +548,7 @@ def revert(obj) -> str:
     target_action = working_action(obj) if obj.animation_data is not None else None
     forgotten = _forget_other_take(obj)
     st = _state(obj)
-    if st.raw_action is None:
+    if st.raw_action is None and not len(st.changed):  # (a deleted raw copy: Revert still can)
         raise _not_cleaned(obj, forgotten, "nothing to revert")
     if not len(st.changed):
         raise NothingToRevert(
@@ -563,8 +563,9 @@ def revert(obj) -> str:
         src = before.fcurves.find(item.data_path, index=item.index) if before else None
         if item.existed and src is None:
             raise CleanError(
-                f"{obj.name}: the curves kept for Revert ({st.raw_action.name[:-4]}.before) "
-                f"miss {item.data_path}[{item.index}]: nothing was changed"
+                f"{obj.name}: the curves kept for Revert (the action "
+                f"{st.before_action.name if st.before_action else '<take>.before'}) miss "
+                f"{item.data_path}[{item.index}]: nothing was changed"
             )
         kept[item.data_path, item.index] = src
     edited = 0

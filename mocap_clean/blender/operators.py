@@ -314,9 +314,10 @@ class MOCAP_CLEAN_OT_revert(bpy.types.Operator):
 
     @classmethod
     def poll(cls, context):
-        objs = [o for o in _armatures(context) if _cleaned(o)]
+        objs = [o for o in _armatures(context) if o.type == "ARMATURE"]
         if any(len(o.mocap_clean.changed) for o in objs):
             return True
+        objs = [o for o in objs if _cleaned(o)]
         cls.poll_message_set(
             "nothing was cleaned since the last Revert, so there is nothing to revert"
             if objs

@@ -305,3 +305,12 @@ def test_revert_show_raw_and_ghost_are_off_until_a_clean_and_revert_clears_its_n
     assert not panels._keys_lines(obj) and not panels.report_lines(bpy.context, obj)
     assert not bpy.ops.mocap_clean.revert.poll()  # nothing left to revert
     assert bpy.ops.mocap_clean.toggle_raw.poll()  # the raw copy is still there to look at
+
+
+def test_revert_after_the_raw_copy_was_deleted(blank):
+    obj = import_bvh()
+    raw = all_curves(obj)
+    assert bpy.ops.mocap_clean.clean() == {"FINISHED"}
+    bpy.data.actions.remove(obj.mocap_clean.raw_action)  # the user deletes it
+    assert bpy.ops.mocap_clean.revert() == {"FINISHED"}  # what Revert needs is kept apart
+    assert same_curves(all_curves(obj), raw)
