@@ -58,6 +58,8 @@ def _skip_reason(pb, curves) -> str | None:
         return "rotation curves missing on some channels"
     if not any(curves):
         return None  # nothing animated: not a candidate at all
+    if not all(len(fc.keyframe_points) for fc in curves):
+        return "a rotation curve without keys"
     four_d = pb.lock_rotations_4d and len(curves) == 4
     locks = [*pb.lock_rotation] + ([pb.lock_rotation_w] if four_d else [])
     if any(locks):

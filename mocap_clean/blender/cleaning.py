@@ -123,11 +123,8 @@ def _forget_other_take(obj) -> str | None:
     the old raw copy when that happened."""
     st = _state(obj)
     current = compat.assigned_action(obj)
-    if st.raw_action is not None and current not in (
-        st.raw_action,
-        st.clean_action,
-        st.raw_view,
-    ):
+    ours = [a for a in (st.raw_action, st.clean_action, st.raw_view) if a is not None]
+    if st.raw_action is not None and current is not None and current not in ours:
         old = st.raw_action.name
         st.raw_action = None
         st.clean_action = None
@@ -288,13 +285,18 @@ def clean_armature(
     # gather everything first: any error below leaves the file untouched
     gathered = []
     for bone in names:
-        keys = [fcurve_io.key_frames_values(fc) if fc else None for fc in curves[bone]]
+        keyed = [fc if fc is not None and len(fc.keyframe_points) else None for fc in curves[bone]]
+        if not any(keyed):
+            raise CleanError(
+                f"{obj.name}: bone {bone}'s location curves have no keys: nothing to clean"
+            )
+        keys = [fcurve_io.key_frames_values(fc) if fc else None for fc in keyed]
         frames, step, timing = sample_grid([k[0] for k in keys if k is not None])
         if len(frames) < MIN_FRAMES:
             raise CleanError(
                 f"{obj.name}: bone {bone} has {len(frames)} frames; at least {MIN_FRAMES} needed"
             )
-        loc = _read_bone(obj, curves[bone], keys, frames, bone)
+        loc = _read_bone(obj, keyed, keys, frames, bone)
         space = rig.bone_space(obj, bone, m_per_bu)
         gathered.append((bone, frames, step, timing, space, space.to_world(loc)))
 
@@ -356,10 +358,16 @@ def prepare_write(obj) -> tuple[object, list[str]]:
     action = working_action(obj)
     notes = []
     if st.raw_action is None:
+        others = compat.other_users(obj, action)
+        if others and obj.animation_data.use_tweak_mode:
+            raise CleanError(
+                f"{obj.name} shares its action {action.name} with {', '.join(others)} and is "
+                "in NLA tweak mode: leave tweak mode (Tab in the NLA Editor) so that it can "
+                "get its own copy to clean"
+            )
         raw = action.copy()
         raw.name = action.name + ".raw"
         _mark(raw, f"the raw take of {action.name}")
-        others = compat.other_users(obj, action)
         if others:
             own = action.copy()
             own.name = f"{action.name} {obj.name}"
@@ -548,6 +556,9 @@ def revert(obj) -> str:
     target_action = working_action(obj) if obj.animation_data is not None else None
     forgotten = _forget_other_take(obj)
     st = _state(obj)
+    if target_action is None and (st.raw_action is not None or len(st.changed)):
+        clean = st.clean_action.name if st.clean_action is not None else "the cleaned take"
+        raise CleanError(f"{obj.name} has no action assigned: assign {clean} to revert it")
     if st.raw_action is None and not len(st.changed):  # (a deleted raw copy: Revert still can)
         raise _not_cleaned(obj, forgotten, "nothing to revert")
     if not len(st.changed):

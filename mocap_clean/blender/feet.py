@@ -117,14 +117,14 @@ def read_take(obj, scene, container, unit: str, frames: np.ndarray | None = None
         still = np.array(static.get(mode, pb.rotation_euler), dtype=np.float64)
         values = np.tile(still, (n, 1))
         for c, fc in enumerate(curves):
-            if fc is not None:
+            if fc is not None and len(fc.keyframe_points):  # a curve without keys: no motion
                 values[:, c] = fcurve_io.sample(fc, frames)
         rot_values.append(values)
         modes.append(mode)
         rotation[:, i] = matrices_in_mode(values, mode)
         loc = np.tile(np.array(pb.location, dtype=np.float64), (n, 1))
         for c, fc in enumerate(loc_curves.get(name, [None, None, None])):
-            if fc is not None:
+            if fc is not None and len(fc.keyframe_points):
                 loc[:, c] = fcurve_io.sample(fc, frames)
         location[:, i] = loc
     if not (np.isfinite(rotation).all() and np.isfinite(location).all()):

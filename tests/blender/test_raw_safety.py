@@ -314,3 +314,20 @@ def test_revert_after_the_raw_copy_was_deleted(blank):
     bpy.data.actions.remove(obj.mocap_clean.raw_action)  # the user deletes it
     assert bpy.ops.mocap_clean.revert() == {"FINISHED"}  # what Revert needs is kept apart
     assert same_curves(all_curves(obj), raw)
+
+
+def test_curves_without_keys_and_an_unassigned_action_are_no_tracebacks(blank):
+    obj = import_bvh()
+    hip_curves(obj)[0].keyframe_points.clear()  # every key of the hip's X deleted
+    rot_curves(obj, "LeftKnee")[0].keyframe_points.clear()
+    assert bpy.ops.mocap_clean.clean() == {"FINISHED"}  # X keeps the pose value, as a missing axis
+    assert len(hip_curves(obj)[0].keyframe_points) == len(hip_curves(obj)[1].keyframe_points)
+    assert bpy.ops.mocap_clean.clean_bones(scope="ALL") == {"FINISHED"}
+    assert "LeftKnee" not in [r.bone for r in obj.mocap_clean.rotation_reports]
+    assert bpy.ops.mocap_clean.revert() == {"FINISHED"}
+    assert len(hip_curves(obj)[0].keyframe_points) == 0  # as it was
+    assert bpy.ops.mocap_clean.clean() == {"FINISHED"}
+    obj.animation_data.action = None
+    with pytest.raises(RuntimeError, match="has no action assigned: assign 131_01") as info:
+        bpy.ops.mocap_clean.revert()
+    assert "Traceback" not in str(info.value)
