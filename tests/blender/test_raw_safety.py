@@ -224,6 +224,15 @@ def test_two_armatures_sharing_one_action(blank):
     assert b.animation_data.action == a.animation_data.action
     raw = all_curves(a)
     b.select_set(False)
+    adt = a.animation_data
+    track = adt.nla_tracks.new()
+    track.strips.new("take", 1, adt.action)
+    adt.use_tweak_mode = True  # the action cannot be swapped for a copy: refused, untouched
+    with pytest.raises(cleaning.CleanError, match="NLA tweak mode"):
+        cleaning.clean_armature(a, bpy.context.scene, Params())
+    assert a.mocap_clean.raw_action is None and same_curves(all_curves(b), raw)
+    adt.use_tweak_mode = False
+    adt.nla_tracks.remove(track)
     res = cleaning.clean_armature(a, bpy.context.scene, Params())
     assert [w for w in res.warnings if "shared with" in w and b.name in w]
     assert compat.assigned_action(a) != compat.assigned_action(b)
