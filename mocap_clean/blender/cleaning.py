@@ -382,11 +382,13 @@ def prepare_write(obj) -> tuple[object, list[str]]:
         st.raw_digest = fcurve_io.container_digest(compat.fcurve_container(obj, raw))
     else:
         raw = compat.fcurve_container(obj, st.raw_action)
-        if st.raw_digest and raw is not None and fcurve_io.container_digest(raw) != st.raw_digest:
+        now = fcurve_io.container_digest(raw) if st.raw_digest and raw is not None else ""
+        if now and now != st.raw_digest:
             notes.append(
                 f"the raw copy {st.raw_action.name} was edited since the first clean made it; "
                 "this clean started from it as it is now"
             )
+            st.raw_digest = now  # told once
     return compat.fcurve_container(obj, action), notes
 
 

@@ -213,8 +213,9 @@ def test_edits_while_the_raw_take_is_shown_never_reach_the_raw_copy(blank):
     assert same_curves(all_curves(obj, st.raw_action), raw)
     # an edit of the raw copy itself (there is no stopping a script) is told at the next clean
     hand_edit(hip_curves(obj, action=st.raw_action)[0])
-    res = cleaning.clean_armature(obj, bpy.context.scene, Params())
-    assert [w for w in res.warnings if "131_01.raw was edited since" in w]
+    res = bones.clean_bones(obj, bpy.context.scene, Params(), "AUTO", ["Hips", "LeftKnee"])
+    told = res.rotations.warnings + res.locations.warnings
+    assert len([w for w in told if "131_01.raw was edited since" in w]) == 1  # once
 
 
 def test_two_armatures_sharing_one_action(blank):
