@@ -50,6 +50,8 @@ def _export(path: str, fmt: str, armatures) -> None:
     if fmt == "blend":
         bpy.ops.wm.save_as_mainfile(filepath=path, copy=True, check_existing=False)
         return
+    for obj in armatures:  # FBX and BVH carry the cleaned take alone
+        cleaning.drop_kept_actions(obj)
     bpy.ops.object.select_all(action="DESELECT")
     for obj in armatures:
         obj.select_set(True)

@@ -609,6 +609,22 @@ def revert(obj) -> str:
     return message
 
 
+def drop_kept_actions(obj) -> None:
+    """Remove the actions Mocap Clean keeps for ``obj`` (the raw copy, the curves Revert
+    needs, the raw take on show) and forget them: for a take written out as FBX or BVH,
+    which would carry each of them as one more take."""
+    st = _state(obj)
+    current = compat.assigned_action(obj)
+    for name in ("raw_action", "before_action", "raw_view"):
+        action = getattr(st, name)
+        setattr(st, name, None)
+        if action is not None and action != current:
+            bpy.data.actions.remove(action)
+    st.changed.clear()
+    st.showing_raw = False
+    st.raw_digest = ""
+
+
 def check_assignable(obj) -> None:
     """Show Raw and Ghost assign actions: not possible in NLA tweak mode."""
     adt = obj.animation_data

@@ -10,6 +10,7 @@ import pytest
 from mocap_clean.blender import bones, cleaning, compat, fcurve_io, panels, rig
 from mocap_clean.core import Params
 from tests.blender.conftest import (
+    SAMPLES,
     bpy,
     ensure_registered,
     hip_curves,
@@ -341,3 +342,18 @@ def test_curves_without_keys_and_an_unassigned_action_are_no_tracebacks(blank):
     with pytest.raises(RuntimeError, match="has no action assigned: assign 131_01") as info:
         bpy.ops.mocap_clean.revert()
     assert "Traceback" not in str(info.value)
+
+
+def test_an_fbx_output_of_the_batch_carries_the_cleaned_take_alone(blank, tmp_path):
+    from mocap_clean.blender import batch
+
+    out = str(tmp_path / "take.fbx")
+    batch.clean_file(str(SAMPLES / "131_01.bvh"), out, "fbx", Params(), "AUTO", [])
+    cleaned = snapshots(bpy.data.objects["131_01"])
+    bpy.ops.wm.read_factory_settings(use_empty=True)
+    ensure_registered()
+    bpy.ops.import_scene.fbx(filepath=out)
+    assert len(bpy.data.actions) == 1  # neither the raw copy nor what Revert keeps
+    arm = next(o for o in bpy.data.objects if o.type == "ARMATURE")
+    got = hip_curves(arm)[0]
+    assert got is not None and len(got.keyframe_points) == cleaned[0].count
