@@ -328,6 +328,8 @@ class MOCAP_CLEAN_OT_revert(bpy.types.Operator):
     def execute(self, context):
         restored, nothing = [], []
         for obj in _armatures(context):
+            if obj.type != "ARMATURE" or not (_cleaned(obj) or len(obj.mocap_clean.changed)):
+                continue  # never cleaned: nothing of it to revert
             try:
                 restored.append(cleaning.revert(obj))
             except cleaning.NothingToRevert as exc:

@@ -84,10 +84,12 @@ def test_revert_leaves_a_hand_edit_on_a_bone_the_clean_never_touched(blank):
     assert bpy.ops.mocap_clean.clean_bones(scope="SELECTED") == {"FINISHED"}
     hand_edit(rot_curves(obj, "RightKnee")[1])
     right = curve_snapshots(rot_curves(obj, "RightKnee"))
-    message = cleaning.revert(obj)
-    assert message == (
-        "131_01: restored the rotation curves of LeftShoulder as they were before the cleans"
-    )
+    other = import_bvh("05_20-mb.bvh")  # selected too, never cleaned: left out, no error
+    other_before = all_curves(other)
+    obj.select_set(True)
+    bpy.context.view_layer.objects.active = obj
+    assert bpy.ops.mocap_clean.revert() == {"FINISHED"}
+    assert same_curves(all_curves(other), other_before)
     assert same_snapshots(curve_snapshots(rot_curves(obj, "RightKnee")), right)
     assert same_snapshots(curve_snapshots(rot_curves(obj, "LeftKnee")), edited)
 
