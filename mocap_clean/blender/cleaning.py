@@ -112,7 +112,8 @@ def working_action(obj):
         raise CleanError(
             f"{obj.name}: its action {action.name} is {role}, kept as it is so that nothing "
             f"is lost: it is never cleaned, reduced or reverted. Assign {clean} in the Action "
-            "Editor (Show Raw shows the raw take safely)"
+            f"Editor (Show Raw shows the raw take safely; a copy of it you mean to clean: "
+            f"delete its custom property {KEPT_MARK})"
         )
     return action
 

@@ -189,6 +189,16 @@ def test_the_raw_copy_picked_in_the_action_editor_is_never_written(blank):
     assert bpy.ops.mocap_clean.revert() == {"FINISHED"}
     now = all_curves(obj)  # (the contact curves Lock Feet keyed stay)
     assert same_curves({k: now[k] for k in raw}, raw)
+    # a copy the animator makes of it to work on is cleaned once unmarked
+    mine = raw_action.copy()
+    compat.assign_action(obj, mine)
+    with pytest.raises(RuntimeError, match=f"delete its custom property {cleaning.KEPT_MARK}"):
+        bpy.ops.mocap_clean.clean()
+    del mine[cleaning.KEPT_MARK]
+    assert bpy.ops.mocap_clean.clean() == {"FINISHED"}  # a new take, with its own raw copy
+    assert st.raw_action not in (None, raw_action)
+    assert same_curves(all_curves(obj, st.raw_action), raw)
+    assert same_curves(all_curves(obj, raw_action), raw)
 
 
 def test_edits_while_the_raw_take_is_shown_never_reach_the_raw_copy(blank):
