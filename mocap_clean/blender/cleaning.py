@@ -429,15 +429,17 @@ class Changes:
         self.obj = obj
         self.st = _state(obj)
         self.target = target
-        self.items = {(c.data_path, c.index): c for c in self.st.changed}
+        # indices, not items: adding to a collection may move its items in memory
+        self.index = {(c.data_path, c.index): i for i, c in enumerate(self.st.changed)}
         raw = self.st.raw_action
         self.raw = compat.fcurve_container(obj, raw) if raw is not None else None
-        current = {key: target.fcurves.find(key[0], index=key[1]) for key in self.items}
+        current = {key: target.fcurves.find(key[0], index=key[1]) for key in self.index}
         digests = {key: fcurve_io.digest(fc) if fc else "" for key, fc in current.items()}
-        if any(digests[key] != item.digest for key, item in self.items.items()):
+        if any(digests[key] != self.st.changed[i].digest for key, i in self.index.items()):
             # the animator edited what a clean wrote: Revert now goes back to the take as it
             # is, hand edits and all (the raw take stays in its copy)
-            for key, item in self.items.items():
+            for key, i in self.index.items():
+                item = self.st.changed[i]
                 item.edited = item.edited or digests[key] != item.digest
                 self._keep(item, current[key])
                 item.digest = digests[key]
@@ -446,19 +448,20 @@ class Changes:
         """``fn(fcurve, *args)`` on the curve ``path[index]`` (created, in ``group``, if
         missing), its state before kept. True: it replaced hand edits."""
         fc = self.target.fcurves.find(path, index=index)
-        item = self.items.get((path, index))
-        if item is None:
+        i = self.index.get((path, index))
+        if i is None:
             item = self.st.changed.add()
             item.data_path, item.index, item.group = path, index, group
-            self.items[path, index] = item
+            i = self.index[path, index] = len(self.st.changed) - 1
             edited = self._differs_from_raw(path, index, fc)
             self._keep(item, fc)
         else:
+            item = self.st.changed[i]
             edited, item.edited = item.edited, False
         if fc is None:
             fc = compat.new_fcurve(self.target, path, index, group)
         fn(fc, *args)
-        item.digest = fcurve_io.digest(fc)
+        self.st.changed[i].digest = fcurve_io.digest(fc)
         return edited
 
     def _differs_from_raw(self, path: str, index: int, fc) -> bool:
