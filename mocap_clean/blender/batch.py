@@ -128,10 +128,7 @@ def _export(path: str, fmt: str, armatures) -> None:
         lo, hi = action.frame_range
         start = lo if start is None else min(start, lo)
         end = hi if end is None else max(end, hi)
-        raw = obj.mocap_clean.raw_action
-        if raw is not None and raw != action:
-            obj.mocap_clean.raw_action = None
-            bpy.data.actions.remove(raw)
+        cleaning.drop_kept_actions(obj)
     scene = bpy.context.scene
     scene.frame_start, scene.frame_end = int(math.floor(start)), int(math.ceil(end))
     bpy.ops.object.select_all(action="DESELECT")

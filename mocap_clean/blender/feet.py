@@ -119,14 +119,14 @@ def read_take(obj, scene, container, unit: str, frames: np.ndarray | None = None
         still = np.array(static.get(mode, pb.rotation_euler), dtype=np.float64)
         values = np.tile(still, (n, 1))
         for c, fc in enumerate(curves):
-            if fc is not None:
+            if fc is not None and len(fc.keyframe_points):  # a curve without keys: no motion
                 values[:, c] = fcurve_io.sample(fc, frames)
         rot_values.append(values)
         modes.append(mode)
         rotation[:, i] = matrices_in_mode(values, mode)
         loc = np.tile(np.array(pb.location, dtype=np.float64), (n, 1))
         for c, fc in enumerate(loc_curves.get(name, [None, None, None])):
-            if fc is not None:
+            if fc is not None and len(fc.keyframe_points):
                 loc[:, c] = fcurve_io.sample(fc, frames)
         location[:, i] = loc
     if not (np.isfinite(rotation).all() and np.isfinite(location).all()):
@@ -435,6 +435,7 @@ def _check_writable(obj, target, take: ArmatureTake, result: FootLock) -> None:
 
 
 def _write(obj, target, take: ArmatureTake, result: FootLock) -> None:
+    changes = cleaning.Changes(obj, target)  # Revert puts back what the lock changed too
     for j in np.flatnonzero(result.changed.any(axis=0)):
         name, mode = take.bones[j], take.modes[j]
         rows = result.changed[:, j]
@@ -442,13 +443,13 @@ def _write(obj, target, take: ArmatureTake, result: FootLock) -> None:
         new = old.copy()
         new[rows] = values_in_mode(result.rotation[rows, j], mode, old[rows])
         path = rig.rotation_path(name, mode)
-        for c in range(new.shape[1]):  # the curves exist (_check_rig)
-            fcurve_io.write_baked(target.fcurves.find(path, index=c), take.frames, new[:, c])
+        for c in range(new.shape[1]):
+            changes.write(path, c, name, fcurve_io.write_baked, take.frames, new[:, c])
     if result.root_moved.any():
         name = take.bones[result.root]
         loc = take.location_units[:, result.root].copy()
         rows = result.root_moved
         loc[rows] = result.location[rows, result.root] / take.metres
         path = rig.location_path(name)
-        for c in range(3):  # the curves exist (lower_hip)
-            fcurve_io.write_baked(target.fcurves.find(path, index=c), take.frames, loc[:, c])
+        for c in range(3):
+            changes.write(path, c, name, fcurve_io.write_baked, take.frames, loc[:, c])

@@ -194,6 +194,8 @@ class MOCAP_CLEAN_OT_clean_bones(bpy.types.Operator):
             wm.progress_end()
         if res.rotations is not None:
             self.report({"INFO"}, res.rotations.summary())
+            for msg in res.rotations.warnings:
+                self.report({"WARNING"}, msg)
             for msg in res.rotations.skipped:
                 self.report({"WARNING"}, f"{obj.name} {msg}: left as it was")
         if res.locations is not None:
@@ -291,54 +293,88 @@ class MOCAP_CLEAN_OT_reduce_keys(bpy.types.Operator):
         return {"FINISHED"}
 
 
+def _cleaned(obj) -> bool:
+    return obj is not None and obj.type == "ARMATURE" and obj.mocap_clean.raw_action is not None
+
+
+def _poll_cleaned(cls, context, what: str) -> bool:
+    """Poll of Show Raw and Ghost: the active armature has a raw copy (a clean was done)."""
+    if _cleaned(context.active_object):
+        return True
+    cls.poll_message_set(f"{what}: clean an armature first (there is no raw copy yet)")
+    return False
+
+
 class MOCAP_CLEAN_OT_revert(bpy.types.Operator):
-    """Put the raw (imported) hip curves back, exactly"""
+    """Put back exactly the curves the cleans since the last Revert changed, as they were"""
 
     bl_idname = "mocap_clean.revert"
-    bl_label = "Revert to Raw"
+    bl_label = "Revert"
     bl_options = {"REGISTER", "UNDO"}
 
+    @classmethod
+    def poll(cls, context):
+        objs = [o for o in _armatures(context) if o.type == "ARMATURE"]
+        if any(len(o.mocap_clean.changed) for o in objs):
+            return True
+        objs = [o for o in objs if _cleaned(o)]
+        cls.poll_message_set(
+            "nothing was cleaned since the last Revert, so there is nothing to revert"
+            if objs
+            else "clean first: nothing to revert"
+        )
+        return False
+
     def execute(self, context):
-        restored = []
+        restored, nothing = [], []
         for obj in _armatures(context):
+            if obj.type != "ARMATURE" or not (_cleaned(obj) or len(obj.mocap_clean.changed)):
+                continue  # never cleaned: nothing of it to revert
             try:
-                restored += cleaning.revert(obj)
+                restored.append(cleaning.revert(obj))
+            except cleaning.NothingToRevert as exc:
+                nothing.append(str(exc))
+                continue
             except rig.RigError as exc:
                 self.report({"ERROR"}, str(exc))
                 return {"CANCELLED"}
-            removed, kept = feet.forget_contacts(obj)
+            _removed, kept = feet.forget_contacts(obj)
             if kept:
                 self.report({"INFO"}, f"{obj.name}: edited contact keys kept ({', '.join(kept)})")
-        if not restored and not any(
-            o.mocap_clean.raw_action is not None for o in _armatures(context)
-        ):
+        if not restored and not nothing:
             self.report({"ERROR"}, "select an armature that was cleaned")
             return {"CANCELLED"}
-        self.report(
-            {"INFO"}, f"restored the raw curves of {', '.join(restored) or 'the rotations'}"
-        )
+        for msg in nothing:
+            self.report({"WARNING"} if not restored else {"INFO"}, msg)
+        if not restored:
+            return {"CANCELLED"}
+        for msg in restored:
+            self.report({"INFO"}, msg)
         return {"FINISHED"}
 
 
 class MOCAP_CLEAN_OT_toggle_raw(bpy.types.Operator):
-    """Show the raw take or the cleaned one (A/B comparison in the viewport)"""
+    """Show the raw take (a copy of it: edits there never reach the raw copy) or the cleaned
+    one (A/B comparison in the viewport)"""
 
     bl_idname = "mocap_clean.toggle_raw"
     bl_label = "Show Raw / Clean"
     bl_options = {"REGISTER", "UNDO"}
+
+    @classmethod
+    def poll(cls, context):
+        return _poll_cleaned(cls, context, "no raw copy to show")
 
     def execute(self, context):
         obj = context.active_object
         try:
             if obj is None or obj.type != "ARMATURE":
                 raise cleaning.CleanError("select an armature that was cleaned")
-            cleaning.show_raw(obj, not obj.mocap_clean.showing_raw)
+            message = cleaning.show_raw(obj, not obj.mocap_clean.showing_raw)
         except rig.RigError as exc:
             self.report({"ERROR"}, str(exc))
             return {"CANCELLED"}
-        self.report(
-            {"INFO"}, "showing raw take" if obj.mocap_clean.showing_raw else "showing clean"
-        )
+        self.report({"WARNING"} if "edits made" in message else {"INFO"}, message)
         return {"FINISHED"}
 
 
@@ -352,12 +388,22 @@ class MOCAP_CLEAN_OT_ghost_raw(bpy.types.Operator):
 
     clear: BoolProperty(name="Clear", description="Clear the ghost curves", default=False)
 
+    @classmethod
+    def poll(cls, context):
+        return _poll_cleaned(cls, context, "no raw take to ghost")
+
     def execute(self, context):
         obj = context.active_object
         st = obj.mocap_clean if obj is not None and obj.type == "ARMATURE" else None
         if not self.clear and (st is None or st.raw_action is None or st.clean_action is None):
             self.report({"ERROR"}, "clean an armature first: the ghost shows its raw take")
             return {"CANCELLED"}
+        if not self.clear:
+            try:
+                cleaning.check_assignable(obj)
+            except rig.RigError as exc:
+                self.report({"ERROR"}, str(exc))
+                return {"CANCELLED"}
         if self.clear:
             error = view.clear_ghosts(context)
         else:
