@@ -14,6 +14,7 @@ this command share.
 from __future__ import annotations
 
 import glob
+import json
 import os
 import socket
 import sys
@@ -59,14 +60,30 @@ def clean_on_worker(job: dict, batch: str, loader=None) -> tuple[dict, str]:
 def _client(address: str):
     from distributed import Client
 
+    def refuse(why: str):
+        print(f"--dask {address}: {why}", file=sys.stderr)
+        print("nothing was cleaned or written", file=sys.stderr)
+        raise SystemExit(2) from None
+
+    if os.path.isfile(address):
+        try:
+            with open(address, encoding="utf-8") as f:
+                info = json.load(f)
+            if not isinstance(info, dict) or "address" not in info:
+                raise ValueError("no scheduler address in it")
+        except (OSError, ValueError) as exc:
+            refuse(
+                f"not a Dask scheduler file ({exc}): give the file the scheduler wrote "
+                "(dask scheduler --scheduler-file FILE) or its address (tcp://host:8786)"
+            )
+    elif "://" not in address and ":" not in address:
+        refuse("no such scheduler file, and no scheduler address (tcp://host:8786)")
     try:
         if os.path.isfile(address):
             return Client(scheduler_file=address, timeout="20s")
         return Client(address, timeout="20s")
     except (OSError, TimeoutError, ValueError) as exc:
-        print(f"--dask {address}: cannot reach the Dask scheduler: {exc}", file=sys.stderr)
-        print("nothing was cleaned or written", file=sys.stderr)
-        raise SystemExit(2) from None
+        refuse(f"cannot reach the Dask scheduler: {exc}")
 
 
 def run_dask(jobs: list[dict], address: str, quiet: bool, out: list[dict]) -> list[dict]:

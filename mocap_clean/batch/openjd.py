@@ -29,6 +29,7 @@ import glob
 import json
 import os
 import shlex
+import shutil
 import subprocess
 import sys
 import uuid
@@ -295,6 +296,24 @@ def write_bundle(parser, args, jobs: list[dict], flags: list[str]) -> int:
         values["Python"] = sys.executable or "python3"
         values["Blender"] = os.environ.get("MOCAP_CLEAN_BLENDER", "blender")
         values["PackagePath"] = _package_path()
+    made = not os.path.exists(d)
+    try:
+        _write_files(d, manifest, takes, values, chunk, out, readable)
+    except OSError as exc:
+        if made:  # nothing half-written left behind (each file is written whole)
+            shutil.rmtree(d, ignore_errors=True)
+        where = exc.filename or d
+        print(
+            f"--job-bundle {args.job_bundle}: cannot write {where}: {exc.strerror or exc}",
+            file=sys.stderr,
+        )
+        print("nothing was cleaned; no bundle was written", file=sys.stderr)
+        return 2
+    return _after_bundle(parser, args, d, values, len(takes), chunk)
+
+
+def _write_files(d, manifest, takes, values, chunk, out, readable) -> None:
+    """The bundle's files (each written whole)."""
     os.makedirs(d, exist_ok=True)
     write_atomic(
         manifest,
@@ -318,10 +337,14 @@ def write_bundle(parser, args, jobs: list[dict], flags: list[str]) -> int:
     refs += [f"    - {_q(p)}" for p in dict.fromkeys(outputs)]
     refs += ["  referencedPaths: []"]
     write_atomic(os.path.join(d, "asset_references.yaml"), "\n".join(refs) + "\n")
-    n_chunks = -(-len(takes) // chunk)
+
+
+def _after_bundle(parser, args, d, values, n_takes, chunk) -> int:
+    """Say how to run and submit the bundle written to ``d``."""
+    n_chunks = -(-n_takes // chunk)
     if not args.quiet:
         print(
-            f"wrote the job bundle {args.job_bundle}: {len(takes)} takes in {n_chunks} "
+            f"wrote the job bundle {args.job_bundle}: {n_takes} takes in {n_chunks} "
             f"tasks of up to {chunk} (nothing was cleaned)\n"
             f"  run it here:  openjd run {os.path.join(d, TEMPLATE)} "
             f"-p file://{os.path.join(d, OPENJD_PARAMS)}\n"

@@ -50,6 +50,8 @@ def _blender_reason(exc: RuntimeError) -> str:
     ]
     text = lines[-1] if lines else type(exc).__name__
     text = re.sub(r"^(Error:\s*)+", "", text)
+    # an OS error inside Blender's exporter: its reason, without the class and number
+    text = re.sub(r"^\w*Error: \[Errno \d+\] ", "", text)
     return _PARTIAL_PATH.sub(lambda m: m.group(1) + m.group(2) + m.group(3), text)
 
 
@@ -153,8 +155,10 @@ def _export(path: str, fmt: str, armatures) -> None:
         else:
             raise RigError(f"cannot write {fmt} files")
     except RuntimeError as exc:
-        raise RigError(f"Blender could not write the {fmt.upper()} output: "
-                       f"{_blender_reason(exc)}") from None  # fmt: skip
+        shown = _PARTIAL_PATH.sub(lambda m: m.group(1) + m.group(2) + m.group(3), path)
+        raise RigError(
+            f"Blender could not write the {fmt.upper()} output {shown}: {_blender_reason(exc)}"
+        ) from None
 
 
 def clean_file(

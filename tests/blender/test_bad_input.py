@@ -150,3 +150,14 @@ def test_unit_detection_notes(blank):
     obj = import_bvh("131_01.bvh", global_scale=0.01)
     f, _ = rig.metres_per_unit(obj, bpy.context.scene, "AUTO")
     assert f == pytest.approx(0.0254 / 0.45 * 100)
+
+
+def test_blender_s_reasons_read_without_class_or_number():
+    # torture run of issue 18: an FBX output to a full disk said "OSError: [Errno 28] ..."
+    from mocap_clean.blender.batch import _blender_reason
+
+    exc = RuntimeError(
+        "Error: Python: Traceback (most recent call last):\n  File \"x.py\", line 1\n"
+        "OSError: [Errno 28] No space left on device: '/o/.take.partial12.fbx'"
+    )
+    assert _blender_reason(exc) == "No space left on device: '/o/take.fbx'"

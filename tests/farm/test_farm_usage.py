@@ -82,3 +82,35 @@ def test_dask_without_distributed_is_a_usage_error(tmp_path):
     )
     assert res.returncode == 2 and "--dask needs the distributed package" in res.stderr
     assert "pip install" in res.stderr and not (tmp_path / "out").exists()
+
+
+def test_a_dask_scheduler_file_that_is_none_is_said(tmp_path):
+    # torture run of issue 18: a garbage scheduler file was a traceback (AssertionError), a
+    # missing one "missing port number in address"
+    pytest.importorskip("distributed", reason="make venv installs it")
+    bad = tmp_path / "s.json"
+    bad.write_text("{garbage")
+    for address, message in ((bad, "not a Dask scheduler file"), ("nofile.json", "no such")):
+        res = run_cli(TAKE, "--out", tmp_path / "out", "--dask", address)
+        assert res.returncode == 2 and message in res.stderr, res.stderr
+        assert "Traceback" not in res.stderr
+        assert not (tmp_path / "out").exists() or not any((tmp_path / "out").iterdir())
+
+
+def test_a_bundle_that_cannot_be_written_is_said_and_left_out(tmp_path, monkeypatch, capsys):
+    # torture run of issue 18: a full disk while writing the bundle was a traceback, and an
+    # empty bundle folder was left
+    import errno
+
+    from mocap_clean import cli
+    from mocap_clean.batch import openjd
+
+    def full(path, text):
+        raise OSError(errno.ENOSPC, "No space left on device", path)
+
+    monkeypatch.setattr(openjd, "write_atomic", full)
+    bundle = tmp_path / "jb"
+    rc = cli.main([str(TAKE), "--out", str(tmp_path / "out"), "--job-bundle", str(bundle)])
+    err = capsys.readouterr().err
+    assert rc == 2 and "No space left on device" in err and "no bundle was written" in err
+    assert "Traceback" not in err and not bundle.exists()
