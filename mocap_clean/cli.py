@@ -66,6 +66,12 @@ def main(argv: list[str] | None = None, prog: str = "python -m mocap_clean") -> 
         if args.jobs is not None and args.jobs < 1:
             raise UsageError("--jobs must be at least 1")
         check_farm_args(args)
+        given = any(a == "--bones" or a.startswith("--bones=") for a in argv)
+        if given and not parse_bones(args.bones):
+            raise UsageError(
+                f"--bones {args.bones!r} names no bone: give 'all', or bone names separated "
+                "by commas (leave --bones out for the root and hip bones)"
+            )
         if args.lock_feet and not parse_bones(args.bones):
             raise UsageError(
                 "--lock-feet works on the cleaned legs: give --bones all (or names that "

@@ -198,6 +198,10 @@ def check_out_folder(args) -> list[str]:
     return [f"--out {args.out} cannot be written to: {why}"] if why else []
 
 
+def _same_path(a: str, b: str) -> bool:
+    return os.path.realpath(os.path.abspath(a)) == os.path.realpath(os.path.abspath(b))
+
+
 def check_outputs(args) -> list[str]:
     """What makes --out, --report or --plot unusable, found before anything is cleaned."""
     problems = []
@@ -207,10 +211,21 @@ def check_outputs(args) -> list[str]:
     if problems:
         return problems
     blocker = blocking_file(args.out)
-    if os.path.lexists(args.out) and not os.path.isdir(args.out):
+    if os.path.islink(args.out) and not os.path.exists(args.out):
+        problems.append(
+            f"--out {args.out} is a broken symbolic link (to {os.readlink(args.out)}): give a "
+            "folder for the outputs"
+        )
+    elif os.path.lexists(args.out) and not os.path.isdir(args.out):
         problems.append(f"--out {args.out} is a file, not a folder: give a folder for the outputs")
     elif blocker is not None:
         problems.append(f"--out {args.out} cannot be made: {not_a_folder(blocker)}")
+    if args.report and args.plot and _same_path(args.report, args.plot):
+        problems.append(
+            f"--report {args.report} and --plot {args.plot} name the same path: the report is "
+            "a file, the plots go into a folder"
+        )
+        return problems
     if args.report:
         if os.path.isdir(args.report):
             problems.append(f"--report {args.report} is a folder: give a file name (.json)")

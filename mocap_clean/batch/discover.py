@@ -121,6 +121,8 @@ def output_conflicts(jobs: list[dict]) -> list[str]:
                 f"{inputs[real]} (through --out {os.path.dirname(job['output']) or '.'}): "
                 "choose an --out folder apart from the inputs"
             )
+        elif real in seen and os.path.realpath(job["input"]) == os.path.realpath(seen[real]):
+            problems.append(f"{job['input']} is given twice: give each take once")
         elif real in seen:
             problems.append(
                 f"{seen[real]} and {job['input']} would both be written to {job['output']}: "

@@ -157,7 +157,7 @@ def test_blender_s_reasons_read_without_class_or_number():
     from mocap_clean.blender.batch import _blender_reason
 
     exc = RuntimeError(
-        "Error: Python: Traceback (most recent call last):\n  File \"x.py\", line 1\n"
+        'Error: Python: Traceback (most recent call last):\n  File "x.py", line 1\n'
         "OSError: [Errno 28] No space left on device: '/o/.take.partial12.fbx'"
     )
     assert _blender_reason(exc) == "No space left on device: '/o/take.fbx'"

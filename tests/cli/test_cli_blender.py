@@ -172,9 +172,8 @@ def test_blender_errors_are_said_without_traceback_or_temporary_name(registered)
         "OSError: [Errno 28] No space left on device: '/data/o/sub/.take_01.partial4242.fbx'\n"
         "Location: /blender/scripts/modules/bpy/ops.py:109\n"
     )
-    assert _blender_reason(exc) == (
-        "OSError: [Errno 28] No space left on device: '/data/o/sub/take_01.fbx'"
-    )
+    # the reason alone, without the class and errno (the torture run found them unclear)
+    assert _blender_reason(exc) == "No space left on device: '/data/o/sub/take_01.fbx'"
 
 
 def test_blender_exporters_print_the_outputs_name_not_the_temporary_one(

@@ -212,3 +212,23 @@ def test_wide_text_encodings_are_named(tmp_path, codec, kind):
     assert res.returncode == 1
     assert f"FAILED  {path}: a {kind} text file" in res.stderr and "save it as UTF-8" in res.stderr
     assert "binary" not in res.stderr
+
+
+def test_torture_run_messages_say_what_is_wrong(tmp_path):
+    # the second torture run of issue 18: a broken --out link called "a file", one take given
+    # twice "would both be written", --report and --plot on one new path "exists", and an
+    # empty --bones meant the default without a word
+    take = tmp_path / "a.bvh"
+    shutil.copy(SAMPLES / "131_01.bvh", take)
+    (tmp_path / "bl").symlink_to("nowhere")
+    cases = [
+        (["--out", tmp_path / "bl"], "is a broken symbolic link (to nowhere)"),
+        ([take, "--out", tmp_path / "o"], "is given twice: give each take once"),
+        (["--out", tmp_path / "o", "--plot", tmp_path / "p", "--report", tmp_path / "p"],
+         "name the same path"),
+        (["--out", tmp_path / "o", "--bones", ","], "names no bone"),
+    ]  # fmt: skip
+    for args, message in cases:
+        r = run_cli(take, *args)
+        assert r.returncode == 2 and message in r.stderr, (args, r.stderr)
+        assert not (tmp_path / "o").exists() and not (tmp_path / "p").exists()
