@@ -150,7 +150,8 @@ def process_take(job: dict) -> dict:
     except OSError as exc:
         entry["error"] = os_error_text(exc, tmp, dst)
     except (TakeError, ValueError) as exc:
-        entry["error"] = str(exc)
+        # the take is named where the error is shown: not again inside it
+        entry["error"] = str(exc).removeprefix(os.path.basename(src) + ": ")
     except Exception as exc:  # a bug must not stop the batch: report it with its trace
         entry["error"] = f"{type(exc).__name__}: {exc}"
         entry["warnings"].append(traceback.format_exc(limit=3))

@@ -232,3 +232,10 @@ def test_torture_run_messages_say_what_is_wrong(tmp_path):
         r = run_cli(take, *args)
         assert r.returncode == 2 and message in r.stderr, (args, r.stderr)
         assert not (tmp_path / "o").exists() and not (tmp_path / "p").exists()
+
+
+def test_a_take_error_names_the_take_once(tmp_path):
+    take = tmp_path / "a.bvh"
+    shutil.copy(SAMPLES / "131_01.bvh", take)
+    r = run_cli(take, "--out", tmp_path / "o", "--bones", "Nope")
+    assert r.returncode == 1 and f"FAILED  {take}: no joint named Nope" in r.stderr, r.stderr
