@@ -113,6 +113,7 @@ bench-publish: bench
 bench: venv
 	$(PY) bench/quality.py
 	$(PY) bench/field.py
+	$(PY) bench/long_takes.py
 	$(PY) bench/speed.py
 	$(PY) bench/blender_speed.py
 	$(PY) bench/batch_speed.py
