@@ -59,7 +59,8 @@ class ObjectResult:
             r = b.report
             parts.append(
                 f"{b.bone}: noise {max(r.noise_mm):.2f} mm, {r.frames_repaired} frames repaired, "
-                f"max correction {r.largest_correction_mm:.1f} mm, jerk /{r.jerk_reduction:.1f}"
+                f"max correction {r.largest_correction_mm:.1f} mm, jerk "
+                f"{r.jerk_reduction:.1f}x lower"
             )
         return f"{self.name}: " + "; ".join(parts)
 

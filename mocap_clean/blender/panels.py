@@ -120,14 +120,23 @@ def report_lines(context, obj) -> list[tuple[str, str]]:
                       for i, t in enumerate(_wrap(text, width - 25 * scale, scale))]  # fmt: skip
     if not st.reports:
         return lines
+    # bones with nothing to report (no measurable noise, nothing repaired, no warning) are one
+    # line: 31 blocks of "no measurable noise" pushed the news out of sight
+    quiet = [it for it in st.reports if _nothing_to_report(it)]
+    if len(quiet) > 1:
+        text = f"{len(quiet)} bones: no measurable noise, kept as they are"
+        lines += [(t, "BONE_DATA" if i == 0 else "BLANK1")
+                  for i, t in enumerate(_wrap(text, width - 25 * scale, scale))]  # fmt: skip
     for item in st.reports:
+        if len(quiet) > 1 and _nothing_to_report(item):
+            continue
         lines.append((item.bone, "BONE_DATA"))
         ratio = item.jerk_before / item.jerk_after if item.jerk_after > 0 else 0.0
         for text in (
             "Noise: " + " / ".join(f"{v:.2f}" for v in item.noise_mm) + " mm",
             f"Repaired: {item.frames_repaired} of {item.frames} frames",
             f"Largest correction: {item.largest_correction_mm:.1f} mm",
-            f"Swaps/pops: {item.segments}; jerk /{ratio:.1f}",
+            f"Swaps/pops: {item.segments}; jerk {ratio:.1f}x lower",
         ):
             lines += [(t, "NONE") for t in _wrap(text, width, scale)]
         for text in filter(None, item.warnings.split("\n")):
@@ -140,6 +149,15 @@ def report_lines(context, obj) -> list[tuple[str, str]]:
         if note:
             lines += [(t, "NONE") for t in _wrap(note, width, scale)]
     return lines
+
+
+def _nothing_to_report(item) -> bool:
+    """A cleaned bone whose take had no measurable noise and nothing to repair or warn of."""
+    return (
+        "no measurable noise" in item.notes
+        and item.frames_repaired == 0
+        and not item.warnings.strip()
+    )
 
 
 def _param_names(settings, advanced: bool) -> list[str]:

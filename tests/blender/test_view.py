@@ -102,3 +102,24 @@ def test_clean_bones_shows_the_worst_bone_and_ghosts_its_raw_rotation(blank):
         assert bpy.context.space_data.has_ghost_curves
     raw = compat.fcurve_container(obj, obj.mocap_clean.raw_action)
     assert {f.data_path for f in raw.fcurves if f.select} == {path}
+
+
+def test_bones_with_nothing_to_report_are_one_line(blank):
+    # issue 17: on an FBX whose bones carry constant location keys, 31 blocks of "no
+    # measurable noise" pushed the rotation lines out of sight; "jerk /15.7" meant nothing
+    obj = import_bvh()
+    names = ["Hips", "LHipJoint", "RHipJoint", "lowerback"]
+    cont = compat.fcurve_container(obj)
+    for b in names[1:]:  # constant location keys, as FBX imports carry
+        for i in range(3):
+            fc = cont.fcurves.find(rig.location_path(b), index=i) or compat.new_fcurve(
+                cont, rig.location_path(b), i, b
+            )
+            set_keys(fc, np.stack([np.arange(1.0, 301.0), np.zeros(300)], 1))
+    assert bpy.ops.mocap_clean.clean(bones=",".join(names)) == {"FINISHED"}
+    ctx = type("C", (), {})()
+    ctx.preferences, ctx.region, ctx.scene = bpy.context.preferences, None, bpy.context.scene
+    texts = [t for t, _ in panels.report_lines(ctx, obj)]
+    assert "3 bones: no measurable noise, kept as they are" in " ".join(texts)  # wrapped
+    assert texts.count("Hips") == 1 and not any(t in names[1:] for t in texts)
+    assert any("x lower" in t for t in texts) and not any("jerk /" in t for t in texts)
