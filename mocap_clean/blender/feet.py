@@ -19,7 +19,15 @@ from dataclasses import dataclass
 import bpy
 import numpy as np
 
-from ..core.feet import Contacts, FootLock, detect_contacts, find_legs, lock_feet, runs_of
+from ..core.feet import (
+    Contacts,
+    FootLock,
+    detect_contacts,
+    find_legs,
+    lock_feet,
+    root_of,
+    runs_of,
+)
 from ..core.skeleton import Skeleton, forward
 from ..take.feet import feet_lines, feet_summary, matrices_in_mode, values_in_mode
 from . import cleaning, compat, fcurve_io, rig
@@ -272,19 +280,19 @@ def _first_frame(take: ArmatureTake) -> int:
     return int(round(take.frames[0]))
 
 
-def detect(obj, scene, unit: str = "AUTO") -> FeetResult:
-    """Detect Contacts: the contacts found on the current curves, keyed anew."""
+def _legs_and_contacts(obj, scene, unit: str, fps: float, why: str = ""):
+    """(F-curve container, take, legs, detected contacts) of an armature's working action;
+    CleanError without an action's curves or without legs (``why`` ends the message)."""
     cleaning._check_object(obj)
     target = compat.fcurve_container(obj, cleaning.working_action(obj))
     if target is None:
         raise CleanError(f"{obj.name}: its action has no F-curves for this object")
-    fps = scene.render.fps / scene.render.fps_base
     take = read_take(obj, scene, target, unit)
     pose = forward(take.skeleton, take.rotation, take.location)
     legs, up = find_legs(take.skeleton, pose)
     if not legs:
         raise CleanError(
-            f"{obj.name}: no legs found (a hip, knee and ankle chain hanging from the root)"
+            f"{obj.name}: no legs found (a hip, knee and ankle chain hanging from the root)" + why
         )
     auto = [
         detect_contacts(
@@ -292,6 +300,13 @@ def detect(obj, scene, unit: str = "AUTO") -> FeetResult:
         )
         for g in legs
     ]
+    return target, take, legs, auto
+
+
+def detect(obj, scene, unit: str = "AUTO") -> FeetResult:
+    """Detect Contacts: the contacts found on the current curves, keyed anew."""
+    fps = scene.render.fps / scene.render.fps_base
+    target, take, legs, auto = _legs_and_contacts(obj, scene, unit, fps)
     write_contacts(obj, target, take, legs, auto)
     for fc in target.fcurves:  # on show in the Graph Editor, for the animator to edit
         if fc.data_path.startswith(CONTACT_PATH_START):
@@ -317,34 +332,17 @@ def lock(obj, scene, unit: str, fps: float, keep_first: int = 0, bones=None) -> 
     CleanError
         With a message; nothing changed.
     """
-    cleaning._check_object(obj)
-    target = compat.fcurve_container(obj, cleaning.working_action(obj))
-    if target is None:
-        raise CleanError(f"{obj.name}: its action has no F-curves for this object")
     fps = float(fps) if fps else scene.render.fps / scene.render.fps_base
-    take = read_take(obj, scene, target, unit)
-    pose = forward(take.skeleton, take.rotation, take.location)
-    legs, up = find_legs(take.skeleton, pose)
-    if not legs:
-        raise CleanError(
-            f"{obj.name}: no legs found (a hip, knee and ankle chain hanging from "
-            "the root): feet not locked"
-        )
+    target, take, legs, auto = _legs_and_contacts(obj, scene, unit, fps, ": feet not locked")
     joints = {take.bones[j] for g in legs for j in (g.hip, g.knee, g.ankle)}
     if bones is not None and not joints <= set(bones):
         raise CleanError(
             f"{obj.name}: Lock Feet moves the legs ({', '.join(sorted(joints))}); "
             "clean them too (Whole Body)"
         )
-    auto = [
-        detect_contacts(
-            pose.position[:, g.ankle], g.toe_position(pose) if g.toe >= 0 else None, up, fps
-        )
-        for g in legs
-    ]
     _check_rig(obj, target, take, legs)
     contacts, keyed = read_contacts(obj, target, take, legs, auto)
-    root = take.bones[_root_index(take.skeleton, legs[0].hip)]
+    root = take.bones[root_of(take.skeleton, legs[0].hip)]
     # the hip is lowered only where the clean owns its location curves (Revert restores them)
     lower = (bones is None or root in bones) and all(
         fc is not None for fc in rig.location_curves(target).get(root, [None])
@@ -362,12 +360,6 @@ def lock(obj, scene, unit: str, fps: float, keep_first: int = 0, bones=None) -> 
         summary["notes"].append("contacts as keyed on the armature's contact properties")
     obj.mocap_clean.feet_note = "\n".join(FeetResult(obj.name, summary, keyed).lines())
     return FeetResult(obj.name, summary, keyed)
-
-
-def _root_index(skeleton: Skeleton, j: int) -> int:
-    while skeleton.parents[j] >= 0:
-        j = skeleton.parents[j]
-    return j
 
 
 def _check_rig(obj, target, take: ArmatureTake, legs) -> None:

@@ -31,7 +31,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from .rotations import quat_exp, quat_log, quat_to_matrix
+from .rotations import quat_exp, quat_log, quat_to_matrix, runs_of
 from .skeleton import (
     Pose,
     Skeleton,
@@ -155,13 +155,6 @@ class FootLock:
     notes: list[str] = field(default_factory=list)
 
 
-def runs_of(mask: np.ndarray) -> list[tuple[int, int]]:
-    """(start, stop) of each run of True in a (N,) bool array."""
-    m = np.concatenate([[False], np.asarray(mask, bool), [False]])
-    edges = np.flatnonzero(m[1:] != m[:-1])
-    return list(zip(edges[::2].tolist(), edges[1::2].tolist(), strict=True))
-
-
 # ----------------------------------------------------------------------------- legs
 def _chain(skeleton: Skeleton, leaf: int) -> list[int]:
     out = [leaf]
@@ -276,9 +269,7 @@ def find_legs(skeleton: Skeleton, pose: Pose) -> tuple[list[Leg], np.ndarray]:
 def _from_pelvis(skeleton: Skeleton, pose: Pose, hip: int, reach: float) -> bool:
     """Whether a leg's hip joint sits at the pelvis: within 0.35x the leg's reach of the root
     (a shoulder is half a leg above it)."""
-    root = hip
-    while skeleton.parents[root] >= 0:
-        root = skeleton.parents[root]
+    root = root_of(skeleton, hip)
     d = np.median(np.linalg.norm(pose.position[:, hip] - pose.position[:, root], axis=1))
     return bool(d <= _PELVIS_FRACTION * reach)
 
@@ -511,7 +502,8 @@ def two_bone_ik(hip, knee, ankle, target, axis):
     return r_hip, r_knee
 
 
-def _root_of(skeleton: Skeleton, j: int) -> int:
+def root_of(skeleton: Skeleton, j: int) -> int:
+    """The root joint above joint ``j``."""
     while skeleton.parents[j] >= 0:
         j = skeleton.parents[j]
     return j
@@ -617,7 +609,7 @@ def lock_feet(
             0,
             notes=["no legs found in the hierarchy: feet not locked"],
         )
-    root = _root_of(skeleton, legs[0].hip)
+    root = root_of(skeleton, legs[0].hip)
     # targets for each leg's ankle, the toe's aim, and the weights
     plans = []
     drop = np.zeros(n)
