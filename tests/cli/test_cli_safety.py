@@ -272,8 +272,16 @@ def _in_session(sid: int) -> list[int]:
 
 
 def _wait_for_an_output(proc, out: Path) -> None:
+    """Until a take's file (partial or whole) is in ``out``: the run has started. (The
+    check that --out can be written to leaves a short-lived ``.mocap_clean_check_`` file
+    there before the run installs its signal handlers: not a sign of the run.)"""
+
+    def started() -> bool:
+        names = [p.name for p in out.iterdir()] if out.exists() else []
+        return any(not n.startswith(".mocap_clean_check_") for n in names)
+
     deadline = time.time() + 60
-    while time.time() < deadline and not (out.exists() and any(out.iterdir())):
+    while time.time() < deadline and not started():
         assert proc.poll() is None, proc.communicate()
         time.sleep(0.02)
 
