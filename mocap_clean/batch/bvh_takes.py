@@ -159,7 +159,10 @@ def clean_bvh_take(
     # rotations first: a reference pose they keep on the first frame keeps its positions too
     rot_cols = [_rotation_columns(bvh, i) for i in rot_joints]
     results = clean_rotation_tracks(
-        [(np.radians(bvh.data[:, cols]), order) for cols, order in rot_cols], bvh.fps, rotation
+        [(np.radians(bvh.data[:, cols]), order) for cols, order in rot_cols],
+        bvh.fps,
+        rotation,
+        smoothing=params.smoothing,
     )
     rotated = {bvh.joints[i].name: r.report for i, r in zip(rot_joints, results, strict=True)}
     take_pose = reference_pose_frames(list(rotated.values()))

@@ -76,9 +76,11 @@ def clean_bone_rotations(
     fps: float = 0.0,
     progress=None,
     rotation: RotationSettings | None = None,
+    smoothing: float = 1.0,
 ) -> RotationsResult:
     """Clean the rotation curves of ``bones`` (empty: every bone with rotation curves) with
-    the ``rotation`` settings (None: the defaults).
+    the ``rotation`` settings (None: the defaults) and the strength ``smoothing``
+    (``Params.smoothing``).
 
     ``progress(done, total)`` is called after each bone (a long take's whole body takes
     seconds: the operator shows it in the cursor).
@@ -131,7 +133,9 @@ def clean_bone_rotations(
             f"{obj.name}: no bone rotation to clean"
             + (f" ({'; '.join(skipped)})" if skipped else " (no rotation curves)")
         )
-    cleaned = clean_rotation_tracks([(j[3], j[1]) for j in jobs], fps, rotation, progress)
+    cleaned = clean_rotation_tracks(
+        [(j[3], j[1]) for j in jobs], fps, rotation, progress, smoothing
+    )
     results = [(*job[:3], res) for job, res in zip(jobs, cleaned, strict=True)]
 
     target, notes = cleaning.prepare_write(obj)
@@ -212,7 +216,7 @@ def clean_bones(
     loc_bones = [b for b in bones if b in located]
     rot = None
     try:
-        rot = clean_bone_rotations(obj, scene, bones, fps, progress, rotation)
+        rot = clean_bone_rotations(obj, scene, bones, fps, progress, rotation, params.smoothing)
     except NoRotations:  # other problems (NaN keys, unknown bones) are the user's to see
         if not loc_bones:
             raise

@@ -204,6 +204,21 @@ class Params:
             advanced=True,
         ),
     )
+    smoothing: float = _p(
+        1.0,
+        ParamInfo(
+            "Smoothing",
+            "Strength of the smoothing: 1 smooths as much as the noise estimated from the "
+            "take calls for; 2 smooths as if the noise were twice as large (smoother, "
+            "rounder), 0.5 as if half (closer to the capture). Pop and swap repair is the "
+            "same at any value",
+            lo=0.25,
+            hi=4.0,
+            soft_hi=4.0,
+            step=10,
+            precision=2,
+        ),
+    )
     # Feng et al. 2016
     velocity_limit_m_s: float = _p(
         1.5,

@@ -293,7 +293,14 @@ def robust_clean(y: np.ndarray, valid: np.ndarray, fps: float, params: Params) -
         for s in segs:
             repaired[c, s.start : s.stop] = True
     sigma = np.sqrt(np.maximum(r_axis.max(axis=1), r_axis0.max(axis=1)))
-    bound = np.maximum(SAFETY_SIGMAS * sigma, SAFETY_MIN_M)
+    # the user's strength scales the final smoothing only (the search above and its repairs
+    # are the same at any strength): as if the noise's standard deviation were `smoothing`
+    # times the estimate, i.e. lam = R / (q T^5) times its square; the safety net widens
+    # with it (a stronger smoothing is asked to move frames further)
+    strength = float(params.smoothing)
+    if strength != 1.0:
+        lam = np.clip(lam * strength**2, noise.LAM_MIN, noise.LAM_MAX)
+    bound = np.maximum(SAFETY_SIGMAS * max(strength, 1.0) * sigma, SAFETY_MIN_M)
     states, kept_raw = _solve_within_bound(y, yw, w, lam, repaired, bound)
     position = states[:, :, 0, :].copy()
     # no measurable noise: nothing to smooth; the take comes back as it was, repairs aside

@@ -107,10 +107,13 @@ _GIMBAL_DEG = 20.0
 _SEGMENT_INFO = {f.name: i for f, i in param_infos()}["outlier_max_segment_s"]
 
 
-def rotation_params(fps: float, settings: RotationSettings | None = None) -> Params:
+def rotation_params(
+    fps: float, settings: RotationSettings | None = None, smoothing: float = 1.0
+) -> Params:
     """The default's parameters for rotations at ``fps`` Hz: its lengths read as angles
     (radians), the glitch thresholds from ``settings`` (None: the defaults), the longest
-    repair a glitch's length."""
+    repair a glitch's length, the strength ``smoothing`` (``Params.smoothing``: the one
+    setting the hip's location and the rotations share)."""
     settings = RotationSettings() if settings is None else settings
     pop = math.radians(settings.pop_min_deg)
     longest = max((_LONGEST_GLITCH_FRAMES + 0.4) / fps, _LONGEST_GLITCH_S)
@@ -123,6 +126,7 @@ def rotation_params(fps: float, settings: RotationSettings | None = None) -> Par
         swap_min_offset_m=_MULTI_FRAME_FACTOR * pop,
         outlier_max_segment_s=longest,
         holds_are_dropouts=False,
+        smoothing=smoothing,
     )
 
 
@@ -379,9 +383,16 @@ def _median_reference(q: np.ndarray, width: int) -> np.ndarray:
     return med / np.linalg.norm(med, axis=1, keepdims=True)
 
 
-def _box_reference(q: np.ndarray, width: int) -> np.ndarray:
+def _box_reference(q: np.ndarray, width: int, reflect: bool = False) -> np.ndarray:
     """Normalised moving average of continuous quaternions over ``width`` frames (the ends:
-    over the frames in reach)."""
+    over the frames in reach; ``reflect``: of the take extended by its point reflection at
+    each end, which keeps a wide window's ends as smooth as its middle)."""
+    if reflect and len(q) > width:
+        half = width // 2
+        padded = np.concatenate([2 * q[:1] - q[half:0:-1], q, 2 * q[-1:] - q[-2 : -half - 2 : -1]])
+        kernel = np.ones(width) / width
+        ref = np.stack([np.convolve(padded[:, c], kernel, mode="valid") for c in range(4)], 1)
+        return ref / np.linalg.norm(ref, axis=1, keepdims=True)
     kernel = np.ones(width)
     num = np.stack([np.convolve(q[:, c], kernel, mode="same") for c in range(4)], axis=1)
     den = np.convolve(np.ones(len(q)), kernel, mode="same")[:, None]
@@ -591,7 +602,11 @@ def clean_rotations(
     # the references are never wider than the take (20 frames at 120 fps; 2 kHz)
     widest = len(arr) - 1 + len(arr) % 2
     search_span = min(max(5, int(round(_SEARCH_REFERENCE_S * fps)) | 1), widest)
-    smooth_span = min(max(3, int(round(_SMOOTH_REFERENCE_S * fps)) | 1), widest)
+    # the strength widens the smoothing reference too: the output keeps the reference's own
+    # fine ripple (a moving average passes some of the first pass's noise), which a
+    # stronger smoothing must also shed (at 1 the span is as it always was)
+    reach = _SMOOTH_REFERENCE_S * (1.0 if params.smoothing == 1.0 else params.smoothing)
+    smooth_span = min(max(3, int(round(reach * fps)) | 1), widest)
     # pass 1 (search): the default on the deviation from a glitch-blind reference of the raw
     # rotation (gaps: their interpolated values make the reference there)
     ref = _reference(
@@ -600,6 +615,9 @@ def clean_rotations(
     )
     dev = quat_log(quat_mul(quat_conj(ref), raw_q))
     dev[~valid] = np.nan
+    # (the strength, params.smoothing, scales only the final solve of each pass: the repairs
+    # found do not depend on it; this pass's result makes the next pass's reference, whose
+    # own jerk the output keeps, so both passes take it)
     first = clean_many(dev[None], fps, params)
     q = continuous(quat_mul(ref, quat_exp(first.position[0])))
     repaired = first.repaired[0].copy()
@@ -621,7 +639,7 @@ def clean_rotations(
     gaps = ~valid | repaired
     for a, b in long_segments:
         gaps[a:b] = False
-    ref = _reference(_box_reference(q, smooth_span), raw_q)
+    ref = _reference(_box_reference(q, smooth_span, reflect=params.smoothing != 1.0), raw_q)
     dev = quat_log(quat_mul(quat_conj(ref), raw_q))
     dev[gaps] = np.nan
     smooth_params = params if long_segments else replace(params, outlier_max_segment_s=0.0)

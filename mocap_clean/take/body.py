@@ -34,7 +34,11 @@ def means_all_bones(requested: Sequence[str]) -> bool:
 
 
 def clean_rotation_track(
-    values: np.ndarray, mode: str, fps: float, settings: RotationSettings | None = None
+    values: np.ndarray,
+    mode: str,
+    fps: float,
+    settings: RotationSettings | None = None,
+    smoothing: float = 1.0,
 ) -> RotationResult:
     """Clean one bone's rotation channels in its Blender rotation ``mode``.
 
@@ -50,9 +54,12 @@ def clean_rotation_track(
     settings : RotationSettings, optional
         The user's rotation settings (None: the defaults), made into the core's parameters by
         :func:`mocap_clean.core.rotations.rotation_params`.
+    smoothing : float
+        The strength (``Params.smoothing``, 0.25-4; 1: as estimated from the take), the
+        same one the locations are cleaned with.
     """
     representation, order = rotation_representation(mode)
-    params = rotation_params(fps, settings)
+    params = rotation_params(fps, settings, smoothing)
     return clean_rotations(values, fps, params, representation=representation, order=order)
 
 
@@ -73,6 +80,7 @@ def clean_rotation_tracks(
     fps: float,
     settings: RotationSettings | None = None,
     progress=None,
+    smoothing: float = 1.0,
 ) -> list[RotationResult]:
     """Clean many bones' rotations: ``tracks`` is ``[(values, mode)]`` as for
     :func:`clean_rotation_track`; one result each, in order, bit-identical to cleaning each
@@ -83,7 +91,7 @@ def clean_rotation_tracks(
     """
     out = []
     for k, (values, mode) in enumerate(tracks):
-        out.append(clean_rotation_track(values, mode, fps, settings))
+        out.append(clean_rotation_track(values, mode, fps, settings, smoothing))
         if progress is not None:
             progress(k + 1, len(tracks))
     return out

@@ -11,6 +11,7 @@ settings.outlier_max_segment_s = 1.0
 settings.outlier_false_alarm = '1e-07'
 settings.bridge_max_s = 0.1
 settings.holds_are_dropouts = True
+settings.smoothing = 1.0
 settings.velocity_limit_m_s = 1.5
 settings.wavelet = 'db4'
 settings.wavelet_levels = 5
