@@ -28,6 +28,7 @@ from .batch.args import (
     build_parser,
     check_out_folder,
     check_outputs,
+    frames_from_args,
     key_tolerance_from_args,
     params_from_args,
     rotation_settings_from_args,
@@ -63,6 +64,7 @@ def main(argv: list[str] | None = None, prog: str = "python -m mocap_clean") -> 
         params = params_from_args(args)
         tolerance = key_tolerance_from_args(args)
         rotation = rotation_settings_from_args(args)
+        frames_from_args(args)  # --frames and --blend (checked again per take)
         if args.jobs is not None and args.jobs < 1:
             raise UsageError("--jobs must be at least 1")
         check_farm_args(args)
@@ -71,6 +73,11 @@ def main(argv: list[str] | None = None, prog: str = "python -m mocap_clean") -> 
             raise UsageError(
                 f"--bones {args.bones!r} names no bone: give 'all', or bone names separated "
                 "by commas (leave --bones out for the root and hip bones)"
+            )
+        if args.lock_feet and args.frames is not None:
+            raise UsageError(
+                "--lock-feet cleans the whole take's legs and --frames only part of it: use "
+                "one of them (Lock Feet needs the whole take cleaned)"
             )
         if args.lock_feet and not parse_bones(args.bones):
             raise UsageError(

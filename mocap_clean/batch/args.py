@@ -13,8 +13,10 @@ import tempfile
 from .. import __version__
 from ..core import Params
 from ..core.keys import TOLERANCE_INFO, KeyTolerance
-from ..core.params import PRESETS, param_infos
+from ..core.params import MIN_FRAMES, PRESETS, param_infos
 from ..core.rotations import ROTATION_INFO, RotationSettings
+from ..take.pipeline import TakeError
+from ..take.ranges import BLEND_DEFAULT_S, BLEND_INFO, parse_frames
 from .files import blocking_file, not_a_folder
 
 FORMATS = ("bvh", "fbx", "blend")
@@ -80,6 +82,22 @@ def build_parser(prog: str = "python -m mocap_clean") -> argparse.ArgumentParser
         "(from the hierarchy), the leg solved by two-bone IK, the hip lowered only where a "
         "foot is out of reach (with --bones all, or names that include the legs)",
     )
+    f = p.add_argument_group("part of a take")
+    f.add_argument(
+        "--frames",
+        metavar="A-B",
+        default=None,
+        help="clean only frames A to B (inclusive; BVH frames count from 1, FBX and .blend "
+        "takes use Blender's frame numbers of their keys), blended into the untouched frames "
+        f"at each edge (--blend); frames outside stay exactly as they were; at least "
+        f"{MIN_FRAMES} frames (a negative frame: --frames=-10-40)",
+    )
+    f.add_argument(
+        "--blend",
+        type=float,
+        default=BLEND_DEFAULT_S,
+        help=f"{BLEND_INFO.help} (default {BLEND_DEFAULT_S:g})",
+    )
     k = p.add_argument_group("key reduction (.blend outputs)")
     k.add_argument(
         "--reduce-keys",
@@ -127,6 +145,28 @@ def params_from_args(args: argparse.Namespace) -> Params:
         return dataclasses.replace(base, **changes)
     except ValueError as exc:
         raise UsageError(_with_flags(str(exc), Params, "")) from exc
+
+
+def frames_from_args(args: argparse.Namespace) -> tuple[int, int] | None:
+    """``--frames`` as (first, last), None without it; checked up front: the form, the
+    order, at least MIN_FRAMES frames, and ``--blend``'s range (whether the range lies in a
+    take is checked against each take)."""
+    if not (BLEND_INFO.lo <= args.blend <= BLEND_INFO.hi):
+        raise UsageError(
+            f"--blend must be in [{BLEND_INFO.lo:g}, {BLEND_INFO.hi:g}] s, got {args.blend!r}"
+        )
+    if args.frames is None:
+        return None
+    try:
+        first, last = parse_frames(args.frames)
+    except TakeError as exc:
+        raise UsageError(str(exc)) from exc
+    if last - first + 1 < MIN_FRAMES:
+        raise UsageError(
+            f"--frames {args.frames} holds {last - first + 1} frames; cleaning needs at "
+            f"least {MIN_FRAMES}"
+        )
+    return first, last
 
 
 def _settings_flags(group, cls, infos: dict, prefix: str) -> None:

@@ -5,6 +5,7 @@ channels)."""
 from __future__ import annotations
 
 import os
+from collections.abc import Sequence
 
 import numpy as np
 
@@ -24,6 +25,12 @@ from ..take.body import (
 from ..take.bvh import read_bvh, write_bvh
 from ..take.feet import feet_summary, lock_bvh
 from ..take.pipeline import TakeError, choose_bones, resolve_unit
+from ..take.ranges import (
+    BLEND_DEFAULT_S,
+    clean_part_locations,
+    clean_part_rotations,
+    part_of_range,
+)
 from .report import fill_entry, fill_rotations
 
 
@@ -131,7 +138,12 @@ def clean_bvh_take(
     entry: dict,
     rotation: RotationSettings | None = None,
     lock: bool = False,
+    frames: Sequence[int] | None = None,
+    blend_s: float = BLEND_DEFAULT_S,
 ):
+    """Clean one BVH take into ``tmp`` (the report into ``entry``); ``frames`` (first,
+    last), BVH frames counted from 1: only that part, blended in over ``blend_s`` s at each
+    edge (:mod:`mocap_clean.take.ranges`), every other frame written as it was read."""
     bvh = read_bvh(src)
     entry["warnings"] += bvh.warnings
     if len(bvh.data) < MIN_FRAMES:
@@ -158,12 +170,16 @@ def clean_bvh_take(
     tracks = []
     # rotations first: a reference pose they keep on the first frame keeps its positions too
     rot_cols = [_rotation_columns(bvh, i) for i in rot_joints]
-    results = clean_rotation_tracks(
-        [(np.radians(bvh.data[:, cols]), order) for cols, order in rot_cols],
-        bvh.fps,
-        rotation,
-        smoothing=params.smoothing,
-    )
+    part = None
+    if frames is not None:
+        numbers = np.arange(1, len(bvh.data) + 1)  # BVH frames count from 1
+        part = part_of_range(numbers, frames[0], frames[1], bvh.fps, blend_s, owner)
+        entry["part"] = part.summary(bvh.fps)
+    rot_tracks = [(np.radians(bvh.data[:, cols]), order) for cols, order in rot_cols]
+    if part is None:
+        results = clean_rotation_tracks(rot_tracks, bvh.fps, rotation, smoothing=params.smoothing)
+    else:
+        results = clean_part_rotations(rot_tracks, bvh.fps, part, rotation, params.smoothing)
     rotated = {bvh.joints[i].name: r.report for i, r in zip(rot_joints, results, strict=True)}
     take_pose = reference_pose_frames(list(rotated.values()))
     if joints:
@@ -171,10 +187,14 @@ def clean_bvh_take(
         world = np.stack([bvh.data[:, c] * m_per_unit for c in cols])
         names = [bvh.joints[i].name for i in joints]
         keep = location_keep_first(names, rotated, take_pose)
-        out = clean_locations(world, bvh.fps, params, keep)
+        if part is None:
+            out = clean_locations(world, bvh.fps, params, keep)
+        else:
+            out = clean_part_locations(world, bvh.fps, params, part, keep)
         for k, cc in enumerate(cols):
             for a, c in enumerate(cc):
-                columns[c] = out.position[k, :, a] / m_per_unit
+                value = out.position[k, :, a] / m_per_unit
+                columns[c] = value if part is None else np.where(part.inside, value, bvh.data[:, c])
         fill_entry(entry, [bvh.joints[i].name for i in joints], out.report)
         tracks = [
             (bvh.joints[i].name, world[k], out.position[k], out.acceleration[k], bvh.fps)
@@ -183,11 +203,13 @@ def clean_bvh_take(
     cleaned = []
     for i, (cols, order), res in zip(rot_joints, rot_cols, results, strict=True):
         for a, c in enumerate(cols):
-            columns[c] = np.degrees(res.rotations[:, a])
+            # outside a part: the numbers as read (radians and back would round them)
+            deg = np.degrees(res.rotations[:, a])
+            columns[c] = deg if part is None else np.where(part.inside, deg, bvh.data[:, c])
         cleaned.append((bvh.joints[i].name, order, res.report))
     if cleaned:
         fill_rotations(entry, worst_first(cleaned), len(bvh.data), bvh.fps)
     if lock:
         columns.update(_lock_feet(bvh, columns, m_per_unit, rot_joints, take_pose, entry))
-    write_bvh(bvh, columns, tmp)
+    write_bvh(bvh, columns, tmp, None if part is None else part.inside)
     return tracks

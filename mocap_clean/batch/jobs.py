@@ -19,6 +19,7 @@ from ..core import Params
 from ..core.keys import KeyTolerance
 from ..core.rotations import RotationSettings
 from ..take.pipeline import TakeError
+from ..take.ranges import BLEND_DEFAULT_S
 from .bvh_takes import clean_bvh_take
 from .discover import check_take_file
 from .files import (
@@ -112,7 +113,16 @@ def process_take(job: dict) -> dict:
         check_take_file(src)
         if in_ext == ".bvh" and job["format"] == "bvh":
             tracks = clean_bvh_take(
-                src, tmp, params, job["unit"], job["bones"], entry, rotation, job.get("lock_feet")
+                src,
+                tmp,
+                params,
+                job["unit"],
+                job["bones"],
+                entry,
+                rotation,
+                job.get("lock_feet"),
+                frames=job.get("frames"),
+                blend_s=job.get("blend_s", BLEND_DEFAULT_S),
             )
         else:
             keys = KeyTolerance(**job["keys"]) if job.get("keys") else None

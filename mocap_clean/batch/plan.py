@@ -9,7 +9,7 @@ import os
 from pathlib import Path
 
 from ..take.pipeline import parse_bones
-from .args import FORMATS
+from .args import FORMATS, frames_from_args
 from .discover import find_takes
 
 
@@ -31,6 +31,8 @@ def job_for(args, params, tolerance, rotation, src: str, rel: str | None, err: s
         "keys": dataclasses.asdict(tolerance) if tolerance else None,
         "rotation": dataclasses.asdict(rotation),
         "lock_feet": args.lock_feet,
+        "frames": list(frames_from_args(args) or ()) or None,
+        "blend_s": args.blend,
         "plot": args.plot,
         "plot_name": str(Path(rel).with_suffix("")) if rel else Path(src).stem,
     }

@@ -31,6 +31,7 @@ def new_entry(src: str, dst: str | None) -> dict:
         "rotations": None,
         "keys": None,
         "feet": None,
+        "part": None,  # --frames: the part cleaned (take.ranges.Part.summary)
     }
 
 

@@ -420,8 +420,14 @@ def format_value(v: float) -> str:
     return f"{v:.6f}"
 
 
-def write_bvh(bvh: BVH, columns: dict[int, np.ndarray], path: str | os.PathLike) -> None:
-    """Write ``bvh`` with the values of ``columns`` ({column: (F,) values}) replaced.
+def write_bvh(
+    bvh: BVH,
+    columns: dict[int, np.ndarray],
+    path: str | os.PathLike,
+    rows: np.ndarray | None = None,
+) -> None:
+    """Write ``bvh`` with the values of ``columns`` ({column: (F,) values}) replaced, in the
+    frames where ``rows`` (F,) bool is True (None: every frame).
 
     Every other character of the file is written as it was read, except a ``Frames:`` count
     that disagrees with the rows, which is set to the number of rows written.
@@ -439,10 +445,11 @@ def write_bvh(bvh: BVH, columns: dict[int, np.ndarray], path: str | os.PathLike)
             if len(block) == 4096:
                 f.write("".join(block))
                 block.clear()
-            spans = [mm.span() for mm in _NUMBER.finditer(row)] if cols else []
+            here = cols if rows is None or rows[k] else []
+            spans = [mm.span() for mm in _NUMBER.finditer(row)] if here else []
             pieces = []
             last = 0
-            for c in cols:
+            for c in here:
                 a, b = spans[c]
                 pieces.append(row[last:a])
                 pieces.append(format_value(float(columns[c][k])))
