@@ -24,6 +24,7 @@ from ..take.body import (
     reference_pose_frames,
     worst_first,
 )
+from ..take.ranges import clean_part_rotations
 from . import cleaning, compat, fcurve_io, rig
 from .cleaning import CleanError, ObjectResult
 
@@ -77,13 +78,15 @@ def clean_bone_rotations(
     progress=None,
     rotation: RotationSettings | None = None,
     smoothing: float = 1.0,
+    part: cleaning.PartRequest | None = None,
 ) -> RotationsResult:
     """Clean the rotation curves of ``bones`` (empty: every bone with rotation curves) with
     the ``rotation`` settings (None: the defaults) and the strength ``smoothing``
     (``Params.smoothing``).
 
     ``progress(done, total)`` is called after each bone (a long take's whole body takes
-    seconds: the operator shows it in the cursor).
+    seconds: the operator shows it in the cursor). ``part``: only that part of the take
+    (:func:`.cleaning.clean_armature`); a bone without selected keys is left as it is.
 
     Raises
     ------
@@ -127,24 +130,56 @@ def clean_bone_rotations(
         )
         if not np.isfinite(values).all():
             raise CleanError(f"{obj.name}: bone {name} has NaN or infinite rotation keys")
-        jobs.append((name, mode, frames, values))
+        cut, now = None, None
+        if part is not None:
+            shown = rig.rotation_curves(target, name, mode)
+            cut = cleaning.part_for(part, frames, fps, f"{obj.name} {name}", shown)
+            if cut is None:
+                continue  # no selected keys: not asked for
+            now = np.stack(
+                [fcurve_io.sample(fc, frames) if fc is not None and len(fc.keyframe_points)
+                 else values[:, i] for i, fc in enumerate(shown)], axis=1
+            )  # fmt: skip
+            if not np.isfinite(now).all():
+                raise CleanError(f"{obj.name}: bone {name} has NaN or infinite rotation keys")
+        jobs.append((name, mode, frames, values, cut, now))
+    if not jobs and part is not None and part.selected_keys:
+        raise NoRotations(
+            f"{obj.name}: no selected keys on the rotation curves of the bones in scope: "
+            "select keys in the Graph Editor or Dope Sheet (or turn Selected Keys Only off)"
+        )
     if not jobs:
         raise NoRotations(
             f"{obj.name}: no bone rotation to clean"
             + (f" ({'; '.join(skipped)})" if skipped else " (no rotation curves)")
         )
-    cleaned = clean_rotation_tracks(
-        [(j[3], j[1]) for j in jobs], fps, rotation, progress, smoothing
-    )
+    if part is None:
+        cleaned = clean_rotation_tracks(
+            [(j[3], j[1]) for j in jobs], fps, rotation, progress, smoothing
+        )
+    else:  # each bone's own part (selected keys differ from bone to bone)
+        cleaned = []
+        for k, (_, mode, _, values, cut, now) in enumerate(jobs):
+            cleaned += clean_part_rotations(
+                [(values, mode)], fps, cut, rotation, smoothing, partners=[now]
+            )
+            if progress is not None:
+                progress(k + 1, len(jobs))
     results = [(*job[:3], res) for job, res in zip(jobs, cleaned, strict=True)]
+    parts = {job[0]: job[4] for job in jobs}
 
     target, notes = cleaning.prepare_write(obj)
     changes = cleaning.Changes(obj, target)
     edited = []
     for name, mode, frames, res in results:
         path = rig.rotation_path(name, mode)
+        cut = parts[name]
         for i in range(res.rotations.shape[1]):
-            if changes.write(path, i, name, fcurve_io.write_baked, frames, res.rotations[:, i]):
+            if cut is None:
+                args = (fcurve_io.write_baked, frames, res.rotations[:, i])
+            else:  # only the part: every key outside it stays as it is
+                args = (fcurve_io.write_part, frames, res.rotations[:, i], cut.inside)
+            if changes.write(path, i, name, *args):
                 edited.append(f"{name} rotation")
     ordered = worst_first(results, lambda r: r[3].report)
     result = RotationsResult(obj.name, [(n, m, r.report) for n, m, _, r in ordered], skipped, fps)
@@ -195,6 +230,7 @@ def clean_bones(
     fps: float = 0.0,
     progress=None,
     rotation: RotationSettings | None = None,
+    part: cleaning.PartRequest | None = None,
 ) -> BonesResult:
     """Clean the rotation curves of ``bones`` (with the ``rotation`` settings) and the
     location curves of those that have them.
@@ -216,7 +252,9 @@ def clean_bones(
     loc_bones = [b for b in bones if b in located]
     rot = None
     try:
-        rot = clean_bone_rotations(obj, scene, bones, fps, progress, rotation, params.smoothing)
+        rot = clean_bone_rotations(
+            obj, scene, bones, fps, progress, rotation, params.smoothing, part
+        )
     except NoRotations:  # other problems (NaN keys, unknown bones) are the user's to see
         if not loc_bones:
             raise
@@ -227,7 +265,9 @@ def clean_bones(
     keep = location_keep_first(loc_bones, rotated, reference_pose_frames(list(rotated.values())))
     keep_first = dict(zip(loc_bones, keep, strict=True))
     try:
-        locs = cleaning.clean_armature(obj, scene, params, unit, loc_bones, fps, keep_first)
+        locs = cleaning.clean_armature(obj, scene, params, unit, loc_bones, fps, keep_first, part)
     except CleanError as exc:
+        if rot is None and part is not None:
+            raise  # nothing in the part to clean at all: nothing was changed
         return BonesResult(rot, None, str(exc))
     return BonesResult(rot, locs)

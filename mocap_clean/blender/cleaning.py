@@ -25,11 +25,72 @@ import numpy as np
 
 from ..core import MIN_FRAMES, CleanReport, Params
 from ..take.body import clean_locations
-from ..take.pipeline import bone_summary
+from ..take.pipeline import TakeError, bone_summary
+from ..take.ranges import (
+    BLEND_DEFAULT_S,
+    Part,
+    clean_part_locations,
+    part_of_frames,
+    part_of_range,
+)
 from . import compat, fcurve_io, rig
 from .rig import RigError
 
 _GRID_TOL = 1e-3  # frames: keys closer than this to a uniform grid are on it
+
+
+@dataclass(frozen=True)
+class PartRequest:
+    """The part of the take a clean works on (issue 17 §8): the scene's preview range
+    (``first``-``last``, scene frames) or, with ``selected_keys``, the frames of each bone's
+    selected keys; blended in over ``blend_s`` s at each edge (:mod:`mocap_clean.take.ranges`).
+    """
+
+    first: float | None = None
+    last: float | None = None
+    selected_keys: bool = False
+    blend_s: float = BLEND_DEFAULT_S
+
+
+def part_request(scene, selected_keys: bool, blend_s: float) -> PartRequest | None:
+    """What the panel asks for: the selected keys (the option on), else the preview range
+    (the scene's Use Preview Range on), else None (the whole take)."""
+    if selected_keys:
+        return PartRequest(selected_keys=True, blend_s=blend_s)
+    if scene.use_preview_range:
+        return PartRequest(
+            float(scene.frame_preview_start), float(scene.frame_preview_end), False, blend_s
+        )
+    return None
+
+
+def part_for(request, frames: np.ndarray, fps: float, owner: str, curves) -> Part | None:
+    """The :class:`Part` of a bone's frame grid ``frames`` (scene frames) for ``request``;
+    None when it asks for selected keys and ``curves`` have none. A preview range reaching
+    past the take's keys is cut to them.
+
+    Raises
+    ------
+    CleanError
+        The preview range misses the take, or the part holds too few frames.
+    """
+    try:
+        if request.selected_keys:
+            inside = fcurve_io.selected_frames(curves, frames)
+            if not inside.any():
+                return None
+            return part_of_frames(inside, frames, fps, request.blend_s, owner, "selected keys")
+        first = max(request.first, float(frames[0]))
+        last = min(request.last, float(frames[-1]))
+        if first > last:
+            raise CleanError(
+                f"{owner}: the preview range {request.first:g}-{request.last:g} lies outside "
+                f"the take (keys on frames {frames[0]:g}-{frames[-1]:g}): set it on the take, "
+                "or turn Use Preview Range off to clean the whole take"
+            )
+        return part_of_range(frames, first, last, fps, request.blend_s, owner)
+    except TakeError as exc:
+        raise CleanError(str(exc)) from exc
 
 
 class CleanError(RigError):
@@ -212,6 +273,18 @@ def _read_bone(obj, curves: list, keys: list, frames: np.ndarray, bone: str) -> 
     return loc
 
 
+def _current(obj, curves: list, frames: np.ndarray, raw: np.ndarray, bone: str) -> np.ndarray:
+    """(N, 3) the bone's location in the working action now (what a part meets at its
+    edges); an axis without keys there: ``raw``'s."""
+    now = raw.copy()
+    for i, fc in enumerate(curves):
+        if fc is not None and len(fc.keyframe_points):
+            now[:, i] = fcurve_io.sample(fc, frames)
+    if not np.isfinite(now).all():
+        raise CleanError(f"{obj.name}: bone {bone} has NaN or infinite location keys")
+    return now
+
+
 def clean_armature(
     obj,
     scene,
@@ -220,6 +293,7 @@ def clean_armature(
     bones=(),
     fps: float = 0.0,
     keep_first: dict[str, int] | None = None,
+    part: PartRequest | None = None,
 ) -> ObjectResult:
     """Clean the hip of one armature in place (see the module docstring).
 
@@ -240,6 +314,10 @@ def clean_armature(
     keep_first : dict, optional
         Leading frames kept as captured per bone (Clean Bones: the reference pose its
         rotations kept; :func:`mocap_clean.take.body.location_keep_first`).
+    part : PartRequest, optional
+        Only that part of the take (the preview range, or each bone's selected keys): the
+        keys outside it keep every attribute bit for bit; inside, the cleaned values are
+        blended into the working action's at each edge. None: the whole take.
 
     Location axes whose pose bone has the axis locked, or whose curve is muted, are left as
     they are (their raw values still inform the 3-D clean); the result says so.
@@ -300,21 +378,42 @@ def clean_armature(
             )
         loc = _read_bone(obj, keyed, keys, frames, bone)
         space = rig.bone_space(obj, bone, m_per_bu)
-        gathered.append((bone, frames, step, timing, space, space.to_world(loc)))
+        cut, now = None, None
+        if part is not None:
+            shown = target_curves.get(bone, [None, None, None])
+            cut = part_for(part, frames, fps / step, f"{obj.name} {bone}", shown)
+            if cut is None:
+                skipped.setdefault(bone, []).append("XYZ (no selected keys)")
+                continue
+            now = space.to_world(_current(obj, shown, frames, loc, bone))
+        gathered.append((bone, frames, step, timing, space, space.to_world(loc), cut, now))
+    if not gathered:
+        raise CleanError(
+            f"{obj.name}: no selected keys on the location curves of {', '.join(names)}: "
+            "select keys in the Graph Editor or Dope Sheet (or turn Selected Keys Only off)"
+        )
 
     results: list[BoneResult] = []
     baked = []
     # bones sharing a grid are cleaned in one vectorised core call
     groups: dict[tuple, list[int]] = {}
-    for i, (_, frames, step, *_rest) in enumerate(gathered):
-        groups.setdefault((len(frames), float(frames[0]), step), []).append(i)
-    for (_, _, step), idx in groups.items():
+    # (and the same part)
+    for i, (_, frames, step, _, _, _, cut, _) in enumerate(gathered):
+        mask = None if cut is None else cut.inside.tobytes()
+        groups.setdefault((len(frames), float(frames[0]), step, mask), []).append(i)
+    for (_, _, step, _), idx in groups.items():
         world = np.stack([gathered[i][5] for i in idx])
         keep = [(keep_first or {}).get(gathered[i][0], 0) for i in idx]
-        out = clean_locations(world, fps / step, params, keep)
+        cut = gathered[idx[0]][6]
+        if cut is None:
+            out = clean_locations(world, fps / step, params, keep)
+        else:
+            now = np.stack([gathered[i][7] for i in idx])
+            out = clean_part_locations(world, fps / step, params, cut, keep, now)
         for j, i in enumerate(idx):
-            bone, frames, _, _, space, _ = gathered[i]
-            baked.append((bone, frames, space.to_local(out.position[j])))
+            bone, frames, _, _, space, _, _, _ = gathered[i]
+            inside = None if cut is None else cut.inside
+            baked.append((bone, frames, space.to_local(out.position[j]), inside))
             results.append(
                 BoneResult(bone, out.report[j], world[j], out.position[j], out.acceleration[j])
             )
@@ -322,13 +421,17 @@ def clean_armature(
     target, notes = prepare_write(obj)
     changes = Changes(obj, target)
     edited = []
-    for bone, frames, local in baked:
+    for bone, frames, local, inside in baked:
         keep = {s.split()[0] for s in skipped.get(bone, ())}
         for i in range(3):
             if "XYZ"[i] in keep:
                 continue
             path = rig.location_path(bone)
-            if changes.write(path, i, bone, fcurve_io.write_baked, frames, local[:, i]):
+            if inside is None:
+                args = (fcurve_io.write_baked, frames, local[:, i])
+            else:  # only the part: every key outside it stays as it is
+                args = (fcurve_io.write_part, frames, local[:, i], inside)
+            if changes.write(path, i, bone, *args):
                 edited.append(f"{bone} location {'XYZ'[i]}")
     timing = "; ".join(dict.fromkeys(g[3] for g in gathered))
     warnings = [f"{obj.name}: {n}" for n in notes]
@@ -338,7 +441,7 @@ def clean_armature(
         obj,
         {
             f"{bone} location {'XYZ'[i]}": fc
-            for bone, _, _ in baked
+            for bone, *_ in baked
             for i, fc in enumerate(written.get(bone, ()))
         },
     )

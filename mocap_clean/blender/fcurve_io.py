@@ -85,6 +85,76 @@ def write_baked(fc, frames: np.ndarray, values: np.ndarray) -> None:
     fc.update()
 
 
+def write_part(fc, frames: np.ndarray, values: np.ndarray, inside: np.ndarray) -> None:
+    """Bake only the frames ``inside`` (N,) bool of ``frames``: the curve's keys within each
+    run of them are replaced by one LINEAR key per frame; every other key keeps every stored
+    attribute bit for bit (no ``update()``: it would recompute their handles).
+
+    The new keys get flat handles a third of a frame either side (linear segments ignore
+    them) and Blender's defaults otherwise.
+    """
+    inside = np.asarray(inside, bool)
+    idx = np.flatnonzero(inside)
+    if not len(idx):
+        return
+    old = snapshot(fc)
+    key_frames = old.arrays["co"][0::2].astype(np.float64)
+    cuts = np.flatnonzero(np.diff(idx) > 1)
+    starts = frames[np.concatenate([[idx[0]], idx[cuts + 1]])]
+    stops = frames[np.concatenate([idx[cuts], [idx[-1]]])]
+    replaced = np.zeros(old.count, bool)
+    for a, b in zip(starts, stops, strict=True):
+        replaced |= (key_frames >= a - 1e-3) & (key_frames <= b + 1e-3)
+    kept = np.flatnonzero(~replaced)
+    new_f = np.asarray(frames, np.float64)[idx]
+    new_v = np.asarray(values, np.float64)[idx]
+    total = len(kept) + len(idx)
+    kp = fc.keyframe_points
+    kp.clear()
+    kp.add(total)
+    fresh = snapshot(fc)  # Blender's defaults for new keys
+    # the merged order: kept keys and new keys by frame (kept first on a tie, never expected)
+    order = np.argsort(np.concatenate([key_frames[kept], new_f]), kind="stable")
+    is_new = order >= len(kept)
+    for name, a in fresh.arrays.items():
+        width = 2 if name in _PAIRS else 1
+        merged = a.reshape(total, width).copy()
+        src = old.arrays[name].reshape(old.count, width)
+        pos_kept = np.flatnonzero(~is_new)
+        merged[pos_kept] = src[kept[order[pos_kept]]]
+        pos_new = np.flatnonzero(is_new)
+        if name == "co":
+            merged[pos_new, 0], merged[pos_new, 1] = new_f, new_v
+        elif name in ("handle_left", "handle_right"):
+            side = -1.0 if name == "handle_left" else 1.0
+            merged[pos_new, 0], merged[pos_new, 1] = new_f + side / 3.0, new_v
+        elif name == "interpolation":
+            merged[pos_new, 0] = LINEAR
+        kp.foreach_set(name, merged.ravel())
+
+
+def selected_frames(curves, frames: np.ndarray) -> np.ndarray:
+    """(N,) bool: the frames of ``frames`` at which any of ``curves`` (None entries skipped)
+    has a selected key (its control point selected, as the Graph Editor and Dope Sheet show)."""
+    out = np.zeros(len(frames), bool)
+    for fc in curves:
+        if fc is None or not len(fc.keyframe_points):
+            continue
+        kp = fc.keyframe_points
+        sel = np.empty(len(kp), bool)
+        kp.foreach_get("select_control_point", sel)
+        if not sel.any():
+            continue
+        kf, _ = key_frames_values(fc)
+        picked = kf[sel]
+        pos = np.clip(np.searchsorted(frames, picked), 0, len(frames) - 1)
+        prev = np.clip(pos - 1, 0, len(frames) - 1)
+        for p in (pos, prev):
+            near = np.abs(frames[p] - picked) <= 1e-3
+            out[p[near]] = True
+    return out
+
+
 @dataclass
 class KeySnapshot:
     """Every stored attribute of a curve's keys, for a bit-exact restore."""

@@ -14,16 +14,20 @@ from bpy.props import BoolProperty, EnumProperty, FloatProperty
 
 from ..take.pipeline import parse_bones
 from . import bones, cleaning, feet, keys, rig, view
-from .panels import CUSTOM_HINT, PARAMETERS
+from .panels import CUSTOM_HINT, PARAMETERS, draw_part
 from .properties import (
     PARAM_NAMES,
+    PART_NAMES,
     common_properties,
     copy_settings,
+    float_setting,
     key_tolerance_from,
     param_properties,
     params_from,
+    part_properties,
     rotation_properties,
     rotation_settings_from,
+    smoothing_property,
     write_params,
 )
 
@@ -45,7 +49,7 @@ class MOCAP_CLEAN_OT_clean(bpy.types.Operator):
     bl_idname = "mocap_clean.clean"
     bl_label = "Clean Hip"
     bl_options = {"REGISTER", "UNDO"}
-    __annotations__ = {**common_properties(), **param_properties()}
+    __annotations__ = {**common_properties(), **param_properties(), **part_properties()}
 
     def invoke(self, context, event):
         # from the sidebar: start from the scene's settings
@@ -60,6 +64,7 @@ class MOCAP_CLEAN_OT_clean(bpy.types.Operator):
         layout.prop(self, "unit")
         layout.prop(self, "fps")
         layout.prop(self, "bones")
+        draw_part(layout, context, self)
         if self.preset != "CUSTOM":
             layout.label(text=CUSTOM_HINT, icon="INFO")
         layout.prop(self, "method")
@@ -80,6 +85,7 @@ class MOCAP_CLEAN_OT_clean(bpy.types.Operator):
         if not objs:
             self.report({"ERROR"}, "no active object: select an armature with an imported take")
             return {"CANCELLED"}
+        part = cleaning.part_request(context.scene, self.selected_keys_only, self.blend_s)
         wm = context.window_manager
         wm.progress_begin(0, len(objs))
         done, failed = [], []
@@ -94,6 +100,7 @@ class MOCAP_CLEAN_OT_clean(bpy.types.Operator):
                             self.unit,
                             parse_bones(self.bones),
                             self.fps,
+                            part=part,
                         )
                     )
                 except rig.RigError as exc:
@@ -118,6 +125,8 @@ class MOCAP_CLEAN_OT_clean(bpy.types.Operator):
 
 _ROTATION_PROPS = rotation_properties()
 _POP_MIN_DEG = _ROTATION_PROPS["rotation_pop_min_deg"]
+_PART_PROPS = part_properties()
+_SELECTED_KEYS_ONLY, _BLEND_S = _PART_PROPS["selected_keys_only"], _PART_PROPS["blend_s"]
 
 
 class MOCAP_CLEAN_OT_clean_bones(bpy.types.Operator):
@@ -145,6 +154,9 @@ class MOCAP_CLEAN_OT_clean_bones(bpy.types.Operator):
     )
     # the panel's rotation settings (taken when not given), here so the redo panel tweaks them
     rotation_pop_min_deg: _POP_MIN_DEG
+    smoothing: smoothing_property()
+    selected_keys_only: _SELECTED_KEYS_ONLY
+    blend_s: _BLEND_S
     lock_feet: BoolProperty(
         name="Lock Feet",
         default=True,
@@ -161,15 +173,19 @@ class MOCAP_CLEAN_OT_clean_bones(bpy.types.Operator):
             self.report({"ERROR"}, "select an armature with an imported take")
             return {"CANCELLED"}
         settings = context.scene.mocap_clean
-        for name in (*_ROTATION_PROPS, "lock_feet"):  # not given (the panel, a script): the panel's
+        # not given (the panel, a script): the panel's
+        for name in (*_ROTATION_PROPS, "lock_feet", "smoothing", *PART_NAMES):
             if not self.properties.is_property_set(name):
                 setattr(self, name, getattr(settings, name))
         try:
             params = params_from(settings)
+            # the redo panel's strength (the panel's, when not given)
+            params = params.replace(smoothing=float_setting(self.smoothing))
             rotation = rotation_settings_from(self)
         except ValueError as exc:
             self.report({"ERROR"}, str(exc))
             return {"CANCELLED"}
+        part = cleaning.part_request(context.scene, self.selected_keys_only, self.blend_s)
         names = bones.bones_in_scope(obj, self.scope)
         if not names:
             self.report({"ERROR"}, "no bone selected: select bones in Pose mode, or Whole Body")
@@ -186,6 +202,7 @@ class MOCAP_CLEAN_OT_clean_bones(bpy.types.Operator):
                 self.fps,
                 progress=lambda done, total: wm.progress_update(done / max(total, 1)),
                 rotation=rotation,
+                part=part,
             )
         except rig.RigError as exc:
             self.report({"ERROR"}, str(exc))
@@ -205,7 +222,12 @@ class MOCAP_CLEAN_OT_clean_bones(bpy.types.Operator):
         if res.location_problem:
             self.report({"WARNING"}, f"locations left as they were: {res.location_problem}")
         obj.mocap_clean.feet_note = ""
-        if self.lock_feet:
+        if self.lock_feet and part is not None:
+            # Lock Feet solves the whole take's legs: it would reach outside the part
+            obj.mocap_clean.feet_note = "feet not locked: only part of the take was cleaned"
+            self.report({"WARNING"}, f"{obj.name}: feet not locked (only part of the take "
+                        "was cleaned; Lock Feet works on the whole take)")  # fmt: skip
+        elif self.lock_feet:
             self._lock_feet(context, obj, res, names)
         if res.rotations is not None and res.rotations.bones:
             # the bone with the largest correction is the one to look at first

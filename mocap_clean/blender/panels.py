@@ -50,6 +50,27 @@ def _toggle_text(obj) -> str:
     return "Show Clean" if showing_raw else "Show Raw"
 
 
+#: The part of the take Clean Hip and Clean Bones work on (issue 17 §8), under the main
+#: properties; the preview range is the scene's own Use Preview Range (the timeline's clock).
+PART_PROPS = ("selected_keys_only", "blend_s")
+
+
+def part_text(scene, selected_keys_only: bool) -> str:
+    """What part of the take a clean works on now."""
+    if selected_keys_only:
+        return "Cleans: the selected keys' frames"
+    if scene.use_preview_range:
+        return f"Cleans: preview range {scene.frame_preview_start}-{scene.frame_preview_end}"
+    return "Cleans: the whole take"
+
+
+def draw_part(layout, context, props) -> None:
+    """The part rows (selected keys, blend, what will be cleaned) of a panel or redo panel."""
+    layout.prop(props, "selected_keys_only")
+    layout.prop(props, "blend_s")
+    layout.label(text=part_text(context.scene, props.selected_keys_only), icon="PREVIEW_RANGE")
+
+
 BONES_LABEL = "Clean bones:"
 #: The rotation settings drawn under it (Clean Bones reads them), in order.
 ROTATION_PROPS = ("rotation_pop_min_deg", "lock_feet")
@@ -185,6 +206,8 @@ def drawn_labels(context, obj=None) -> list[tuple[str, str]]:
     out += [(settings.bl_rna.properties[n].name, "split_label") for n in MAIN_PROPS]
     if not settings.fps:
         out.append((_scene_fps_text(context), "checkbox"))  # in the value column
+    out += [(settings.bl_rna.properties[n].name, _slot(settings, n)) for n in PART_PROPS]
+    out.append((part_text(context.scene, settings.selected_keys_only), "line"))
     for row in _buttons(obj):
         if len(row[0]) == 1:
             out.append((row[0][0], "line"))
@@ -232,6 +255,7 @@ class _Main:
                 col.prop(settings, name)
             if name == "fps" and not settings.fps:
                 col.label(text=_scene_fps_text(context))
+        draw_part(col, context, settings)
 
         for i, buttons in enumerate(_buttons(obj)):
             if len(buttons[0]) == 1:

@@ -27,6 +27,7 @@ from ..core import Params
 from ..core.keys import TOLERANCE_INFO, KeyTolerance
 from ..core.params import METHODS, PRESETS, param_infos
 from ..core.rotations import ROTATION_INFO, RotationSettings
+from ..take.ranges import BLEND_DEFAULT_S, BLEND_INFO
 from . import compat
 
 #: The bundled presets by their one name (upper case: Blender's enum convention), then Custom.
@@ -191,6 +192,50 @@ def common_properties() -> dict:
 PARAM_NAMES = tuple(param_properties())
 
 
+def part_properties() -> dict:
+    """Clean Hip's and Clean Bones' part of the take (issue 17 §8): the selected keys only,
+    and the blend at the edges (the preview range is the scene's own Use Preview Range)."""
+    return {
+        "selected_keys_only": BoolProperty(
+            name="Selected Keys Only",
+            default=False,
+            description="Clean only the frames of the selected keys (of each bone's curves), "
+            "blended into the rest at each edge; off: the preview range when the scene's Use "
+            "Preview Range is on, else the whole take. Keys outside stay exactly as they are",
+        ),
+        "blend_s": FloatProperty(
+            name=BLEND_INFO.label,
+            description=f"{BLEND_INFO.help}",
+            default=BLEND_DEFAULT_S,
+            unit="TIME_ABSOLUTE",
+            min=BLEND_INFO.lo,
+            max=BLEND_INFO.hi,
+            soft_max=BLEND_INFO.soft_hi,
+            step=BLEND_INFO.step,
+            precision=BLEND_INFO.precision,
+        ),
+    }
+
+
+PART_NAMES = tuple(part_properties())
+
+
+def smoothing_property() -> FloatProperty:
+    """The strength (``Params.smoothing``) as Clean Bones' own property (its redo panel),
+    from the one description in the parameter table."""
+    info = dict((f.name, i) for f, i in param_infos())["smoothing"]
+    return FloatProperty(
+        name=info.label,
+        description=info.help,
+        default=1.0,
+        min=info.lo,
+        max=info.hi,
+        soft_max=info.soft_hi,
+        step=info.step,
+        precision=info.precision,
+    )
+
+
 def preset_params(preset: str) -> Params:
     """Core ``Params`` of a bundled preset ('DEFAULT', 'PAPER2016', ...)."""
     return PRESETS[preset.lower()][2]
@@ -211,6 +256,11 @@ def params_from(props) -> Params:
     if values["noise_m"] is not None:
         values["noise_m"] = _from_float32(values["noise_m"])
     return Params(**values)
+
+
+def float_setting(value: float) -> float:
+    """A float property's value as the number typed (Blender stores float32)."""
+    return _from_float32(value)
 
 
 def _from_float32(value):
@@ -245,7 +295,7 @@ def copy_settings(src, dst) -> None:
     global _applying
     was, _applying = _applying, True
     try:
-        for name in ("unit", "fps", "bones", *PARAM_NAMES, "preset"):
+        for name in ("unit", "fps", "bones", *PARAM_NAMES, *PART_NAMES, "preset"):
             setattr(dst, name, getattr(src, name))
     finally:
         _applying = was
@@ -303,6 +353,7 @@ class MOCAP_CLEAN_PG_settings(bpy.types.PropertyGroup):
         **param_properties(),
         **rotation_properties(),
         **key_tolerance_properties(),
+        **part_properties(),
     }
 
 

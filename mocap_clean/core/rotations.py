@@ -607,6 +607,7 @@ def clean_rotations(
     # stronger smoothing must also shed (at 1 the span is as it always was)
     reach = _SMOOTH_REFERENCE_S * (1.0 if params.smoothing == 1.0 else params.smoothing)
     smooth_span = min(max(3, int(round(reach * fps)) | 1), widest)
+    near_span = min(max(3, int(round(_SMOOTH_REFERENCE_S * fps)) | 1), widest)
     # pass 1 (search): the default on the deviation from a glitch-blind reference of the raw
     # rotation (gaps: their interpolated values make the reference there)
     ref = _reference(
@@ -685,13 +686,16 @@ def clean_rotations(
     breaks = _kept_jumps(raw_q, repaired | ~valid, params.pop_min_offset_m) | weak
     if breaks.any():
         near = np.zeros(len(q), bool)
-        half = smooth_span // 2 + 1
+        half = near_span // 2 + 1  # the neighbourhood of a jump, whatever the strength
         for a, b in runs_of(breaks):
             near[max(0, a - half) : b + half] = True
         noise_rad = max(first.report[0].noise_mm) * 1e-3
         limit = math.radians(_WEAK_SMOOTH_DEG) * min(
             max(3.0 * noise_rad / math.radians(_WEAK_SMOOTH_DEG), 1.0), 5.0
         )
+        # a stronger smoothing moves every frame further (the safety net's bound widens the
+        # same way): only what moved further than that strength explains keeps its capture
+        limit *= max(params.smoothing, 1.0)
         moved = np.linalg.norm(quat_log(quat_mul(quat_conj(raw_q), q)), axis=1)
         back = near & valid & ~repaired & (moved > limit)
         if back.any():

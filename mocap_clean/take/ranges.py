@@ -176,18 +176,25 @@ def clean_part_locations(
     params: Params,
     part: Part,
     keep_first: int | Sequence[int] = 0,
+    partner: np.ndarray | None = None,
 ):
-    """:func:`mocap_clean.take.body.clean_locations` on the part's context, blended into the
-    take: (C, N, 3) m positions (exactly ``world`` outside the part) and the clean's result
-    with full-length arrays and reports in the take's frame indices."""
+    """:func:`mocap_clean.take.body.clean_locations` of ``world`` (C, N, 3) m on the part's
+    context, blended into the take: the clean's result with full-length arrays (positions
+    exactly ``partner`` outside the part) and reports in the take's frame indices.
+
+    ``partner`` (C, N, 3) m: what the cleaned part meets at its edges, the take as it is now
+    (None: ``world``, the raw take; in Blender the working action, which an earlier clean
+    may have changed).
+    """
+    partner = world if partner is None else partner
     sl = part.context
     keep = np.broadcast_to(np.asarray(keep_first, dtype=int), (len(world),))
     keep = np.where(sl.start == 0, keep, 0)  # a reference pose is only ever at the take's start
     out = clean_locations(world[:, sl], fps, params, keep)
     w = part.weights
-    position = world.astype(np.float64, copy=True)
+    position = partner.astype(np.float64, copy=True)
     for c in range(len(world)):
-        position[c, sl] = blend_values(world[c, sl], out.position[c], w[sl])
+        position[c, sl] = blend_values(partner[c, sl], out.position[c], w[sl])
     velocity = np.zeros_like(position)
     acceleration = np.zeros_like(position)
     velocity[:, sl], acceleration[:, sl] = out.velocity, out.acceleration
@@ -195,7 +202,7 @@ def clean_part_locations(
     repaired[:, sl] = out.repaired & part.inside[sl]
     reports = []
     for c, rep in enumerate(out.report):
-        moved = np.linalg.norm(position[c] - world[c], axis=-1)
+        moved = np.linalg.norm(position[c] - partner[c], axis=-1)
         reports.append(
             replace(
                 rep,
@@ -228,24 +235,27 @@ def clean_part_rotations(
     settings: RotationSettings | None = None,
     smoothing: float = 1.0,
     progress=None,
+    partners: Sequence[np.ndarray] | None = None,
 ) -> list[RotationResult]:
     """:func:`mocap_clean.take.body.clean_rotation_tracks` on the part's context, each track
-    blended into the take by slerp in its own representation (exactly as it was outside)."""
+    blended into the take by slerp in its own representation (exactly as it was outside);
+    ``partners``: the tracks as they are now, which the part meets (None: ``tracks``)."""
     sl = part.context
+    partners = [v for v, _ in tracks] if partners is None else list(partners)
     w = part.weights[sl]
     cut = [(values[sl], mode) for values, mode in tracks]
     cleaned = clean_rotation_tracks(cut, fps, settings, progress, smoothing)
     out = []
-    for (values, mode), res in zip(tracks, cleaned, strict=True):
+    for (values, mode), res, now in zip(tracks, cleaned, partners, strict=True):
         representation, order = rotation_representation(mode)
-        full = np.array(values, dtype=np.float64, copy=True)
-        full[sl] = blend_rotations(values[sl], res.rotations, w, representation, order)
+        full = np.array(now, dtype=np.float64, copy=True)
+        full[sl] = blend_rotations(now[sl], res.rotations, w, representation, order)
         rep = res.report
         repaired = np.zeros(len(values), bool)
         repaired[sl] = res.repaired & part.inside[sl]
         omega = np.zeros((len(values), 3))
         omega[sl] = res.angular_velocity
-        q_raw = as_quaternions(values[sl], representation, order)
+        q_raw = as_quaternions(np.asarray(now, dtype=np.float64)[sl], representation, order)
         q_out = as_quaternions(full[sl], representation, order)
         q_out = q_out * np.sign(np.sum(q_raw * q_out, axis=1, keepdims=True) + 1e-300)
         moved = np.linalg.norm(quat_log(quat_mul(quat_conj(q_raw), q_out)), axis=1)

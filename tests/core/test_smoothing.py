@@ -90,6 +90,31 @@ def test_rotation_jerk_falls_monotonically_and_repairs_stay():
         assert r.repaired[300]
 
 
+def test_a_stronger_smoothing_keeps_no_noisy_frame_beside_a_jump():
+    # a real shoulder (CMU 131_01) with 3 degrees of noise: a strength of 4 moved frames
+    # further than the "beside a jump" rule allowed, and it put their noisy capture back
+    # (steps of 11 degrees in a smooth curve)
+    from pathlib import Path
+
+    from mocap_clean.take.body import bvh_rotation_mode, clean_rotation_track
+    from mocap_clean.take.bvh import read_bvh
+
+    bvh = read_bvh(Path(__file__).resolve().parents[2] / "sample_bvh" / "131_01.bvh")
+    joint = next(j for j in bvh.joints if j.name == "LeftShoulder")
+    cols = [joint.first_column + k for k, c in enumerate(joint.channels) if c.endswith("rotation")]
+    rng = np.random.default_rng(11)
+    euler = np.radians(bvh.data[:, cols]) + rng.normal(0, np.radians(3.0), (len(bvh.data), 3))
+    mode = bvh_rotation_mode(joint.channels)
+    steps, kept = [], []
+    for s in (1.0, 2.0, 4.0):
+        res = clean_rotation_track(euler, mode, bvh.fps, None, s)
+        notes = [n for n in res.report.notes if "beside a jump" in n]
+        kept.append(int(notes[0].split()[0]) if notes else 0)
+        steps.append(np.degrees(np.abs(np.diff(res.rotations, axis=0)).max()))
+    assert kept[2] <= kept[1] <= kept[0]
+    assert steps[0] >= steps[1] >= steps[2]
+
+
 def test_stronger_smoothing_stays_closer_to_a_smooth_truth_when_the_noise_is_underestimated():
     # the use of the control: noise given too small (0.5 mm for 3 mm) leaves jitter; a strength
     # of 4 brings the error to the truth down (a closed-form reference: the noise-free path)
