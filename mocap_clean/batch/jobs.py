@@ -76,8 +76,13 @@ def _blender_cleaner():
     return _BLENDER_CLEANER[0]
 
 
-def _clean_blender(src, tmp, fmt, params, unit, bones, keys, rotation, entry, lock_feet=False):
-    out = _blender_cleaner()(src, tmp, fmt, params, unit, bones, keys, rotation, lock_feet)
+def _clean_blender(
+    src, tmp, fmt, params, unit, bones, keys, rotation, entry, lock_feet=False, part=None
+):
+    extra = {"frames": part[0], "blend_s": part[1]} if part and part[0] is not None else {}
+    out = _blender_cleaner()(src, tmp, fmt, params, unit, bones, keys, rotation, lock_feet, **extra)
+    if extra:
+        entry["part"] = {"frames": f"frames {part[0][0]}-{part[0][1]}", "blend_s": part[1]}
     entry["unit"] = out["unit"]
     entry["timing"] = out["timing"]
     if out["bones"]:
@@ -138,6 +143,7 @@ def process_take(job: dict) -> dict:
                     rotation,
                     entry,
                     job.get("lock_feet", False),
+                    (job.get("frames"), job.get("blend_s", BLEND_DEFAULT_S)),
                 )
                 publish(tmp, dst, job["overwrite"])
                 tmp = None

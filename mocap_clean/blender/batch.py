@@ -21,6 +21,7 @@ from ..core import Params
 from ..core.keys import KeyTolerance
 from ..core.rotations import RotationSettings
 from ..take.body import means_all_bones, reference_pose_frames, worst_first
+from ..take.ranges import BLEND_DEFAULT_S
 from . import cleaning, feet
 from .bones import clean_bones
 from .keys import reduce_object_keys
@@ -171,13 +172,15 @@ def clean_file(
     keys_tolerance: KeyTolerance | None = None,
     rotation: RotationSettings | None = None,
     lock_feet: bool = False,
+    part: cleaning.PartRequest | None = None,
 ) -> list:
     """Clean every animated armature of ``src`` and write the take to ``dst`` as ``fmt``.
 
     ``bones``: empty for the hip default, ``["all"]`` or names for those bones' rotation and
     location curves (:func:`.bones.clean_bones`). ``keys_tolerance``: reduce the keys after
     the bake. ``rotation``: the rotation-cleaning settings (None: the defaults).
-    ``lock_feet``: lock the planted feet after the clean (:func:`.feet.lock`).
+    ``lock_feet``: lock the planted feet after the clean (:func:`.feet.lock`). ``part``:
+    only those frames (the batch's ``--frames``, Blender frame numbers of the keys).
 
     Returns per armature (name, hip :class:`cleaning.ObjectResult` or None,
     :class:`.bones.BonesResult` or None, :class:`.keys.KeysResult` or None,
@@ -198,11 +201,12 @@ def clean_file(
     results = []
     for obj in armatures:
         if not bones:
-            hip, body = cleaning.clean_armature(obj, scene, params, unit, bones), None
+            hip = cleaning.clean_armature(obj, scene, params, unit, bones, part=part)
+            body = None
         else:
             everyone = means_all_bones(bones)
             names = [pb.name for pb in obj.pose.bones] if everyone else list(bones)
-            body = clean_bones(obj, scene, params, unit, names, rotation=rotation)
+            body = clean_bones(obj, scene, params, unit, names, rotation=rotation, part=part)
             if body.location_problem:
                 raise RigError(body.location_problem)
             hip = body.locations
@@ -228,14 +232,20 @@ def clean_take(
     keys=None,
     rotation=None,
     lock_feet=False,
+    frames=None,
+    blend_s=BLEND_DEFAULT_S,
 ):
-    """The batch command's Blender cleaner (registered below): clean ``src`` into ``tmp``.
+    """The batch command's Blender cleaner (registered below): clean ``src`` into ``tmp``
+    (``frames``: (first, last) Blender frames, only that part, blended in over ``blend_s``).
 
     Returns the dict :mod:`mocap_clean.batch.jobs` expects; bones are named
     ``armature:bone`` when the file holds several armatures.
     """
     unit = {"auto": "AUTO"}.get(unit, unit.upper())
-    results = clean_file(src, tmp, fmt, params, unit, bones, keys, rotation, lock_feet)
+    part = None
+    if frames is not None:
+        part = cleaning.PartRequest(float(frames[0]), float(frames[1]), False, blend_s, True)
+    results = clean_file(src, tmp, fmt, params, unit, bones, keys, rotation, lock_feet, part)
     several = len(results) > 1
     out = {"bones": [], "reports": [], "rotations": [], "tracks": [], "keys": None, "feet": None}
     units, timings, frames, fps = [], [], None, None

@@ -50,6 +50,8 @@ class PartRequest:
     last: float | None = None
     selected_keys: bool = False
     blend_s: float = BLEND_DEFAULT_S
+    #: a range reaching past the take's keys is an error (the batch's --frames), not cut
+    strict: bool = False
 
 
 def part_request(scene, selected_keys: bool, blend_s: float) -> PartRequest | None:
@@ -80,6 +82,8 @@ def part_for(request, frames: np.ndarray, fps: float, owner: str, curves) -> Par
             if not inside.any():
                 return None
             return part_of_frames(inside, frames, fps, request.blend_s, owner, "selected keys")
+        if request.strict:
+            return part_of_range(frames, request.first, request.last, fps, request.blend_s, owner)
         first = max(request.first, float(frames[0]))
         last = min(request.last, float(frames[-1]))
         if first > last:

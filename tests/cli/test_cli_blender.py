@@ -187,3 +187,43 @@ def test_blender_exporters_print_the_outputs_name_not_the_temporary_one(
     printed = capfd.readouterr()
     assert ".partial" not in printed.out + printed.err
     assert str(out / "131_01.fbx") in printed.out
+
+
+def test_frames_on_an_fbx_take_leave_the_keys_outside_as_they_were(registered, tmp_path):
+    # issue 17 §8: --frames in Blender frame numbers on an FBX take; the .blend output keeps
+    # the raw take, so every curve can be compared with it key for key
+    import numpy as np
+
+    from mocap_clean.blender import compat, fcurve_io
+
+    out, report = tmp_path / "out", tmp_path / "r.json"
+    args = [str(SAMPLES / "07_01_cmu.fbx"), "--out", str(out), "--format", "blend"]
+    code = registered(
+        [*args, "--bones", "all", "--frames", "51-150", "--report", str(report), "--jobs", "1"]
+    )
+    assert code == 0
+    entry = json.loads(report.read_text())["takes"][0]
+    assert entry["part"]["frames"] == "frames 51-150"
+    bpy.ops.wm.open_mainfile(filepath=str(out / "07_01_cmu.blend"))
+    if not hasattr(bpy.types.Object, "mocap_clean"):
+        mocap_clean.register()
+    obj = next(o for o in bpy.data.objects if o.type == "ARMATURE")
+    raw = compat.fcurve_container(obj, obj.mocap_clean.raw_action)
+    changed = 0
+    for fc in compat.fcurve_container(obj).fcurves:
+        old = raw.fcurves.find(fc.data_path, index=fc.array_index)
+        a, b = fcurve_io.snapshot(old), fcurve_io.snapshot(fc)
+        fa, fb = a.arrays["co"][0::2], b.arrays["co"][0::2]
+        oa, ob = (fa < 51) | (fa > 150), (fb < 51) | (fb > 150)
+        for name, arr in a.arrays.items():
+            width = 2 if name in ("co", "handle_left", "handle_right") else 1
+            assert np.array_equal(
+                arr.reshape(-1, width)[oa], b.arrays[name].reshape(-1, width)[ob]
+            ), (fc.data_path, name)
+        changed += not np.array_equal(a.arrays["co"], b.arrays["co"])
+    assert changed > 30
+    # a range off the take fails that take, with the take's frames named
+    code = registered([*args, "--frames", "5000-5100", "--report", str(report), "--overwrite"])
+    assert code == 1
+    error = json.loads(report.read_text())["takes"][0]["error"]
+    assert "frames 5000-5100 reach outside the take" in error
