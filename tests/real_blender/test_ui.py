@@ -21,7 +21,7 @@ from .conftest import ROOT
 
 WIDTH, HEIGHT = 1600, 900
 CMU_M = 0.0254 / 0.45  # metres per unit of the CMU BVH conversion
-KEEP = ("01_panel", "02_cleaned", "05_ghost_zoom", "07_arm_ghost", "08_contacts")  # README
+KEEP = ("01_panel", "02_cleaned", "05_ghost_zoom", "07_arm_ghost", "08_contacts", "09_range")
 ARM = "LeftElbow"  # its rotation gets noise and a pop: Clean Bones, the arm curve on screen
 
 
@@ -105,6 +105,7 @@ def test_ui_runs_without_errors(session):
         "04_showing_raw",
         "07_arm_ghost",
         "08_contacts",
+        "09_range",
     ]
     assert found["clean"] == ["FINISHED"] and found["ghost"] == ["FINISHED"]
     assert found["toggle"] == ["FINISHED"] and found["showing_raw"] is True
@@ -176,3 +177,15 @@ def test_ui_whole_body_locks_the_feet_and_shows_the_contacts(session):
     assert '["mocap_contact LeftAnkle"][0]' in found["visible_feet"], found["visible_feet"]
     colours, brightness = _png_stats(png("08_contacts"))
     assert colours > 200 and 10 < brightness < 245
+
+
+def test_ui_range_clean_leaves_the_frames_outside_bit_identical(session):
+    # issue 17 §8: Clean Hip pressed with the scene's preview range on (frames 301-500), after
+    # Whole Body: the hip's keys outside the range keep every attribute, those inside change
+    found, path, _ = session
+    assert found["range_clean"] == ["FINISHED"]
+    assert found["range_outside_identical"] == [True, True, True]
+    assert all(n > 150 for n in found["range_inside_changed"]), found["range_inside_changed"]
+    assert "cleaned frames 301-500 only" in found["range_note"]
+    colours, mean = _png_stats(path("09_range"))
+    assert colours > 200 and 10 < mean < 245

@@ -255,6 +255,65 @@ def step_arm_shot():
 
 def step_feet_shot():
     shot("08_contacts")
+    return step_range()
+
+
+#: issue 17 §8: Clean Hip again on the scene's preview range (file frames 301-500)
+RANGE = (301, 500)
+
+
+def _hip_keys(obj) -> dict:
+    """{curve: (frames, values, every stored key attribute)} of the hip's location curves."""
+    out = {}
+    for fc in action_fcurves(obj, obj.animation_data.action):
+        if fc.data_path == 'pose.bones["Hips"].location':
+            n = len(fc.keyframe_points)
+            arrays = []
+            for name in ("co", "handle_left", "handle_right"):
+                a = np.empty(2 * n, np.float32)
+                fc.keyframe_points.foreach_get(name, a)
+                arrays.append(a.reshape(n, 2))
+            for name in ("interpolation", "handle_left_type", "handle_right_type"):
+                a = np.empty(n, np.int32)
+                fc.keyframe_points.foreach_get(name, a)
+                arrays.append(a[:, None].astype(np.float32))
+            out[fc.array_index] = np.concatenate(arrays, axis=1)  # (n, 9)
+    return out
+
+
+def step_range():
+    """The preview range on, Clean Hip pressed from the sidebar: only those frames cleaned."""
+    from bl_ext.user_default.mocap_clean.blender import view
+
+    obj = bpy.context.active_object
+    scene = bpy.context.scene
+    scene.use_preview_range = True
+    scene.frame_preview_start, scene.frame_preview_end = RANGE
+    before = _hip_keys(obj)
+    with bpy.context.temp_override(**sidebar_override()):
+        found["range_clean"] = sorted(bpy.ops.mocap_clean.clean("INVOKE_DEFAULT"))
+    after = _hip_keys(obj)
+    same, changed = [], []
+    for axis, b in before.items():
+        a = after[axis]
+        ob = (b[:, 0] < RANGE[0]) | (b[:, 0] > RANGE[1])
+        oa = (a[:, 0] < RANGE[0]) | (a[:, 0] > RANGE[1])
+        same.append(bool(ob.sum() == oa.sum() and np.array_equal(b[ob], a[oa])))
+        changed.append(int(np.sum(b[~ob, 1] != a[~oa, 1])))
+    found["range_outside_identical"] = same
+    found["range_inside_changed"] = changed
+    found["range_note"] = obj.mocap_clean.reports[0].notes if len(obj.mocap_clean.reports) else ""
+    view.show_cleaned(bpy.context, obj, ["Hips"], exclusive=True)
+    win, area = graph_area()
+    area.spaces.active.use_normalization = False
+    curves = [fc for fc in action_fcurves(obj, obj.animation_data.action) if fc.select]
+    frame_keys(curves, RANGE[0] - 60, RANGE[1] + 60)  # the range and its edges
+    area.tag_redraw()
+    return 1.0
+
+
+def step_range_shot():
+    shot("09_range")
     return None
 
 
@@ -270,6 +329,7 @@ STEPS = [
     step_arm,
     step_arm_shot,
     step_feet_shot,
+    step_range_shot,
 ]
 
 
