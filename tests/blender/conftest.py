@@ -7,11 +7,12 @@ writes the user's Blender configuration.
 from __future__ import annotations
 
 import os
-import tempfile
 from pathlib import Path
 
+from tests.scratch import user_resources
+
 # a fresh Blender user folder for every test session: no state leaks between runs
-os.environ["BLENDER_USER_RESOURCES"] = tempfile.mkdtemp(prefix="mocap_clean_bur_")
+os.environ["BLENDER_USER_RESOURCES"] = user_resources()
 
 import numpy as np  # noqa: E402
 import pytest  # noqa: E402

@@ -6,11 +6,11 @@ from __future__ import annotations
 import os
 import subprocess
 import sys
-import tempfile
 
 import pytest
 
 from tests.blender.conftest import SAMPLES
+from tests.scratch import user_resources
 
 
 @pytest.mark.parametrize("unregister", [False, True])
@@ -23,6 +23,6 @@ def test_registered_process_exits_with_zero(unregister):
         "assert bpy.ops.mocap_clean.clean() == {'FINISHED'}\n"
         + ("mocap_clean.unregister()\n" if unregister else "")
     )
-    env = dict(os.environ, BLENDER_USER_RESOURCES=tempfile.mkdtemp(prefix="mocap_clean_bur_"))
+    env = dict(os.environ, BLENDER_USER_RESOURCES=user_resources())
     res = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, env=env)
     assert res.returncode == 0, res.stderr[-2000:]

@@ -8,7 +8,6 @@ import re
 import shutil
 import subprocess
 import sys
-import tempfile
 from pathlib import Path
 
 import numpy as np
@@ -16,6 +15,7 @@ import pytest
 
 from mocap_clean.core import Params, clean_positions
 from mocap_clean.take.bvh import read_bvh
+from tests.scratch import user_resources
 
 ROOT = Path(__file__).resolve().parents[2]
 SAMPLES = ROOT / "sample_bvh"
@@ -24,7 +24,7 @@ CMU = 0.0254 / 0.45
 
 def run_cli(*args, cwd=None):
     env = dict(os.environ)
-    env["BLENDER_USER_RESOURCES"] = tempfile.mkdtemp(prefix="mocap_clean_bur_")
+    env["BLENDER_USER_RESOURCES"] = user_resources()
     return subprocess.run(
         [sys.executable, "-m", "mocap_clean", *map(str, args)],
         capture_output=True,

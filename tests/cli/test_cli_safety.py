@@ -9,7 +9,6 @@ import shutil
 import signal
 import subprocess
 import sys
-import tempfile
 import time
 from pathlib import Path
 
@@ -18,6 +17,7 @@ import pytest
 from mocap_clean.batch.files import publish
 from mocap_clean.take.pipeline import TakeError
 from tests.cli.test_cli import ROOT, SAMPLES, run_cli
+from tests.scratch import user_resources
 
 pytestmark = pytest.mark.skipif(sys.platform == "win32", reason="POSIX process control")
 
@@ -26,7 +26,7 @@ def _start(*args, group: bool = False) -> subprocess.Popen:
     """The command in a process of its own (``group``: in a session of its own, as a shell
     runs it, so that a signal can be sent to its whole process group)."""
     env = dict(os.environ)
-    env["BLENDER_USER_RESOURCES"] = tempfile.mkdtemp(prefix="mocap_clean_bur_")
+    env["BLENDER_USER_RESOURCES"] = user_resources()
     return subprocess.Popen(
         [sys.executable, "-m", "mocap_clean", *map(str, args)],
         stdout=subprocess.PIPE,

@@ -13,13 +13,15 @@ from pathlib import Path
 
 import pytest
 
+from tests.scratch import user_resources
+
 ROOT = Path(__file__).resolve().parents[2]
 SAMPLES = ROOT / "sample_bvh"
 
 
 def env() -> dict:
     e = dict(os.environ)
-    e["BLENDER_USER_RESOURCES"] = tempfile.mkdtemp(prefix="mocap_clean_bur_")
+    e["BLENDER_USER_RESOURCES"] = user_resources()
     e["PYTHONPATH"] = os.pathsep.join([str(ROOT), *filter(None, [e.get("PYTHONPATH")])])
     return e
 
