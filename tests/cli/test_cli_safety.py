@@ -173,9 +173,7 @@ def test_ctrl_c_stops_cleanly(tmp_path, jobs):
     _many_takes(tmp_path / "in", 24)
     out = tmp_path / "o"
     proc = _start(tmp_path / "in", "--out", out, "--jobs", jobs)
-    deadline = time.time() + 60
-    while time.time() < deadline and not (out.exists() and any(out.iterdir())):
-        time.sleep(0.05)
+    _wait_for_an_output(proc, out)
     proc.send_signal(signal.SIGINT)
     _, err = proc.communicate(timeout=60)
     assert proc.returncode == 130, err
