@@ -21,7 +21,8 @@ from .conftest import ROOT
 
 WIDTH, HEIGHT = 1600, 900
 CMU_M = 0.0254 / 0.45  # metres per unit of the CMU BVH conversion
-KEEP = ("01_panel", "02_cleaned", "05_ghost_zoom", "07_arm_ghost", "08_contacts")  # README
+# the README's and docs/panel.md's pictures
+KEEP = ("01_panel", "02_cleaned", "05_ghost_zoom", "07_arm_ghost", "08_contacts", "09_raw_edited")
 ARM = "LeftElbow"  # its rotation gets noise and a pop: Clean Bones, the arm curve on screen
 
 
@@ -105,6 +106,7 @@ def test_ui_runs_without_errors(session):
         "04_showing_raw",
         "07_arm_ghost",
         "08_contacts",
+        "09_raw_edited",
     ]
     assert found["clean"] == ["FINISHED"] and found["ghost"] == ["FINISHED"]
     assert found["toggle"] == ["FINISHED"] and found["showing_raw"] is True
@@ -176,3 +178,23 @@ def test_ui_whole_body_locks_the_feet_and_shows_the_contacts(session):
     assert '["mocap_contact LeftAnkle"][0]' in found["visible_feet"], found["visible_feet"]
     colours, brightness = _png_stats(png("08_contacts"))
     assert colours > 200 and 10 < brightness < 245
+
+
+def test_ui_an_edit_while_the_raw_take_is_shown_never_reaches_the_raw_copy(session):
+    found, png, _ = session
+    assert found["show_raw_for_edit"] == ["FINISHED"] and found["edit"] == ["FINISHED"]
+    # the key really moved on screen (5 cm up in the Graph Editor's value axis)
+    before, after = found["edited_key_before"], found["edited_key_after"]
+    assert before[0] == after[0] and abs(after[1] - before[1] - 5.0) < 1e-4, (before, after)
+    assert found["shown_action"] != "noisy_131_01.raw"
+    assert found["raw_after_edit"] == found["raw_before_edit"]  # bit for bit
+    assert found["show_clean_after_edit"] == ["FINISHED"]
+    assert found["kept_edit"] == ["noisy_131_01.raw edited"], found["kept_edit"]
+    colours, brightness = _png_stats(png("09_raw_edited"))
+    assert colours > 200 and 10 < brightness < 245
+
+
+def test_ui_revert_after_whole_body_gives_back_the_raw_take_exactly(session):
+    found, _, _ = session
+    assert found["revert"] == ["FINISHED"]
+    assert found["reverted_curves"] > 90 and found["reverted_equal_raw"] is True

@@ -255,6 +255,69 @@ def step_arm_shot():
 
 def step_feet_shot():
     shot("08_contacts")
+    return 0.5
+
+
+def _values(obj, action) -> list[float]:
+    """Every key of ``action``'s curves (data path, index, frame, value) for a bit-for-bit
+    comparison."""
+    out = []
+    for fc in sorted(action_fcurves(obj, action), key=lambda c: (c.data_path, c.array_index)):
+        co = np.zeros(2 * len(fc.keyframe_points))
+        fc.keyframe_points.foreach_get("co", co)
+        out.append([fc.data_path, fc.array_index, co.tolist()])
+    return out
+
+
+def step_raw_edit():
+    """Show Raw, then move a key of the hip as an animator would (a Graph Editor transform
+    of the selected key): the raw copy must stay as captured."""
+    obj = bpy.context.active_object
+    st = obj.mocap_clean
+    found["raw_before_edit"] = _values(obj, st.raw_action)
+    with bpy.context.temp_override(**sidebar_override()):
+        found["show_raw_for_edit"] = sorted(bpy.ops.mocap_clean.toggle_raw())
+    from bl_ext.user_default.mocap_clean.blender import view
+
+    shown = obj.animation_data.action
+    found["shown_action"] = shown.name
+    view.show_cleaned(bpy.context, obj, ["Hips"], "location", exclusive=True)
+    win, area = graph_area()
+    area.spaces.active.use_normalization = False
+    for fc in action_fcurves(obj, shown):
+        fc.select = fc.data_path == 'pose.bones["Hips"].location' and fc.array_index == 0
+        if fc.select:
+            fc.keyframe_points[50].select_control_point = True
+            found["edited_key_before"] = list(fc.keyframe_points[50].co)
+    win, area = graph_area()
+    with bpy.context.temp_override(
+        window=win, screen=win.screen, area=area, region=region(area, "WINDOW")
+    ):
+        found["edit"] = sorted(bpy.ops.transform.translate(value=(0, 5.0, 0)))
+    fc = next(
+        c for c in action_fcurves(obj, shown)
+        if c.data_path == 'pose.bones["Hips"].location' and c.array_index == 0
+    )  # fmt: skip
+    found["edited_key_after"] = list(fc.keyframe_points[50].co)
+    zoom_on(1, 120, 0)  # the edited key on screen
+    area.tag_redraw()
+    return 1.0
+
+
+def step_raw_edit_shot():
+    shot("09_raw_edited")
+    obj = bpy.context.active_object
+    st = obj.mocap_clean
+    found["raw_after_edit"] = _values(obj, st.raw_action)
+    with bpy.context.temp_override(**sidebar_override()):
+        found["show_clean_after_edit"] = sorted(bpy.ops.mocap_clean.toggle_raw())
+    found["kept_edit"] = sorted(a.name for a in bpy.data.actions if a.name.endswith(" edited"))
+    with bpy.context.temp_override(**sidebar_override()):
+        found["revert"] = sorted(bpy.ops.mocap_clean.revert())
+    live = {(p, i): co for p, i, co in _values(obj, obj.animation_data.action)}
+    raw = _values(obj, st.raw_action)
+    found["reverted_equal_raw"] = all(live.get((p, i)) == co for p, i, co in raw)
+    found["reverted_curves"] = len(raw)
     return None
 
 
@@ -270,6 +333,8 @@ STEPS = [
     step_arm,
     step_arm_shot,
     step_feet_shot,
+    step_raw_edit,
+    step_raw_edit_shot,
 ]
 
 
