@@ -21,7 +21,11 @@ from .conftest import ROOT
 
 WIDTH, HEIGHT = 1600, 900
 CMU_M = 0.0254 / 0.45  # metres per unit of the CMU BVH conversion
-KEEP = ("01_panel", "02_cleaned", "05_ghost_zoom", "07_arm_ghost", "08_contacts", "09_range")
+# the README's and docs/panel.md's pictures
+KEEP = (
+    "01_panel", "02_cleaned", "05_ghost_zoom", "07_arm_ghost", "08_contacts", "09_raw_edited",
+    "10_range",
+)  # fmt: skip
 ARM = "LeftElbow"  # its rotation gets noise and a pop: Clean Bones, the arm curve on screen
 
 
@@ -105,7 +109,8 @@ def test_ui_runs_without_errors(session):
         "04_showing_raw",
         "07_arm_ghost",
         "08_contacts",
-        "09_range",
+        "09_raw_edited",
+        "10_range",
     ]
     assert found["clean"] == ["FINISHED"] and found["ghost"] == ["FINISHED"]
     assert found["toggle"] == ["FINISHED"] and found["showing_raw"] is True
@@ -179,13 +184,34 @@ def test_ui_whole_body_locks_the_feet_and_shows_the_contacts(session):
     assert colours > 200 and 10 < brightness < 245
 
 
+def test_ui_an_edit_while_the_raw_take_is_shown_never_reaches_the_raw_copy(session):
+    found, png, _ = session
+    assert found["show_raw_for_edit"] == ["FINISHED"] and found["edit"] == ["FINISHED"]
+    # the key really moved on screen (5 cm up in the Graph Editor's value axis)
+    before, after = found["edited_key_before"], found["edited_key_after"]
+    assert before[0] == after[0] and abs(after[1] - before[1] - 5.0) < 1e-4, (before, after)
+    assert found["shown_action"] != "noisy_131_01.raw"
+    assert found["raw_after_edit"] == found["raw_before_edit"]  # bit for bit
+    assert found["show_clean_after_edit"] == ["FINISHED"]
+    assert found["kept_edit"] == ["noisy_131_01.raw edited"], found["kept_edit"]
+    colours, brightness = _png_stats(png("09_raw_edited"))
+    assert colours > 200 and 10 < brightness < 245
+
+
+def test_ui_revert_after_whole_body_gives_back_the_raw_take_exactly(session):
+    found, _, _ = session
+    assert found["revert"] == ["FINISHED"]
+    assert found["reverted_curves"] > 90 and found["reverted_equal_raw"] is True
+
+
 def test_ui_range_clean_leaves_the_frames_outside_bit_identical(session):
     # issue 17 §8: Clean Hip pressed with the scene's preview range on (frames 301-500), after
-    # Whole Body: the hip's keys outside the range keep every attribute, those inside change
+    # Whole Body and its Revert: the hip's keys outside the range keep every attribute, those
+    # inside change
     found, path, _ = session
     assert found["range_clean"] == ["FINISHED"]
     assert found["range_outside_identical"] == [True, True, True]
     assert all(n > 150 for n in found["range_inside_changed"]), found["range_inside_changed"]
     assert "cleaned frames 301-500 only" in found["range_note"]
-    colours, mean = _png_stats(path("09_range"))
+    colours, mean = _png_stats(path("10_range"))
     assert colours > 200 and 10 < mean < 245
