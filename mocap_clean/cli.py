@@ -40,6 +40,7 @@ from .batch.files import CURRENT_TMP, os_error_text, partial_name, publish
 from .batch.jobs import default_jobs, raise_interrupted, register_blender_loader, run_jobs
 from .batch.openjd import bundle_problems, write_bundle
 from .batch.plan import plan_jobs
+from .take.bvh import count_frames
 from .take.feet import feet_lines
 from .take.pipeline import TakeError, parse_bones
 
@@ -89,7 +90,7 @@ def main(argv: list[str] | None = None, prog: str = "python -m mocap_clean") -> 
         print(f"{parser.prog}: error: {exc}", file=sys.stderr)
         return 2
     jobs = plan_jobs(args, params, tolerance, rotation)
-    conflicts = check_outputs(args)
+    conflicts = check_outputs(args) + frames_outside(jobs)
     if not conflicts:
         conflicts = output_conflicts(jobs) + written_conflicts(
             jobs, args.report, args.plot, args.overwrite
@@ -154,6 +155,23 @@ def main(argv: list[str] | None = None, prog: str = "python -m mocap_clean") -> 
     finally:
         _restore_signals(handlers)
     return 0 if all(e["status"] == "ok" for e in entries) else 1
+
+
+def frames_outside(jobs: list[dict]) -> list[str]:
+    """``--frames`` reaching outside a BVH take (its rows counted up front; FBX and .blend
+    takes are checked when Blender has read them)."""
+    out = []
+    for j in jobs:
+        if not j.get("frames") or j.get("error") or not j["input"].lower().endswith(".bvh"):
+            continue
+        count = count_frames(j["input"])
+        first, last = j["frames"]
+        if count and (first < 1 or last > count):
+            out.append(
+                f"--frames {first}-{last} reaches outside {j['input']}, which has frames "
+                f"1-{count} (BVH frames count from 1)"
+            )
+    return out
 
 
 #: Whether a run began (``python -m mocap_clean``: a Ctrl-C after it says what it did itself).

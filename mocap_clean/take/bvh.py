@@ -457,3 +457,18 @@ def write_bvh(
             pieces.append(row[last:])
             block.append("".join(pieces) + (bvh.endings[k] or "\n"))
         f.write("".join(block) + bvh.tail)
+
+
+def count_frames(path: str | os.PathLike) -> int | None:
+    """The motion rows of a BVH file (non-blank lines after ``Frame Time``), without parsing
+    them: for checks made before a run (``--frames``); None if the file has no such section
+    or cannot be read (the take's own read then says why)."""
+    try:
+        with open(path, "rb") as f:
+            data = f.read()
+    except OSError:
+        return None
+    m = re.search(rb"^\s*Frame\s*Time\s*:[^\n]*\n", data, re.IGNORECASE | re.MULTILINE)
+    if m is None:
+        return None
+    return sum(1 for line in data[m.end() :].splitlines() if line.strip())

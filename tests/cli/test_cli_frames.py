@@ -11,7 +11,10 @@ import math
 import numpy as np
 import pytest
 
+from mocap_clean.batch.bvh_takes import clean_bvh_take
+from mocap_clean.core import Params
 from mocap_clean.take.bvh import read_bvh
+from mocap_clean.take.pipeline import TakeError
 
 from .test_cli import SAMPLES, run_cli
 
@@ -118,8 +121,20 @@ def test_bad_ranges_and_strengths_are_usage_errors(tmp_path, flags, message):
     assert not (tmp_path / "out").exists()  # nothing done
 
 
-def test_a_range_outside_the_take_fails_that_take(tmp_path):
+def test_a_range_outside_a_bvh_take_is_a_usage_error(tmp_path):
     r = run_cli(SAMPLES / "131_03.bvh", "--out", tmp_path / "out", "--frames", "1000-1200")
-    assert r.returncode == 1
-    assert "frames 1000-1200 reach outside the take, which has frames 1-1102" in r.stderr
-    assert not (tmp_path / "out" / "131_03.bvh").exists()
+    assert r.returncode == 2
+    assert "--frames 1000-1200 reaches outside" in r.stderr
+    assert "which has frames 1-1102 (BVH frames count from 1)" in r.stderr
+    assert not (tmp_path / "out").exists()
+    r = run_cli(SAMPLES / "131_03.bvh", "--out", tmp_path / "out", "--frames=0-100")
+    assert r.returncode == 2 and "reaches outside" in r.stderr
+
+
+def test_the_take_checks_its_range_itself(tmp_path):
+    # what the up-front count cannot see (a take read by the worker) is that take's failure
+    with pytest.raises(TakeError, match="frames 1000-1200 reach outside the take, which has"):
+        clean_bvh_take(
+            str(SAMPLES / "131_03.bvh"), str(tmp_path / "x.bvh"), Params(), "auto", [],
+            {"warnings": []}, frames=(1000, 1200),
+        )  # fmt: skip
