@@ -20,6 +20,7 @@ from mocap_clean.batch.openjd import parse_range
         ["--bones", "all", "--lock-feet", "--rotation-pop-min-deg", "12.5", "--overwrite"],
         ["--reduce-keys", "--key-location-mm", "0.25", "--unit", "cm", "--noise-m", "auto"],
         ["--velocity-limit-m-s", "0.1", "--wavelet", "db4", "--use-wavelet-acceleration"],
+        ["--frames", "101-400", "--blend", "0.25", "--smoothing", "2"],  # issue 17 §8, §9
     ],
 )
 def test_cleaning_flags_parse_back_to_the_same_settings(argv):
@@ -32,7 +33,7 @@ def test_cleaning_flags_parse_back_to_the_same_settings(argv):
     )
     _, again = parse_cleaning_flags(shlex.join(flags), "o")
     assert settings(again) == settings(args)
-    for name in ("bones", "unit", "overwrite", "lock_feet", "preset"):
+    for name in ("bones", "unit", "overwrite", "lock_feet", "preset", "frames", "blend"):
         assert getattr(again, name) == getattr(args, name)
 
 
