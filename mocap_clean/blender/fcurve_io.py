@@ -91,14 +91,18 @@ def write_part(fc, frames: np.ndarray, values: np.ndarray, inside: np.ndarray) -
     attribute bit for bit (no ``update()``: it would recompute their handles).
 
     The new keys get flat handles a third of a frame either side (linear segments ignore
-    them) and Blender's defaults otherwise.
+    them) and Blender's defaults otherwise. On a curve without a key on every frame (key
+    reduced), the frames between a part's edge and the nearest key outside it are baked too,
+    from ``values`` there (the curve as it is): the segment into the part would otherwise be
+    re-interpolated and move frames outside it.
     """
     inside = np.asarray(inside, bool)
-    idx = np.flatnonzero(inside)
-    if not len(idx):
+    if not inside.any():
         return
     old = snapshot(fc)
     key_frames = old.arrays["co"][0::2].astype(np.float64)
+    inside = _reach_keys(inside, frames, key_frames)
+    idx = np.flatnonzero(inside)
     cuts = np.flatnonzero(np.diff(idx) > 1)
     starts = frames[np.concatenate([[idx[0]], idx[cuts + 1]])]
     stops = frames[np.concatenate([idx[cuts], [idx[-1]]])]
@@ -131,6 +135,23 @@ def write_part(fc, frames: np.ndarray, values: np.ndarray, inside: np.ndarray) -
         elif name == "interpolation":
             merged[pos_new, 0] = LINEAR
         kp.foreach_set(name, merged.ravel())
+
+
+def _reach_keys(inside: np.ndarray, frames: np.ndarray, key_frames: np.ndarray) -> np.ndarray:
+    """``inside`` widened at each run's edges to the frames up to the nearest key outside it
+    (nothing added where the frame next to an edge is a key)."""
+    out = inside.copy()
+    tol = 1e-3
+    m = np.concatenate([[False], inside, [False]])
+    edges = np.flatnonzero(m[1:] != m[:-1])
+    for a, b in zip(edges[::2], edges[1::2], strict=True):
+        before = key_frames[key_frames < frames[a] - tol]
+        if len(before):
+            out[(frames > before[-1] + tol) & (frames < frames[a])] = True
+        after = key_frames[key_frames > frames[b - 1] + tol]
+        if len(after):
+            out[(frames < after[0] - tol) & (frames > frames[b - 1])] = True
+    return out
 
 
 def selected_frames(curves, frames: np.ndarray) -> np.ndarray:

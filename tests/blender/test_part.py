@@ -198,3 +198,33 @@ def test_smoothing_in_both_operators(blank, rng):
     assert bpy.ops.mocap_clean.clean_bones(scope="ALL", lock_feet=False) == {"FINISHED"}
     curves = [compat.fcurve_container(obj).fcurves.find(path, index=i) for i in range(3)]
     assert rms_jerk(np.stack([key_co(fc)[:, 1] for fc in curves], 1)) == pytest.approx(rot[2])
+
+
+def test_a_part_of_a_key_reduced_curve_leaves_the_frames_outside_as_they_were(blank, rng):
+    # keys not on every frame (irregular: the clean resamples every frame): the frames between
+    # the part's edges and the nearest keys outside are baked from the curve as it was, so
+    # nothing outside the part moves, and the keys outside keep every attribute
+    obj = import_bvh()
+    keep = np.unique(np.concatenate([np.arange(0, 994, 7), np.arange(0, 994, 11), [993]]))
+    for fc in hip_curves(obj):
+        set_keys(fc, key_co(fc)[keep])
+    noisy_hip(obj, rng, 0.01)  # on the keys: kinks the smoother rounds off between them
+    outside = np.array([f for f in range(1, 995) if not 301 <= f <= 600], float)
+    before_keys = [fcurve_io.snapshot(fc) for fc in hip_curves(obj)]
+    before = [np.array([fc.evaluate(f) for f in outside]) for fc in hip_curves(obj)]
+    preview(bpy.context.scene, 301, 600)
+    # no blend: the first frame inside takes the cleaned value, which re-interpolated the
+    # segment from the last key outside (it moved frames 299-300)
+    assert bpy.ops.mocap_clean.clean(blend_s=0.0, preset="CUSTOM", smoothing=4.0) == {"FINISHED"}
+    for b, k, fc in zip(before, before_keys, hip_curves(obj), strict=True):
+        after = np.array([fc.evaluate(f) for f in outside])
+        np.testing.assert_allclose(after, b, rtol=0, atol=2e-6 * max(1.0, np.abs(b).max()))
+        old_f = k.arrays["co"][0::2]
+        new = fcurve_io.snapshot(fc)
+        new_f = new.arrays["co"][0::2]
+        for name, arr in k.arrays.items():
+            width = 2 if name in ("co", "handle_left", "handle_right") else 1
+            old_rows = arr.reshape(-1, width)[(old_f < 301) | (old_f > 600)]
+            rows = new.arrays[name].reshape(-1, width)
+            picked = rows[np.isin(new_f, old_f[(old_f < 301) | (old_f > 600)])]
+            assert np.array_equal(old_rows, picked), name
