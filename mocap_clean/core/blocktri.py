@@ -29,8 +29,26 @@ def _t(a: np.ndarray) -> np.ndarray:
     return np.swapaxes(a, -3, -2)
 
 
+#: Cofactor (r, c) of a 3x3 matrix, flattened 3 r + c, is a[_P] a[_Q] - a[_S] a[_T] (entries
+#: flattened alike): the products of :func:`_inv3`'s explicit formulas, in the same order.
+_P = [4, 2, 1, 5, 0, 2, 3, 1, 0]
+_Q = [8, 7, 5, 6, 8, 3, 7, 6, 4]
+_S = [5, 1, 2, 3, 2, 0, 4, 0, 1]
+_T = [7, 8, 4, 8, 6, 5, 6, 7, 3]
+#: Below this many frames the gathered form is faster (fewer numpy calls; the cyclic
+#: reduction's last levels are tiny); above it, the explicit one (no gathered copies).
+_GATHER_BELOW = 512
+
+
 def _inv3(a: np.ndarray) -> np.ndarray:
-    """Inverses of a (..., 3, 3, n) stack of 3x3 matrices by cofactors (elementwise)."""
+    """Inverses of a (..., 3, 3, n) stack of 3x3 matrices by cofactors (elementwise; the
+    same bits either way)."""
+    if a.shape[-1] < _GATHER_BELOW:
+        flat = a.reshape(a.shape[:-3] + (9, a.shape[-1]))
+        cof = flat[..., _P, :] * flat[..., _Q, :] - flat[..., _S, :] * flat[..., _T, :]
+        det = flat[..., 0, :] * cof[..., 0, :] + flat[..., 1, :] * cof[..., 3, :]
+        det = det + flat[..., 2, :] * cof[..., 6, :]
+        return (cof / det[..., None, :]).reshape(a.shape)
     a00, a01, a02 = a[..., 0, 0, :], a[..., 0, 1, :], a[..., 0, 2, :]
     a10, a11, a12 = a[..., 1, 0, :], a[..., 1, 1, :], a[..., 1, 2, :]
     a20, a21, a22 = a[..., 2, 0, :], a[..., 2, 1, :], a[..., 2, 2, :]

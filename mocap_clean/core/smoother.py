@@ -20,7 +20,7 @@ from functools import lru_cache
 
 import numpy as np
 
-from .blocktri import solve_block_tridiagonal
+from .blocktri import factor_block_tridiagonal, solve_factored
 
 #: Order of the motion model: the white noise drives the ORDER-th derivative of position
 #: (3: constant acceleration driven by white jerk; 4: constant jerk driven by white snap).
@@ -42,6 +42,17 @@ def model_matrices(order: int = ORDER) -> tuple[np.ndarray, np.ndarray]:
                 * math.factorial(order - 1 - j)
             )
     return f, qn
+
+
+@lru_cache(maxsize=8)
+def _model_products(order: int) -> tuple[np.ndarray, ...]:
+    """(F, Omega = Qn^-1, F^T Omega F, Omega F, F^T) of the model, computed once per order (they
+    were recomputed on every solve: a noticeable part of a whole-body clean's time)."""
+    f, qn = model_matrices(order)
+    omega = np.linalg.inv(qn)
+    for a in (f, omega):
+        a.setflags(write=False)
+    return f, omega, f.T @ omega @ f, omega @ f, f.T
 
 
 #: Largest smoothing solved in one step; stiffer ones get a correction step (see smooth).
@@ -79,44 +90,54 @@ def smooth(
     ndarray, shape (C, N, p, m)
         Scaled states [s, T v, T^2 a, ...] for every column.
     """
-    f, qn = model_matrices(order)
-    omega = np.linalg.inv(qn)
+    f, omega, ftof, of, ft = _model_products(order)
     want = np.broadcast_to(np.asarray(precise, bool), lam.shape[:1])
     stiff = want & (lam.max(axis=1, initial=0.0) > LAM_WELL_CONDITIONED)
     lam1 = np.where(stiff[:, None], np.minimum(lam, LAM_WELL_CONDITIONED), lam)
-    x = solve_block_tridiagonal(*_system(weights, lam1, f, omega), _rhs(y, weights, order))
+    x = _solve(weights, lam1, (omega, ftof, of), _rhs(y, weights, order))
     if not stiff.any():
-        return x
+        return np.moveaxis(x, -1, 1)
     # The normal equations' condition grows like lam, and their rounding error like
     # condition x |solution|: solving directly at lam = 1e9 loses millimetres on a take
     # metres from the origin. Instead solve the well-conditioned lam1 problem first and then
     # only for the small difference d = x - x1: A(lam) d = -sum_k (lam_k - lam1_k) G_k^T Omega
     # G_k x1, where G_k x = x[k+1] - F x[k] is the model defect (small for a smooth x1).
     # (Channels that are not stiff get a zero right-hand side, hence exactly zero d.)
+    x = np.moveaxis(x, -1, 1)
     defect = x[:, 1:] - np.matmul(f, x[:, :-1])
     e = (lam - lam1)[:, :, None, None] * np.matmul(omega, defect)
     rhs2 = np.zeros_like(x)
     rhs2[:, 1:] -= e
-    rhs2[:, :-1] += np.matmul(f.T, e)
-    return x + solve_block_tridiagonal(*_system(weights, lam, f, omega), rhs2)
+    rhs2[:, :-1] += np.matmul(ft, e)
+    rhs2 = np.ascontiguousarray(np.moveaxis(rhs2, 1, -1))
+    return x + np.moveaxis(_solve(weights, lam, (omega, ftof, of), rhs2), -1, 1)
+
+
+def _solve(weights: np.ndarray, lam: np.ndarray, products: tuple, rhs: np.ndarray) -> np.ndarray:
+    """Solve the normal equations for ``rhs`` (C, p, m, N) (frames last, the layout of
+    :mod:`.blocktri`), the system built in that layout directly (no transposed copies)."""
+    return solve_factored(factor_block_tridiagonal(*_system(weights, lam, *products)), rhs)
 
 
 def _system(
-    weights: np.ndarray, lam: np.ndarray, f: np.ndarray, omega: np.ndarray
+    weights: np.ndarray, lam: np.ndarray, omega: np.ndarray, ftof: np.ndarray, of: np.ndarray
 ) -> tuple[np.ndarray, np.ndarray]:
+    """Diagonal and sub-diagonal blocks (C, p, p, N), frames last."""
     c, n = weights.shape
-    order = len(f)
-    diag = np.zeros((c, n, order, order))
-    diag[:, :, 0, 0] = weights
-    diag[:, 1:] += lam[:, :, None, None] * omega
-    diag[:, :-1] += lam[:, :, None, None] * (f.T @ omega @ f)
-    lower = np.zeros((c, n, order, order))
-    lower[:, 1:] = -lam[:, :, None, None] * (omega @ f)
+    order = len(omega)
+    diag = np.zeros((c, order, order, n))
+    diag[:, 0, 0, :] = weights
+    lam_t = lam[:, None, None, :]
+    diag[:, :, :, 1:] += lam_t * omega[:, :, None]
+    diag[:, :, :, :-1] += lam_t * ftof[:, :, None]
+    lower = np.zeros((c, order, order, n))
+    lower[:, :, :, 1:] = -lam_t * of[:, :, None]
     return diag, lower
 
 
 def _rhs(y: np.ndarray, weights: np.ndarray, order: int) -> np.ndarray:
+    """Right-hand sides (C, p, m, N), frames last."""
     c, n, m = y.shape
-    rhs = np.zeros((c, n, order, m))
-    rhs[:, :, 0, :] = weights[:, :, None] * y
+    rhs = np.zeros((c, order, m, n))
+    rhs[:, 0, :, :] = np.swapaxes(weights[:, :, None] * y, 1, 2)
     return rhs
