@@ -19,6 +19,7 @@ import numpy as np
 from ..core import MIN_FRAMES, Params
 from ..core.rotations import RotationReport, RotationSettings
 from ..take.body import (
+    RotationCache,
     clean_rotation_tracks,
     location_keep_first,
     reference_pose_frames,
@@ -26,6 +27,11 @@ from ..take.body import (
 )
 from . import cleaning, compat, fcurve_io, rig
 from .cleaning import CleanError, ObjectResult
+
+#: Every bone's cleaned rotation by its input and settings, for the session: a redo (the redo
+#: panel's Lock Feet, Whole Body run in the window and then finished by the operator's own
+#: execute) cleans again only the bones whose input or settings changed.
+ROTATION_CACHE = RotationCache()
 
 
 class NoRotations(CleanError):
@@ -104,34 +110,10 @@ def clean_bone_rotations(
     fps = float(fps) if fps else scene.render.fps / scene.render.fps_base
 
     # gather everything first: any error below leaves the file untouched
-    jobs, skipped = [], []
-    for name in names:
-        pb = obj.pose.bones[name]
-        mode = pb.rotation_mode
-        curves = rig.rotation_curves(source, name, mode)
-        why = _skip_reason(pb, curves)
-        if why:
-            skipped.append(f"{name}: {why}")
-            continue
-        if not any(curves):
-            continue
-        keys = [fcurve_io.key_frames_values(fc) for fc in curves]
-        frames, _, _ = cleaning.sample_grid([k[0] for k in keys])
-        if len(frames) < MIN_FRAMES:
-            skipped.append(f"{name}: {len(frames)} frames, at least {MIN_FRAMES} needed")
-            continue
-        values = np.stack(
-            [fcurve_io.sample(fc, frames, k) for fc, k in zip(curves, keys, strict=True)], axis=1
-        )
-        if not np.isfinite(values).all():
-            raise CleanError(f"{obj.name}: bone {name} has NaN or infinite rotation keys")
-        jobs.append((name, mode, frames, values))
-    if not jobs:
-        raise NoRotations(
-            f"{obj.name}: no bone rotation to clean"
-            + (f" ({'; '.join(skipped)})" if skipped else " (no rotation curves)")
-        )
-    cleaned = clean_rotation_tracks([(j[3], j[1]) for j in jobs], fps, rotation, progress)
+    jobs, skipped = rotation_jobs(obj, source, names)
+    cleaned = clean_rotation_tracks(
+        [(j[3], j[1]) for j in jobs], fps, rotation, progress, ROTATION_CACHE
+    )
     results = [(*job[:3], res) for job, res in zip(jobs, cleaned, strict=True)]
 
     target, notes = cleaning.prepare_write(obj)
@@ -163,6 +145,47 @@ def clean_bone_rotations(
         item.largest_correction_deg = rep.largest_correction_deg
     st.rotation_note = result.summary()
     return result
+
+
+def rotation_jobs(obj, source, names) -> tuple[list[tuple], list[str]]:
+    """The rotations to clean of bones ``names`` read from the F-curve container ``source``,
+    changing nothing: ``([(bone, mode, frames, values (N, 3|4))], skipped ["bone: why"])``.
+
+    Raises
+    ------
+    CleanError
+        A bone has NaN or infinite rotation keys.
+    NoRotations
+        No bone has rotation curves to clean.
+    """
+    jobs, skipped = [], []
+    for name in names:
+        pb = obj.pose.bones[name]
+        mode = pb.rotation_mode
+        curves = rig.rotation_curves(source, name, mode)
+        why = _skip_reason(pb, curves)
+        if why:
+            skipped.append(f"{name}: {why}")
+            continue
+        if not any(curves):
+            continue
+        keys = [fcurve_io.key_frames_values(fc) for fc in curves]
+        frames, _, _ = cleaning.sample_grid([k[0] for k in keys])
+        if len(frames) < MIN_FRAMES:
+            skipped.append(f"{name}: {len(frames)} frames, at least {MIN_FRAMES} needed")
+            continue
+        values = np.stack(
+            [fcurve_io.sample(fc, frames, k) for fc, k in zip(curves, keys, strict=True)], axis=1
+        )
+        if not np.isfinite(values).all():
+            raise CleanError(f"{obj.name}: bone {name} has NaN or infinite rotation keys")
+        jobs.append((name, mode, frames, values))
+    if not jobs:
+        raise NoRotations(
+            f"{obj.name}: no bone rotation to clean"
+            + (f" ({'; '.join(skipped)})" if skipped else " (no rotation curves)")
+        )
+    return jobs, skipped
 
 
 @dataclass

@@ -13,7 +13,7 @@ from bl_operators.presets import AddPresetBase
 from bpy.props import BoolProperty, EnumProperty, FloatProperty
 
 from ..take.pipeline import parse_bones
-from . import bones, cleaning, feet, keys, rig, view
+from . import bones, bones_job, cleaning, feet, keys, rig, view
 from .panels import CUSTOM_HINT, PARAMETERS
 from .properties import (
     PARAM_NAMES,
@@ -153,7 +153,34 @@ class MOCAP_CLEAN_OT_clean_bones(bpy.types.Operator):
 
     def invoke(self, context, event):
         self.fps = context.scene.mocap_clean.fps
-        return self.execute(context)
+        # in the window: bone by bone from a timer, progress shown, Esc cancels (bones_job);
+        # scripts and background runs (no invoke) and its end take execute
+        started = self._start_job(context)
+        return started if started is not None else self.execute(context)
+
+    def _start_job(self, context):
+        obj = context.active_object
+        if bpy.app.background or obj is None or obj.type != "ARMATURE":
+            return None
+        self._panel_settings(context)
+        try:
+            rotation = rotation_settings_from(self)
+        except ValueError:
+            return None  # execute says why
+        names = bones.bones_in_scope(obj, self.scope)
+        return bones_job.start(self, context, names, rotation) if names else None
+
+    def modal(self, context, event):
+        return bones_job.modal(self, context, event)
+
+    def cancel(self, context):
+        bones_job.stop(self, context)
+
+    def _panel_settings(self, context) -> None:
+        settings = context.scene.mocap_clean
+        for name in (*_ROTATION_PROPS, "lock_feet"):  # not given (the panel, a script): the panel's
+            if not self.properties.is_property_set(name):
+                setattr(self, name, getattr(settings, name))
 
     def execute(self, context):
         obj = context.active_object
@@ -161,9 +188,7 @@ class MOCAP_CLEAN_OT_clean_bones(bpy.types.Operator):
             self.report({"ERROR"}, "select an armature with an imported take")
             return {"CANCELLED"}
         settings = context.scene.mocap_clean
-        for name in (*_ROTATION_PROPS, "lock_feet"):  # not given (the panel, a script): the panel's
-            if not self.properties.is_property_set(name):
-                setattr(self, name, getattr(settings, name))
+        self._panel_settings(context)
         try:
             params = params_from(settings)
             rotation = rotation_settings_from(self)

@@ -4,8 +4,10 @@ Blender armatures alike (the hip-only default is :mod:`.pipeline`'s)."""
 
 from __future__ import annotations
 
+import hashlib
+from collections import OrderedDict
 from collections.abc import Sequence
-from dataclasses import replace
+from dataclasses import astuple, replace
 
 import numpy as np
 
@@ -68,22 +70,96 @@ def rotation_representation(mode: str) -> tuple[str, str]:
     raise TakeError(f"unknown rotation mode {mode!r}: one of {', '.join(ROTATION_MODES)}")
 
 
+def track_key(
+    values: np.ndarray, mode: str, fps: float, settings: RotationSettings | None = None
+) -> str:
+    """A digest of everything one bone's rotation clean depends on: its values (bit for bit),
+    rotation mode, frame rate and settings (the key of :class:`RotationCache`)."""
+    arr = np.ascontiguousarray(values, dtype=np.float64)
+    h = hashlib.sha256(arr.tobytes())
+    settings = RotationSettings() if settings is None else settings
+    h.update(repr((arr.shape, mode, float(fps), astuple(settings))).encode())
+    return h.hexdigest()
+
+
+class RotationCache:
+    """Cleaned rotations kept by :func:`track_key`, the least recently used dropped past
+    ``max_bytes``: a redo of Whole Body (the redo panel's Lock Feet, a cancelled run started
+    again) reuses every bone whose input and settings did not change instead of cleaning it
+    again. A hit is a copy: a caller may change its arrays."""
+
+    def __init__(self, max_bytes: int = 256 * 2**20) -> None:
+        self.max_bytes = max_bytes
+        self._items: OrderedDict[str, RotationResult] = OrderedDict()
+        self._bytes = 0
+
+    def __len__(self) -> int:
+        return len(self._items)
+
+    def __contains__(self, key: str) -> bool:
+        return key in self._items
+
+    def get(self, key: str) -> RotationResult | None:
+        res = self._items.get(key)
+        if res is None:
+            return None
+        self._items.move_to_end(key)
+        return _copied(res)
+
+    def put(self, key: str, res: RotationResult) -> None:
+        if key in self._items:
+            self._items.move_to_end(key)
+            return
+        self._items[key] = _copied(res)
+        self._bytes += _size(res)
+        while self._bytes > self.max_bytes and len(self._items) > 1:
+            _, old = self._items.popitem(last=False)
+            self._bytes -= _size(old)
+
+    def clear(self) -> None:
+        self._items.clear()
+        self._bytes = 0
+
+
+def _copied(res: RotationResult) -> RotationResult:
+    return replace(
+        res,
+        rotations=res.rotations.copy(),
+        angular_velocity=res.angular_velocity.copy(),
+        repaired=res.repaired.copy(),
+    )
+
+
+def _size(res: RotationResult) -> int:
+    return res.rotations.nbytes + res.angular_velocity.nbytes + res.repaired.nbytes
+
+
 def clean_rotation_tracks(
     tracks: Sequence[tuple[np.ndarray, str]],
     fps: float,
     settings: RotationSettings | None = None,
     progress=None,
+    cache: RotationCache | None = None,
 ) -> list[RotationResult]:
     """Clean many bones' rotations: ``tracks`` is ``[(values, mode)]`` as for
     :func:`clean_rotation_track`; one result each, in order, bit-identical to cleaning each
-    alone. ``progress(done, total)`` is called after each bone.
+    alone. ``progress(done, total)`` is called after each bone. With a ``cache``, a bone
+    whose values, mode, rate and settings were cleaned before is taken from it (the same
+    bits), and each new result is kept there.
 
     (One bone at a time: batching bones through one vectorised solve was measured and gave
-    no speed-up, the per-bone search dominates; it would only raise the peak memory.)
+    no speed-up, the solves are bound by arithmetic, not by numpy's per-call cost; it would
+    only raise the peak memory.)
     """
     out = []
     for k, (values, mode) in enumerate(tracks):
-        out.append(clean_rotation_track(values, mode, fps, settings))
+        key = track_key(values, mode, fps, settings) if cache is not None else ""
+        res = cache.get(key) if cache is not None else None
+        if res is None:
+            res = clean_rotation_track(values, mode, fps, settings)
+            if cache is not None:
+                cache.put(key, res)
+        out.append(res)
         if progress is not None:
             progress(k + 1, len(tracks))
     return out
