@@ -1,5 +1,6 @@
 """Whole-body speed and memory: every joint's rotation and the hip's location of a real take,
-against the hip-only default and the standard rotation method in the same run.
+against the hip-only default and the standard rotation method in the same run, and issue 17
+§1's targets.
 
     .venv/bin/python bench/body_speed.py [--publish]
     MOCAP_CLEAN_BENCH_QUICK=1 .venv/bin/python bench/body_speed.py   # smoke: 600 frames, 1 run
@@ -12,12 +13,20 @@ channels + 3 location channels). Times are the minimum of 3 runs (this machine's
 vary by up to 1.5x from run to run). Memory: tracemalloc's peak of numpy allocations while
 cleaning 60 bones x 40,000 frames one bone at a time (the batch's way), measured on 4 bones
 and the 60 bones' input and output arrays added (the per-bone peak does not grow with the
-number of bones). Writes bench/out/body_speed.md (bench/results with --publish).
+number of bones). Issue 17 §1: whole body <= 1.5 s (aim 1 s); a redo from the rotation
+cache (take.body.RotationCache: the redo panel's Lock Feet, a Whole Body started again) and a
+redo with a new Min Pop (every bone cleaned again) against 0.5 s; and, as processes on a noisy
+BVH file of that take, ``python -m mocap_clean TAKE --bones all`` against a process running the
+standard method on every joint (reading and writing the same file) - target <= 1.5x. Writes
+bench/out/body_speed.md (bench/results with --publish).
 """
 
 from __future__ import annotations
 
+import re
+import subprocess
 import sys
+import tempfile
 import time
 import tracemalloc
 from pathlib import Path
@@ -32,13 +41,85 @@ from benchlib import QUICK, best_of, publish, quick, take_path  # noqa: E402
 from rotations import corrupt, load, standard  # noqa: E402
 
 from mocap_clean.core import clean_many  # noqa: E402
-from mocap_clean.take.body import clean_rotation_track  # noqa: E402
+from mocap_clean.core.rotations import RotationSettings, continuous_euler  # noqa: E402
+from mocap_clean.take.body import (  # noqa: E402
+    RotationCache,
+    clean_rotation_track,
+    clean_rotation_tracks,
+)
+from mocap_clean.take.bvh import format_value, read_bvh, write_bvh  # noqa: E402
 
 
 def extend(a: np.ndarray, frames: int) -> np.ndarray:
     while len(a) < frames:
         a = np.concatenate([a, a[::-1][1:]])
     return a[:frames].copy()
+
+
+def noisy_file(path: Path, name: str, frames: int, seed: int = 7) -> None:
+    """Write the benchmark's take as a BVH file: the real take extended to ``frames`` and its
+    rotation channels corrupted as bench/rotations.py does, 2 mm of noise on the hip."""
+    b = read_bvh(take_path(name))
+    data = extend(b.data, frames)
+    rng = np.random.default_rng(seed)
+    rot_cols = [
+        j.first_column + k
+        for j in b.joints
+        for k, c in enumerate(j.channels)
+        if c.lower().endswith("rotation")
+    ]
+    euler = np.radians(data[:, rot_cols]).reshape(frames, -1, 3)
+    noisy, _ = corrupt(euler, round(b.fps), rng)
+    data[:, rot_cols] = np.degrees(noisy.reshape(frames, -1))
+    hip = b.root_position_columns()
+    data[:, hip] += rng.normal(0, 0.2 / 2.54 * 0.45, (frames, 3))  # 2 mm in CMU units
+    header = re.sub(r"Frames:\s*\d+", f"Frames: {frames}", b.header)
+    rows = (" ".join(format_value(v) for v in row) + "\n" for row in data)
+    path.write_text(header + "".join(rows))
+
+
+def standard_process(take: str, out: str) -> None:
+    """What the standard-method process does: read the BVH, the standard method on every
+    joint's rotation, write the BVH (its time is compared with the batch command's)."""
+    b = read_bvh(take)
+    fps = round(b.fps)
+    columns = {}
+    for j in b.joints:
+        rot = [c for c in j.channels if c.lower().endswith("rotation")]
+        if len(rot) != 3:
+            continue
+        cols = [j.first_column + j.channels.index(c) for c in rot]
+        e = np.zeros((len(b.data), 3))
+        for c, col in zip(rot, cols, strict=True):
+            e[:, "xyz".index(c[0].lower())] = np.radians(b.data[:, col])
+        order = "".join(c[0].upper() for c in reversed(rot))
+        q = standard(e, order, fps)
+        back = continuous_euler(q, order, start=e[0])
+        for c, col in zip(rot, cols, strict=True):
+            columns[col] = np.degrees(back[:, "xyz".index(c[0].lower())])
+    write_bvh(b, columns, out)
+
+
+def process_times(name: str, frames: int) -> tuple[float, float]:
+    """(batch command --bones all, standard-method process) wall times on a noisy BVH file of
+    ``frames`` frames, s (best of 3; one in quick mode), Python's start included in both."""
+    with tempfile.TemporaryDirectory() as tmp:
+        take = Path(tmp) / "noisy_take.bvh"
+        noisy_file(take, name, frames)
+        env = {"PYTHONPATH": str(ROOT), "PATH": "/usr/bin:/bin"}
+
+        def cli():
+            out = Path(tmp) / f"out{time.perf_counter_ns()}"
+            cmd = [sys.executable, "-m", "mocap_clean", str(take), "--bones", "all"]
+            subprocess.run([*cmd, "--out", str(out), "--jobs", "1"], check=True, env=env,
+                           capture_output=True)  # fmt: skip
+
+        def std():
+            out = Path(tmp) / "standard.bvh"
+            cmd = [sys.executable, str(Path(__file__)), "--standard-process", str(take), str(out)]
+            subprocess.run(cmd, check=True, env=env, capture_output=True)
+
+        return best_of(cli), best_of(std)
 
 
 def main() -> None:
@@ -57,6 +138,19 @@ def main() -> None:
         clean_many(hip[None], fps)
 
     t_body = best_of(whole_body)
+    # redo: every bone from the cache; a new Min Pop: every bone cleaned again
+    tracks = [(noisy[:, j], orders[j]) for j in range(joints)]
+    cache = RotationCache()
+    clean_rotation_tracks(tracks, fps, cache=cache)
+    t_redo = best_of(lambda: clean_rotation_tracks(tracks, fps, cache=cache), 5)
+    other = RotationSettings(pop_min_deg=12.0)
+    t_minpop = best_of(
+        lambda: (
+            clean_rotation_tracks(tracks, fps, other, cache=RotationCache()),
+            clean_many(hip[None], fps),
+        )
+    )
+    t_cli, t_std_proc = process_times(name, frames)
     t_hip = best_of(lambda: clean_many(hip[None], fps), 5)
     t_std = best_of(lambda: [standard(noisy[:, j], orders[j], fps) for j in range(joints)])
     per_bone = (t_body - t_hip) / joints
@@ -93,6 +187,26 @@ def main() -> None:
         f"per bone <= 30x the hip-only default "
         f"({'met' if per_bone / t_hip <= 30 else 'NOT met'}: {per_bone / t_hip:.1f}x).",
         "",
+        "Issue 17 §1 (interactive Whole Body):",
+        "",
+        "| what | time | target | |",
+        "|---|---|---|---|",
+        f"| whole body | {t_body:.2f} s | <= 1.5 s (aim 1 s) | "
+        f"{'met' if t_body <= 1.5 else 'NOT met'} |",
+        f"| redo, same rotation settings (every bone from the cache) | {t_redo * 1e3:.0f} ms | "
+        f"<= 0.5 s | {'met' if t_redo <= 0.5 else 'NOT met'} |",
+        f"| redo, new Min Pop (every bone cleaned again) + hip | {t_minpop:.2f} s | <= 0.5 s | "
+        f"{'met' if t_minpop <= 0.5 else 'NOT met'} |",
+        f"| `python -m mocap_clean TAKE --bones all` (process, noisy BVH of the take) | "
+        f"{t_cli:.2f} s | <= 1.5x the standard process | "
+        f"{t_cli / t_std_proc:.1f}x: {'met' if t_cli <= 1.5 * t_std_proc else 'NOT met'} |",
+        f"| standard method as a process (read, every joint, write) | {t_std_proc:.2f} s | - | "
+        "1x |",
+        "",
+        "In the panel Whole Body runs bone by bone from a timer (progress in the status bar "
+        "and the cursor, Esc cancels with the take untouched), so the window stays usable "
+        "whatever the time.",
+        "",
         f"Memory, {bones} bones x {long_frames:,} frames one bone at a time: peak "
         f"{peak / 2**20:.0f} MiB of numpy work per bone (measured on {measured} bones, "
         f"{t_long / measured:.1f} s per bone) + {arrays / 2**20:.0f} MiB for the 60 bones' "
@@ -104,4 +218,7 @@ def main() -> None:
 
 
 if __name__ == "__main__":
-    main()
+    if len(sys.argv) == 4 and sys.argv[1] == "--standard-process":
+        standard_process(sys.argv[2], sys.argv[3])
+    else:
+        main()

@@ -193,15 +193,70 @@ def step_zoomed_no_ghost():
     return 1.5
 
 
+def take_digest() -> str:
+    """sha256 of every key of every action in the file and of the assigned action's name."""
+    import hashlib
+
+    obj = bpy.context.active_object
+    h = hashlib.sha256(obj.animation_data.action.name.encode())
+    for action in sorted(bpy.data.actions, key=lambda a: a.name):
+        h.update(action.name.encode())
+        for fc in action_fcurves(obj, action):
+            co = np.empty(2 * len(fc.keyframe_points), np.float32)
+            fc.keyframe_points.foreach_get("co", co)
+            h.update(f"{fc.data_path}[{fc.array_index}]".encode() + co.tobytes())
+    return h.hexdigest()
+
+
 def step_raw():
     found["showing_raw"] = bpy.context.active_object.mocap_clean.showing_raw
     shot("04_showing_raw")
     with bpy.context.temp_override(**sidebar_override()):
         bpy.ops.mocap_clean.toggle_raw()  # back to the cleaned take
+    # Whole Body started and cancelled with Esc (issue 17 §1): the take exactly as it was
+    found["digest_before_esc"] = take_digest()
+    with bpy.context.temp_override(**sidebar_override()):
+        found["clean_bones_esc"] = sorted(
+            bpy.ops.mocap_clean.clean_bones("INVOKE_DEFAULT", scope="ALL")
+        )
+    return 0.5
+
+
+def step_bones_esc():
+    shot("09_whole_body_progress")  # the status bar's progress line while it runs
+    win, _ = graph_area()
+    try:  # Blender started with --enable-event-simulate: a real Esc in the window's queue
+        win.event_simulate(type="ESC", value="PRESS")
+        win.event_simulate(type="ESC", value="RELEASE")
+    except Exception as exc:
+        found["errors"].append(f"Esc: {exc}")
+    return 1.0
+
+
+def step_bones():
+    found["digest_after_esc"] = take_digest()
+    found["reports_after_esc"] = len(bpy.context.active_object.mocap_clean.rotation_reports)
+    import time
+
+    found["bones_started"] = time.perf_counter()
+    with bpy.context.temp_override(**sidebar_override()):
         found["clean_bones"] = sorted(
             bpy.ops.mocap_clean.clean_bones("INVOKE_DEFAULT", scope="ALL")
         )
-    return 1.5
+    return 0.2
+
+
+def step_bones_wait():
+    """Wait for the modal Whole Body to finish (its report filled), at most 60 s."""
+    import time
+
+    waited = time.perf_counter() - found["bones_started"]
+    if not bpy.context.active_object.mocap_clean.rotation_reports and waited < 60:
+        STEPS.insert(0, step_bones_wait)
+        return 0.2
+    found["bones_seconds"] = waited
+    found["bones_done"] = bool(bpy.context.active_object.mocap_clean.rotation_reports)
+    return 0.5
 
 
 def step_arm():
@@ -267,6 +322,9 @@ STEPS = [
     step_zoomed,
     step_zoomed_no_ghost,
     step_raw,
+    step_bones_esc,
+    step_bones,
+    step_bones_wait,
     step_arm,
     step_arm_shot,
     step_feet_shot,
