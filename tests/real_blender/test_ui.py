@@ -21,14 +21,7 @@ from .conftest import ROOT
 
 WIDTH, HEIGHT = 1600, 900
 CMU_M = 0.0254 / 0.45  # metres per unit of the CMU BVH conversion
-KEEP = (
-    "01_panel",
-    "02_cleaned",
-    "05_ghost_zoom",
-    "07_arm_ghost",
-    "08_contacts",
-    "09_whole_body_progress",
-)  # README
+KEEP = ("01_panel", "02_cleaned", "05_ghost_zoom", "07_arm_ghost", "08_contacts")  # README
 ARM = "LeftElbow"  # its rotation gets noise and a pop: Clean Bones, the arm curve on screen
 
 
@@ -111,7 +104,7 @@ def test_ui_runs_without_errors(session):
         "05_ghost_zoom",
         "06_zoom_no_ghost",
         "04_showing_raw",
-        "09_whole_body_progress",
+        "10_whole_body_progress",
         "07_arm_ghost",
         "08_contacts",
     ]
@@ -184,7 +177,7 @@ def test_ui_whole_body_esc_leaves_the_take_as_it_was(session):
     assert found["clean_bones_esc"] == ["RUNNING_MODAL"]
     assert found["digest_after_esc"] == found["digest_before_esc"]
     assert found["reports_after_esc"] == 0
-    colours, brightness = _png_stats(png("09_whole_body_progress"))
+    colours, brightness = _png_stats(png("10_whole_body_progress"))
     assert colours > 200 and 10 < brightness < 245
 
 

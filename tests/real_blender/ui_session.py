@@ -223,7 +223,7 @@ def step_raw():
 
 
 def step_bones_esc():
-    shot("09_whole_body_progress")  # the status bar's progress line while it runs
+    shot("10_whole_body_progress")  # the status bar's progress line while it runs
     win, _ = graph_area()
     try:  # Blender started with --enable-event-simulate: a real Esc in the window's queue
         win.event_simulate(type="ESC", value="PRESS")
