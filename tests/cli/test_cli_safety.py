@@ -9,7 +9,6 @@ import shutil
 import signal
 import subprocess
 import sys
-import tempfile
 import time
 from pathlib import Path
 
@@ -18,6 +17,7 @@ import pytest
 from mocap_clean.batch.files import publish
 from mocap_clean.take.pipeline import TakeError
 from tests.cli.test_cli import ROOT, SAMPLES, run_cli
+from tests.scratch import user_resources
 
 pytestmark = pytest.mark.skipif(sys.platform == "win32", reason="POSIX process control")
 
@@ -26,7 +26,7 @@ def _start(*args, group: bool = False) -> subprocess.Popen:
     """The command in a process of its own (``group``: in a session of its own, as a shell
     runs it, so that a signal can be sent to its whole process group)."""
     env = dict(os.environ)
-    env["BLENDER_USER_RESOURCES"] = tempfile.mkdtemp(prefix="mocap_clean_bur_")
+    env["BLENDER_USER_RESOURCES"] = user_resources()
     return subprocess.Popen(
         [sys.executable, "-m", "mocap_clean", *map(str, args)],
         stdout=subprocess.PIPE,
@@ -173,9 +173,7 @@ def test_ctrl_c_stops_cleanly(tmp_path, jobs):
     _many_takes(tmp_path / "in", 24)
     out = tmp_path / "o"
     proc = _start(tmp_path / "in", "--out", out, "--jobs", jobs)
-    deadline = time.time() + 60
-    while time.time() < deadline and not (out.exists() and any(out.iterdir())):
-        time.sleep(0.05)
+    _wait_for_an_output(proc, out)
     proc.send_signal(signal.SIGINT)
     _, err = proc.communicate(timeout=60)
     assert proc.returncode == 130, err
