@@ -23,6 +23,7 @@ bench/out/body_speed.md (bench/results with --publish).
 
 from __future__ import annotations
 
+import os
 import re
 import subprocess
 import sys
@@ -106,7 +107,7 @@ def process_times(name: str, frames: int) -> tuple[float, float]:
     with tempfile.TemporaryDirectory() as tmp:
         take = Path(tmp) / "noisy_take.bvh"
         noisy_file(take, name, frames)
-        env = {"PYTHONPATH": str(ROOT), "PATH": "/usr/bin:/bin"}
+        env = {**os.environ, "PYTHONPATH": str(ROOT)}  # this checkout's code, the warnings
 
         def cli():
             out = Path(tmp) / f"out{time.perf_counter_ns()}"
@@ -150,7 +151,7 @@ def main() -> None:
             clean_many(hip[None], fps),
         )
     )
-    t_cli, t_std_proc = process_times(name, frames)
+    t_cli, t_std_proc = process_times(name, quick(frames, 240))
     t_hip = best_of(lambda: clean_many(hip[None], fps), 5)
     t_std = best_of(lambda: [standard(noisy[:, j], orders[j], fps) for j in range(joints)])
     per_bone = (t_body - t_hip) / joints
