@@ -57,10 +57,14 @@ class WholeBodyJob:
 
     def status(self) -> str:
         """The status bar's line while the job runs."""
-        bone = self.todo[self.done][0] if not self.finished else "writing the keys"
+        if self.finished:
+            return (
+                f"Clean Bones: {self.total} bones cleaned, writing the keys (and the locations, "
+                "Lock Feet)"
+            )
         return (
-            f"Clean Bones: {self.done}/{self.total} bones ({bone}) - Esc to cancel, "
-            "nothing is changed until the last bone"
+            f"Clean Bones: {self.done}/{self.total} bones ({self.todo[self.done][0]}) - Esc to "
+            "cancel, nothing is changed until the last bone"
         )
 
     def step(self, budget_s: float = STEP_BUDGET_S) -> None:
@@ -101,8 +105,9 @@ def start(op, context, names: list[str], rotation: RotationSettings | None) -> s
 
 
 def modal(op, context, event) -> set[str]:
-    """One look at the events: Esc (or a right click) cancels; a timer tick cleans bones;
-    after the last one the operator's ``execute`` writes them all."""
+    """One look at the events: Esc (or a right click) cancels; a timer tick cleans bones; the
+    tick after the last one (its status line drawn) runs the operator's ``execute``, which
+    writes them all."""
     job = op._job
     if event.type in {"ESC", "RIGHTMOUSE"} and event.value == "PRESS":
         stop(op, context)
@@ -110,13 +115,13 @@ def modal(op, context, event) -> set[str]:
         return {"CANCELLED"}
     if event.type != "TIMER":
         return {"RUNNING_MODAL"}  # the window stays usable: views redraw, the mouse moves
+    if job.finished:  # the tick after the last bone: its status line has been drawn
+        stop(op, context)
+        return op.execute(context)
     job.step()
     context.window_manager.progress_update(job.done)
     _show(context, job.status())
-    if not job.finished:
-        return {"RUNNING_MODAL"}
-    stop(op, context)
-    return op.execute(context)
+    return {"RUNNING_MODAL"}
 
 
 def stop(op, context) -> None:

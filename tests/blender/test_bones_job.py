@@ -124,8 +124,9 @@ def test_job_then_execute_is_the_synchronous_clean_and_cleans_nothing_twice(blan
     while not job.finished:
         results.append(bones_job.modal(op, bpy.context, tick))
         assert len(results) <= job.total
-    assert results[-1] == {"FINISHED"} and op.executed
-    assert all(r == {"RUNNING_MODAL"} for r in results[:-1])
+    assert all(r == {"RUNNING_MODAL"} for r in results) and not op.executed
+    # the next tick (the last status line drawn) runs execute
+    assert bones_job.modal(op, bpy.context, tick) == {"FINISHED"} and op.executed
     assert len(counted) == cleaned  # every bone once, nothing written yet
     assert take_state(obj)["raw"] is None
     counted.clear()
