@@ -23,6 +23,20 @@ from . import bones, cleaning, compat
 STEP_BUDGET_S = 0.05
 
 
+#: Events passed on to Blender while the job runs: they only move the mouse or the views.
+VIEW_EVENTS = frozenset(
+    {
+        "MOUSEMOVE",
+        "INBETWEEN_MOUSEMOVE",
+        "WHEELUPMOUSE",
+        "WHEELDOWNMOUSE",
+        "MIDDLEMOUSE",
+        "TRACKPADPAN",
+        "TRACKPADZOOM",
+    }
+)
+
+
 class WholeBodyJob:
     """The rotations of ``names`` of ``obj`` to clean, read from the curves Clean Bones reads
     (the raw copy once there is one), cleaned by :meth:`step` into the cache.
@@ -113,8 +127,12 @@ def modal(op, context, event) -> set[str]:
         stop(op, context)
         op.report({"INFO"}, "Clean Bones cancelled: the take is as it was")
         return {"CANCELLED"}
+    if event.type in VIEW_EVENTS:
+        return {"PASS_THROUGH"}  # zoom and pan the views while it runs
     if event.type != "TIMER":
-        return {"RUNNING_MODAL"}  # the window stays usable: views redraw, the mouse moves
+        # anything else waits: a click or a key must not change the take (or the active
+        # object, which the operator's execute cleans) under the job
+        return {"RUNNING_MODAL"}
     if job.finished:  # the tick after the last bone: its status line has been drawn
         stop(op, context)
         return op.execute(context)

@@ -119,7 +119,10 @@ def test_job_then_execute_is_the_synchronous_clean_and_cleans_nothing_twice(blan
     op = FakeOperator(_job=job, _timer=None, reports=[], executed=False)
     tick = SimpleNamespace(type="TIMER", value="NOTHING")
     mouse = SimpleNamespace(type="MOUSEMOVE", value="NOTHING")
-    assert bones_job.modal(op, bpy.context, mouse) == {"RUNNING_MODAL"} and job.done == 0
+    click = SimpleNamespace(type="LEFTMOUSE", value="PRESS")
+    assert bones_job.modal(op, bpy.context, mouse) == {"PASS_THROUGH"}  # views move
+    assert bones_job.modal(op, bpy.context, click) == {"RUNNING_MODAL"}  # edits wait
+    assert job.done == 0
     results = []
     while not job.finished:
         results.append(bones_job.modal(op, bpy.context, tick))
