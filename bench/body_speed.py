@@ -138,6 +138,7 @@ def main() -> None:
             clean_rotation_track(noisy[:, j], orders[j], fps)
         clean_many(hip[None], fps)
 
+    load_start = os.getloadavg()[0]
     t_body = best_of(whole_body)
     # redo: every bone from the cache; a new Min Pop: every bone cleaned again
     tracks = [(noisy[:, j], orders[j]) for j in range(joints)]
@@ -171,7 +172,9 @@ def main() -> None:
         "# Whole-body speed",
         "",
         f"`bench/body_speed.py` on this machine (2 cores); "
-        f"{'quick mode: one run each, tiny takes' if QUICK else 'minimum of 3 runs'}.",
+        f"{'quick mode: one run each, tiny takes' if QUICK else 'minimum of 3 runs'}; load "
+        f"average {load_start:.1f} at the start and {os.getloadavg()[0]:.1f} at the end (on 2 "
+        "cores: above 2, other work shared the machine and every time here is inflated).",
         "",
         f"CMU {name} extended to {frames:,} frames at {fps} fps: {joints} joints' rotations "
         f"({3 * joints} channels) + the hip's location (3 channels).",
