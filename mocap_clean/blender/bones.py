@@ -19,6 +19,7 @@ import numpy as np
 from ..core import MIN_FRAMES, Params
 from ..core.rotations import RotationReport, RotationSettings
 from ..take.body import (
+    RotationCache,
     clean_rotation_tracks,
     location_keep_first,
     reference_pose_frames,
@@ -27,6 +28,11 @@ from ..take.body import (
 from ..take.ranges import clean_part_rotations
 from . import cleaning, compat, fcurve_io, rig
 from .cleaning import CleanError, ObjectResult
+
+#: Every bone's cleaned rotation by its input and settings, for the session: a redo (the redo
+#: panel's Lock Feet, Whole Body run in the window and then finished by the operator's own
+#: execute) cleans again only the bones whose input or settings changed.
+ROTATION_CACHE = RotationCache()
 
 
 class NoRotations(CleanError):
@@ -109,53 +115,12 @@ def clean_bone_rotations(
     fps = float(fps) if fps else scene.render.fps / scene.render.fps_base
 
     # gather everything first: any error below leaves the file untouched
-    jobs, skipped = [], []
-    for name in names:
-        pb = obj.pose.bones[name]
-        mode = pb.rotation_mode
-        curves = rig.rotation_curves(source, name, mode)
-        why = _skip_reason(pb, curves)
-        if why:
-            skipped.append(f"{name}: {why}")
-            continue
-        if not any(curves):
-            continue
-        keys = [fcurve_io.key_frames_values(fc) for fc in curves]
-        frames, _, _ = cleaning.sample_grid([k[0] for k in keys])
-        if len(frames) < MIN_FRAMES:
-            skipped.append(f"{name}: {len(frames)} frames, at least {MIN_FRAMES} needed")
-            continue
-        values = np.stack(
-            [fcurve_io.sample(fc, frames, k) for fc, k in zip(curves, keys, strict=True)], axis=1
-        )
-        if not np.isfinite(values).all():
-            raise CleanError(f"{obj.name}: bone {name} has NaN or infinite rotation keys")
-        cut, now = None, None
-        if part is not None:
-            shown = rig.rotation_curves(target, name, mode)
-            cut = cleaning.part_for(part, frames, fps, f"{obj.name} {name}", shown)
-            if cut is None:
-                continue  # no selected keys: not asked for
-            now = np.stack(
-                [fcurve_io.sample(fc, frames) if fc is not None and len(fc.keyframe_points)
-                 else values[:, i] for i, fc in enumerate(shown)], axis=1
-            )  # fmt: skip
-            if not np.isfinite(now).all():
-                raise CleanError(f"{obj.name}: bone {name} has NaN or infinite rotation keys")
-        jobs.append((name, mode, frames, values, cut, now))
-    if not jobs and part is not None and part.selected_keys:
-        raise NoRotations(
-            f"{obj.name}: no selected keys on the rotation curves of the bones in scope: "
-            "select keys in the Graph Editor or Dope Sheet (or turn Selected Keys Only off)"
-        )
-    if not jobs:
-        raise NoRotations(
-            f"{obj.name}: no bone rotation to clean"
-            + (f" ({'; '.join(skipped)})" if skipped else " (no rotation curves)")
-        )
+    jobs, skipped = rotation_jobs(obj, source, names)
+    if part is not None:
+        jobs = _part_jobs(obj, target, jobs, part, fps)
     if part is None:
         cleaned = clean_rotation_tracks(
-            [(j[3], j[1]) for j in jobs], fps, rotation, progress, smoothing
+            [(j[3], j[1]) for j in jobs], fps, rotation, progress, ROTATION_CACHE, smoothing
         )
     else:  # each bone's own part (selected keys differ from bone to bone)
         cleaned = []
@@ -166,7 +131,7 @@ def clean_bone_rotations(
             if progress is not None:
                 progress(k + 1, len(jobs))
     results = [(*job[:3], res) for job, res in zip(jobs, cleaned, strict=True)]
-    parts = {job[0]: job[4] for job in jobs}
+    parts = {job[0]: job[4] if part is not None else None for job in jobs}
 
     target, notes = cleaning.prepare_write(obj)
     changes = cleaning.Changes(obj, target)
@@ -202,6 +167,80 @@ def clean_bone_rotations(
         item.largest_correction_deg = rep.largest_correction_deg
     st.rotation_note = result.summary()
     return result
+
+
+def rotation_jobs(obj, source, names) -> tuple[list[tuple], list[str]]:
+    """The rotations to clean of bones ``names`` read from the F-curve container ``source``,
+    changing nothing: ``([(bone, mode, frames, values (N, 3|4))], skipped ["bone: why"])``.
+
+    Raises
+    ------
+    CleanError
+        A bone has NaN or infinite rotation keys.
+    NoRotations
+        No bone has rotation curves to clean.
+    """
+    jobs, skipped = [], []
+    for name in names:
+        pb = obj.pose.bones[name]
+        mode = pb.rotation_mode
+        curves = rig.rotation_curves(source, name, mode)
+        why = _skip_reason(pb, curves)
+        if why:
+            skipped.append(f"{name}: {why}")
+            continue
+        if not any(curves):
+            continue
+        keys = [fcurve_io.key_frames_values(fc) for fc in curves]
+        frames, _, _ = cleaning.sample_grid([k[0] for k in keys])
+        if len(frames) < MIN_FRAMES:
+            skipped.append(f"{name}: {len(frames)} frames, at least {MIN_FRAMES} needed")
+            continue
+        values = np.stack(
+            [fcurve_io.sample(fc, frames, k) for fc, k in zip(curves, keys, strict=True)], axis=1
+        )
+        if not np.isfinite(values).all():
+            raise CleanError(f"{obj.name}: bone {name} has NaN or infinite rotation keys")
+        jobs.append((name, mode, frames, values))
+    if not jobs:
+        raise NoRotations(
+            f"{obj.name}: no bone rotation to clean"
+            + (f" ({'; '.join(skipped)})" if skipped else " (no rotation curves)")
+        )
+    return jobs, skipped
+
+
+def _part_jobs(obj, target, jobs: list[tuple], part, fps: float) -> list[tuple]:
+    """The rotation jobs with the part of each bone's take and its rotation as it is now in
+    the working action ``target`` (what the part meets): ``[(bone, mode, frames, values,
+    Part, now)]``; bones without selected keys (``part.selected_keys``) dropped.
+
+    Raises
+    ------
+    NoRotations
+        Selected keys asked for and no bone has any on its rotation curves.
+    CleanError
+        The part cannot be cleaned (off the take, too few frames), NaN keys.
+    """
+    out = []
+    for name, mode, frames, values in jobs:
+        shown = rig.rotation_curves(target, name, mode)
+        cut = cleaning.part_for(part, frames, fps, f"{obj.name} {name}", shown)
+        if cut is None:
+            continue  # no selected keys: not asked for
+        now = np.stack(
+            [fcurve_io.sample(fc, frames) if fc is not None and len(fc.keyframe_points)
+             else values[:, i] for i, fc in enumerate(shown)], axis=1
+        )  # fmt: skip
+        if not np.isfinite(now).all():
+            raise CleanError(f"{obj.name}: bone {name} has NaN or infinite rotation keys")
+        out.append((name, mode, frames, values, cut, now))
+    if not out:
+        raise NoRotations(
+            f"{obj.name}: no selected keys on the rotation curves of the bones in scope: "
+            "select keys in the Graph Editor or Dope Sheet (or turn Selected Keys Only off)"
+        )
+    return out
 
 
 @dataclass

@@ -13,7 +13,7 @@ from bl_operators.presets import AddPresetBase
 from bpy.props import BoolProperty, EnumProperty, FloatProperty
 
 from ..take.pipeline import parse_bones
-from . import bones, cleaning, feet, keys, rig, view
+from . import bones, bones_job, cleaning, feet, keys, rig, view
 from .panels import CUSTOM_HINT, PARAMETERS, draw_part
 from .properties import (
     PARAM_NAMES,
@@ -165,7 +165,38 @@ class MOCAP_CLEAN_OT_clean_bones(bpy.types.Operator):
 
     def invoke(self, context, event):
         self.fps = context.scene.mocap_clean.fps
-        return self.execute(context)
+        # in the window: bone by bone from a timer, progress shown, Esc cancels (bones_job);
+        # scripts and background runs (no invoke) and its end take execute
+        started = self._start_job(context)
+        return started if started is not None else self.execute(context)
+
+    def _start_job(self, context):
+        obj = context.active_object
+        if bpy.app.background or obj is None or obj.type != "ARMATURE":
+            return None
+        self._panel_settings(context)
+        try:
+            rotation = rotation_settings_from(self)
+        except ValueError:
+            return None  # execute says why
+        if cleaning.part_request(context.scene, self.selected_keys_only, self.blend_s):
+            return None  # a part of the take: execute cleans it (the job cleans whole takes)
+        names = bones.bones_in_scope(obj, self.scope)
+        smoothing = float_setting(self.smoothing)
+        return bones_job.start(self, context, names, rotation, smoothing) if names else None
+
+    def modal(self, context, event):
+        return bones_job.modal(self, context, event)
+
+    def cancel(self, context):
+        bones_job.stop(self, context)
+
+    def _panel_settings(self, context) -> None:
+        settings = context.scene.mocap_clean
+        # not given (the panel, a script): the panel's
+        for name in (*_ROTATION_PROPS, "lock_feet", "smoothing", *PART_NAMES):
+            if not self.properties.is_property_set(name):
+                setattr(self, name, getattr(settings, name))
 
     def execute(self, context):
         obj = context.active_object
@@ -173,10 +204,7 @@ class MOCAP_CLEAN_OT_clean_bones(bpy.types.Operator):
             self.report({"ERROR"}, "select an armature with an imported take")
             return {"CANCELLED"}
         settings = context.scene.mocap_clean
-        # not given (the panel, a script): the panel's
-        for name in (*_ROTATION_PROPS, "lock_feet", "smoothing", *PART_NAMES):
-            if not self.properties.is_property_set(name):
-                setattr(self, name, getattr(settings, name))
+        self._panel_settings(context)
         try:
             params = params_from(settings)
             # the redo panel's strength (the panel's, when not given)

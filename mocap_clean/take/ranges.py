@@ -244,7 +244,7 @@ def clean_part_rotations(
     partners = [v for v, _ in tracks] if partners is None else list(partners)
     w = part.weights[sl]
     cut = [(values[sl], mode) for values, mode in tracks]
-    cleaned = clean_rotation_tracks(cut, fps, settings, progress, smoothing)
+    cleaned = clean_rotation_tracks(cut, fps, settings, progress, smoothing=smoothing)
     out = []
     for (values, mode), res, now in zip(tracks, cleaned, partners, strict=True):
         representation, order = rotation_representation(mode)
