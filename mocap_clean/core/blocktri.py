@@ -15,9 +15,16 @@ from __future__ import annotations
 
 import numpy as np
 
+#: Below this many frames einsum's one call is faster than the broadcast products (the
+#: cyclic reduction's deeper levels and the short local systems are mostly call overhead);
+#: above it, the broadcast products are. Both sum k = 0, 1, ... in order: the same bits.
+_EINSUM_BELOW = 1024
+
 
 def _mm(a: np.ndarray, b: np.ndarray) -> np.ndarray:
     """Batched matrix product of (..., p, q, n) and (..., q, r, n) stacks (frames last)."""
+    if a.shape[-1] < _EINSUM_BELOW:
+        return np.einsum("...ikn,...kjn->...ijn", a, b)
     out = a[..., :, 0, None, :] * b[..., None, 0, :, :]
     for k in range(1, a.shape[-2]):
         out += a[..., :, k, None, :] * b[..., None, k, :, :]

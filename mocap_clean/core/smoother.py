@@ -15,7 +15,9 @@ A weight of 0 is a missing frame, bridged by the model.
 
 from __future__ import annotations
 
+import hashlib
 import math
+from collections import OrderedDict
 from functools import lru_cache
 
 import numpy as np
@@ -55,6 +57,43 @@ def _model_products(order: int) -> tuple[np.ndarray, ...]:
     return f, omega, f.T @ omega @ f, omega @ f, f.T
 
 
+class Factorisations:
+    """The last few factorisations of the normal equations, keyed by their weights and
+    smoothing (the bytes of both), so a solve with the same system reuses its factors.
+
+    Why: a clean solves the same system several times - a detection round's one-step solve at
+    ``lam`` is the final precise solve's second step, a round solved precisely on the last
+    weights is the final solve itself. Factoring is most of a solve's cost; reusing the
+    factors gives the same bits (factoring is deterministic). Scoped to one clean (pass one
+    to :func:`smooth`) and bounded to ``size`` entries, so its memory stays a few systems'.
+    """
+
+    def __init__(self, size: int = 3) -> None:
+        self.size = size
+        self._levels: OrderedDict[bytes, list[tuple]] = OrderedDict()
+        self.hits = 0
+        self.misses = 0
+
+    def levels(self, weights: np.ndarray, lam: np.ndarray, products: tuple) -> list[tuple]:
+        """Cyclic-reduction factors of the system of ``weights`` (C, N) and ``lam`` (C, N-1)."""
+        h = hashlib.blake2b(digest_size=20)
+        h.update(repr((weights.shape, len(products[0]))).encode())
+        h.update(np.ascontiguousarray(weights, dtype=np.float64).tobytes())
+        h.update(np.ascontiguousarray(lam, dtype=np.float64).tobytes())
+        key = h.digest()
+        found = self._levels.get(key)
+        if found is not None:
+            self.hits += 1
+            self._levels.move_to_end(key)
+            return found
+        self.misses += 1
+        found = factor_block_tridiagonal(*_system(weights, lam, *products))
+        self._levels[key] = found
+        while len(self._levels) > self.size:
+            self._levels.popitem(last=False)
+        return found
+
+
 #: Largest smoothing solved in one step; stiffer ones get a correction step (see smooth).
 LAM_WELL_CONDITIONED = 10.0
 
@@ -65,6 +104,7 @@ def smooth(
     lam: np.ndarray,
     order: int = ORDER,
     precise: bool | np.ndarray = True,
+    factors: Factorisations | None = None,
 ) -> np.ndarray:
     """Smoothed scaled states for several right-hand sides sharing one system.
 
@@ -84,6 +124,9 @@ def smooth(
         False solves in one step, which is accurate to ~cond x 1e-16 relative: enough for
         screening, not for the result. Each channel's result is the same whether it is
         solved alone or with others.
+    factors : Factorisations, optional
+        Reuse the factors of systems solved before with the same weights and smoothing (the
+        same result to the bit); None factors every system anew.
 
     Returns
     -------
@@ -94,7 +137,8 @@ def smooth(
     want = np.broadcast_to(np.asarray(precise, bool), lam.shape[:1])
     stiff = want & (lam.max(axis=1, initial=0.0) > LAM_WELL_CONDITIONED)
     lam1 = np.where(stiff[:, None], np.minimum(lam, LAM_WELL_CONDITIONED), lam)
-    x = _solve(weights, lam1, (omega, ftof, of), _rhs(y, weights, order))
+    products = (omega, ftof, of)
+    x = _solve(weights, lam1, products, _rhs(y, weights, order), factors)
     if not stiff.any():
         return np.moveaxis(x, -1, 1)
     # The normal equations' condition grows like lam, and their rounding error like
@@ -110,12 +154,20 @@ def smooth(
     rhs2[:, 1:] -= e
     rhs2[:, :-1] += np.matmul(ft, e)
     rhs2 = np.ascontiguousarray(np.moveaxis(rhs2, 1, -1))
-    return x + np.moveaxis(_solve(weights, lam, (omega, ftof, of), rhs2), -1, 1)
+    return x + np.moveaxis(_solve(weights, lam, products, rhs2, factors), -1, 1)
 
 
-def _solve(weights: np.ndarray, lam: np.ndarray, products: tuple, rhs: np.ndarray) -> np.ndarray:
+def _solve(
+    weights: np.ndarray,
+    lam: np.ndarray,
+    products: tuple,
+    rhs: np.ndarray,
+    factors: Factorisations | None = None,
+) -> np.ndarray:
     """Solve the normal equations for ``rhs`` (C, p, m, N) (frames last, the layout of
     :mod:`.blocktri`), the system built in that layout directly (no transposed copies)."""
+    if factors is not None:
+        return solve_factored(factors.levels(weights, lam, products), rhs)
     return solve_factored(factor_block_tridiagonal(*_system(weights, lam, *products)), rhs)
 
 

@@ -40,3 +40,21 @@ def test_a_channel_solves_to_the_same_bits_alone_or_batched(rng):
     for c in range(3):
         alone = solve_block_tridiagonal(diag[c : c + 1], lower[c : c + 1], rhs[c : c + 1])
         assert np.array_equal(alone[0], batched[c])
+
+
+@pytest.mark.parametrize(("n", "b"), [(5, 3), (700, 3), (1500, 3), (40, 4)])
+def test_the_einsum_product_gives_the_broadcast_products_bits(rng, n, b, monkeypatch):
+    """Short stacks take einsum's product (one call), long ones the broadcast products; both
+    sum in the same order, so a system solves to the same bits whichever way it goes."""
+    from mocap_clean.core import blocktri
+
+    a, c = rng.normal(size=(2, b, b, n)), rng.normal(size=(2, b, 2, n))
+    monkeypatch.setattr(blocktri, "_EINSUM_BELOW", 0)  # never einsum
+    broadcast = blocktri._mm(a, c)
+    ref = np.einsum("...ikn,...kjn->...ijn", a, c)  # the reference product
+    assert np.abs(broadcast - ref).max() < 1e-12 * np.abs(ref).max()
+    diag, lower, rhs, _ = random_system(rng, 2, n, b, 3)
+    x_broadcast = solve_block_tridiagonal(diag, lower, rhs)
+    monkeypatch.setattr(blocktri, "_EINSUM_BELOW", 10**9)  # always einsum
+    assert np.array_equal(blocktri._mm(a, c), broadcast)
+    assert np.array_equal(solve_block_tridiagonal(diag, lower, rhs), x_broadcast)
