@@ -66,21 +66,29 @@ class Factorisations:
     weights is the final solve itself. Factoring is most of a solve's cost; reusing the
     factors gives the same bits (factoring is deterministic). Scoped to one clean (pass one
     to :func:`smooth`) and bounded to ``size`` entries, so its memory stays a few systems'.
+    The states of the last :func:`smooth` call are kept too: a clean's final solve often
+    repeats its last detection round's precise solve exactly.
     """
 
     def __init__(self, size: int = 3) -> None:
         self.size = size
         self._levels: OrderedDict[bytes, list[tuple]] = OrderedDict()
+        self._last: tuple[bytes, np.ndarray] | None = None  # the last smooth's key and states
         self.hits = 0
         self.misses = 0
 
+    @staticmethod
+    def key(*arrays: np.ndarray) -> bytes:
+        """A digest of the arrays' shapes and float64 bytes."""
+        h = hashlib.blake2b(digest_size=20)
+        h.update(repr([a.shape for a in arrays]).encode())
+        for a in arrays:
+            h.update(np.ascontiguousarray(a, dtype=np.float64).tobytes())
+        return h.digest()
+
     def levels(self, weights: np.ndarray, lam: np.ndarray, products: tuple) -> list[tuple]:
         """Cyclic-reduction factors of the system of ``weights`` (C, N) and ``lam`` (C, N-1)."""
-        h = hashlib.blake2b(digest_size=20)
-        h.update(repr((weights.shape, len(products[0]))).encode())
-        h.update(np.ascontiguousarray(weights, dtype=np.float64).tobytes())
-        h.update(np.ascontiguousarray(lam, dtype=np.float64).tobytes())
-        key = h.digest()
+        key = self.key(weights, lam, products[0])
         found = self._levels.get(key)
         if found is not None:
             self.hits += 1
@@ -125,8 +133,9 @@ def smooth(
         screening, not for the result. Each channel's result is the same whether it is
         solved alone or with others.
     factors : Factorisations, optional
-        Reuse the factors of systems solved before with the same weights and smoothing (the
-        same result to the bit); None factors every system anew.
+        Reuse the factors of systems solved before with the same weights and smoothing, and
+        the states of the call before when this one repeats it (the same result to the bit);
+        None solves every system anew.
 
     Returns
     -------
@@ -135,6 +144,29 @@ def smooth(
     """
     f, omega, ftof, of, ft = _model_products(order)
     want = np.broadcast_to(np.asarray(precise, bool), lam.shape[:1])
+    if factors is not None:
+        # the final solve of a clean is often its last detection round's, solved precisely
+        # on the same data: the same states (a copy: callers may write to theirs)
+        key = factors.key(y, weights, lam, want, f)
+        last = factors._last
+        if last is not None and last[0] == key:
+            return last[1].copy()
+        states = _states(y, weights, lam, want, order, factors)
+        factors._last = (key, states.copy())
+        return states
+    return _states(y, weights, lam, want, order, None)
+
+
+def _states(
+    y: np.ndarray,
+    weights: np.ndarray,
+    lam: np.ndarray,
+    want: np.ndarray,
+    order: int,
+    factors: Factorisations | None,
+) -> np.ndarray:
+    """:func:`smooth`'s solve (``want``: its ``precise`` per channel)."""
+    f, omega, ftof, of, ft = _model_products(order)
     stiff = want & (lam.max(axis=1, initial=0.0) > LAM_WELL_CONDITIONED)
     lam1 = np.where(stiff[:, None], np.minimum(lam, LAM_WELL_CONDITIONED), lam)
     products = (omega, ftof, of)
