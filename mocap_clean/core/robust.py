@@ -35,7 +35,7 @@ from .outliers import (
     step_responses,
 )
 from .params import Params
-from .smoother import ORDER, Factorisations, smooth
+from .smoother import ORDER, LastSolve, smooth
 
 _MAX_ROUNDS = 12
 
@@ -208,9 +208,8 @@ def robust_clean(y: np.ndarray, valid: np.ndarray, fps: float, params: Params) -
     done = np.zeros(c_, bool)
     scale = np.maximum(np.abs(y).max(axis=(1, 2)), 1.0)
     searching = max_len >= 1 and params.outlier_max_segment_s != 0
-    # the systems of this clean, shared by its solves: a round's one-step solve is the final
-    # precise solve's second step when nothing changed since (the same bits, no new factoring)
-    factors = Factorisations()
+    # the final solve often repeats the last round's precise one exactly: solved once
+    memo = LastSolve()
     for _ in range(_MAX_ROUNDS):
         if not searching and local.all():
             break  # adapted and nothing to search for: the fit of another round is unused
@@ -219,7 +218,7 @@ def robust_clean(y: np.ndarray, valid: np.ndarray, fps: float, params: Params) -
         # where the one-step rounding (~ lam x 1e3 x eps x |y|) is far below it (per channel,
         # so a channel cleans the same alone or with others)
         rough = lam.max(axis=1) * 1e3 * 2.2e-16 * scale < 1e-3 * np.sqrt(r)
-        states = smooth(yw, w, lam, precise=~rough, factors=factors)
+        states = smooth(yw, w, lam, precise=~rough, memo=memo)
         fit = states[:, :, 0, :]
         found = np.zeros(c_, bool)
         for c in range(c_):
@@ -304,7 +303,7 @@ def robust_clean(y: np.ndarray, valid: np.ndarray, fps: float, params: Params) -
     if strength != 1.0:
         lam = np.clip(lam * strength**2, noise.LAM_MIN, noise.LAM_MAX)
     bound = np.maximum(SAFETY_SIGMAS * max(strength, 1.0) * sigma, SAFETY_MIN_M)
-    states, kept_raw = _solve_within_bound(y, yw, w, lam, repaired, bound, factors=factors)
+    states, kept_raw = _solve_within_bound(y, yw, w, lam, repaired, bound, memo=memo)
     position = states[:, :, 0, :].copy()
     # no measurable noise: nothing to smooth; the take comes back as it was, repairs aside
     for c in np.flatnonzero(~measurable):
@@ -324,18 +323,18 @@ def robust_clean(y: np.ndarray, valid: np.ndarray, fps: float, params: Params) -
     )
 
 
-def _solve_within_bound(y, yw, w, lam, repaired, bound, rounds: int = 4, factors=None):
+def _solve_within_bound(y, yw, w, lam, repaired, bound, rounds: int = 4, memo=None):
     """The final precise solve, with the safety net: frames that are not repairs and that the
     fit would move more than ``bound`` (C,) m from the raw take are held to it (a heavy
-    weight) and the take solved again; returns (states, kept_raw (C, N) bool). ``factors``:
-    the clean's :class:`.smoother.Factorisations` (the systems its rounds solved)."""
+    weight) and the take solved again; returns (states, kept_raw (C, N) bool). ``memo``:
+    the clean's :class:`.smoother.LastSolve` (its last round's solve)."""
     kept = np.zeros(w.shape, bool)
-    states = smooth(yw, w, lam, factors=factors)
+    states = smooth(yw, w, lam, memo=memo)
     for _ in range(rounds):
         dev = np.linalg.norm(states[:, :, 0, :] - y, axis=-1)
         over = (dev > bound[:, None]) & ~repaired & ~kept
         if not over.any():
             break
         kept |= over
-        states = smooth(yw, np.where(kept, _PIN_WEIGHT, w), lam, factors=factors)
+        states = smooth(yw, np.where(kept, _PIN_WEIGHT, w), lam, memo=memo)
     return states, kept

@@ -17,7 +17,6 @@ from __future__ import annotations
 
 import hashlib
 import math
-from collections import OrderedDict
 from functools import lru_cache
 
 import numpy as np
@@ -57,23 +56,19 @@ def _model_products(order: int) -> tuple[np.ndarray, ...]:
     return f, omega, f.T @ omega @ f, omega @ f, f.T
 
 
-class Factorisations:
-    """The last few factorisations of the normal equations, keyed by their weights and
-    smoothing (the bytes of both), so a solve with the same system reuses its factors.
+class LastSolve:
+    """The states of the last :func:`smooth` call of one clean, keyed by a digest of its
+    inputs' bytes, so a call that repeats it exactly costs no solve.
 
-    Why: a clean solves the same system several times - a detection round's one-step solve at
-    ``lam`` is the final precise solve's second step, a round solved precisely on the last
-    weights is the final solve itself. Factoring is most of a solve's cost; reusing the
-    factors gives the same bits (factoring is deterministic). Scoped to one clean (pass one
-    to :func:`smooth`) and bounded to ``size`` entries, so its memory stays a few systems'.
-    The states of the last :func:`smooth` call are kept too: a clean's final solve often
-    repeats its last detection round's precise solve exactly.
+    Why: a clean's final precise solve (robust.robust_clean) often repeats its last
+    detection round's precise solve on the same observations, weights and smoothing (31 of
+    the 208 full-length solves of bench/body_speed.py's take; the only repeats there: no
+    factorisation recurs otherwise, a cache of them found none). The same bits (the stored
+    states); one set of states kept, so the memory stays one solve's output.
     """
 
-    def __init__(self, size: int = 3) -> None:
-        self.size = size
-        self._levels: OrderedDict[bytes, list[tuple]] = OrderedDict()
-        self._last: tuple[bytes, np.ndarray] | None = None  # the last smooth's key and states
+    def __init__(self) -> None:
+        self._last: tuple[bytes, np.ndarray] | None = None
         self.hits = 0
         self.misses = 0
 
@@ -86,21 +81,6 @@ class Factorisations:
             h.update(np.ascontiguousarray(a, dtype=np.float64).tobytes())
         return h.digest()
 
-    def levels(self, weights: np.ndarray, lam: np.ndarray, products: tuple) -> list[tuple]:
-        """Cyclic-reduction factors of the system of ``weights`` (C, N) and ``lam`` (C, N-1)."""
-        key = self.key(weights, lam, products[0])
-        found = self._levels.get(key)
-        if found is not None:
-            self.hits += 1
-            self._levels.move_to_end(key)
-            return found
-        self.misses += 1
-        found = factor_block_tridiagonal(*_system(weights, lam, *products))
-        self._levels[key] = found
-        while len(self._levels) > self.size:
-            self._levels.popitem(last=False)
-        return found
-
 
 #: Largest smoothing solved in one step; stiffer ones get a correction step (see smooth).
 LAM_WELL_CONDITIONED = 10.0
@@ -112,7 +92,7 @@ def smooth(
     lam: np.ndarray,
     order: int = ORDER,
     precise: bool | np.ndarray = True,
-    factors: Factorisations | None = None,
+    memo: LastSolve | None = None,
 ) -> np.ndarray:
     """Smoothed scaled states for several right-hand sides sharing one system.
 
@@ -132,10 +112,9 @@ def smooth(
         False solves in one step, which is accurate to ~cond x 1e-16 relative: enough for
         screening, not for the result. Each channel's result is the same whether it is
         solved alone or with others.
-    factors : Factorisations, optional
-        Reuse the factors of systems solved before with the same weights and smoothing, and
-        the states of the call before when this one repeats it (the same result to the bit);
-        None solves every system anew.
+    memo : LastSolve, optional
+        The states of the call before, returned (a copy) when this call repeats it: the same
+        result to the bit. None solves every call anew.
 
     Returns
     -------
@@ -144,17 +123,18 @@ def smooth(
     """
     f, omega, ftof, of, ft = _model_products(order)
     want = np.broadcast_to(np.asarray(precise, bool), lam.shape[:1])
-    if factors is not None:
-        # the final solve of a clean is often its last detection round's, solved precisely
-        # on the same data: the same states (a copy: callers may write to theirs)
-        key = factors.key(y, weights, lam, want, f)
-        last = factors._last
-        if last is not None and last[0] == key:
-            return last[1].copy()
-        states = _states(y, weights, lam, want, order, factors)
-        factors._last = (key, states.copy())
+    if memo is not None:
+        # the final solve of a clean often repeats its last detection round's (precise, on
+        # the same data): the same states, as a copy (callers may write to theirs)
+        key = memo.key(y, weights, lam, want, f)
+        if memo._last is not None and memo._last[0] == key:
+            memo.hits += 1
+            return memo._last[1].copy()
+        memo.misses += 1
+        states = _states(y, weights, lam, want, order)
+        memo._last = (key, states.copy())
         return states
-    return _states(y, weights, lam, want, order, None)
+    return _states(y, weights, lam, want, order)
 
 
 def _states(
@@ -163,14 +143,13 @@ def _states(
     lam: np.ndarray,
     want: np.ndarray,
     order: int,
-    factors: Factorisations | None,
 ) -> np.ndarray:
     """:func:`smooth`'s solve (``want``: its ``precise`` per channel)."""
     f, omega, ftof, of, ft = _model_products(order)
     stiff = want & (lam.max(axis=1, initial=0.0) > LAM_WELL_CONDITIONED)
     lam1 = np.where(stiff[:, None], np.minimum(lam, LAM_WELL_CONDITIONED), lam)
     products = (omega, ftof, of)
-    x = _solve(weights, lam1, products, _rhs(y, weights, order), factors)
+    x = _solve(weights, lam1, products, _rhs(y, weights, order))
     if not stiff.any():
         return np.moveaxis(x, -1, 1)
     # The normal equations' condition grows like lam, and their rounding error like
@@ -186,20 +165,12 @@ def _states(
     rhs2[:, 1:] -= e
     rhs2[:, :-1] += np.matmul(ft, e)
     rhs2 = np.ascontiguousarray(np.moveaxis(rhs2, 1, -1))
-    return x + np.moveaxis(_solve(weights, lam, products, rhs2, factors), -1, 1)
+    return x + np.moveaxis(_solve(weights, lam, products, rhs2), -1, 1)
 
 
-def _solve(
-    weights: np.ndarray,
-    lam: np.ndarray,
-    products: tuple,
-    rhs: np.ndarray,
-    factors: Factorisations | None = None,
-) -> np.ndarray:
+def _solve(weights: np.ndarray, lam: np.ndarray, products: tuple, rhs: np.ndarray) -> np.ndarray:
     """Solve the normal equations for ``rhs`` (C, p, m, N) (frames last, the layout of
     :mod:`.blocktri`), the system built in that layout directly (no transposed copies)."""
-    if factors is not None:
-        return solve_factored(factors.levels(weights, lam, products), rhs)
     return solve_factored(factor_block_tridiagonal(*_system(weights, lam, *products)), rhs)
 
 
