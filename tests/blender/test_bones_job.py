@@ -144,3 +144,29 @@ def test_job_then_execute_is_the_synchronous_clean_and_cleans_nothing_twice(blan
         scope="ALL", lock_feet=False, rotation_pop_min_deg=12.0
     ) == {"FINISHED"}
     assert len(counted) == cleaned
+
+
+def test_the_strength_is_part_of_the_cache_and_the_job(blank, rng, counted):
+    # issue 17 §9: a redo with a new Smoothing cleans every bone again (a cached strength-1
+    # result is not another strength's); a job run at that strength fills the cache for it
+    obj = noisy_take(rng)
+    assert bpy.ops.mocap_clean.clean_bones(scope="ALL", lock_feet=False) == {"FINISHED"}
+    cleaned = len(counted)
+    counted.clear()
+    assert bpy.ops.mocap_clean.clean_bones(scope="ALL", lock_feet=False, smoothing=2.0) == {
+        "FINISHED"
+    }
+    assert len(counted) == cleaned
+    at_two = take_state(obj)
+    bones.ROTATION_CACHE.clear()
+    counted.clear()
+    job = bones_job.WholeBodyJob(obj, blank, bones.bones_in_scope(obj, "ALL"), 0.0, None, 2.0)
+    while not job.finished:
+        job.step()
+    assert len(counted) == cleaned
+    counted.clear()
+    assert bpy.ops.mocap_clean.clean_bones(scope="ALL", lock_feet=False, smoothing=2.0) == {
+        "FINISHED"
+    }
+    assert counted == []  # all from the job's cache
+    assert take_state(obj)["actions"] == at_two["actions"]
