@@ -215,12 +215,20 @@ def test_frames_on_an_fbx_take_leave_the_keys_outside_as_they_were(registered, t
         old = raw.fcurves.find(fc.data_path, index=fc.array_index)
         a, b = fcurve_io.snapshot(old), fcurve_io.snapshot(fc)
         fa, fb = a.arrays["co"][0::2], b.arrays["co"][0::2]
-        oa, ob = (fa < 51) | (fa > 150), (fb < 51) | (fb > 150)
+        oa = (fa < 51) | (fa > 150)
+        # every key outside the range as it was (a curve with keys far apart, bpy 4.2's
+        # import of a constant channel, also gets the frames up to the range baked from its
+        # own values, so none of them moves)
+        ob = np.isin(fb, fa[oa])
         for name, arr in a.arrays.items():
             width = 2 if name in ("co", "handle_left", "handle_right") else 1
             assert np.array_equal(
                 arr.reshape(-1, width)[oa], b.arrays[name].reshape(-1, width)[ob]
             ), (fc.data_path, name)
+        outside = [f for f in range(int(fa[0]), int(fa[-1]) + 1) if not 51 <= f <= 150]
+        was = np.array([old.evaluate(f) for f in outside])
+        now = np.array([fc.evaluate(f) for f in outside])
+        np.testing.assert_allclose(now, was, rtol=0, atol=1e-6 * max(1.0, np.abs(was).max()))
         changed += not np.array_equal(a.arrays["co"], b.arrays["co"])
     assert changed > 30
     # a range off the take fails that take, with the take's frames named
