@@ -112,7 +112,10 @@ class MOCAP_CLEAN_OT_clean(bpy.types.Operator):
         # the result on screen: the cleaned hip curves shown and framed in the Graph Editor
         active = context.active_object
         shown = next((r for r in done if active is not None and r.name == active.name), done[0])
-        view.show_cleaned(context, bpy.data.objects[shown.name], [b.bone for b in shown.bones])
+        # exclusive: only the hip curves (an FBX import leaves every bone selected)
+        view.show_cleaned(
+            context, bpy.data.objects[shown.name], [b.bone for b in shown.bones], exclusive=True
+        )
         return {"FINISHED"}
 
 

@@ -15,7 +15,6 @@ import bpy
 import numpy as np
 
 from . import compat, rig
-from .feet import CONTACT_PATH_START
 
 #: Colour of the raw take's ghost curves (the Graph Editor draws ghosts in their curve's
 #: colour at creation, faded).
@@ -61,7 +60,8 @@ def select_curves(container, paths: set[str]) -> None:
 def show_cleaned(context, obj, bones, kind: str = "location", exclusive: bool = False) -> None:
     """Make the cleaned curves (``kind`` of ``bones``) visible and framed in every Graph
     Editor; the bones' other curves are hidden. ``exclusive``: the other bones are
-    deselected too (Only Show Selected then shows these curves alone)."""
+    deselected too (Only Show Selected then shows these curves alone) and the curves of no
+    bone (the object's transform, contact properties) hidden."""
     for pb in obj.pose.bones:
         if pb.name in bones:
             compat.select_bone(obj, pb.name, True)
@@ -72,9 +72,12 @@ def show_cleaned(context, obj, bones, kind: str = "location", exclusive: bool = 
     container = compat.fcurve_container(obj)
     if container is not None:
         paths = curve_paths(obj, bones, kind)
-        if exclusive:  # Lock Feet's 0/1 contacts would share the view: the Dope Sheet has them
+        if exclusive:
+            # curves of no bone are on show whenever the armature is selected: Lock Feet's 0/1
+            # contacts (the Dope Sheet has them) and the object's own transform, which the
+            # FBX importers key on the armature (curves "location", group "<object name>")
             for fc in container.fcurves:
-                if fc.data_path.startswith(CONTACT_PATH_START):
+                if rig.bone_of_path(fc.data_path) is None:
                     fc.hide = True
         for fc in container.fcurves:
             if fc.data_path in paths:

@@ -4,9 +4,11 @@ status bar, ghosts that leave the raw copy exactly as it was."""
 from __future__ import annotations
 
 import numpy as np
+import pytest
 
 from mocap_clean.blender import compat, panels, rig
 from tests.blender.conftest import (
+    SAMPLES,
     bpy,
     hip_curves,
     import_bvh,
@@ -47,6 +49,53 @@ def test_clean_shows_the_hip_curves(blank):
         sel = np.empty(len(fc.keyframe_points), bool)
         fc.keyframe_points.foreach_get("select_control_point", sel)
         assert not sel.any()  # each curve draws in its own colour
+
+
+def _has_operator(mod: str, name: str) -> bool:
+    try:
+        getattr(getattr(bpy.ops, mod), name).get_rna_type()
+    except (AttributeError, KeyError):
+        return False
+    return True
+
+
+#: The Python importer, and the C++ one where it exists (4.5+; "Import FBX" in 5.0).
+FBX_IMPORTERS = ["import_scene.fbx"] + (
+    ["wm.fbx_import"] if _has_operator("wm", "fbx_import") else []
+)
+
+
+@pytest.mark.parametrize("importer", FBX_IMPORTERS)
+def test_clean_hip_shows_only_the_hip_curves_of_an_fbx(blank, importer):
+    # issue 17: after Clean Hip on an FBX every bone's curves stayed on screen (the Python
+    # importer selects every bone; the C++ one keys the armature object's own transform)
+    mod, op = importer.split(".")
+    getattr(getattr(bpy.ops, mod), op)(filepath=str(SAMPLES / "07_01_cmu.fbx"))
+    obj = next(o for o in bpy.data.objects if o.type == "ARMATURE")
+    bpy.context.view_layer.objects.active = obj
+    obj.select_set(True)
+    win, area, region = graph_editor()
+    with bpy.context.temp_override(window=win, screen=win.screen, area=area, region=region):
+        assert bpy.ops.mocap_clean.clean() == {"FINISHED"}
+        visible = {(fc.data_path, fc.array_index) for fc in bpy.context.visible_fcurves}
+    assert visible == {(rig.location_path("Hips"), i) for i in range(3)}
+    # the other bones' curves are back when their bones are selected (deselected, not hidden)
+    compat.select_bone(obj, "LeftUpLeg", True)
+    with bpy.context.temp_override(window=win, screen=win.screen, area=area, region=region):
+        shown = {fc.data_path for fc in bpy.context.visible_fcurves}
+    assert 'pose.bones["LeftUpLeg"].rotation_quaternion' in shown
+
+
+def test_clean_hip_on_a_bvh_with_other_bones_selected_shows_only_the_hip(blank):
+    obj = import_bvh()
+    for name in ("LeftHip", "Chest"):
+        compat.select_bone(obj, name, True)
+    win, area, region = graph_editor()
+    with bpy.context.temp_override(window=win, screen=win.screen, area=area, region=region):
+        assert len(bpy.context.visible_fcurves) == 6  # the two bones' rotations
+        bpy.ops.mocap_clean.clean()
+        visible = {(fc.data_path, fc.array_index) for fc in bpy.context.visible_fcurves}
+    assert visible == {(rig.location_path("Hips"), i) for i in range(3)}
 
 
 def test_large_correction_is_reported_in_panel_and_status_bar(blank):
