@@ -141,3 +141,9 @@ UPDATE_CALLBACKS = bpy.app.version >= (4, 3, 0) or bool(bpy.app.binary_path)
 def update_callback(fn):
     """``fn`` as a property's ``update=``, or None where update callbacks crash (see above)."""
     return fn if UPDATE_CALLBACKS else None
+
+
+def getset(get, set_) -> dict:
+    """``get=`` / ``set=`` of a property, or none where they crash the process like update
+    callbacks (the bpy 4.2 module, measured: exit code 139 once a getter has run)."""
+    return {"get": get, "set": set_} if UPDATE_CALLBACKS else {}

@@ -14,11 +14,12 @@ from bpy.props import BoolProperty, EnumProperty, FloatProperty
 
 from ..take.pipeline import parse_bones
 from . import bones, cleaning, feet, keys, rig, view
-from .panels import CUSTOM_HINT, PARAMETERS
+from .panels import redo_props
 from .properties import (
     PARAM_NAMES,
     common_properties,
     copy_settings,
+    display_properties,
     key_tolerance_from,
     param_properties,
     params_from,
@@ -45,7 +46,8 @@ class MOCAP_CLEAN_OT_clean(bpy.types.Operator):
     bl_idname = "mocap_clean.clean"
     bl_label = "Clean Hip"
     bl_options = {"REGISTER", "UNDO"}
-    __annotations__ = {**common_properties(), **param_properties()}
+    # every setting (scripts pass any of them), the lengths also in mm for the redo panel
+    __annotations__ = {**common_properties(), **param_properties(), **display_properties()}
 
     def invoke(self, context, event):
         # from the sidebar: start from the scene's settings
@@ -53,20 +55,9 @@ class MOCAP_CLEAN_OT_clean(bpy.types.Operator):
         return self.execute(context)
 
     def draw(self, context):
-        layout = self.layout
-        layout.use_property_split = True
-        layout.use_property_decorate = False
-        layout.prop(self, "preset")
-        layout.prop(self, "unit")
-        layout.prop(self, "fps")
-        layout.prop(self, "bones")
-        if self.preset != "CUSTOM":
-            layout.label(text=CUSTOM_HINT, icon="INFO")
-        layout.prop(self, "method")
-        main, advanced = PARAMETERS[self.method]
-        for name in (*main, *advanced):
-            if not (name == "noise_m" and self.estimate_noise):
-                layout.prop(self, name)
+        # the redo panel: only what is tweaked after a clean (panels.REDO_PROPS); a 14-row
+        # panel covered a third of the Graph Editor, the rest is in the sidebar
+        _draw_redo(self, redo_props("mocap_clean.clean", self.method))
 
     def execute(self, context):
         try:
@@ -119,6 +110,14 @@ class MOCAP_CLEAN_OT_clean(bpy.types.Operator):
         return {"FINISHED"}
 
 
+def _draw_redo(op, names) -> None:
+    layout = op.layout
+    layout.use_property_split = True
+    layout.use_property_decorate = False
+    for name in names:
+        layout.prop(op, name)
+
+
 _ROTATION_PROPS = rotation_properties()
 _POP_MIN_DEG = _ROTATION_PROPS["rotation_pop_min_deg"]
 
@@ -157,6 +156,9 @@ class MOCAP_CLEAN_OT_clean_bones(bpy.types.Operator):
     def invoke(self, context, event):
         self.fps = context.scene.mocap_clean.fps
         return self.execute(context)
+
+    def draw(self, context):
+        _draw_redo(self, redo_props("mocap_clean.clean_bones"))
 
     def execute(self, context):
         obj = context.active_object

@@ -12,7 +12,8 @@ import textwrap
 
 import bpy
 
-from ..core.params import METHODS, param_infos
+from ..core.params import METHODS, PRESETS, param_infos
+from .properties import display_name
 
 
 def _parameters() -> dict[str, tuple[tuple[str, ...], tuple[str, ...]]]:
@@ -25,7 +26,9 @@ def _parameters() -> dict[str, tuple[tuple[str, ...], tuple[str, ...]]]:
         for f, info in param_infos():
             if f.name == "method" or info.method not in (method, "both"):
                 continue
-            names = ["estimate_" + f.name.removesuffix("_m"), f.name] if info.optional else [f.name]
+            # lengths are drawn through their mm properties (stored in metres)
+            shown = display_name(f.name)
+            names = ["estimate_" + f.name.removesuffix("_m"), shown] if info.optional else [shown]
             (advanced if info.advanced else main).extend(names)
         out[method] = (tuple(main), tuple(advanced))
     return out
@@ -33,9 +36,41 @@ def _parameters() -> dict[str, tuple[tuple[str, ...], tuple[str, ...]]]:
 
 #: Parameters shown per method: (in the Parameters sub-panel, in the Advanced sub-panel).
 PARAMETERS = _parameters()
-MAIN_PROPS = ("preset", "unit", "fps", "bones")
+#: The noise field, hidden while the noise is estimated.
+NOISE = display_name("noise_m")
+MAIN_PROPS = ("unit", "fps", "bones")
 CUSTOM_HINT = "Editing a value switches to Custom"
-PRESETS_MENU = "Presets"
+#: The one preset control is the presets menu (with add / remove), named after the preset in
+#: use: the bundled presets' labels by their enum name, then "Custom" (edited values, or a
+#: preset of the user's).
+PRESET_LABELS = {key.upper(): label for key, (label, _, _) in PRESETS.items()} | {
+    "CUSTOM": "Custom"
+}
+
+#: What each operator's redo panel shows: only what people tweak after a clean (the rest stays
+#: in the sidebar). Per operator, (property, methods it is shown for; () = always); a new
+#: setting for the redo panel is one more entry here.
+REDO_PROPS: dict[str, tuple[tuple[str, tuple[str, ...]], ...]] = {
+    "mocap_clean.clean": (
+        ("pop_min_offset_mm", ("robust",)),
+        ("swap_min_offset_mm", ("robust",)),
+        ("velocity_limit_m_s", ("wavelet_kalman",)),
+        ("weak_tracking", ("wavelet_kalman",)),
+    ),
+    "mocap_clean.clean_bones": (("rotation_pop_min_deg", ()), ("lock_feet", ())),
+}
+
+
+def redo_props(idname: str, method: str = "robust") -> list[str]:
+    """The properties the redo panel of operator ``idname`` draws, in order."""
+    return [name for name, methods in REDO_PROPS[idname] if not methods or method in methods]
+
+
+def preset_menu_text(settings) -> str:
+    """The presets menu's text: the preset in use."""
+    return PRESET_LABELS.get(settings.preset, "Custom")
+
+
 #: Average width of a character of the UI font, px at UI scale 1 (for wrapping long notes).
 _CHAR_PX = 6.5
 
@@ -164,7 +199,7 @@ def _param_names(settings, advanced: bool) -> list[str]:
     names = PARAMETERS[settings.method][1 if advanced else 0]
     if not advanced:
         names = ("method", *names)
-    return [n for n in names if not (n == "noise_m" and settings.estimate_noise)]
+    return [n for n in names if not (n == NOISE and settings.estimate_noise)]
 
 
 def _slot(data, name: str) -> str:
@@ -181,7 +216,7 @@ def drawn_labels(context, obj=None) -> list[tuple[str, str]]:
     """
     settings = context.scene.mocap_clean
     obj = obj if obj is not None else context.active_object
-    out = [(PRESETS_MENU, "button")]
+    out = [(preset_menu_text(settings), "button")]
     out += [(settings.bl_rna.properties[n].name, "split_label") for n in MAIN_PROPS]
     if not settings.fps:
         out.append((_scene_fps_text(context), "checkbox"))  # in the value column
@@ -218,7 +253,7 @@ class _Main:
         obj = context.active_object
 
         row = layout.row(align=True)
-        row.menu("MOCAP_CLEAN_MT_presets", text=PRESETS_MENU)
+        row.menu("MOCAP_CLEAN_MT_presets", text=preset_menu_text(settings), icon="PRESET")
         row.operator("mocap_clean.preset_add", text="", icon="ADD")
         row.operator("mocap_clean.preset_add", text="", icon="REMOVE").remove_active = True
 

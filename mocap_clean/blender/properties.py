@@ -25,7 +25,7 @@ from bpy.props import (
 
 from ..core import Params
 from ..core.keys import TOLERANCE_INFO, KeyTolerance
-from ..core.params import METHODS, PRESETS, param_infos
+from ..core.params import DISPLAY_UNITS, METHODS, PRESETS, display_unit, param_infos
 from ..core.rotations import ROTATION_INFO, RotationSettings
 from . import compat
 
@@ -146,6 +146,62 @@ def _float(info, desc: str, default: float, update) -> FloatProperty:
     )
 
 
+def display_name(name: str) -> str:
+    """The property the panel draws for the parameter ``name``: ``pop_min_offset_m`` is
+    shown as ``pop_min_offset_mm`` (:data:`core.params.DISPLAY_UNITS`), the rest as
+    themselves."""
+    unit, scale = display_unit(_INFOS[name])
+    return name if scale == 1.0 else name.removesuffix("_" + _INFOS[name].unit) + "_" + unit
+
+
+def display_properties() -> dict:
+    """Display-only properties of the parameters the panel shows in another unit (lengths in
+    mm), each reading and writing its SI property: one value stored, in SI as the core,
+    the presets and scripts have it.
+
+    Blender's unit display would not do: a length property in a metre scene shows metres.
+    Writing one writes the SI property, so it counts as an edit of it (the preset switches
+    to Custom). Where Python callbacks crash the process (the bpy 4.2 module,
+    :data:`compat.UPDATE_CALLBACKS`) they are plain properties there, not linked.
+    """
+    out = {}
+    for f, info in param_infos():
+        unit, scale = display_unit(info)
+        if scale == 1.0:
+            continue
+        si = f.name
+        desc = f"{info.help} ({unit}; stored in {info.unit})"
+        default = _NOISE_START_M if info.optional else f.default
+        hi = info.hi if math.isfinite(info.hi) else 1e6
+        out[display_name(si)] = FloatProperty(
+            name=f"{info.label} {unit}",
+            description=desc,
+            default=default * scale,
+            min=info.lo * scale,
+            max=hi * scale,
+            soft_max=(info.soft_hi if info.soft_hi is not None else hi) * scale,
+            step=DISPLAY_UNITS[info.unit][2],
+            # the same significant digits as the SI value had
+            precision=max(0, info.precision - round(math.log10(scale))),
+            **compat.getset(_display_get(si, scale), _display_set(si, scale)),
+        )
+    return out
+
+
+def _display_get(si: str, scale: float):
+    def get(self) -> float:
+        return getattr(self, si) * scale
+
+    return get
+
+
+def _display_set(si: str, scale: float):
+    def set_(self, value: float) -> None:
+        setattr(self, si, value / scale)  # the SI property's update: an edit (-> Custom)
+
+    return set_
+
+
 def common_properties() -> dict:
     return {
         "preset": EnumProperty(
@@ -188,6 +244,7 @@ def common_properties() -> dict:
     }
 
 
+_INFOS = {f.name: info for f, info in param_infos()}
 PARAM_NAMES = tuple(param_properties())
 
 
@@ -301,6 +358,7 @@ class MOCAP_CLEAN_PG_settings(bpy.types.PropertyGroup):
     __annotations__ = {
         **common_properties(),
         **param_properties(),
+        **display_properties(),
         **rotation_properties(),
         **key_tolerance_properties(),
     }

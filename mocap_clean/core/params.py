@@ -70,6 +70,20 @@ class ParamInfo:
     decades: bool = False
 
 
+#: How the panel shows a parameter stored in an SI unit: SI unit -> (shown unit, shown value
+#: per SI unit, Blender UI step). Lengths in mm: the report speaks mm and a take's noise and
+#: pops are a few mm ("Min Pop 0.005 m" read as nothing). Stored (presets, scripts, batch)
+#: in SI all the same.
+DISPLAY_UNITS: dict[str, tuple[str, float, int]] = {"m": ("mm", 1000.0, 10)}
+
+
+def display_unit(info: ParamInfo) -> tuple[str, float]:
+    """(unit shown in the panel, shown value per stored SI value) of a parameter; its own SI
+    unit and 1.0 where the panel shows it as stored."""
+    unit, scale, _ = DISPLAY_UNITS.get(info.unit, (info.unit, 1.0, info.step))
+    return unit, scale
+
+
 def check_ranges(settings, infos: dict[str, ParamInfo]) -> None:
     """Raise ValueError naming the first field of a settings dataclass (numbers only) that is
     outside its ``ParamInfo`` range."""

@@ -9,6 +9,7 @@ import pytest
 
 from mocap_clean.blender import compat, panels, properties
 from mocap_clean.core import Params
+from mocap_clean.core.params import param_infos
 from tests.blender.conftest import bpy, import_bvh
 from tests.ui_layout import slot_px
 
@@ -105,7 +106,7 @@ def test_panels_draw(blank, space):
         bpy.context.scene.mocap_clean.method = method
         names = {x[1] for x in draw_all(space) if x[0] == "prop"}
         for name in (*panels.PARAMETERS[method][0], *panels.PARAMETERS[method][1]):
-            if name != "noise_m":
+            if name != panels.NOISE:
                 assert properties.MOCAP_CLEAN_PG_settings.bl_rna.properties[name].name in names
 
 
@@ -141,6 +142,8 @@ def test_labels_fit_the_default_sidebar(blank):
         bpy.context.scene.mocap_clean.method = method
         bpy.context.scene.mocap_clean.estimate_noise = False
         labels += panels.drawn_labels(Ctx())
+    # the presets menu's every name, beside its add / remove buttons
+    labels += [(text, "half_button") for text in panels.PRESET_LABELS.values()]
     assert not too_wide(labels, DEFAULT_SIDEBAR_PX)
     # the check can fail: the labels of the previous release did not fit
     old = [("Adapt Window", "split_label"), ("Toggle Raw / Clean", "half_button")]
@@ -187,21 +190,98 @@ def test_bundled_preset_files_apply_without_turning_custom(blank):
         assert s.preset == want and properties.params_from(s) == params
 
 
-def test_redo_panel_draws(blank):
+def _redo_rows(idname: str, method: str = "robust") -> list[str]:
+    """The labels the redo panel of operator ``idname`` draws."""
+    mod, name = idname.split(".")
+    rna = getattr(getattr(bpy.ops, mod), name).get_rna_type()
+    log = []
+    fake = type("O", (), {"layout": Recorder(log), "method": method, "bl_rna": rna})()
+    getattr(bpy.types, rna.identifier).draw(fake, Ctx())
+    return [x[1] for x in log]
+
+
+def test_redo_panels_show_only_what_is_tweaked_after_a_clean(blank):
+    # issue 17: the Clean Hip redo panel had 14 rows and covered a third of the Graph Editor
+    assert _redo_rows("mocap_clean.clean") == ["Min Pop mm", "Min Swap mm"]
+    assert _redo_rows("mocap_clean.clean", "wavelet_kalman") == ["Speed Limit", "Beta"]
+    assert _redo_rows("mocap_clean.clean_bones") == ["Min Pop deg", "Lock Feet"]
+    # what the redo panel leaves out stays in the sidebar
     import_bvh()
     bpy.ops.mocap_clean.clean()
-    op_cls = bpy.types.MOCAP_CLEAN_OT_clean
-    props = bpy.context.scene.mocap_clean  # same properties as the operator's
+    side = {x[1] for x in draw_all("GRAPH_EDITOR") if x[0] == "prop"}
+    assert {"Unit", "Frame Rate", "Bones", "Method", "Min Pop mm", "Min Pop deg"} <= side
+
+
+def test_one_preset_control_named_after_the_preset(blank):
+    # issue 17: a Presets menu and a Preset dropdown were stacked; the menu (with add /
+    # remove) is the one, and it says which preset is in use
+    s = bpy.context.scene.mocap_clean
+    log = draw_all("GRAPH_EDITOR")
+    assert [x for x in log if x[0] == "menu"] == [("menu", "MOCAP_CLEAN_MT_presets", "Default")]
+    assert "Preset" not in {x[1] for x in log if x[0] == "prop"}
+    path = f"{panels.__file__.rsplit('/', 1)[0]}/presets/Paper 2016.py"
+    bpy.ops.script.execute_preset(filepath=path, menu_idname="MOCAP_CLEAN_MT_presets")
+    assert properties.params_from(s) == Params.paper2016()
+    menus = [x for x in draw_all("GRAPH_EDITOR") if x[0] == "menu"]
+    assert menus == [("menu", "MOCAP_CLEAN_MT_presets", "Paper 2016")]
+    # the menu offers the bundled presets (the paper's and the default), each file applying it
+    listed = []
+    fake = type(
+        "M",
+        (),
+        {
+            "layout": Recorder(listed),
+            "bl_idname": "MOCAP_CLEAN_MT_presets",
+            "preset_operator": bpy.types.MOCAP_CLEAN_MT_presets.preset_operator,
+            "path_menu": bpy.types.Menu.path_menu,
+        },
+    )()
+    bpy.types.MOCAP_CLEAN_MT_presets.draw(fake, Ctx())
+    texts = [x[2] for x in listed if x[0] == "operator"]
+    assert {"Default", "Paper 2016", "Classic Kalman"} <= set(texts), texts
+    s.preset = "CUSTOM"
+    assert panels.preset_menu_text(s) == "Custom"
+
+
+def test_lengths_are_shown_in_mm_and_stored_in_metres(blank):
+    s = bpy.context.scene.mocap_clean
+    shown = {}
     for method in ("robust", "wavelet_kalman"):
-        log = []
-        fake = type("O", (), {"layout": Recorder(log)})()
-        for name in props.bl_rna.properties.keys():
-            if name != "rna_type":
-                setattr(fake, name, getattr(props, name))
-        fake.method = method
-        fake.bl_rna = bpy.ops.mocap_clean.clean.get_rna_type()
-        op_cls.draw(fake, Ctx())
-        drawn = {x[1] for x in log if x[0] == "prop"}
-        assert "Preset" in drawn and "Method" in drawn
-        assert ("Beta" in drawn) == (method == "wavelet_kalman")
-        assert ("label", panels.CUSTOM_HINT) in log
+        s.method, s.estimate_noise = method, False
+        shown |= {
+            name: True for name in panels._param_names(s, False) + panels._param_names(s, True)
+        }
+    rna = s.bl_rna.properties
+    # every length of the parameter table is drawn through its mm property, none in metres
+    lengths = [f.name for f, info in param_infos() if info.unit == "m"]
+    assert lengths == ["noise_m", "pop_min_offset_m", "swap_min_offset_m", "kalman_noise_m"]
+    for name in lengths:
+        mm = name.removesuffix("_m") + "_mm"
+        assert mm in shown and name not in shown
+        assert rna[mm].name.endswith(" mm") and "(mm;" in rna[mm].description
+    assert not [n for n in shown if rna[n].type == "FLOAT" and rna[n].unit == "LENGTH"]
+    # the defaults as the table has them, x 1000
+    assert rna["pop_min_offset_mm"].default == pytest.approx(5.0)
+    assert rna["kalman_noise_mm"].default == pytest.approx(5.2)
+
+
+@pytest.mark.skipif(
+    not compat.UPDATE_CALLBACKS, reason="bpy 4.2 module: no property callbacks (they crash it)"
+)
+def test_mm_display_round_trips_to_the_si_value(blank):
+    s = bpy.context.scene.mocap_clean
+    s.pop_min_offset_mm = 5.0
+    assert s.pop_min_offset_m == pytest.approx(0.005, rel=1e-7)
+    s.pop_min_offset_mm = 7.5  # an edit: the preset turns Custom, the core gets 7.5 mm in m
+    assert s.preset == "CUSTOM"
+    assert properties.params_from(s) == Params(pop_min_offset_m=0.0075)
+    s.swap_min_offset_m = 0.012  # the reverse: the SI value shown in mm
+    assert s.swap_min_offset_mm == pytest.approx(12.0, rel=1e-6)
+    s.estimate_noise, s.noise_mm = False, 1.25
+    assert properties.params_from(s).noise_m == 0.00125
+    s.kalman_noise_mm = 3.0
+    assert s.kalman_noise_m == pytest.approx(0.003, rel=1e-7)
+    # a preset writes the SI values, the mm follow
+    s.preset = "DEFAULT"
+    assert s.pop_min_offset_mm == pytest.approx(5.0, rel=1e-6)
+    assert s.swap_min_offset_mm == pytest.approx(10.0, rel=1e-6)
