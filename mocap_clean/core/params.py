@@ -40,7 +40,8 @@ class ParamInfo:
     help : str
         The one description: tooltip, ``--help`` and README.
     unit : str
-        SI unit ("m", "s", "m/s", "(m/s^3)^2") or "" for dimensionless / choices.
+        SI unit ("m", "s", "m/s", "(m/s^3)^2") or "" for dimensionless / choices; the panel
+        shows lengths in mm (:data:`DISPLAY_UNITS`).
     method : str
         "robust", "wavelet_kalman" or "both": which pipeline uses it.
     lo, hi : float or None
@@ -418,9 +419,11 @@ def parameter_table() -> str:
     for f, info in param_infos():
         d, p = getattr(Params(), f.name), getattr(paper, f.name)
         used = {"both": "both", "robust": "default", "wavelet_kalman": "paper2016"}[info.method]
+        shown, scale = display_unit(info)
+        unit = info.unit if scale == 1.0 else f"{info.unit} (panel: {shown})"
         lines.append(
             f"| `{f.name}` | {show(d)} | "
-            f"{'' if info.method == 'robust' else show(p) if p != d else 'same'} | {info.unit} | "
+            f"{'' if info.method == 'robust' else show(p) if p != d else 'same'} | {unit} | "
             f"{used} | {info.help} |"
         )
     return "\n".join(lines) + "\n"

@@ -10,7 +10,7 @@ import pytest
 
 from mocap_clean.batch.args import build_parser, params_from_args
 from mocap_clean.core import Params
-from mocap_clean.core.params import PRESETS, param_infos, parameter_table
+from mocap_clean.core.params import PRESETS, display_unit, param_infos, parameter_table
 
 README = Path(__file__).resolve().parents[2] / "docs" / "parameters.md"
 
@@ -19,6 +19,16 @@ def test_every_field_is_described_once():
     for f, info in param_infos():
         assert info.label and info.help and info.method in ("robust", "wavelet_kalman", "both")
         assert len(info.label) <= 14, f.name  # fits the sidebar (checked in pixels elsewhere)
+
+
+def test_the_panel_shows_lengths_in_mm_and_the_rest_as_stored():
+    shown = {f.name: display_unit(info) for f, info in param_infos()}
+    assert shown["pop_min_offset_m"] == ("mm", 1000.0)
+    assert shown["kalman_noise_m"] == ("mm", 1000.0)
+    assert shown["bridge_max_s"] == ("s", 1.0)
+    assert shown["velocity_limit_m_s"] == ("m/s", 1.0)
+    assert shown["weak_tracking"] == ("", 1.0)
+    assert "| m (panel: mm) |" in parameter_table()
 
 
 def test_readme_table_is_the_generated_one():
