@@ -1,9 +1,11 @@
 """Sidebar panels: the "Mocap Clean" tab of the Graph Editor and of the 3D Viewport.
 
-Each tab has the main panel (preset, unit, bones and the buttons), a Parameters sub-panel with
-the parameters people change, a collapsed Advanced sub-panel with the rest, and a Last Clean
-sub-panel with the report. Every text a panel draws comes from the tables below, so
-:func:`drawn_labels` can list them for the label-width check of the UI test.
+Each tab has the main panel (the presets menu - the one preset control -, unit, bones and
+the buttons), a Parameters sub-panel with the parameters people change (lengths in mm), a
+collapsed Advanced sub-panel with the rest, and a Last Clean sub-panel with the report.
+Every text a panel draws comes from the tables below, so :func:`drawn_labels` can list them
+for the label-width check of the UI test; the operators' redo panels draw
+:data:`REDO_PROPS`.
 """
 
 from __future__ import annotations

@@ -3,7 +3,9 @@
 The settings live on the scene (``scene.mocap_clean``) for the sidebar, and the same
 properties are declared on the Clean operator for its redo panel; both are generated from the
 core's one parameter table (labels, help, units, ranges: ``core.params.param_infos``), so
-they cannot drift from the core's fields and defaults.
+they cannot drift from the core's fields and defaults. Values are stored in SI as the core
+has them; the lengths the panel shows in mm are display-only properties reading and writing
+the SI ones (:func:`display_properties`).
 """
 
 from __future__ import annotations
@@ -87,8 +89,8 @@ def param_properties() -> dict:
     """RNA properties for every core parameter, from its one description (``ParamInfo``).
 
     Names are the table's short labels so they fit the sidebar at its default width; the
-    tooltip is the help text. Lengths and speeds are stored in metres and m/s (Blender's unit
-    display scales them by the scene's Unit Scale, like every length in Blender). A parameter
+    tooltip is the help text. Lengths and speeds are stored in metres and m/s (the panel
+    draws the lengths through their mm properties, :func:`display_properties`). A parameter
     that may be estimated (``noise_m``) gets an "Estimate" checkbox beside its value.
     """
     edited = compat.update_callback(_param_edited)
