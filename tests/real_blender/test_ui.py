@@ -21,7 +21,8 @@ from .conftest import ROOT
 
 WIDTH, HEIGHT = 1600, 900
 CMU_M = 0.0254 / 0.45  # metres per unit of the CMU BVH conversion
-KEEP = ("01_panel", "02_cleaned", "05_ghost_zoom", "07_arm_ghost", "08_contacts")  # README
+#: The screenshots docs/panel.md and the README show.
+KEEP = ("01_panel", "02_cleaned", "05_ghost_zoom", "07_arm_ghost", "08_contacts", "09_panel_units")
 ARM = "LeftElbow"  # its rotation gets noise and a pop: Clean Bones, the arm curve on screen
 
 
@@ -78,7 +79,9 @@ def session(debian, installed):
     assert pref.returncode == 0, pref.stdout + pref.stderr
     res = debian.run(
         "xvfb-run", "-a", "-s", f"-screen 0 {WIDTH}x{HEIGHT}x24",
-        "blender", "-noaudio", "--python", script, "--", work + "/noisy_131_01.bvh", work,
+        # event simulation: a step presses keys as a person would (F3 search, Enter)
+        "blender", "-noaudio", "--enable-event-simulate", "--python", script, "--",
+        work + "/noisy_131_01.bvh", work,
         timeout=600,
     )  # fmt: skip
     found_path = debian.host(work + "/found.json")
@@ -105,6 +108,7 @@ def test_ui_runs_without_errors(session):
         "04_showing_raw",
         "07_arm_ghost",
         "08_contacts",
+        "09_panel_units",
     ]
     assert found["clean"] == ["FINISHED"] and found["ghost"] == ["FINISHED"]
     assert found["toggle"] == ["FINISHED"] and found["showing_raw"] is True
@@ -175,4 +179,28 @@ def test_ui_whole_body_locks_the_feet_and_shows_the_contacts(session):
     assert found["detect_contacts"] == ["FINISHED"]
     assert '["mocap_contact LeftAnkle"][0]' in found["visible_feet"], found["visible_feet"]
     colours, brightness = _png_stats(png("08_contacts"))
+    assert colours > 200 and 10 < brightness < 245
+
+
+def test_ui_panel_has_one_preset_control_mm_and_a_lean_redo_panel(session):
+    found, png, _ = session
+    # one preset control: the menu, named after the preset; no Preset dropdown
+    assert found["menu_text"] == "Default"
+    assert "Preset" not in found["drawn_final"] and "Default" in found["drawn_final"]
+    # lengths in mm, typed in mm, stored in metres (the edit turns the preset Custom)
+    assert {"Min Pop mm", "Min Swap mm"} <= set(found["drawn_final"])
+    assert "Min Pop" not in found["drawn_final"]
+    assert abs(found["swap_m_after_mm_edit"] - 0.012) < 1e-9
+    assert found["preset_after_mm_edit"] == "CUSTOM"
+    # Clean Hip (F3, Enter) after Whole Body (bones selected): only the hip curves on show
+    hips = [f'pose.bones["Hips"].location[{i}]' for i in range(3)]
+    assert found["visible_hip_again"] == hips, found["visible_hip_again"]
+    # its redo panel: edited in mm, the operator's SI value follows; two rows high
+    assert found["last_op"] == "MOCAP_CLEAN_OT_clean"
+    assert abs(found["redo_pop_m"] - 0.008) < 1e-9 and found["redo_preset"] == "CUSTOM"
+    # the redo panel open (taller than its header) holds two rows: 14 rows were ~330 px
+    assert found["hud"] is not None and found["hud_closed"] is not None
+    assert found["hud"][3] > 60, (found["hud_closed"], found["hud"])
+    assert found["hud"][3] < 120, found["hud"]
+    colours, brightness = _png_stats(png("09_panel_units"))
     assert colours > 200 and 10 < brightness < 245

@@ -1,10 +1,12 @@
 """Drive a real Blender window the way an animator would; run by tests/real_blender/test_ui.py.
 
-    xvfb-run -s '-screen 0 1600x900x24' blender -noaudio --python ui_session.py -- TAKE OUTDIR
+    xvfb-run -s '-screen 0 1600x900x24' blender -noaudio --enable-event-simulate \
+        --python ui_session.py -- TAKE OUTDIR
 
 Imports TAKE, turns the largest area into a Graph Editor with its sidebar on the Mocap Clean
 tab, presses Clean, Ghost Raw, Toggle and Clean Bones (Whole Body) as buttons of that sidebar
-would (operator calls with the sidebar's context), and grabs the X screen after each step
+would (operator calls with the sidebar's context; the last Clean Hip through F3 search with
+simulated key presses, so it gets a redo panel), and grabs the X screen after each step
 (``bpy.ops.screen.screenshot`` is black under Xvfb). Writes OUTDIR/found.json with what it
 saw for the test to assert on. Every step runs from a timer so the window exists and is
 redrawn between steps.
@@ -255,6 +257,81 @@ def step_arm_shot():
 
 def step_feet_shot():
     shot("08_contacts")
+    return step_units()
+
+
+def step_units():
+    """Issue 17 §6: one preset control, lengths edited in mm reaching the SI values; then
+    Clean Hip pressed as a person does (F3, "Clean Hip", Enter: simulated events, so it is
+    registered and gets its redo panel, unlike an operator call from Python)."""
+    from bl_ext.user_default.mocap_clean.blender import panels
+
+    settings = bpy.context.scene.mocap_clean
+    settings.preset = "DEFAULT"
+    settings.swap_min_offset_mm = 12.0  # as typed in the Parameters sub-panel
+    found["swap_m_after_mm_edit"] = settings.swap_min_offset_m
+    found["preset_after_mm_edit"] = settings.preset
+    settings.preset = "DEFAULT"
+    with bpy.context.temp_override(**sidebar_override()):
+        found["menu_text"] = panels.preset_menu_text(settings)
+        found["drawn_final"] = [text for text, _ in panels.drawn_labels(bpy.context)]
+    bpy.context.preferences.view.show_developer_ui = True  # F3 lists every operator
+    win, area = graph_area()
+    wr = region(area, "WINDOW")
+    x, y = wr.x + wr.width // 2, wr.y + wr.height // 2
+    win.event_simulate(type="MOUSEMOVE", value="NOTHING", x=x, y=y)
+    win.event_simulate(type="F3", value="PRESS", x=x, y=y)
+    win.event_simulate(type="F3", value="RELEASE", x=x, y=y)
+    return 1.0
+
+
+def _keys(win, text: str) -> None:
+    for ch in text:
+        kind = "SPACE" if ch == " " else ch.upper()
+        win.event_simulate(type=kind, value="PRESS", unicode=ch)
+        win.event_simulate(type=kind, value="RELEASE")
+
+
+def step_search():
+    win, _ = graph_area()
+    _keys(win, "Clean Hip")
+    return 1.0
+
+
+def step_search_enter():
+    win, _ = graph_area()
+    win.event_simulate(type="RET", value="PRESS")
+    win.event_simulate(type="RET", value="RELEASE")
+    return 2.5
+
+
+def step_cleaned_again():
+    wm = bpy.context.window_manager
+    op = wm.operators[-1] if len(wm.operators) else None
+    found["last_op"] = op.bl_idname if op is not None else None
+    found["visible_hip_again"] = curve_names("visible_fcurves")
+    if op is not None and op.bl_idname == "MOCAP_CLEAN_OT_clean":
+        op.properties.pop_min_offset_mm = 8.0  # as typed in the redo panel
+        found["redo_pop_m"] = op.properties.pop_min_offset_m
+        found["redo_preset"] = op.properties.preset
+        op.properties.pop_min_offset_mm = 5.0  # what the clean ran with, for the screenshot
+    win, area = graph_area()
+    hud = next((r for r in area.regions if r.type == "HUD"), None)
+    found["hud_closed"] = [hud.x, hud.y, hud.width, hud.height] if hud is not None else None
+    if hud is not None and hud.height < 40:  # shown collapsed: open it by its header
+        x, y = hud.x + 40, hud.y + hud.height // 2
+        win.event_simulate(type="MOUSEMOVE", value="NOTHING", x=x, y=y)
+        win.event_simulate(type="LEFTMOUSE", value="PRESS", x=x, y=y)
+        win.event_simulate(type="LEFTMOUSE", value="RELEASE", x=x, y=y)
+    area.tag_redraw()
+    return 1.0
+
+
+def step_units_shot():
+    win, area = graph_area()
+    hud = next((r for r in area.regions if r.type == "HUD"), None)
+    found["hud"] = [hud.x, hud.y, hud.width, hud.height] if hud is not None else None
+    shot("09_panel_units")
     return None
 
 
@@ -270,6 +347,10 @@ STEPS = [
     step_arm,
     step_arm_shot,
     step_feet_shot,
+    step_search,
+    step_search_enter,
+    step_cleaned_again,
+    step_units_shot,
 ]
 
 
