@@ -22,7 +22,15 @@ from .conftest import ROOT
 WIDTH, HEIGHT = 1600, 900
 CMU_M = 0.0254 / 0.45  # metres per unit of the CMU BVH conversion
 #: The screenshots docs/panel.md and the README show.
-KEEP = ("01_panel", "02_cleaned", "05_ghost_zoom", "07_arm_ghost", "08_contacts", "09_panel_units")
+KEEP = (
+    "01_panel",
+    "02_cleaned",
+    "05_ghost_zoom",
+    "07_arm_ghost",
+    "08_contacts",
+    "09_raw_edited",
+    "10_panel_units",
+)
 ARM = "LeftElbow"  # its rotation gets noise and a pop: Clean Bones, the arm curve on screen
 
 
@@ -108,7 +116,8 @@ def test_ui_runs_without_errors(session):
         "04_showing_raw",
         "07_arm_ghost",
         "08_contacts",
-        "09_panel_units",
+        "09_raw_edited",
+        "10_panel_units",
     ]
     assert found["clean"] == ["FINISHED"] and found["ghost"] == ["FINISHED"]
     assert found["toggle"] == ["FINISHED"] and found["showing_raw"] is True
@@ -182,6 +191,26 @@ def test_ui_whole_body_locks_the_feet_and_shows_the_contacts(session):
     assert colours > 200 and 10 < brightness < 245
 
 
+def test_ui_an_edit_while_the_raw_take_is_shown_never_reaches_the_raw_copy(session):
+    found, png, _ = session
+    assert found["show_raw_for_edit"] == ["FINISHED"] and found["edit"] == ["FINISHED"]
+    # the key really moved on screen (5 cm up in the Graph Editor's value axis)
+    before, after = found["edited_key_before"], found["edited_key_after"]
+    assert before[0] == after[0] and abs(after[1] - before[1] - 5.0) < 1e-4, (before, after)
+    assert found["shown_action"] != "noisy_131_01.raw"
+    assert found["raw_after_edit"] == found["raw_before_edit"]  # bit for bit
+    assert found["show_clean_after_edit"] == ["FINISHED"]
+    assert found["kept_edit"] == ["noisy_131_01.raw edited"], found["kept_edit"]
+    colours, brightness = _png_stats(png("09_raw_edited"))
+    assert colours > 200 and 10 < brightness < 245
+
+
+def test_ui_revert_after_whole_body_gives_back_the_raw_take_exactly(session):
+    found, _, _ = session
+    assert found["revert"] == ["FINISHED"]
+    assert found["reverted_curves"] > 90 and found["reverted_equal_raw"] is True
+
+
 def test_ui_panel_has_one_preset_control_mm_and_a_lean_redo_panel(session):
     found, png, _ = session
     # one preset control: the menu, named after the preset; no Preset dropdown
@@ -192,8 +221,10 @@ def test_ui_panel_has_one_preset_control_mm_and_a_lean_redo_panel(session):
     assert "Min Pop" not in found["drawn_final"]
     assert abs(found["swap_m_after_mm_edit"] - 0.012) < 1e-9
     assert found["preset_after_mm_edit"] == "CUSTOM"
-    # Clean Hip (F3, Enter) after Whole Body (bones selected): only the hip curves on show
+    # Clean Hip (F3, Enter) with other bones selected (as after Whole Body): only the hip
+    # curves on show
     hips = [f'pose.bones["Hips"].location[{i}]' for i in range(3)]
+    assert len(found["visible_before_hip_again"]) > 3, found["visible_before_hip_again"]
     assert found["visible_hip_again"] == hips, found["visible_hip_again"]
     # its redo panel: edited in mm, the operator's SI value follows; two rows high
     assert found["last_op"] == "MOCAP_CLEAN_OT_clean"
@@ -202,5 +233,5 @@ def test_ui_panel_has_one_preset_control_mm_and_a_lean_redo_panel(session):
     assert found["hud"] is not None and found["hud_closed"] is not None
     assert found["hud"][3] > 60, (found["hud_closed"], found["hud"])
     assert found["hud"][3] < 120, found["hud"]
-    colours, brightness = _png_stats(png("09_panel_units"))
+    colours, brightness = _png_stats(png("10_panel_units"))
     assert colours > 200 and 10 < brightness < 245
