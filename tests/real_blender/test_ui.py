@@ -219,7 +219,7 @@ def test_ui_panel_has_one_preset_control_mm_and_a_lean_redo_panel(session):
     # lengths in mm, typed in mm, stored in metres (the edit turns the preset Custom)
     assert {"Min Pop mm", "Min Swap mm"} <= set(found["drawn_final"])
     assert "Min Pop" not in found["drawn_final"]
-    assert abs(found["swap_m_after_mm_edit"] - 0.012) < 1e-9
+    assert abs(found["swap_m_after_mm_edit"] - 0.012) < 1e-8  # float32
     assert found["preset_after_mm_edit"] == "CUSTOM"
     # Clean Hip (F3, Enter) with other bones selected (as after Whole Body): only the hip
     # curves on show
@@ -228,10 +228,15 @@ def test_ui_panel_has_one_preset_control_mm_and_a_lean_redo_panel(session):
     assert found["visible_hip_again"] == hips, found["visible_hip_again"]
     # its redo panel: edited in mm, the operator's SI value follows; two rows high
     assert found["last_op"] == "MOCAP_CLEAN_OT_clean"
-    assert abs(found["redo_pop_m"] - 0.008) < 1e-9 and found["redo_preset"] == "CUSTOM"
+    assert abs(found["redo_pop_m"] - 0.008) < 1e-8 and found["redo_preset"] == "CUSTOM"
     # the redo panel open (taller than its header) holds two rows: 14 rows were ~330 px
     assert found["hud"] is not None and found["hud_closed"] is not None
     assert found["hud"][3] > 60, (found["hud_closed"], found["hud"])
     assert found["hud"][3] < 120, found["hud"]
     colours, brightness = _png_stats(png("10_panel_units"))
     assert colours > 200 and 10 < brightness < 245
+    # 60 typed into the redo panel's Min Pop mm: the clean is redone (its summary replaces
+    # the marker) with 0.06 m
+    assert found["redone_op"] == "MOCAP_CLEAN_OT_clean"
+    assert abs(found["redone_pop_m"] - 0.06) < 1e-8, found["redone_pop_m"]  # float32
+    assert found["redone_summary"] not in ("", "before the redo"), found["redone_summary"]

@@ -6,10 +6,10 @@
 Imports TAKE, turns the largest area into a Graph Editor with its sidebar on the Mocap Clean
 tab, presses Clean, Ghost Raw, Toggle and Clean Bones (Whole Body) as buttons of that sidebar
 would (operator calls with the sidebar's context; the last Clean Hip through F3 search with
-simulated key presses, so it gets a redo panel), and grabs the X screen after each step
-(``bpy.ops.screen.screenshot`` is black under Xvfb). Writes OUTDIR/found.json with what it
-saw for the test to assert on. Every step runs from a timer so the window exists and is
-redrawn between steps.
+simulated key presses, so it gets a redo panel, and 60 typed into that redo panel), and
+grabs the X screen after each step (``bpy.ops.screen.screenshot`` is black under Xvfb).
+Writes OUTDIR/found.json with what it saw for the test to assert on. Every step runs from a
+timer so the window exists and is redrawn between steps.
 """
 
 from __future__ import annotations
@@ -353,9 +353,12 @@ def step_units():
     return 1.0
 
 
+_DIGITS = ("ZERO", "ONE", "TWO", "THREE", "FOUR", "FIVE", "SIX", "SEVEN", "EIGHT", "NINE")
+
+
 def _keys(win, text: str) -> None:
     for ch in text:
-        kind = "SPACE" if ch == " " else ch.upper()
+        kind = "SPACE" if ch == " " else _DIGITS[int(ch)] if ch.isdigit() else ch.upper()
         win.event_simulate(type=kind, value="PRESS", unicode=ch)
         win.event_simulate(type=kind, value="RELEASE")
 
@@ -400,6 +403,38 @@ def step_units_shot():
     hud = next((r for r in area.regions if r.type == "HUD"), None)
     found["hud"] = [hud.x, hud.y, hud.width, hud.height] if hud is not None else None
     shot("10_panel_units")
+    if hud is None:
+        return None
+    # then type 60 into the redo panel's Min Pop mm (its first row) as a person would: a click
+    # on the field, the digits, Enter; the clean is redone with 0.06 m
+    obj = bpy.context.active_object
+    found["largest_before_redo"] = obj.mocap_clean.reports[0].largest_correction_mm
+    obj.mocap_clean.summary = "before the redo"  # a redo (undo + clean) replaces it
+    x, y = hud.x + int(0.7 * hud.width), hud.y + hud.height - 42
+    win.event_simulate(type="MOUSEMOVE", value="NOTHING", x=x, y=y)
+    win.event_simulate(type="LEFTMOUSE", value="PRESS", x=x, y=y)
+    win.event_simulate(type="LEFTMOUSE", value="RELEASE", x=x, y=y)
+    return 1.0
+
+
+def step_redo_type():
+    win, _ = graph_area()
+    win.event_simulate(type="A", value="PRESS", ctrl=True)
+    win.event_simulate(type="A", value="RELEASE", ctrl=True)
+    _keys(win, "60")
+    win.event_simulate(type="RET", value="PRESS")
+    win.event_simulate(type="RET", value="RELEASE")
+    return 3.0
+
+
+def step_redone():
+    wm = bpy.context.window_manager
+    obj = bpy.context.active_object
+    op = wm.operators[-1] if len(wm.operators) else None
+    found["redone_op"] = op.bl_idname if op is not None else None
+    found["redone_pop_m"] = op.properties.pop_min_offset_m if op is not None else None
+    found["redone_summary"] = obj.mocap_clean.summary
+    found["largest_after_redo"] = obj.mocap_clean.reports[0].largest_correction_mm
     return None
 
 
@@ -421,6 +456,8 @@ STEPS = [
     step_search_enter,
     step_cleaned_again,
     step_units_shot,
+    step_redo_type,
+    step_redone,
 ]
 
 
