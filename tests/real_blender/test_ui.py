@@ -29,7 +29,7 @@ KEEP = (
     "07_arm_ghost",
     "08_contacts",
     "09_raw_edited",
-    "10_panel_units",
+    "11_panel_units",
 )
 ARM = "LeftElbow"  # its rotation gets noise and a pop: Clean Bones, the arm curve on screen
 
@@ -87,7 +87,7 @@ def session(debian, installed):
     assert pref.returncode == 0, pref.stdout + pref.stderr
     res = debian.run(
         "xvfb-run", "-a", "-s", f"-screen 0 {WIDTH}x{HEIGHT}x24",
-        # event simulation: a step presses keys as a person would (F3 search, Enter)
+        # event simulation: steps press keys as a person would (Esc, F3 search, Enter)
         "blender", "-noaudio", "--enable-event-simulate", "--python", script, "--",
         work + "/noisy_131_01.bvh", work,
         timeout=600,
@@ -114,10 +114,11 @@ def test_ui_runs_without_errors(session):
         "05_ghost_zoom",
         "06_zoom_no_ghost",
         "04_showing_raw",
+        "10_whole_body_progress",
         "07_arm_ghost",
         "08_contacts",
         "09_raw_edited",
-        "10_panel_units",
+        "11_panel_units",
     ]
     assert found["clean"] == ["FINISHED"] and found["ghost"] == ["FINISHED"]
     assert found["toggle"] == ["FINISHED"] and found["showing_raw"] is True
@@ -169,13 +170,26 @@ def test_ui_screenshots_are_not_blank_and_the_ghost_is_drawn(session):
 
 def test_ui_clean_bones_shows_the_arm_with_its_raw_ghost(session):
     found, png, _ = session
-    assert found["clean_bones"] == ["FINISHED"] and found["arm_ghost"] == ["FINISHED"]
+    # in the window Whole Body runs as a modal job, finished from a timer
+    assert found["clean_bones"] == ["RUNNING_MODAL"] and found["bones_done"] is True
+    assert found["arm_ghost"] == ["FINISHED"]
     arm = [f'pose.bones["{ARM}"].rotation_euler[{i}]' for i in range(3)]
     assert set(found["visible_arm"]) == set(arm), found["visible_arm"]
     assert found["arm_report"]["frames_repaired"] >= 2
     assert found["arm_report"]["largest_correction_deg"] > 20
     assert found["has_arm_ghost"] is True
     colours, brightness = _png_stats(png("07_arm_ghost"))
+    assert colours > 200 and 10 < brightness < 245
+
+
+def test_ui_whole_body_esc_leaves_the_take_as_it_was(session):
+    found, png, _ = session
+    # started from the sidebar, cancelled by Esc in the window's event queue: not one key of
+    # any action changed, no report written
+    assert found["clean_bones_esc"] == ["RUNNING_MODAL"]
+    assert found["digest_after_esc"] == found["digest_before_esc"]
+    assert found["reports_after_esc"] == 0
+    colours, brightness = _png_stats(png("10_whole_body_progress"))
     assert colours > 200 and 10 < brightness < 245
 
 
@@ -233,7 +247,7 @@ def test_ui_panel_has_one_preset_control_mm_and_a_lean_redo_panel(session):
     assert found["hud"] is not None and found["hud_closed"] is not None
     assert found["hud"][3] > 60, (found["hud_closed"], found["hud"])
     assert found["hud"][3] < 120, found["hud"]
-    colours, brightness = _png_stats(png("10_panel_units"))
+    colours, brightness = _png_stats(png("11_panel_units"))
     assert colours > 200 and 10 < brightness < 245
     # 60 typed into the redo panel's Min Pop mm: the clean is redone (its summary replaces
     # the marker) with 0.06 m
