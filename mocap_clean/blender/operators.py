@@ -14,12 +14,13 @@ from bpy.props import BoolProperty, EnumProperty, FloatProperty
 
 from ..take.pipeline import parse_bones
 from . import bones, bones_job, cleaning, feet, keys, rig, view
-from .panels import CUSTOM_HINT, PARAMETERS, draw_part
+from .panels import redo_props
 from .properties import (
     PARAM_NAMES,
     PART_NAMES,
     common_properties,
     copy_settings,
+    display_properties,
     float_setting,
     key_tolerance_from,
     param_properties,
@@ -49,7 +50,14 @@ class MOCAP_CLEAN_OT_clean(bpy.types.Operator):
     bl_idname = "mocap_clean.clean"
     bl_label = "Clean Hip"
     bl_options = {"REGISTER", "UNDO"}
-    __annotations__ = {**common_properties(), **param_properties(), **part_properties()}
+    # every setting (scripts pass any of them), the lengths also in mm for the redo panel,
+    # the part of the take (issue 17 §8)
+    __annotations__ = {
+        **common_properties(),
+        **param_properties(),
+        **display_properties(),
+        **part_properties(),
+    }
 
     def invoke(self, context, event):
         # from the sidebar: start from the scene's settings
@@ -57,21 +65,9 @@ class MOCAP_CLEAN_OT_clean(bpy.types.Operator):
         return self.execute(context)
 
     def draw(self, context):
-        layout = self.layout
-        layout.use_property_split = True
-        layout.use_property_decorate = False
-        layout.prop(self, "preset")
-        layout.prop(self, "unit")
-        layout.prop(self, "fps")
-        layout.prop(self, "bones")
-        draw_part(layout, context, self)
-        if self.preset != "CUSTOM":
-            layout.label(text=CUSTOM_HINT, icon="INFO")
-        layout.prop(self, "method")
-        main, advanced = PARAMETERS[self.method]
-        for name in (*main, *advanced):
-            if not (name == "noise_m" and self.estimate_noise):
-                layout.prop(self, name)
+        # the redo panel: only what is tweaked after a clean (panels.REDO_PROPS); a 14-row
+        # panel covered a third of the Graph Editor, the rest is in the sidebar
+        _draw_redo(self, redo_props("mocap_clean.clean", self.method))
 
     def execute(self, context):
         try:
@@ -119,8 +115,19 @@ class MOCAP_CLEAN_OT_clean(bpy.types.Operator):
         # the result on screen: the cleaned hip curves shown and framed in the Graph Editor
         active = context.active_object
         shown = next((r for r in done if active is not None and r.name == active.name), done[0])
-        view.show_cleaned(context, bpy.data.objects[shown.name], [b.bone for b in shown.bones])
+        # exclusive: only the hip curves (an FBX import leaves every bone selected)
+        view.show_cleaned(
+            context, bpy.data.objects[shown.name], [b.bone for b in shown.bones], exclusive=True
+        )
         return {"FINISHED"}
+
+
+def _draw_redo(op, names) -> None:
+    layout = op.layout
+    layout.use_property_split = True
+    layout.use_property_decorate = False
+    for name in names:
+        layout.prop(op, name)
 
 
 _ROTATION_PROPS = rotation_properties()
@@ -197,6 +204,9 @@ class MOCAP_CLEAN_OT_clean_bones(bpy.types.Operator):
         for name in (*_ROTATION_PROPS, "lock_feet", "smoothing", *PART_NAMES):
             if not self.properties.is_property_set(name):
                 setattr(self, name, getattr(settings, name))
+
+    def draw(self, context):
+        _draw_redo(self, redo_props("mocap_clean.clean_bones"))
 
     def execute(self, context):
         obj = context.active_object

@@ -40,7 +40,8 @@ class ParamInfo:
     help : str
         The one description: tooltip, ``--help`` and README.
     unit : str
-        SI unit ("m", "s", "m/s", "(m/s^3)^2") or "" for dimensionless / choices.
+        SI unit ("m", "s", "m/s", "(m/s^3)^2") or "" for dimensionless / choices; the panel
+        shows lengths in mm (:data:`DISPLAY_UNITS`).
     method : str
         "robust", "wavelet_kalman" or "both": which pipeline uses it.
     lo, hi : float or None
@@ -68,6 +69,20 @@ class ParamInfo:
     precision: int = 3
     optional: bool = False
     decades: bool = False
+
+
+#: How the panel shows a parameter stored in an SI unit: SI unit -> (shown unit, shown value
+#: per SI unit, Blender UI step). Lengths in mm: the report speaks mm and a take's noise and
+#: pops are a few mm ("Min Pop 0.005 m" read as nothing). Stored (presets, scripts, batch)
+#: in SI all the same.
+DISPLAY_UNITS: dict[str, tuple[str, float, int]] = {"m": ("mm", 1000.0, 10)}
+
+
+def display_unit(info: ParamInfo) -> tuple[str, float]:
+    """(unit shown in the panel, shown value per stored SI value) of a parameter; its own SI
+    unit and 1.0 where the panel shows it as stored."""
+    unit, scale, _ = DISPLAY_UNITS.get(info.unit, (info.unit, 1.0, info.step))
+    return unit, scale
 
 
 def check_ranges(settings, infos: dict[str, ParamInfo]) -> None:
@@ -419,9 +434,11 @@ def parameter_table() -> str:
     for f, info in param_infos():
         d, p = getattr(Params(), f.name), getattr(paper, f.name)
         used = {"both": "both", "robust": "default", "wavelet_kalman": "paper2016"}[info.method]
+        shown, scale = display_unit(info)
+        unit = info.unit if scale == 1.0 else f"{info.unit} (panel: {shown})"
         lines.append(
             f"| `{f.name}` | {show(d)} | "
-            f"{'' if info.method == 'robust' else show(p) if p != d else 'same'} | {info.unit} | "
+            f"{'' if info.method == 'robust' else show(p) if p != d else 'same'} | {unit} | "
             f"{used} | {info.help} |"
         )
     return "\n".join(lines) + "\n"

@@ -21,11 +21,17 @@ from .conftest import ROOT
 
 WIDTH, HEIGHT = 1600, 900
 CMU_M = 0.0254 / 0.45  # metres per unit of the CMU BVH conversion
-# the README's and docs/panel.md's pictures
+#: The screenshots docs/panel.md and the README show.
 KEEP = (
-    "01_panel", "02_cleaned", "05_ghost_zoom", "07_arm_ghost", "08_contacts", "09_raw_edited",
-    "11_range",
-)  # fmt: skip
+    "01_panel",
+    "02_cleaned",
+    "05_ghost_zoom",
+    "07_arm_ghost",
+    "08_contacts",
+    "09_raw_edited",
+    "11_panel_units",
+    "12_range",
+)
 ARM = "LeftElbow"  # its rotation gets noise and a pop: Clean Bones, the arm curve on screen
 
 
@@ -82,6 +88,7 @@ def session(debian, installed):
     assert pref.returncode == 0, pref.stdout + pref.stderr
     res = debian.run(
         "xvfb-run", "-a", "-s", f"-screen 0 {WIDTH}x{HEIGHT}x24",
+        # event simulation: steps press keys as a person would (Esc, F3 search, Enter)
         "blender", "-noaudio", "--enable-event-simulate", "--python", script, "--",
         work + "/noisy_131_01.bvh", work,
         timeout=600,
@@ -112,7 +119,8 @@ def test_ui_runs_without_errors(session):
         "07_arm_ghost",
         "08_contacts",
         "09_raw_edited",
-        "11_range",
+        "11_panel_units",
+        "12_range",
     ]
     assert found["clean"] == ["FINISHED"] and found["ghost"] == ["FINISHED"]
     assert found["toggle"] == ["FINISHED"] and found["showing_raw"] is True
@@ -219,14 +227,45 @@ def test_ui_revert_after_whole_body_gives_back_the_raw_take_exactly(session):
     assert found["reverted_curves"] > 90 and found["reverted_equal_raw"] is True
 
 
+def test_ui_panel_has_one_preset_control_mm_and_a_lean_redo_panel(session):
+    found, png, _ = session
+    # one preset control: the menu, named after the preset; no Preset dropdown
+    assert found["menu_text"] == "Default"
+    assert "Preset" not in found["drawn_final"] and "Default" in found["drawn_final"]
+    # lengths in mm, typed in mm, stored in metres (the edit turns the preset Custom)
+    assert {"Min Pop mm", "Min Swap mm"} <= set(found["drawn_final"])
+    assert "Min Pop" not in found["drawn_final"]
+    assert abs(found["swap_m_after_mm_edit"] - 0.012) < 1e-8  # float32
+    assert found["preset_after_mm_edit"] == "CUSTOM"
+    # Clean Hip (F3, Enter) with other bones selected (as after Whole Body): only the hip
+    # curves on show
+    hips = [f'pose.bones["Hips"].location[{i}]' for i in range(3)]
+    assert len(found["visible_before_hip_again"]) > 3, found["visible_before_hip_again"]
+    assert found["visible_hip_again"] == hips, found["visible_hip_again"]
+    # its redo panel: edited in mm, the operator's SI value follows; two rows high
+    assert found["last_op"] == "MOCAP_CLEAN_OT_clean"
+    assert abs(found["redo_pop_m"] - 0.008) < 1e-8 and found["redo_preset"] == "CUSTOM"
+    # the redo panel open (taller than its header) holds two rows: 14 rows were ~330 px
+    assert found["hud"] is not None and found["hud_closed"] is not None
+    assert found["hud"][3] > 60, (found["hud_closed"], found["hud"])
+    assert found["hud"][3] < 120, found["hud"]
+    colours, brightness = _png_stats(png("11_panel_units"))
+    assert colours > 200 and 10 < brightness < 245
+    # 60 typed into the redo panel's Min Pop mm: the clean is redone (its summary replaces
+    # the marker) with 0.06 m
+    assert found["redone_op"] == "MOCAP_CLEAN_OT_clean"
+    assert abs(found["redone_pop_m"] - 0.06) < 1e-8, found["redone_pop_m"]  # float32
+    assert found["redone_summary"] not in ("", "before the redo"), found["redone_summary"]
+
+
 def test_ui_range_clean_leaves_the_frames_outside_bit_identical(session):
-    # issue 17 §8: Clean Hip pressed with the scene's preview range on (frames 301-500), after
-    # Whole Body and its Revert: the hip's keys outside the range keep every attribute, those
+    # issue 17 §8: Clean Hip pressed with the scene's preview range on (frames 301-500), at
+    # the end of the session: the hip's keys outside the range keep every attribute, those
     # inside change
     found, path, _ = session
     assert found["range_clean"] == ["FINISHED"]
     assert found["range_outside_identical"] == [True, True, True]
     assert all(n > 150 for n in found["range_inside_changed"]), found["range_inside_changed"]
     assert "cleaned frames 301-500 only" in found["range_note"]
-    colours, mean = _png_stats(path("11_range"))
+    colours, mean = _png_stats(path("12_range"))
     assert colours > 200 and 10 < mean < 245
