@@ -202,9 +202,10 @@ def _redo_rows(idname: str, method: str = "robust") -> list[str]:
 
 def test_redo_panels_show_only_what_is_tweaked_after_a_clean(blank):
     # issue 17: the Clean Hip redo panel had 14 rows and covered a third of the Graph Editor
-    assert _redo_rows("mocap_clean.clean") == ["Min Pop mm", "Min Swap mm"]
+    # (and issue 17 §9's strength, Smoothing, in both)
+    assert _redo_rows("mocap_clean.clean") == ["Min Pop mm", "Min Swap mm", "Smoothing"]
     assert _redo_rows("mocap_clean.clean", "wavelet_kalman") == ["Speed Limit", "Beta"]
-    assert _redo_rows("mocap_clean.clean_bones") == ["Min Pop deg", "Lock Feet"]
+    assert _redo_rows("mocap_clean.clean_bones") == ["Min Pop deg", "Smoothing", "Lock Feet"]
     # what the redo panel leaves out stays in the sidebar
     import_bvh()
     bpy.ops.mocap_clean.clean()
