@@ -14,15 +14,15 @@ from ..core.rotations import RotationSettings
 from ..take.body import (
     bvh_rotation_mode,
     choose_body_bones,
-    clean_locations,
+    clean_locations_first_frame,
     clean_rotation_tracks,
-    location_keep_first,
     means_all_bones,
     reference_pose_frames,
     worst_first,
 )
 from ..take.bvh import read_bvh, write_bvh
 from ..take.feet import feet_summary, lock_bvh
+from ..take.frames import BVH_FIRST_FRAME, SceneFrames
 from ..take.pipeline import TakeError, choose_bones, resolve_unit
 from .report import fill_entry, fill_rotations
 
@@ -163,16 +163,30 @@ def clean_bvh_take(
     )
     rotated = {bvh.joints[i].name: r.report for i, r in zip(rot_joints, results, strict=True)}
     take_pose = reference_pose_frames(list(rotated.values()))
+
+    def take_rotations() -> dict:
+        """The hip alone: every joint's rotation, cleaned only to read the first-frame rule."""
+        idx = [i for i, j in enumerate(bvh.joints) if bvh_rotation_mode(j.channels)]
+        cols = [_rotation_columns(bvh, i) for i in idx]
+        res = clean_rotation_tracks(
+            [(np.radians(bvh.data[:, c]), order) for c, order in cols], bvh.fps, rotation
+        )
+        return {bvh.joints[i].name: r.report for i, r in zip(idx, res, strict=True)}
+
+    # the report names Blender's frames: the importer puts the first frame on frame 1
+    scene = SceneFrames(BVH_FIRST_FRAME)
+    entry["first_frame"] = BVH_FIRST_FRAME
     if joints:
         cols = [bvh.position_columns(i) for i in joints]
         world = np.stack([bvh.data[:, c] * m_per_unit for c in cols])
         names = [bvh.joints[i].name for i in joints]
-        keep = location_keep_first(names, rotated, take_pose)
-        out = clean_locations(world, bvh.fps, params, keep)
+        out = clean_locations_first_frame(
+            world, bvh.fps, params, names, rotated if rot_joints else take_rotations
+        )
         for k, cc in enumerate(cols):
             for a, c in enumerate(cc):
                 columns[c] = out.position[k, :, a] / m_per_unit
-        fill_entry(entry, [bvh.joints[i].name for i in joints], out.report)
+        fill_entry(entry, names, [scene.location_report(r) for r in out.report])
         tracks = [
             (bvh.joints[i].name, world[k], out.position[k], out.acceleration[k], bvh.fps)
             for k, i in enumerate(joints)
@@ -181,7 +195,7 @@ def clean_bvh_take(
     for i, (cols, order), res in zip(rot_joints, rot_cols, results, strict=True):
         for a, c in enumerate(cols):
             columns[c] = np.degrees(res.rotations[:, a])
-        cleaned.append((bvh.joints[i].name, order, res.report))
+        cleaned.append((bvh.joints[i].name, order, scene.rotation_report(res.report)))
     if cleaned:
         fill_rotations(entry, worst_first(cleaned), len(bvh.data), bvh.fps)
     if lock:

@@ -79,6 +79,7 @@ def _clean_blender(src, tmp, fmt, params, unit, bones, keys, rotation, entry, lo
     out = _blender_cleaner()(src, tmp, fmt, params, unit, bones, keys, rotation, lock_feet)
     entry["unit"] = out["unit"]
     entry["timing"] = out["timing"]
+    entry["first_frame"] = out.get("first_frame")
     if out["bones"]:
         fill_entry(entry, out["bones"], out["reports"])
     if out["rotations"]:

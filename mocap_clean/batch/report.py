@@ -1,4 +1,8 @@
-"""The JSON report's entry for one take (its bones' summaries from the take pipeline)."""
+"""The JSON report's entry for one take (its bones' summaries from the take pipeline).
+
+Every frame it names is a scene frame, as Blender numbers the take's frames: the row plus the
+action's first frame for a take cleaned in Blender, the row plus 1 for a BVH file cleaned
+without Blender (where Blender's importer would put it); ``first_frame`` says which."""
 
 from __future__ import annotations
 
@@ -12,6 +16,7 @@ def new_entry(src: str, dst: str | None) -> dict:
         "input": src,
         "output": dst,
         "status": "failed",
+        "first_frame": None,
         "error": None,
         "warnings": [],
         "frames": None,
@@ -21,6 +26,8 @@ def new_entry(src: str, dst: str | None) -> dict:
         "noise_mm": None,
         "frames_repaired": None,
         "largest_correction_mm": None,
+        "largest_correction_frame": None,
+        "repairs": None,
         "jerk_before": None,
         "jerk_after": None,
         "segments": None,
@@ -36,7 +43,9 @@ def new_entry(src: str, dst: str | None) -> dict:
 
 def fill_entry(entry: dict, bones: list[str], reports: list[CleanReport]) -> None:
     """Put the cleaned bones' summaries (:func:`take.pipeline.bone_summary`) into ``entry``:
-    one value per bone for each field, the warnings prefixed with their bone."""
+    one value per bone for each field, the warnings prefixed with their bone. The reports'
+    frames are scene frames already (:mod:`mocap_clean.take.frames`; ``entry["first_frame"]``
+    is the take's first)."""
     summaries = [bone_summary(r) for r in reports]
     entry["bones"] = bones
     entry["frames"] = reports[0].frames
@@ -45,6 +54,8 @@ def fill_entry(entry: dict, bones: list[str], reports: list[CleanReport]) -> Non
         "noise_mm",
         "frames_repaired",
         "largest_correction_mm",
+        "largest_correction_frame",
+        "repairs",
         "jerk_before",
         "jerk_after",
         "segments",

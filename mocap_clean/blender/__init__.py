@@ -12,9 +12,10 @@ from . import (
     operators,
     panels,
     properties,
+    repairs,
 )
 
-_CLASSES = (*operators.CLASSES, *panels.CLASSES)
+_CLASSES = (*operators.CLASSES, *repairs.CLASSES, *panels.CLASSES)
 _cli_handle = None
 
 

@@ -21,8 +21,8 @@ from ..core import Params
 from ..core.keys import KeyTolerance
 from ..core.rotations import RotationSettings
 from ..take.body import means_all_bones, reference_pose_frames, worst_first
-from . import cleaning, feet
-from .bones import clean_bones
+from . import cleaning, compat, feet
+from .bones import clean_bones, take_rotation_reports
 from .keys import reduce_object_keys
 from .rig import RigError
 
@@ -198,7 +198,10 @@ def clean_file(
     results = []
     for obj in armatures:
         if not bones:
-            hip, body = cleaning.clean_armature(obj, scene, params, unit, bones), None
+            # the first-frame rule reads the take's rotations with the batch's settings
+            rotations = lambda obj=obj: take_rotation_reports(obj, scene, 0.0, rotation)  # noqa: E731
+            hip = cleaning.clean_armature(obj, scene, params, unit, bones, rotations=rotations)
+            body = None
         else:
             everyone = means_all_bones(bones)
             names = [pb.name for pb in obj.pose.bones] if everyone else list(bones)
@@ -239,6 +242,10 @@ def clean_take(
     several = len(results) > 1
     out = {"bones": [], "reports": [], "rotations": [], "tracks": [], "keys": None, "feet": None}
     units, timings, frames, fps = [], [], None, None
+    # the scene frame of the take's first frame (the frames the report names are scene frames)
+    actions = [compat.assigned_action(bpy.data.objects[name]) for name, *_ in results]
+    first = [a.frame_range[0] for a in actions if a is not None]
+    out["first_frame"] = round(float(first[0]), 3) if first else None
     totals = {"curves": 0, "keys_before": 0, "keys_after": 0, "worst_mm": 0.0, "worst_deg": 0.0}
     for name, hip, body, reduced, locked in results:
         prefix = f"{name}:" if several else ""

@@ -20,10 +20,9 @@ from ..core import MIN_FRAMES, Params
 from ..core.rotations import RotationReport, RotationSettings
 from ..take.body import (
     clean_rotation_tracks,
-    location_keep_first,
-    reference_pose_frames,
     worst_first,
 )
+from ..take.frames import SceneFrames
 from . import cleaning, compat, fcurve_io, rig
 from .cleaning import CleanError, ObjectResult
 
@@ -69,6 +68,57 @@ def _skip_reason(pb, curves) -> str | None:
     return None
 
 
+def _gather(obj, source, names: list[str]) -> tuple[list[tuple], list[str]]:
+    """The rotation curves of ``names`` in ``source``: ``[(bone, mode, frames, values (N, k),
+    step)]`` and why bones were skipped. Nothing is changed.
+
+    Raises
+    ------
+    CleanError
+        NaN or infinite rotation keys.
+    """
+    jobs, skipped = [], []
+    for name in names:
+        pb = obj.pose.bones[name]
+        mode = pb.rotation_mode
+        curves = rig.rotation_curves(source, name, mode)
+        why = _skip_reason(pb, curves)
+        if why:
+            skipped.append(f"{name}: {why}")
+            continue
+        if not any(curves):
+            continue
+        keys = [fcurve_io.key_frames_values(fc) for fc in curves]
+        frames, step, _ = cleaning.sample_grid([k[0] for k in keys])
+        if len(frames) < MIN_FRAMES:
+            skipped.append(f"{name}: {len(frames)} frames, at least {MIN_FRAMES} needed")
+            continue
+        values = np.stack(
+            [fcurve_io.sample(fc, frames, k) for fc, k in zip(curves, keys, strict=True)], axis=1
+        )
+        if not np.isfinite(values).all():
+            raise CleanError(f"{obj.name}: bone {name} has NaN or infinite rotation keys")
+        jobs.append((name, mode, frames, values, step))
+    return jobs, skipped
+
+
+def take_rotation_reports(
+    obj, scene, fps: float = 0.0, rotation: RotationSettings | None = None
+) -> dict[str, RotationReport]:
+    """``{bone: RotationReport}`` of every bone's rotation in the take (its raw copy once
+    cleaned), cleaned but not written: what Clean Hip reads the first-frame rule from
+    (:func:`mocap_clean.take.body.clean_locations_first_frame`). Row frames, as the core's."""
+    st = obj.mocap_clean
+    action = st.raw_action if st.raw_action is not None else compat.assigned_action(obj)
+    source = compat.fcurve_container(obj, action)
+    if source is None:
+        return {}
+    jobs, _ = _gather(obj, source, [pb.name for pb in obj.pose.bones])
+    fps = float(fps) if fps else scene.render.fps / scene.render.fps_base
+    cleaned = clean_rotation_tracks([(j[3], j[1]) for j in jobs], fps, rotation)
+    return {j[0]: r.report for j, r in zip(jobs, cleaned, strict=True)}
+
+
 def clean_bone_rotations(
     obj,
     scene,
@@ -102,30 +152,7 @@ def clean_bone_rotations(
     if missing:
         raise CleanError(f"{obj.name}: no bone named {', '.join(missing)}")
     fps = float(fps) if fps else scene.render.fps / scene.render.fps_base
-
-    # gather everything first: any error below leaves the file untouched
-    jobs, skipped = [], []
-    for name in names:
-        pb = obj.pose.bones[name]
-        mode = pb.rotation_mode
-        curves = rig.rotation_curves(source, name, mode)
-        why = _skip_reason(pb, curves)
-        if why:
-            skipped.append(f"{name}: {why}")
-            continue
-        if not any(curves):
-            continue
-        keys = [fcurve_io.key_frames_values(fc) for fc in curves]
-        frames, _, _ = cleaning.sample_grid([k[0] for k in keys])
-        if len(frames) < MIN_FRAMES:
-            skipped.append(f"{name}: {len(frames)} frames, at least {MIN_FRAMES} needed")
-            continue
-        values = np.stack(
-            [fcurve_io.sample(fc, frames, k) for fc, k in zip(curves, keys, strict=True)], axis=1
-        )
-        if not np.isfinite(values).all():
-            raise CleanError(f"{obj.name}: bone {name} has NaN or infinite rotation keys")
-        jobs.append((name, mode, frames, values))
+    jobs, skipped = _gather(obj, source, names)
     if not jobs:
         raise NoRotations(
             f"{obj.name}: no bone rotation to clean"
@@ -133,6 +160,9 @@ def clean_bone_rotations(
         )
     cleaned = clean_rotation_tracks([(j[3], j[1]) for j in jobs], fps, rotation, progress)
     results = [(*job[:3], res) for job, res in zip(jobs, cleaned, strict=True)]
+    # the report names scene frames (the rows' frames: the action's first key on)
+    reports = {j[0]: SceneFrames(j[2][0], j[4]).rotation_report(r.report)
+               for j, r in zip(jobs, cleaned, strict=True)}  # fmt: skip
 
     target, notes = cleaning.prepare_write(obj)
     changes = cleaning.Changes(obj, target)
@@ -143,8 +173,12 @@ def clean_bone_rotations(
             if changes.write(path, i, name, fcurve_io.write_baked, frames, res.rotations[:, i]):
                 edited.append(f"{name} rotation")
     ordered = worst_first(results, lambda r: r[3].report)
-    result = RotationsResult(obj.name, [(n, m, r.report) for n, m, _, r in ordered], skipped, fps)
+    result = RotationsResult(obj.name, [(n, m, reports[n]) for n, m, _, _ in ordered], skipped, fps)
     result.warnings = [f"{obj.name}: {n}" for n in notes]
+    # every rotation warning, worst bone first, with the bone and its scene frame
+    result.warnings += [
+        f"{obj.name} {b} rotation: {w}" for b, _, r in result.bones for w in r.warnings
+    ]
     result.warnings += cleaning.replaced_edits(obj, list(dict.fromkeys(edited)))
     result.warnings += cleaning.modifier_notes(
         obj,
@@ -161,6 +195,9 @@ def clean_bone_rotations(
         item.noise_deg = rep.noise_deg
         item.frames_repaired = rep.frames_repaired
         item.largest_correction_deg = rep.largest_correction_deg
+        item.largest_frame = float(rep.largest_correction_frame)
+        item.warnings = "\n".join(rep.warnings)
+    cleaning.store_repairs(obj, "rotation", [(b, r.repairs) for b, _, r in result.bones], "degrees")
     st.rotation_note = result.summary()
     return result
 
@@ -218,12 +255,10 @@ def clean_bones(
             raise
     if not loc_bones:
         return BonesResult(rot, None)
-    # a reference pose the rotations kept on the first frame keeps its locations too
+    # the one first-frame rule: a reference pose the rotations kept keeps its locations too
     rotated = {b: r for b, _, r in rot.bones} if rot is not None else {}
-    keep = location_keep_first(loc_bones, rotated, reference_pose_frames(list(rotated.values())))
-    keep_first = dict(zip(loc_bones, keep, strict=True))
     try:
-        locs = cleaning.clean_armature(obj, scene, params, unit, loc_bones, fps, keep_first)
+        locs = cleaning.clean_armature(obj, scene, params, unit, loc_bones, fps, rotated)
     except CleanError as exc:
         return BonesResult(rot, None, str(exc))
     return BonesResult(rot, locs)

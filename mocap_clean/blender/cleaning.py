@@ -24,7 +24,8 @@ import bpy
 import numpy as np
 
 from ..core import MIN_FRAMES, CleanReport, Params
-from ..take.body import clean_locations
+from ..take.body import clean_locations_first_frame
+from ..take.frames import SceneFrames
 from ..take.pipeline import bone_summary
 from . import compat, fcurve_io, rig
 from .rig import RigError
@@ -138,6 +139,7 @@ def _forget_other_take(obj) -> str | None:
         st.before_action = None
         st.reports.clear()
         st.rotation_reports.clear()
+        st.repairs.clear()
         st.summary = ""
         return old
     return None
@@ -219,7 +221,7 @@ def clean_armature(
     unit: str = "AUTO",
     bones=(),
     fps: float = 0.0,
-    keep_first: dict[str, int] | None = None,
+    rotations=None,
 ) -> ObjectResult:
     """Clean the hip of one armature in place (see the module docstring).
 
@@ -237,9 +239,15 @@ def clean_armature(
     fps : float
         The take's frame rate, Hz; 0: the scene's. (Takes of different rates can sit in one
         scene: Blender keeps no frame rate per action.)
-    keep_first : dict, optional
-        Leading frames kept as captured per bone (Clean Bones: the reference pose its
-        rotations kept; :func:`mocap_clean.take.body.location_keep_first`).
+    rotations : dict or callable, optional
+        The take's cleaned rotations ``{bone: RotationReport}`` (Clean Bones gives those it
+        cleaned), or a function returning them; None: the armature's rotations, cleaned when
+        a first frame would be repaired. They decide the one first-frame rule
+        (:func:`mocap_clean.take.body.clean_locations_first_frame`): a bad first frame is
+        repaired, a reference pose kept.
+
+    Every frame the result names (warnings, notes, segments, repairs) is a scene frame
+    (:mod:`mocap_clean.take.frames`).
 
     Location axes whose pose bone has the axis locked, or whose curve is muted, are left as
     they are (their raw values still inform the 3-D clean); the result says so.
@@ -308,16 +316,26 @@ def clean_armature(
     groups: dict[tuple, list[int]] = {}
     for i, (_, frames, step, *_rest) in enumerate(gathered):
         groups.setdefault((len(frames), float(frames[0]), step), []).append(i)
-    for (_, _, step), idx in groups.items():
+    if rotations is None:
+        cached: list[dict] = []
+
+        def rotations() -> dict:
+            if not cached:  # (bones imports this module: imported here, where it is needed)
+                from .bones import take_rotation_reports
+
+                cached.append(take_rotation_reports(obj, scene, fps))
+            return cached[0]
+
+    for (_, first, step), idx in groups.items():
         world = np.stack([gathered[i][5] for i in idx])
-        keep = [(keep_first or {}).get(gathered[i][0], 0) for i in idx]
-        out = clean_locations(world, fps / step, params, keep)
+        bones_here = [gathered[i][0] for i in idx]
+        out = clean_locations_first_frame(world, fps / step, params, bones_here, rotations)
+        scene_frames = SceneFrames(first, step)
         for j, i in enumerate(idx):
             bone, frames, _, _, space, _ = gathered[i]
             baked.append((bone, frames, space.to_local(out.position[j])))
-            results.append(
-                BoneResult(bone, out.report[j], world[j], out.position[j], out.acceleration[j])
-            )
+            report = scene_frames.location_report(out.report[j])
+            results.append(BoneResult(bone, report, world[j], out.position[j], out.acceleration[j]))
 
     target, notes = prepare_write(obj)
     changes = Changes(obj, target)
@@ -342,6 +360,7 @@ def clean_armature(
             for i, fc in enumerate(written.get(bone, ()))
         },
     )
+    results.sort(key=lambda b: -b.report.largest_correction_mm)  # the worst first
     warnings += [f"{obj.name} {b.bone}: {w}" for b in results for w in b.report.warnings]
     warnings += [
         f"{obj.name} {bone}: location {', '.join(axes)} left as it was"
@@ -531,6 +550,7 @@ def _store_report(obj, result: ObjectResult, fps: float, fps_note: str, skipped:
         item.bone = b.bone
         for key in ("noise_mm", "frames", "frames_repaired", "largest_correction_mm"):
             setattr(item, key, summary[key])
+        item.largest_frame = float(summary["largest_correction_frame"])
         item.jerk_before, item.jerk_after = summary["jerk_before"], summary["jerk_after"]
         item.segments = len(summary["segments"])
         item.frames_kept_raw = summary["frames_kept_raw"]
@@ -538,9 +558,25 @@ def _store_report(obj, result: ObjectResult, fps: float, fps_note: str, skipped:
         item.notes = "\n".join(
             [*summary["notes"], *(f"location {a} left as it was" for a in skipped.get(b.bone, ()))]
         )
+    store_repairs(obj, "location", [(b.bone, b.report.repairs) for b in result.bones], "mm")
     st.unit_note = result.unit_note
     st.timing_note = f"{result.timing_note}; cleaned at {fps:g} fps ({fps_note})"
     st.summary = result.summary()
+
+
+def store_repairs(obj, kind: str, repairs, unit: str) -> None:
+    """Keep the repairs of the last clean of ``kind`` ("location" or "rotation") on the
+    take's state, for the previous / next repair buttons (:mod:`.repairs`): ``repairs`` is
+    ``[(bone, ((start, stop, size), ...))]`` in scene frames, sizes in ``unit``."""
+    st = _state(obj)
+    for i in reversed(range(len(st.repairs))):
+        if st.repairs[i].kind == kind:
+            st.repairs.remove(i)
+    for bone, runs in repairs:
+        for start, stop, size in runs:
+            item = st.repairs.add()
+            item.bone, item.kind, item.unit = bone, kind, unit
+            item.frame, item.stop, item.size = float(start), float(stop), float(size)
 
 
 class NothingToRevert(CleanError):
@@ -609,6 +645,7 @@ def revert(obj) -> str:
         st.before_action = None
     st.reports.clear()
     st.rotation_reports.clear()
+    st.repairs.clear()
     st.summary = ""
     st.rotation_note = st.feet_note = st.keys_note = ""
     return message

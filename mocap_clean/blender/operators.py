@@ -12,6 +12,7 @@ import bpy
 from bl_operators.presets import AddPresetBase
 from bpy.props import BoolProperty, EnumProperty, FloatProperty
 
+from ..take.body import reference_pose_frames
 from ..take.pipeline import parse_bones
 from . import bones, cleaning, feet, keys, rig, view
 from .panels import CUSTOM_HINT, PARAMETERS
@@ -84,7 +85,13 @@ class MOCAP_CLEAN_OT_clean(bpy.types.Operator):
         wm.progress_begin(0, len(objs))
         done, failed = [], []
         try:
+            rotation = rotation_settings_from(context.scene.mocap_clean)
             for i, obj in enumerate(objs):
+                # the one first-frame rule reads the take's rotations (only when the hip's
+                # first frame would be repaired), with the panel's rotation settings
+                def rotations(obj=obj):
+                    return bones.take_rotation_reports(obj, context.scene, self.fps, rotation)
+
                 try:
                     done.append(
                         cleaning.clean_armature(
@@ -94,6 +101,7 @@ class MOCAP_CLEAN_OT_clean(bpy.types.Operator):
                             self.unit,
                             parse_bones(self.bones),
                             self.fps,
+                            rotations,
                         )
                     )
                 except rig.RigError as exc:
@@ -222,7 +230,7 @@ class MOCAP_CLEAN_OT_clean_bones(bpy.types.Operator):
                 context.scene,
                 context.scene.mocap_clean.unit,
                 self.fps,
-                keep_first=bones.reference_pose_frames(rotated),
+                keep_first=reference_pose_frames(rotated),
                 bones=names,
             )
         except rig.RigError as exc:

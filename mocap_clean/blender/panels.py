@@ -111,13 +111,20 @@ def report_lines(context, obj) -> list[tuple[str, str]]:
         for text in filter(None, st.feet_note.split("\n")):
             wrapped = _wrap(text, width - 25 * scale, scale)
             lines += [(t, "CON_FLOOR" if i == 0 else "BLANK1") for i, t in enumerate(wrapped)]
-        for item in list(st.rotation_reports)[:5]:  # the worst first
+        for k, item in enumerate(st.rotation_reports):  # the worst first
+            warned = [w for w in item.warnings.split("\n") if w]
+            if k >= 5 and not warned:  # the five worst, and every bone with a warning
+                continue
             text = (
                 f"{item.bone}: noise {item.noise_deg:.2f} deg, {item.frames_repaired} repaired, "
                 f"max {item.largest_correction_deg:.1f} deg"
+                + _at(item.largest_frame, item.largest_correction_deg)
             )
             lines += [(t, "CON_ROTLIKE" if i == 0 else "BLANK1")
                       for i, t in enumerate(_wrap(text, width - 25 * scale, scale))]  # fmt: skip
+            for w in warned:
+                wrapped = _wrap(w, width - 25 * scale, scale)
+                lines += [(t, "ERROR" if i == 0 else "BLANK1") for i, t in enumerate(wrapped)]
     if not st.reports:
         return lines
     # bones with nothing to report (no measurable noise, nothing repaired, no warning) are one
@@ -135,7 +142,8 @@ def report_lines(context, obj) -> list[tuple[str, str]]:
         for text in (
             "Noise: " + " / ".join(f"{v:.2f}" for v in item.noise_mm) + " mm",
             f"Repaired: {item.frames_repaired} of {item.frames} frames",
-            f"Largest correction: {item.largest_correction_mm:.1f} mm",
+            f"Largest correction: {item.largest_correction_mm:.1f} mm"
+            + _at(item.largest_frame, item.largest_correction_mm),
             f"Swaps/pops: {item.segments}; jerk {ratio:.1f}x lower",
         ):
             lines += [(t, "NONE") for t in _wrap(text, width, scale)]
@@ -149,6 +157,28 @@ def report_lines(context, obj) -> list[tuple[str, str]]:
         if note:
             lines += [(t, "NONE") for t in _wrap(note, width, scale)]
     return lines
+
+
+def _at(frame: float, size: float) -> str:
+    """Where the largest correction ``size`` is, as the report's warnings name a scene frame
+    (" at frame 101"; "" without a correction)."""
+    return f" at frame {round(frame, 3):g}" if size > 0 else ""
+
+
+#: The Last Clean sub-panel's row of repair buttons: (operator, text, icon).
+REPAIR_BUTTONS = (
+    ("mocap_clean.previous_repair", "Previous", "TRIA_LEFT"),
+    ("mocap_clean.next_repair", "Next", "TRIA_RIGHT"),
+)
+
+
+def repairs_line(obj) -> str:
+    """What the repair buttons step through: "Repairs: 12 on 3 bones"."""
+    if obj is None or obj.type != "ARMATURE" or not len(obj.mocap_clean.repairs):
+        return ""
+    reps = obj.mocap_clean.repairs
+    bones = {r.bone for r in reps}
+    return f"Repairs: {len(reps)} on {len(bones)} bone{'s' if len(bones) != 1 else ''}"
 
 
 def _nothing_to_report(item) -> bool:
@@ -203,6 +233,9 @@ def drawn_labels(context, obj=None) -> list[tuple[str, str]]:
     out.append(("Reduce Keys", "button"))
     width, scale = _region_width(context)
     out += [(t, "line") for text in _keys_lines(obj) for t in _wrap(text, width, scale)]
+    if repairs_line(obj):
+        out.append((repairs_line(obj), "line"))
+        out += [(text, "half_button") for _, text, _ in REPAIR_BUTTONS]
     out += [(t, "line") for t, _ in report_lines(context, obj)]
     return out
 
@@ -322,8 +355,15 @@ class _Report:
         return len(obj.mocap_clean.reports) > 0 or len(obj.mocap_clean.rotation_reports) > 0
 
     def draw(self, context):
+        obj = context.active_object
+        line = repairs_line(obj)
+        if line:  # go to the repairs of the bones on show (blender/repairs.py)
+            self.layout.label(text=line, icon="VIEWZOOM")
+            row = self.layout.row(align=True)
+            for idname, text, icon in REPAIR_BUTTONS:
+                row.operator(idname, text=text, icon=icon)
         col = self.layout.column(align=True)
-        for text, icon in report_lines(context, context.active_object):
+        for text, icon in report_lines(context, obj):
             col.label(text=text, icon=icon)
 
 

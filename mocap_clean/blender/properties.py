@@ -312,6 +312,7 @@ class MOCAP_CLEAN_PG_bone_report(bpy.types.PropertyGroup):
     frames: IntProperty(name="Frames")
     frames_repaired: IntProperty(name="Frames Repaired")
     largest_correction_mm: FloatProperty(name="Largest Correction (mm)")
+    largest_frame: FloatProperty(name="Largest Correction Frame", description="Scene frame")
     jerk_before: FloatProperty(name="RMS Jerk Before (m/s^3)")
     jerk_after: FloatProperty(name="RMS Jerk After (m/s^3)")
     segments: IntProperty(name="Swaps/Pops Found")
@@ -326,6 +327,19 @@ class MOCAP_CLEAN_PG_rotation_report(bpy.types.PropertyGroup):
     noise_deg: FloatProperty(name="Noise (degrees)")
     frames_repaired: IntProperty(name="Frames Repaired")
     largest_correction_deg: FloatProperty(name="Largest Correction (degrees)")
+    largest_frame: FloatProperty(name="Largest Correction Frame", description="Scene frame")
+    warnings: StringProperty(name="Warnings", description="What to check, one per line")
+
+
+class MOCAP_CLEAN_PG_repair(bpy.types.PropertyGroup):
+    """A run of repaired frames of the last clean (previous / next repair step through them)."""
+
+    bone: StringProperty(name="Bone")
+    kind: StringProperty(name="Kind", description="location or rotation")
+    frame: FloatProperty(name="Frame", description="First repaired scene frame")
+    stop: FloatProperty(name="Stop", description="The scene frame after the last repaired one")
+    size: FloatProperty(name="Largest Correction", description="In the unit below")
+    unit: StringProperty(name="Unit", description="mm or degrees")
 
 
 class MOCAP_CLEAN_PG_changed_curve(bpy.types.PropertyGroup):
@@ -365,6 +379,7 @@ class MOCAP_CLEAN_PG_object(bpy.types.PropertyGroup):
     )
     reports: CollectionProperty(type=MOCAP_CLEAN_PG_bone_report)
     rotation_reports: CollectionProperty(type=MOCAP_CLEAN_PG_rotation_report)
+    repairs: CollectionProperty(type=MOCAP_CLEAN_PG_repair)
     rotation_note: StringProperty(name="Rotations")
     feet_note: StringProperty(name="Feet", description="What the last Lock Feet did")
     contacts_written: StringProperty(
@@ -381,6 +396,7 @@ CLASSES = (
     MOCAP_CLEAN_PG_settings,
     MOCAP_CLEAN_PG_bone_report,
     MOCAP_CLEAN_PG_rotation_report,
+    MOCAP_CLEAN_PG_repair,
     MOCAP_CLEAN_PG_changed_curve,
     MOCAP_CLEAN_PG_object,
 )

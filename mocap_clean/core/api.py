@@ -50,6 +50,12 @@ class CleanReport:
         them further than its safety bound (see ``notes``).
     notes : tuple of str
         How the take was treated (no measurable noise, holds kept, duplicated frames).
+    largest_correction_frame : int
+        The frame (row index) of the largest correction; -1 without a valid frame.
+    repairs : tuple of (start, stop, largest_mm)
+        Each run of repaired frames (rows start..stop-1: pops, swaps, fills) and the largest
+        correction in it, mm (0 for a run of missing frames only): what the panel's previous
+        / next repair buttons step through.
     """
 
     method: str
@@ -65,6 +71,8 @@ class CleanReport:
     warnings: tuple[str, ...] = ()
     frames_kept_raw: int = 0
     notes: tuple[str, ...] = ()
+    largest_correction_frame: int = -1
+    repairs: tuple[tuple[int, int, float], ...] = ()
 
     @property
     def jerk_reduction(self) -> float:
@@ -90,6 +98,8 @@ class CleanReport:
             "warnings": list(self.warnings),
             "frames_kept_raw": self.frames_kept_raw,
             "notes": list(self.notes),
+            "largest_correction_frame": self.largest_correction_frame,
+            "repairs": [list(r) for r in self.repairs],
         }
 
 
@@ -116,6 +126,18 @@ class CleanResult:
     acceleration: np.ndarray
     repaired: np.ndarray
     report: CleanReport | list[CleanReport] = field(repr=False)
+
+
+def repair_runs(repaired: np.ndarray, size: np.ndarray) -> tuple[tuple[int, int, float], ...]:
+    """(start, stop, largest size) of each run of True in ``repaired`` (N,) bool, the size the
+    largest finite value of ``size`` (N,) in the run (0 if none is finite)."""
+    m = np.concatenate([[False], np.asarray(repaired, bool), [False]])
+    edges = np.flatnonzero(m[1:] != m[:-1])
+    out = []
+    for a, b in zip(edges[::2].tolist(), edges[1::2].tolist(), strict=True):
+        s = size[a:b][np.isfinite(size[a:b])]
+        out.append((a, b, float(s.max()) if len(s) else 0.0))
+    return tuple(out)
 
 
 def missing_frames_warning(count: int) -> str:
@@ -208,6 +230,8 @@ def _run(arr: np.ndarray, fps: float, params: Params) -> tuple[dict, list[CleanR
                 f"largest correction {largest[c] * 1e3:.1f} mm at frame {frame} "
                 f"(over {WARN_CORRECTION_MM:g} mm): check the take there"
             )
+    at = [int(np.argmax(np.where(valid[c], dist[c], -1.0))) if valid[c].any() else -1
+          for c in range(c_)]  # fmt: skip
     jb = _rms_jerk(arr, valid, fps)
     ja = _rms_jerk(pos, None, fps)
     reports = [
@@ -225,6 +249,8 @@ def _run(arr: np.ndarray, fps: float, params: Params) -> tuple[dict, list[CleanR
             warnings=tuple(warnings[c]),
             frames_kept_raw=int(kept_raw[c]),
             notes=tuple(notes[c]),
+            largest_correction_frame=at[c],
+            repairs=repair_runs(rep[c], np.where(valid[c], dist[c], np.nan) * 1e3),
         )
         for c in range(c_)
     ]

@@ -32,7 +32,7 @@ from dataclasses import dataclass, replace
 import numpy as np
 
 from . import noise
-from .api import _validate_fps, clean_many
+from .api import _validate_fps, clean_many, repair_runs
 from .params import ParamInfo, Params, check_ranges, param_infos
 
 #: Blender's Euler orders (the first letter is the axis applied first).
@@ -166,6 +166,10 @@ class RotationReport:
     notes, warnings : tuple of str
     first_frames_kept : int
         Leading frames kept as captured, off the motion (a reference pose such as a T-pose).
+    largest_correction_frame : int
+        The frame (row index) of the largest correction; -1 without a valid frame.
+    repairs : tuple of (start, stop, largest_deg)
+        Each run of repaired frames (rows start..stop-1) and its largest correction, degrees.
     """
 
     frames: int
@@ -176,6 +180,8 @@ class RotationReport:
     notes: tuple[str, ...] = ()
     warnings: tuple[str, ...] = ()
     first_frames_kept: int = 0
+    largest_correction_frame: int = -1
+    repairs: tuple[tuple[int, int, float], ...] = ()
 
 
 @dataclass(frozen=True)
@@ -726,8 +732,8 @@ def clean_rotations(
     corr = np.degrees(np.linalg.norm(quat_log(quat_mul(quat_conj(raw_q), q)), axis=1))
     warnings = [_in_degrees(w) for w in messages if "largest correction" not in w]
     largest = float(np.where(valid, corr, 0.0).max())
+    frame = int(np.argmax(np.where(valid, corr, -1.0))) if valid.any() else -1
     if largest > WARN_CORRECTION_DEG:
-        frame = int(np.argmax(np.where(valid, corr, -1.0)))
         warnings.append(
             f"largest correction {largest:.1f} degrees at frame {frame} (over "
             f"{WARN_CORRECTION_DEG:g} degrees): check the take there"
@@ -747,6 +753,8 @@ def clean_rotations(
         largest_correction_deg=largest,
         segments=tuple(segments),
         first_frames_kept=lead,
+        largest_correction_frame=frame,
+        repairs=repair_runs(repaired, np.where(valid, corr, np.nan)),
         notes=tuple(_in_degrees(t) for t in report_core.notes) + extra_notes,
         warnings=tuple(warnings),
     )

@@ -4,13 +4,13 @@ Blender armatures alike (the hip-only default is :mod:`.pipeline`'s)."""
 
 from __future__ import annotations
 
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from dataclasses import replace
 
 import numpy as np
 
 from ..core import clean_many
-from ..core.api import missing_frames_warning
+from ..core.api import missing_frames_warning, repair_runs
 from ..core.params import Params
 from ..core.rotations import (
     ORDERS,
@@ -141,9 +141,12 @@ def clean_locations(
         warnings = [w for w in rep.warnings if w != missing_frames_warning(rep.frames_missing)]
         if missing:
             warnings.insert(0, missing_frames_warning(missing))
+        # the kept frames are no repair: the runs are those of the frames cleaned
+        dist = np.linalg.norm(out.position[c] - world[c], axis=-1) * 1e3
         reports.append(
             replace(
                 rep,
+                repairs=repair_runs(out.repaired[c], np.where(own[c], np.nan, dist)),
                 frames_repaired=rep.frames_repaired - added,
                 frames_missing=missing,
                 warnings=tuple(warnings),
@@ -152,6 +155,48 @@ def clean_locations(
             )
         )
     return replace(out, report=reports)
+
+
+def clean_locations_first_frame(
+    world: np.ndarray,
+    fps: float,
+    params: Params,
+    bones: Sequence[str],
+    rotations: dict[str, RotationReport] | Callable[[], dict[str, RotationReport]],
+):
+    """Clean bone locations (C, N, 3) m under the one first-frame rule (Clean Hip, Clean
+    bones and the batch alike).
+
+    A first frame (or frames) the cleaner would repair as off the motion is a *reference
+    pose* - kept as captured - when the take's rotations say so (3 or more bones' rotations,
+    or the bone's own rotation, keep their first frames: :func:`reference_pose_frames`,
+    :func:`location_keep_first`), and a bad frame - repaired - otherwise.
+
+    Parameters
+    ----------
+    world : ndarray, shape (C, N, 3)
+        Bone locations, m.
+    fps : float
+        Hz.
+    params : Params
+    bones : sequence of str
+        The C bones' names.
+    rotations : dict or callable
+        ``{bone: RotationReport}`` of the take's cleaned rotations, or a function returning
+        them: called only when a first frame would be repaired (Clean Hip cleans no rotation
+        otherwise).
+    """
+    out = clean_many(world, fps, params)
+    own = np.isfinite(world[:, 0]).all(axis=-1)
+    first = out.repaired[:, 0] & own
+    if not first.any():
+        return out
+    rotated = rotations() if callable(rotations) else rotations
+    keep = location_keep_first(bones, rotated, reference_pose_frames(list(rotated.values())))
+    keep = [k if f else 0 for k, f in zip(keep, first.tolist(), strict=True)]
+    if not any(keep):
+        return out
+    return clean_locations(world, fps, params, keep)
 
 
 def bvh_rotation_mode(channels: Sequence[str]) -> str | None:
@@ -202,7 +247,9 @@ def rotation_summary(report: RotationReport) -> dict:
         "noise_deg": report.noise_deg,
         "frames_repaired": report.frames_repaired,
         "largest_correction_deg": report.largest_correction_deg,
+        "largest_correction_frame": report.largest_correction_frame,
         "segments": [list(s) for s in report.segments],
+        "repairs": [list(r) for r in report.repairs],
         "warnings": list(report.warnings),
         "notes": list(report.notes),
     }

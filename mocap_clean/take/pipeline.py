@@ -101,6 +101,8 @@ def bone_summary(report: CleanReport) -> dict:
         "fps": report.fps,
         "frames_repaired": report.frames_repaired,
         "largest_correction_mm": report.largest_correction_mm,
+        "largest_correction_frame": report.largest_correction_frame,
+        "repairs": [list(r) for r in report.repairs],
         "jerk_before": report.rms_jerk_before,
         "jerk_after": report.rms_jerk_after,
         "segments": [[a, b, list(off)] for a, b, off in report.segments],

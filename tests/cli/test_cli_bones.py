@@ -126,14 +126,15 @@ def test_the_t_pose_on_frame_0_survives_the_whole_body(tmp_path):
     assert max(m for _, m in near) < 3.0  # elsewhere smoothed as any frame, within the bound
     take = json.loads((tmp_path / "r.json").read_text())["takes"][0]
     rep = take["rotations"]
-    kept = {b for b, v in rep.items() if any("frame 0 kept as captured" in n for n in v["notes"])}
+    # the report names scene frames: the BVH's first frame is Blender's frame 1
+    kept = {b for b, v in rep.items() if any("frame 1 kept as captured" in n for n in v["notes"])}
     assert {name for name, _ in far} <= kept
 
 
 def test_the_reference_pose_keeps_its_hip_position(tmp_path):
     # the T-pose frame of 05_20-mb with its hip put 60 mm off the dance's start (as the Daz
-    # conversion has it): alone, the hip's bad first frame is repaired (Clean Hip's rule);
-    # with the whole body its rotations say it is a reference pose, kept whole
+    # conversion has it): the rotations say it is a reference pose, so the one first-frame
+    # rule keeps it whole, for the hip alone and the whole body alike (issue 17 §4)
     src = SAMPLES / "05_20-mb.bvh"
     text = src.read_text()
     head, motion = text.split("MOTION", 1)
@@ -144,20 +145,48 @@ def test_the_reference_pose_keeps_its_hip_position(tmp_path):
     take.write_text(head + "MOTION\n" + "\n".join(lines[:2] + [" ".join(first)] + lines[3:]) + "\n")
     before = read_bvh(take)
     cols = before.root_position_columns()
-    r = run_cli(take, "--out", tmp_path / "hip")
+    r = run_cli(take, "--out", tmp_path / "hip", "--report", tmp_path / "hip.json")
     assert r.returncode == 0, r.stderr
     hip_only = read_bvh(tmp_path / "hip" / "tpose.bvh")
-    assert np.abs(hip_only.data[0, cols] - before.data[0, cols]).max() > 0.5  # repaired
+    assert np.abs(hip_only.data[0, cols] - before.data[0, cols]).max() < 1e-4  # kept
     r = run_cli(take, "--out", tmp_path / "all", "--bones", "all", "--report", tmp_path / "r.json")
     assert r.returncode == 0, r.stderr
     body = read_bvh(tmp_path / "all" / "tpose.bvh")
     assert np.abs(body.data[0, cols] - before.data[0, cols]).max() < 1e-4  # kept
-    # the frames after it as when it was repaired (a bad first frame never anchors the rest)
-    diff_mm = np.abs(body.data[1:, cols] - hip_only.data[1:, cols]).max(axis=1) * 56.44
-    assert diff_mm[:10].max() < 0.1 and diff_mm.mean() < 0.2
-    rep = json.loads((tmp_path / "r.json").read_text())["takes"][0]
-    assert any("frame 0 kept as captured" in n for n in rep["notes"]["Hips"])
-    assert not any("largest correction" in w and "Hips:" in w for w in rep["warnings"])
+    # one rule: the hip alone and the whole body's hip are the same numbers
+    assert np.array_equal(body.data[:, cols], hip_only.data[:, cols])
+    for report in ("hip.json", "r.json"):
+        rep = json.loads((tmp_path / report).read_text())["takes"][0]
+        assert rep["first_frame"] == 1
+        # scene frames: Blender's importer puts the BVH's first frame on frame 1
+        assert any("frame 1 kept as captured" in n for n in rep["notes"]["Hips"])
+        assert not any("largest correction" in w and "Hips:" in w for w in rep["warnings"])
+
+
+def test_a_bad_first_frame_is_repaired_alone_and_with_the_whole_body(tmp_path):
+    # 131_03 starts in motion (no reference pose): its hip 68 mm off on the first frame is a
+    # bad frame, repaired by the hip alone and the whole body alike (issue 17 §4)
+    src = SAMPLES / "131_03.bvh"
+    text = src.read_text()
+    head, motion = text.split("MOTION", 1)
+    lines = motion.strip("\n").split("\n")
+    first = lines[2].split()
+    first[0] = f"{float(first[0]) + 68.0 / 56.44:.4f}"  # 68 mm along X, in CMU units
+    take = tmp_path / "bad.bvh"
+    take.write_text(head + "MOTION\n" + "\n".join(lines[:2] + [" ".join(first)] + lines[3:]) + "\n")
+    raw, before = read_bvh(src), read_bvh(take)
+    cols = before.root_position_columns()
+    for flags in ((), ("--bones", "all")):
+        out = tmp_path / ("all" if flags else "hip")
+        r = run_cli(take, "--out", out, "--report", out / "r.json", *flags)
+        assert r.returncode == 0, r.stderr
+        cleaned = read_bvh(out / "bad.bvh")
+        # back onto the capture's own first frame, within a few mm (the noise and smoothing)
+        err_mm = np.abs(cleaned.data[0, cols] - raw.data[0, cols]).max() * 56.44
+        assert err_mm < 6.0, (flags, err_mm)
+        rep = json.loads((out / "r.json").read_text())["takes"][0]
+        assert rep["largest_correction_frame"]["Hips"] == 1  # the scene frame of row 0
+        assert any("largest correction" in w and "at frame 1 " in w for w in rep["warnings"])
 
 
 def _smooth_take(tmp_path, frames: int, frame_time: float):
