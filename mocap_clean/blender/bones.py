@@ -48,7 +48,7 @@ class RotationsResult:
         return (
             f"{self.name}: {len(self.bones)} bones' rotations cleaned, {repaired} frames "
             f"repaired; largest correction {worst[2].largest_correction_deg:.1f} degrees "
-            f"({worst[0]})"
+            f"({worst[0]}, frame {worst[2].largest_correction_frame:g})"
         )
 
 

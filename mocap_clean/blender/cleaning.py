@@ -60,10 +60,17 @@ class ObjectResult:
             r = b.report
             parts.append(
                 f"{b.bone}: noise {max(r.noise_mm):.2f} mm, {r.frames_repaired} frames repaired, "
-                f"max correction {r.largest_correction_mm:.1f} mm, jerk "
+                f"max correction {r.largest_correction_mm:.1f} mm{_frame_of(r)}, jerk "
                 f"{r.jerk_reduction:.1f}x lower"
             )
         return f"{self.name}: " + "; ".join(parts)
+
+
+def _frame_of(report) -> str:
+    """Where a report's largest correction is (" at frame 401", scene frames); "" without
+    one."""
+    at = report.largest_correction_frame
+    return f" at frame {at:g}" if report.largest_correction_mm > 0 else ""
 
 
 def _state(obj):

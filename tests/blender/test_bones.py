@@ -273,8 +273,8 @@ def test_min_pop_from_the_panel_reaches_the_cleaner(blank, rng):
 
 def test_whole_body_keeps_the_t_pose_frame_whole(blank):
     # 05_20-mb starts in a T-pose: Whole Body keeps frame 0 as captured on the joints whose
-    # rotation is far from the motion, and the hip's location with it (moved 60 mm off here,
-    # which Clean Hip alone repairs as a bad first frame)
+    # rotation is far from the motion, and the hip's location with it (moved 60 mm off here);
+    # Clean Hip follows the same first-frame rule (issue 17 §4: it used to repair it)
     obj = import_bvh("05_20-mb.bvh")
     curves = hip_curves(obj)
     co = [key_co(fc) for fc in curves]
@@ -284,10 +284,13 @@ def test_whole_body_keeps_the_t_pose_frame_whole(blank):
     before = np.array([c[0, 1] for c in co])
     assert bpy.ops.mocap_clean.clean(bones="Hips") == {"FINISHED"}
     hip_alone = np.array([key_co(fc)[0, 1] for fc in hip_curves(obj)])
-    assert np.abs(hip_alone - before).max() > 0.5  # repaired
+    assert np.abs(hip_alone - before).max() < 1e-4  # kept
+    hip_keys = [key_co(fc) for fc in hip_curves(obj)]
     assert bpy.ops.mocap_clean.clean_bones(scope="ALL", lock_feet=False) == {"FINISHED"}
     body = np.array([key_co(fc)[0, 1] for fc in hip_curves(obj)])
     assert np.abs(body - before).max() < 1e-4  # kept
+    for fc, keys in zip(hip_curves(obj), hip_keys, strict=True):  # the same hip
+        assert np.array_equal(key_co(fc), keys)
     raw = {r.bone: r for r in obj.mocap_clean.rotation_reports}
     far = [b for b in ("LeftArm", "RightArm", "LeftForeArm") if b in raw]
     assert far
