@@ -21,7 +21,7 @@ from .conftest import ROOT
 
 WIDTH, HEIGHT = 1600, 900
 CMU_M = 0.0254 / 0.45  # metres per unit of the CMU BVH conversion
-KEEP = ("01_panel", "02_cleaned", "05_ghost_zoom", "07_arm_ghost", "08_contacts")  # README
+KEEP = ("01_panel", "02_cleaned", "05_ghost_zoom", "07_arm_ghost", "08_contacts", "09_repairs")
 ARM = "LeftElbow"  # its rotation gets noise and a pop: Clean Bones, the arm curve on screen
 
 
@@ -105,6 +105,7 @@ def test_ui_runs_without_errors(session):
         "04_showing_raw",
         "07_arm_ghost",
         "08_contacts",
+        "09_repairs",
     ]
     assert found["clean"] == ["FINISHED"] and found["ghost"] == ["FINISHED"]
     assert found["toggle"] == ["FINISHED"] and found["showing_raw"] is True
@@ -175,4 +176,23 @@ def test_ui_whole_body_locks_the_feet_and_shows_the_contacts(session):
     assert found["detect_contacts"] == ["FINISHED"]
     assert '["mocap_contact LeftAnkle"][0]' in found["visible_feet"], found["visible_feet"]
     colours, brightness = _png_stats(png("08_contacts"))
+    assert colours > 200 and 10 < brightness < 245
+
+
+def test_ui_repairs_are_findable(session):
+    # issue 17 §2: the elbow's 35-degree glitch on file frame 400 (row 400: Blender's frame
+    # 401, the importer starts the take on frame 1) is warned about with its bone and frame,
+    # and Next Repair moves the current frame there
+    found, png, _ = session
+    texts = " ".join(found["report_texts"])
+    assert f"{ARM}: noise" in texts and "at frame 401" in texts, found["report_texts"]
+    assert "Hips" in texts and "mm at frame" in texts
+    assert found["repairs_line"].startswith("Repairs: ")
+    elbow = sorted(f for bone, kind, f, _ in found["repairs"] if bone == ARM)
+    assert 401 in elbow, found["repairs"]
+    assert found["next_repair"] == ["FINISHED"]
+    assert found["frame_after_next"] == min(f for f in elbow if f > 380) == 401
+    earlier = [f for f in elbow if f < 401]
+    assert found["frame_after_previous"] == (earlier[-1] if earlier else 401)
+    colours, brightness = _png_stats(png("09_repairs"))
     assert colours > 200 and 10 < brightness < 245

@@ -23,6 +23,7 @@ import bpy
 import numpy as np
 
 TAKE, OUT = sys.argv[sys.argv.index("--") + 1 :][:2]
+ARM_BONE = "LeftElbow"  # the bone the test gives a glitch on file frame 400 (Blender's 401)
 found: dict = {"steps": [], "errors": []}
 
 
@@ -255,6 +256,45 @@ def step_arm_shot():
 
 def step_feet_shot():
     shot("08_contacts")
+    return 0.5
+
+
+def step_repairs():
+    """Issue 17 §2: the left elbow on show, the current frame before its glitch, Next Repair
+    pressed in the sidebar; the Last Clean report (its warnings with Blender frames) scrolled
+    into view."""
+    from bl_ext.user_default.mocap_clean.blender import panels, view
+
+    obj = bpy.context.active_object
+    scene = bpy.context.scene
+    view.show_cleaned(bpy.context, obj, [ARM_BONE], "rotation", exclusive=True)
+    win, area = graph_area()
+    area.spaces.active.use_normalization = False
+    found["repairs"] = [[r.bone, r.kind, r.frame, r.size] for r in obj.mocap_clean.repairs]
+    scene.frame_set(380)
+    with bpy.context.temp_override(**sidebar_override()):
+        found["next_repair"] = sorted(bpy.ops.mocap_clean.next_repair())
+        found["frame_after_next"] = scene.frame_current
+        found["report_texts"] = [t for t, _ in panels.report_lines(bpy.context, obj)]
+        found["repairs_line"] = panels.repairs_line(obj)
+    with bpy.context.temp_override(
+        window=win, screen=win.screen, area=area, region=region(area, "WINDOW")
+    ):
+        bpy.ops.graph.view_all()
+    ui = region(area, "UI")
+    with bpy.context.temp_override(window=win, screen=win.screen, area=area, region=ui):
+        for _ in range(40):  # the Last Clean sub-panel is below the others: scroll to it
+            bpy.ops.view2d.scroll_down()
+    area.tag_redraw()
+    return 1.0
+
+
+def step_repairs_shot():
+    shot("09_repairs")
+    scene = bpy.context.scene
+    with bpy.context.temp_override(**sidebar_override()):
+        found["previous_repair"] = sorted(bpy.ops.mocap_clean.previous_repair())
+    found["frame_after_previous"] = scene.frame_current
     return None
 
 
@@ -270,6 +310,8 @@ STEPS = [
     step_arm,
     step_arm_shot,
     step_feet_shot,
+    step_repairs,
+    step_repairs_shot,
 ]
 
 
