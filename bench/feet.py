@@ -52,7 +52,7 @@ from mocap_clean.core.rotations import euler_to_quat, quat_to_euler, quat_to_mat
 from mocap_clean.core.skeleton import forward, matrix_to_quat  # noqa: E402
 from mocap_clean.take.body import (  # noqa: E402
     bvh_rotation_mode,
-    clean_locations,
+    clean_locations_first_frame,
     clean_rotation_track,
     reference_pose_frames,
 )
@@ -99,7 +99,9 @@ def clean_default(euler, orders, root, fps):
     jn = euler.shape[1]
     res = [clean_rotation_track(euler[:, j], orders[j], fps) for j in range(jn)]
     keep = reference_pose_frames([r.report for r in res])
-    loc = clean_locations(root[None], fps, Params(), keep).position[0]
+    # the one first-frame rule of the panel and the batch (joint 0 is the root)
+    rotated = {str(j): r.report for j, r in enumerate(res)}
+    loc = clean_locations_first_frame(root[None], fps, Params(), ["0"], rotated).position[0]
     e = np.stack([r.rotations for r in res], 1)
     return motion(e, orders, loc), keep
 
