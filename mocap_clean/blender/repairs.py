@@ -29,8 +29,10 @@ def bones_on_show(obj) -> list[str]:
     shown = set()
     if container is not None:
         for fc in container.fcurves:
-            bone = rig.bone_of_path(fc.data_path)
-            if bone in obj.pose.bones and not fc.hide and compat.bone_selected(obj, bone):
+            bone = rig.bone_of_path(fc.data_path)  # None: not a bone's (a contact curve)
+            if bone is None or fc.hide or bone not in obj.pose.bones:
+                continue
+            if compat.bone_selected(obj, bone):
                 shown.add(bone)
     on_show = sorted(shown & repaired)
     return on_show if on_show else sorted(repaired)

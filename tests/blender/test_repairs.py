@@ -105,6 +105,13 @@ def test_next_and_previous_repair_move_the_current_frame(blank):
     assert bpy.ops.mocap_clean.next_repair() == {"CANCELLED"}
     assert scene.frame_current == int(max(hip_starts)) + 5
 
+    # curves of no bone (Lock Feet's contacts, custom properties) are no bone on show
+    obj["mocap_contact LeftAnkle"] = 0.0
+    obj.keyframe_insert('["mocap_contact LeftAnkle"]', frame=101)
+    _select_only(obj, ["Hips"])
+    scene.frame_set(350)
+    assert bpy.ops.mocap_clean.next_repair() == {"FINISHED"} and scene.frame_current == 401
+
     # both selected but the knee's curves hidden: only the hip is on show
     _select_only(obj, ["Hips", "LeftKnee"])
     for fc in rot_curves(obj, "LeftKnee"):
