@@ -55,6 +55,13 @@ BONES_LABEL = "Clean bones:"
 ROTATION_PROPS = ("rotation_pop_min_deg", "lock_feet")
 
 
+#: The row of repair buttons (blender/repairs.py): (operator, text, icon).
+REPAIR_BUTTONS = (
+    ("mocap_clean.previous_repair", "Previous Repair", "TRIA_LEFT"),
+    ("mocap_clean.next_repair", "Next Repair", "TRIA_RIGHT"),
+)
+
+
 def _buttons(obj) -> list[list[tuple]]:
     """Rows of (operator, text, icon, properties): a row of two is two half-width buttons;
     a row of one text is a label."""
@@ -71,6 +78,7 @@ def _buttons(obj) -> list[list[tuple]]:
             ("mocap_clean.toggle_raw", _toggle_text(obj), "HIDE_OFF", {}),
         ],
         [("mocap_clean.ghost_raw", "Ghost Raw Curves", "GHOST_ENABLED", {})],
+        [(idname, text, icon, {}) for idname, text, icon in REPAIR_BUTTONS],
     ]
 
 
@@ -165,13 +173,6 @@ def _at(frame: float, size: float) -> str:
     return f" at frame {round(frame, 3):g}" if size > 0 else ""
 
 
-#: The Last Clean sub-panel's row of repair buttons: (operator, text, icon).
-REPAIR_BUTTONS = (
-    ("mocap_clean.previous_repair", "Previous", "TRIA_LEFT"),
-    ("mocap_clean.next_repair", "Next", "TRIA_RIGHT"),
-)
-
-
 def repairs_line(obj) -> str:
     """What the repair buttons step through: "Repairs: 12 on 3 bones"."""
     if obj is None or obj.type != "ARMATURE" or not len(obj.mocap_clean.repairs):
@@ -235,7 +236,6 @@ def drawn_labels(context, obj=None) -> list[tuple[str, str]]:
     out += [(t, "line") for text in _keys_lines(obj) for t in _wrap(text, width, scale)]
     if repairs_line(obj):
         out.append((repairs_line(obj), "line"))
-        out += [(text, "half_button") for _, text, _ in REPAIR_BUTTONS]
     out += [(t, "line") for t, _ in report_lines(context, obj)]
     return out
 
@@ -357,11 +357,8 @@ class _Report:
     def draw(self, context):
         obj = context.active_object
         line = repairs_line(obj)
-        if line:  # go to the repairs of the bones on show (blender/repairs.py)
+        if line:  # what Previous / Next Repair step through (blender/repairs.py)
             self.layout.label(text=line, icon="VIEWZOOM")
-            row = self.layout.row(align=True)
-            for idname, text, icon in REPAIR_BUTTONS:
-                row.operator(idname, text=text, icon=icon)
         col = self.layout.column(align=True)
         for text, icon in report_lines(context, obj):
             col.label(text=text, icon=icon)

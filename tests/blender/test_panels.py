@@ -96,6 +96,8 @@ def test_panels_draw(blank, space):
         "mocap_clean.toggle_raw",
         "mocap_clean.ghost_raw",
         "mocap_clean.preset_add",
+        "mocap_clean.previous_repair",
+        "mocap_clean.next_repair",
     } <= ops
     assert any(x[0] == "label" and x[1].startswith("Noise:") for x in log)
     assert ("operator", "mocap_clean.toggle_raw", "Show Raw") in log

@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import json
 import os
+import re
 import shutil
 
 import numpy as np
@@ -180,13 +181,15 @@ def test_ui_whole_body_locks_the_feet_and_shows_the_contacts(session):
 
 
 def test_ui_repairs_are_findable(session):
-    # issue 17 §2: the elbow's 35-degree glitch on file frame 400 (row 400: Blender's frame
-    # 401, the importer starts the take on frame 1) is warned about with its bone and frame,
-    # and Next Repair moves the current frame there
+    # issue 17 §2: the frames the report names are Blender's (the importer starts the take
+    # on frame 1: the file's row 250 is frame 251), the hip's 60 mm pop is warned about with
+    # its bone and frame, the elbow's 35-degree glitch (rows 400-401) is named with its frame,
+    # and Next Repair moves the current frame to the elbow's repair
     found, png, _ = session
     texts = " ".join(found["report_texts"])
-    assert f"{ARM}: noise" in texts and "at frame 401" in texts, found["report_texts"]
-    assert "Hips" in texts and "mm at frame" in texts
+    assert f"{ARM}: noise" in texts, found["report_texts"]
+    assert re.search(r"largest correction \d+\.\d mm at frame 251 \(over 50 mm\)", texts), texts
+    assert re.search(rf"{ARM}: noise [^:]* max \d+\.\d deg at frame 40[12]\b", texts), texts
     assert found["repairs_line"].startswith("Repairs: ")
     elbow = sorted(f for bone, kind, f, _ in found["repairs"] if bone == ARM)
     assert 401 in elbow, found["repairs"]
