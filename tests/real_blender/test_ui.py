@@ -22,7 +22,8 @@ from .conftest import ROOT
 
 WIDTH, HEIGHT = 1600, 900
 CMU_M = 0.0254 / 0.45  # metres per unit of the CMU BVH conversion
-KEEP = ("01_panel", "02_cleaned", "05_ghost_zoom", "07_arm_ghost", "08_contacts", "09_repairs")
+# the README's and docs/panel.md's pictures
+KEEP = ("01_panel", "02_cleaned", "05_ghost_zoom", "07_arm_ghost", "08_contacts", "09_raw_edited", "10_repairs")
 ARM = "LeftElbow"  # its rotation gets noise and a pop: Clean Bones, the arm curve on screen
 
 
@@ -106,7 +107,8 @@ def test_ui_runs_without_errors(session):
         "04_showing_raw",
         "07_arm_ghost",
         "08_contacts",
-        "09_repairs",
+        "09_raw_edited",
+        "10_repairs",
     ]
     assert found["clean"] == ["FINISHED"] and found["ghost"] == ["FINISHED"]
     assert found["toggle"] == ["FINISHED"] and found["showing_raw"] is True
@@ -180,22 +182,22 @@ def test_ui_whole_body_locks_the_feet_and_shows_the_contacts(session):
     assert colours > 200 and 10 < brightness < 245
 
 
-def test_ui_repairs_are_findable(session):
-    # issue 17 §2: the frames the report names are Blender's (the importer starts the take
-    # on frame 1: the file's row 250 is frame 251), the hip's 60 mm pop is warned about with
-    # its bone and frame, the elbow's 35-degree glitch (rows 400-401) is named with its frame,
-    # and Next Repair moves the current frame to the elbow's repair
+def test_ui_an_edit_while_the_raw_take_is_shown_never_reaches_the_raw_copy(session):
     found, png, _ = session
-    texts = " ".join(found["report_texts"])
-    assert f"{ARM}: noise" in texts, found["report_texts"]
-    assert re.search(r"largest correction \d+\.\d mm at frame 251 \(over 50 mm\)", texts), texts
-    assert re.search(rf"{ARM}: noise [^:]* max \d+\.\d deg at frame 40[12]\b", texts), texts
-    assert found["repairs_line"].startswith("Repairs: ")
-    elbow = sorted(f for bone, kind, f, _ in found["repairs"] if bone == ARM)
-    assert 401 in elbow, found["repairs"]
-    assert found["next_repair"] == ["FINISHED"]
-    assert found["frame_after_next"] == min(f for f in elbow if f > 380) == 401
-    earlier = [f for f in elbow if f < 401]
-    assert found["frame_after_previous"] == (earlier[-1] if earlier else 401)
-    colours, brightness = _png_stats(png("09_repairs"))
+    assert found["show_raw_for_edit"] == ["FINISHED"] and found["edit"] == ["FINISHED"]
+    # the key really moved on screen (5 cm up in the Graph Editor's value axis)
+    before, after = found["edited_key_before"], found["edited_key_after"]
+    assert before[0] == after[0] and abs(after[1] - before[1] - 5.0) < 1e-4, (before, after)
+    assert found["shown_action"] != "noisy_131_01.raw"
+    assert found["raw_after_edit"] == found["raw_before_edit"]  # bit for bit
+    assert found["show_clean_after_edit"] == ["FINISHED"]
+    assert found["kept_edit"] == ["noisy_131_01.raw edited"], found["kept_edit"]
+    colours, brightness = _png_stats(png("09_raw_edited"))
     assert colours > 200 and 10 < brightness < 245
+
+
+def test_ui_revert_after_whole_body_gives_back_the_raw_take_exactly(session):
+    found, _, _ = session
+    assert found["revert"] == ["FINISHED"]
+    assert found["reverted_curves"] > 90 and found["reverted_equal_raw"] is True
+        "10_repairs",
