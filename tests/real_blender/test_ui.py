@@ -23,7 +23,15 @@ from .conftest import ROOT
 WIDTH, HEIGHT = 1600, 900
 CMU_M = 0.0254 / 0.45  # metres per unit of the CMU BVH conversion
 # the README's and docs/panel.md's pictures
-KEEP = ("01_panel", "02_cleaned", "05_ghost_zoom", "07_arm_ghost", "08_contacts", "09_raw_edited", "10_repairs")
+KEEP = (
+    "01_panel",
+    "02_cleaned",
+    "05_ghost_zoom",
+    "07_arm_ghost",
+    "08_contacts",
+    "09_raw_edited",
+    "10_repairs",
+)
 ARM = "LeftElbow"  # its rotation gets noise and a pop: Clean Bones, the arm curve on screen
 
 
@@ -200,4 +208,25 @@ def test_ui_revert_after_whole_body_gives_back_the_raw_take_exactly(session):
     found, _, _ = session
     assert found["revert"] == ["FINISHED"]
     assert found["reverted_curves"] > 90 and found["reverted_equal_raw"] is True
-        "10_repairs",
+
+
+def test_ui_repairs_are_findable(session):
+    # issue 17 §2: the frames the report names are Blender's (the importer starts the take
+    # on frame 1: the file's row 250 is frame 251), the hip's 60 mm pop is warned about with
+    # its bone and frame, the elbow's 35-degree glitch (rows 400-401) is named with its frame,
+    # and Next Repair moves the current frame to the elbow's repair
+    found, png, _ = session
+    assert found["repairs_clean"] == ["FINISHED"]  # Whole Body again after the Revert above
+    texts = " ".join(found["report_texts"])
+    assert f"{ARM}: noise" in texts, found["report_texts"]
+    assert re.search(r"largest correction \d+\.\d mm at frame 251 \(over 50 mm\)", texts), texts
+    assert re.search(rf"{ARM}: noise [^:]* max \d+\.\d deg at frame 40[12]\b", texts), texts
+    assert found["repairs_line"].startswith("Repairs: ")
+    elbow = sorted(f for bone, kind, f, _ in found["repairs"] if bone == ARM)
+    assert 401 in elbow, found["repairs"]
+    assert found["next_repair"] == ["FINISHED"]
+    assert found["frame_after_next"] == min(f for f in elbow if f > 380) == 401
+    earlier = [f for f in elbow if f < 401]
+    assert found["frame_after_previous"] == (earlier[-1] if earlier else 401)
+    colours, brightness = _png_stats(png("10_repairs"))
+    assert colours > 200 and 10 < brightness < 245
