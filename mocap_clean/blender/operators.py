@@ -72,6 +72,8 @@ class MOCAP_CLEAN_OT_clean(bpy.types.Operator):
     def execute(self, context):
         try:
             params = params_from(self)
+            # the first-frame rule reads the take's rotations with the panel's settings
+            rotation = rotation_settings_from(context.scene.mocap_clean)
         except ValueError as exc:
             self.report({"ERROR"}, str(exc))
             return {"CANCELLED"}
@@ -85,7 +87,6 @@ class MOCAP_CLEAN_OT_clean(bpy.types.Operator):
         wm.progress_begin(0, len(objs))
         done, failed = [], []
         try:
-            rotation = rotation_settings_from(context.scene.mocap_clean)
             for i, obj in enumerate(objs):
                 # the one first-frame rule reads the take's rotations (only when the hip's
                 # first frame would be repaired), with the panel's rotation settings
