@@ -19,12 +19,18 @@ import numpy as np
 from ..core import MIN_FRAMES, Params
 from ..core.rotations import RotationReport, RotationSettings
 from ..take.body import (
+    RotationCache,
     clean_rotation_tracks,
     worst_first,
 )
 from ..take.frames import SceneFrames
 from . import cleaning, compat, fcurve_io, rig
 from .cleaning import CleanError, ObjectResult
+
+#: Every bone's cleaned rotation by its input and settings, for the session: a redo (the redo
+#: panel's Lock Feet, Whole Body run in the window and then finished by the operator's own
+#: execute) cleans again only the bones whose input or settings changed.
+ROTATION_CACHE = RotationCache()
 
 
 class NoRotations(CleanError):
@@ -68,38 +74,11 @@ def _skip_reason(pb, curves) -> str | None:
     return None
 
 
-def _gather(obj, source, names: list[str]) -> tuple[list[tuple], list[str]]:
-    """The rotation curves of ``names`` in ``source``: ``[(bone, mode, frames, values (N, k),
-    step)]`` and why bones were skipped. Nothing is changed.
-
-    Raises
-    ------
-    CleanError
-        NaN or infinite rotation keys.
-    """
-    jobs, skipped = [], []
-    for name in names:
-        pb = obj.pose.bones[name]
-        mode = pb.rotation_mode
-        curves = rig.rotation_curves(source, name, mode)
-        why = _skip_reason(pb, curves)
-        if why:
-            skipped.append(f"{name}: {why}")
-            continue
-        if not any(curves):
-            continue
-        keys = [fcurve_io.key_frames_values(fc) for fc in curves]
-        frames, step, _ = cleaning.sample_grid([k[0] for k in keys])
-        if len(frames) < MIN_FRAMES:
-            skipped.append(f"{name}: {len(frames)} frames, at least {MIN_FRAMES} needed")
-            continue
-        values = np.stack(
-            [fcurve_io.sample(fc, frames, k) for fc, k in zip(curves, keys, strict=True)], axis=1
-        )
-        if not np.isfinite(values).all():
-            raise CleanError(f"{obj.name}: bone {name} has NaN or infinite rotation keys")
-        jobs.append((name, mode, frames, values, step))
-    return jobs, skipped
+def _scene_frames(frames: np.ndarray) -> SceneFrames:
+    """Rows -> scene frames of a rotation read on ``frames`` (a uniform grid:
+    :func:`.cleaning.sample_grid`)."""
+    step = float(frames[-1] - frames[0]) / (len(frames) - 1) if len(frames) > 1 else 1.0
+    return SceneFrames(float(frames[0]), step)
 
 
 def take_rotation_reports(
@@ -113,9 +92,14 @@ def take_rotation_reports(
     source = compat.fcurve_container(obj, action)
     if source is None:
         return {}
-    jobs, _ = _gather(obj, source, [pb.name for pb in obj.pose.bones])
+    try:
+        jobs, _ = rotation_jobs(obj, source, [pb.name for pb in obj.pose.bones])
+    except NoRotations:
+        return {}
     fps = float(fps) if fps else scene.render.fps / scene.render.fps_base
-    cleaned = clean_rotation_tracks([(j[3], j[1]) for j in jobs], fps, rotation)
+    # from the cache Whole Body fills (and fills it): the same rotations clean once
+    tracks = [(j[3], j[1]) for j in jobs]
+    cleaned = clean_rotation_tracks(tracks, fps, rotation, None, ROTATION_CACHE)
     return {j[0]: r.report for j, r in zip(jobs, cleaned, strict=True)}
 
 
@@ -152,16 +136,15 @@ def clean_bone_rotations(
     if missing:
         raise CleanError(f"{obj.name}: no bone named {', '.join(missing)}")
     fps = float(fps) if fps else scene.render.fps / scene.render.fps_base
-    jobs, skipped = _gather(obj, source, names)
-    if not jobs:
-        raise NoRotations(
-            f"{obj.name}: no bone rotation to clean"
-            + (f" ({'; '.join(skipped)})" if skipped else " (no rotation curves)")
-        )
-    cleaned = clean_rotation_tracks([(j[3], j[1]) for j in jobs], fps, rotation, progress)
+
+    # gather everything first: any error below leaves the file untouched
+    jobs, skipped = rotation_jobs(obj, source, names)
+    cleaned = clean_rotation_tracks(
+        [(j[3], j[1]) for j in jobs], fps, rotation, progress, ROTATION_CACHE
+    )
     results = [(*job[:3], res) for job, res in zip(jobs, cleaned, strict=True)]
     # the report names scene frames (the rows' frames: the action's first key on)
-    reports = {j[0]: SceneFrames(j[2][0], j[4]).rotation_report(r.report)
+    reports = {j[0]: _scene_frames(j[2]).rotation_report(r.report)
                for j, r in zip(jobs, cleaned, strict=True)}  # fmt: skip
 
     target, notes = cleaning.prepare_write(obj)
@@ -200,6 +183,47 @@ def clean_bone_rotations(
     cleaning.store_repairs(obj, "rotation", [(b, r.repairs) for b, _, r in result.bones], "degrees")
     st.rotation_note = result.summary()
     return result
+
+
+def rotation_jobs(obj, source, names) -> tuple[list[tuple], list[str]]:
+    """The rotations to clean of bones ``names`` read from the F-curve container ``source``,
+    changing nothing: ``([(bone, mode, frames, values (N, 3|4))], skipped ["bone: why"])``.
+
+    Raises
+    ------
+    CleanError
+        A bone has NaN or infinite rotation keys.
+    NoRotations
+        No bone has rotation curves to clean.
+    """
+    jobs, skipped = [], []
+    for name in names:
+        pb = obj.pose.bones[name]
+        mode = pb.rotation_mode
+        curves = rig.rotation_curves(source, name, mode)
+        why = _skip_reason(pb, curves)
+        if why:
+            skipped.append(f"{name}: {why}")
+            continue
+        if not any(curves):
+            continue
+        keys = [fcurve_io.key_frames_values(fc) for fc in curves]
+        frames, _, _ = cleaning.sample_grid([k[0] for k in keys])
+        if len(frames) < MIN_FRAMES:
+            skipped.append(f"{name}: {len(frames)} frames, at least {MIN_FRAMES} needed")
+            continue
+        values = np.stack(
+            [fcurve_io.sample(fc, frames, k) for fc, k in zip(curves, keys, strict=True)], axis=1
+        )
+        if not np.isfinite(values).all():
+            raise CleanError(f"{obj.name}: bone {name} has NaN or infinite rotation keys")
+        jobs.append((name, mode, frames, values))
+    if not jobs:
+        raise NoRotations(
+            f"{obj.name}: no bone rotation to clean"
+            + (f" ({'; '.join(skipped)})" if skipped else " (no rotation curves)")
+        )
+    return jobs, skipped
 
 
 @dataclass
