@@ -30,7 +30,7 @@ KEEP = (
     "07_arm_ghost",
     "08_contacts",
     "09_raw_edited",
-    "10_repairs",
+    "11_repairs",
 )
 ARM = "LeftElbow"  # its rotation gets noise and a pop: Clean Bones, the arm curve on screen
 
@@ -118,7 +118,7 @@ def test_ui_runs_without_errors(session):
         "07_arm_ghost",
         "08_contacts",
         "09_raw_edited",
-        "10_repairs",
+        "11_repairs",
     ]
     assert found["clean"] == ["FINISHED"] and found["ghost"] == ["FINISHED"]
     assert found["toggle"] == ["FINISHED"] and found["showing_raw"] is True
@@ -231,7 +231,8 @@ def test_ui_repairs_are_findable(session):
     # its bone and frame, the elbow's 35-degree glitch (rows 400-401) is named with its frame,
     # and Next Repair moves the current frame to the elbow's repair
     found, png, _ = session
-    assert found["repairs_clean"] == ["FINISHED"]  # Whole Body again after the Revert above
+    # Whole Body again after the Revert above (a modal job in the window), to its end
+    assert found["repairs_clean"] == ["RUNNING_MODAL"] and found["repairs_clean_done"] is True
     texts = " ".join(found["report_texts"])
     assert f"{ARM}: noise" in texts, found["report_texts"]
     assert re.search(r"largest correction \d+\.\d mm at frame 251 \(over 50 mm\)", texts), texts
@@ -243,5 +244,5 @@ def test_ui_repairs_are_findable(session):
     assert found["frame_after_next"] == min(f for f in elbow if f > 380) == 401
     earlier = [f for f in elbow if f < 401]
     assert found["frame_after_previous"] == (earlier[-1] if earlier else 401)
-    colours, brightness = _png_stats(png("10_repairs"))
+    colours, brightness = _png_stats(png("11_repairs"))
     assert colours > 200 and 10 < brightness < 245

@@ -362,11 +362,26 @@ def step_raw_edit():
 
 def step_repairs_clean():
     """Whole Body again (the Revert before undid it): the repairs to go to."""
+    import time
+
+    found["repairs_clean_started"] = time.perf_counter()
     with bpy.context.temp_override(**sidebar_override()):
         found["repairs_clean"] = sorted(
             bpy.ops.mocap_clean.clean_bones("INVOKE_DEFAULT", scope="ALL")
         )
-    return 1.5
+    return 0.2
+
+
+def step_repairs_wait():
+    """Wait for that modal Whole Body to finish (its report filled), at most 60 s."""
+    import time
+
+    waited = time.perf_counter() - found["repairs_clean_started"]
+    if not bpy.context.active_object.mocap_clean.rotation_reports and waited < 60:
+        STEPS.insert(0, step_repairs_wait)
+        return 0.2
+    found["repairs_clean_done"] = bool(bpy.context.active_object.mocap_clean.rotation_reports)
+    return 0.5
 
 
 def step_repairs():
@@ -417,7 +432,7 @@ def step_raw_edit_shot():
 
 
 def step_repairs_shot():
-    shot("10_repairs")
+    shot("11_repairs")
     scene = bpy.context.scene
     with bpy.context.temp_override(**sidebar_override()):
         found["previous_repair"] = sorted(bpy.ops.mocap_clean.previous_repair())
@@ -443,6 +458,7 @@ STEPS = [
     step_raw_edit,
     step_raw_edit_shot,
     step_repairs_clean,
+    step_repairs_wait,
     step_repairs,
     step_repairs_shot,
 ]
