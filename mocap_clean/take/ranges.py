@@ -16,7 +16,7 @@ from dataclasses import dataclass, replace
 
 import numpy as np
 
-from ..core import MIN_FRAMES, Params
+from ..core import MIN_FRAMES, Params, clean_many
 from ..core.blend import CONTEXT_S, blend_rotations, blend_values, blend_weights, context_slice
 from ..core.params import ParamInfo
 from ..core.rotations import (
@@ -27,7 +27,8 @@ from ..core.rotations import (
     quat_log,
     quat_mul,
 )
-from .body import clean_locations, clean_rotation_tracks, rotation_representation
+from .body import clean_locations_first_frame, clean_rotation_tracks, rotation_representation
+from .frames import SceneFrames
 from .pipeline import TakeError
 
 #: The one description of the blend (panel, redo panel, ``--blend``).
@@ -65,6 +66,7 @@ class Part:
     blend_frames: int
     context: slice
     label: str
+    spans: str = ""  # the label's frames alone ("301-500"), for the report's note
 
     @property
     def weights(self) -> np.ndarray:
@@ -82,9 +84,11 @@ class Part:
         }
 
     def note(self, fps: float) -> str:
+        # (no "frame N" in it: the report's frame numbers are turned into scene frames after)
         return (
-            f"cleaned {self.label} only, blended into the take over {self.blend_frames} "
-            f"frames ({self.blend_frames / fps:.3g} s) at each edge; frames outside as they were"
+            f"cleaned only the part {self.spans} of the take, blended in over "
+            f"{self.blend_frames} frames ({self.blend_frames / fps:.3g} s) at each edge; the "
+            "rest as it was"
         )
 
 
@@ -117,7 +121,7 @@ def part_of_range(
             f"{lo:g}-{hi:g}"
         )
     inside = (frames >= first - 1e-6) & (frames <= last + 1e-6)
-    return _part(inside, fps, blend_s, owner, f"frames {first:g}-{last:g}")
+    return _part(inside, fps, blend_s, owner, f"frames {first:g}-{last:g}", f"{first:g}-{last:g}")
 
 
 def part_of_frames(
@@ -135,10 +139,12 @@ def part_of_frames(
     stops = np.concatenate([idx[cuts], [idx[-1]]])
     spans = [f"{frames[a]:g}-{frames[b]:g}" for a, b in zip(starts, stops, strict=True)]
     shown = ", ".join(spans[:4]) + (f" and {len(spans) - 4} more" if len(spans) > 4 else "")
-    return _part(inside, fps, blend_s, owner, f"frames {shown} ({what})")
+    return _part(inside, fps, blend_s, owner, f"frames {shown} ({what})", f"{shown} ({what})")
 
 
-def _part(inside: np.ndarray, fps: float, blend_s: float, owner: str, label: str) -> Part:
+def _part(
+    inside: np.ndarray, fps: float, blend_s: float, owner: str, label: str, spans: str
+) -> Part:
     count = int(inside.sum())
     if count < MIN_FRAMES:
         raise TakeError(
@@ -150,24 +156,7 @@ def _part(inside: np.ndarray, fps: float, blend_s: float, owner: str, label: str
         )
     blend = int(round(blend_s * fps))
     margin = int(round(CONTEXT_S * fps)) + blend
-    return Part(inside, blend, context_slice(inside, margin), label)
-
-
-_FRAME_TEXT = re.compile(r"\b(frames?) (\d+)(?:-(\d+))?")
-
-
-def shift_text(text: str, offset: int) -> str:
-    """A report line about the context's frames ("frame 12", "frames 3-5") with the frame
-    numbers moved by ``offset`` (to the take's frame indices)."""
-    if not offset:
-        return text
-
-    def move(m: re.Match) -> str:
-        a = str(int(m.group(2)) + offset)
-        b = f"-{int(m.group(3)) + offset}" if m.group(3) else ""
-        return f"{m.group(1)} {a}{b}"
-
-    return _FRAME_TEXT.sub(move, text)
+    return Part(inside, blend, context_slice(inside, margin), label, spans)
 
 
 def clean_part_locations(
@@ -175,10 +164,12 @@ def clean_part_locations(
     fps: float,
     params: Params,
     part: Part,
-    keep_first: int | Sequence[int] = 0,
+    bones: Sequence[str],
+    rotations,
     partner: np.ndarray | None = None,
 ):
-    """:func:`mocap_clean.take.body.clean_locations` of ``world`` (C, N, 3) m on the part's
+    """:func:`mocap_clean.take.body.clean_locations_first_frame` of ``world`` (C, N, 3) m
+    (bones ``bones``, the take's ``rotations`` for the first-frame rule) on the part's
     context, blended into the take: the clean's result with full-length arrays (positions
     exactly ``partner`` outside the part) and reports in the take's frame indices.
 
@@ -188,9 +179,10 @@ def clean_part_locations(
     """
     partner = world if partner is None else partner
     sl = part.context
-    keep = np.broadcast_to(np.asarray(keep_first, dtype=int), (len(world),))
-    keep = np.where(sl.start == 0, keep, 0)  # a reference pose is only ever at the take's start
-    out = clean_locations(world[:, sl], fps, params, keep)
+    if sl.start == 0:  # the take's first frame in context: the one first-frame rule
+        out = clean_locations_first_frame(world[:, sl], fps, params, bones, rotations)
+    else:  # a reference pose is only ever at the take's start
+        out = clean_many(world[:, sl], fps, params)
     w = part.weights
     position = partner.astype(np.float64, copy=True)
     for c in range(len(world)):
@@ -201,21 +193,21 @@ def clean_part_locations(
     repaired = np.zeros(world.shape[:2], bool)
     repaired[:, sl] = out.repaired & part.inside[sl]
     reports = []
+    rows = SceneFrames(sl.start, 1.0)  # the context's rows -> the take's rows
     for c, rep in enumerate(out.report):
         moved = np.linalg.norm(position[c] - partner[c], axis=-1)
+        rep = rows.location_report(rep)
+        at = int(np.nanargmax(moved)) if np.isfinite(moved).any() else -1
         reports.append(
             replace(
                 rep,
                 frames=world.shape[1],
                 frames_repaired=int(repaired[c].sum()),
                 largest_correction_mm=float(np.nanmax(moved)) * 1e3,
-                segments=tuple(
-                    (a + sl.start, b + sl.start, off)
-                    for a, b, off in rep.segments
-                    if part.inside[a + sl.start : b + sl.start].any()
-                ),
-                warnings=tuple(shift_text(t, sl.start) for t in rep.warnings),
-                notes=tuple(shift_text(t, sl.start) for t in rep.notes) + (part.note(fps),),
+                largest_correction_frame=at,
+                segments=tuple((a, b, off) for a, b, off in rep.segments if part.inside[a:b].any()),
+                repairs=tuple(r for r in rep.repairs if part.inside[r[0] : r[1]].any()),
+                notes=rep.notes + (part.note(fps),),
             )
         )
     return replace(
@@ -259,19 +251,18 @@ def clean_part_rotations(
         q_out = as_quaternions(full[sl], representation, order)
         q_out = q_out * np.sign(np.sum(q_raw * q_out, axis=1, keepdims=True) + 1e-300)
         moved = np.linalg.norm(quat_log(quat_mul(quat_conj(q_raw), q_out)), axis=1)
+        rep = SceneFrames(sl.start, 1.0).rotation_report(rep)  # the take's rows
+        moved = np.degrees(moved)
         rep = replace(
             rep,
             frames=len(values),
-            largest_correction_deg=float(np.degrees(np.nanmax(moved))),
+            largest_correction_deg=float(np.nanmax(moved)),
+            largest_correction_frame=int(np.nanargmax(moved)) + sl.start,
             frames_repaired=int(repaired.sum()),
-            segments=tuple(
-                (a + sl.start, b + sl.start)
-                for a, b in rep.segments
-                if part.inside[a + sl.start : b + sl.start].any()
-            ),
+            segments=tuple((a, b) for a, b in rep.segments if part.inside[a:b].any()),
+            repairs=tuple(r for r in rep.repairs if part.inside[r[0] : r[1]].any()),
             first_frames_kept=rep.first_frames_kept if sl.start == 0 else 0,
-            warnings=tuple(shift_text(t, sl.start) for t in rep.warnings),
-            notes=tuple(shift_text(t, sl.start) for t in rep.notes) + (part.note(fps),),
+            notes=rep.notes + (part.note(fps),),
         )
         out.append(RotationResult(full, omega, repaired, rep))
     return out

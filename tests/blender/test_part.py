@@ -73,7 +73,7 @@ def test_clean_hip_on_the_preview_range(blank, rng):
     assert np.all(dev[k0 : k0 + blend] <= bound)
     assert np.all(dev[k1 - blend : k1][::-1] <= bound)
     note = "\n".join(obj.mocap_clean.reports[0].notes.split("\n"))
-    assert "cleaned frames 301-600 only" in note
+    assert "cleaned only the part 301-600 of the take" in note
     assert bpy.ops.mocap_clean.revert() == {"FINISHED"}
     for b, fc in zip(before, hip_curves(obj), strict=True):
         assert keys_outside_unchanged(b, fcurve_io.snapshot(fc), -1e9, -1e8)  # all of them

@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import json
 import os
+import re
 import shutil
 
 import numpy as np
@@ -30,7 +31,8 @@ KEEP = (
     "08_contacts",
     "09_raw_edited",
     "11_panel_units",
-    "12_range",
+    "12_repairs",
+    "13_range",
 )
 ARM = "LeftElbow"  # its rotation gets noise and a pop: Clean Bones, the arm curve on screen
 
@@ -120,7 +122,8 @@ def test_ui_runs_without_errors(session):
         "08_contacts",
         "09_raw_edited",
         "11_panel_units",
-        "12_range",
+        "12_repairs",
+        "13_range",
     ]
     assert found["clean"] == ["FINISHED"] and found["ghost"] == ["FINISHED"]
     assert found["toggle"] == ["FINISHED"] and found["showing_raw"] is True
@@ -258,6 +261,29 @@ def test_ui_panel_has_one_preset_control_mm_and_a_lean_redo_panel(session):
     assert found["redone_summary"] not in ("", "before the redo"), found["redone_summary"]
 
 
+def test_ui_repairs_are_findable(session):
+    # issue 17 §2: the frames the report names are Blender's (the importer starts the take
+    # on frame 1: the file's row 250 is frame 251), the hip's 60 mm pop is warned about with
+    # its bone and frame, the elbow's 35-degree glitch (rows 400-401) is named with its frame,
+    # and Next Repair moves the current frame to the elbow's repair
+    found, png, _ = session
+    # Whole Body again after the Revert above (a modal job in the window), to its end
+    assert found["repairs_clean"] == ["RUNNING_MODAL"] and found["repairs_clean_done"] is True
+    texts = " ".join(found["report_texts"])
+    assert f"{ARM}: noise" in texts, found["report_texts"]
+    assert re.search(r"largest correction \d+\.\d mm at frame 251 \(over 50 mm\)", texts), texts
+    assert re.search(rf"{ARM}: noise [^:]* max \d+\.\d deg at frame 40[12]\b", texts), texts
+    assert found["repairs_line"].startswith("Repairs: ")
+    elbow = sorted(f for bone, kind, f, _ in found["repairs"] if bone == ARM)
+    assert 401 in elbow, found["repairs"]
+    assert found["next_repair"] == ["FINISHED"]
+    assert found["frame_after_next"] == min(f for f in elbow if f > 380) == 401
+    earlier = [f for f in elbow if f < 401]
+    assert found["frame_after_previous"] == (earlier[-1] if earlier else 401)
+    colours, brightness = _png_stats(png("12_repairs"))
+    assert colours > 200 and 10 < brightness < 245
+
+
 def test_ui_range_clean_leaves_the_frames_outside_bit_identical(session):
     # issue 17 §8: Clean Hip pressed with the scene's preview range on (frames 301-500), at
     # the end of the session: the hip's keys outside the range keep every attribute, those
@@ -266,6 +292,6 @@ def test_ui_range_clean_leaves_the_frames_outside_bit_identical(session):
     assert found["range_clean"] == ["FINISHED"]
     assert found["range_outside_identical"] == [True, True, True]
     assert all(n > 150 for n in found["range_inside_changed"]), found["range_inside_changed"]
-    assert "cleaned frames 301-500 only" in found["range_note"]
-    colours, mean = _png_stats(path("12_range"))
+    assert "cleaned only the part 301-500 of the take" in found["range_note"]
+    colours, mean = _png_stats(path("13_range"))
     assert colours > 200 and 10 < mean < 245

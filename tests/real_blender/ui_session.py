@@ -25,6 +25,7 @@ import bpy
 import numpy as np
 
 TAKE, OUT = sys.argv[sys.argv.index("--") + 1 :][:2]
+ARM_BONE = "LeftElbow"  # the bone the test gives a glitch on file frame 400 (Blender's 401)
 found: dict = {"steps": [], "errors": []}
 
 
@@ -361,6 +362,60 @@ def step_raw_edit():
     return 1.0
 
 
+def step_repairs_clean():
+    """Whole Body again (the Revert before undid it): the repairs to go to."""
+    import time
+
+    found["repairs_clean_started"] = time.perf_counter()
+    with bpy.context.temp_override(**sidebar_override()):
+        found["repairs_clean"] = sorted(
+            bpy.ops.mocap_clean.clean_bones("INVOKE_DEFAULT", scope="ALL")
+        )
+    return 0.2
+
+
+def step_repairs_wait():
+    """Wait for that modal Whole Body to finish (its report filled), at most 60 s."""
+    import time
+
+    waited = time.perf_counter() - found["repairs_clean_started"]
+    if not bpy.context.active_object.mocap_clean.rotation_reports and waited < 60:
+        STEPS.insert(0, step_repairs_wait)
+        return 0.2
+    found["repairs_clean_done"] = bool(bpy.context.active_object.mocap_clean.rotation_reports)
+    return 0.5
+
+
+def step_repairs():
+    """Issue 17 §2: the left elbow on show, the current frame before its glitch, Next Repair
+    pressed in the sidebar; the Last Clean report (its warnings with Blender frames) scrolled
+    into view."""
+    from bl_ext.user_default.mocap_clean.blender import panels, view
+
+    obj = bpy.context.active_object
+    scene = bpy.context.scene
+    view.show_cleaned(bpy.context, obj, [ARM_BONE], "rotation", exclusive=True)
+    win, area = graph_area()
+    area.spaces.active.use_normalization = False
+    found["repairs"] = [[r.bone, r.kind, r.frame, r.size] for r in obj.mocap_clean.repairs]
+    scene.frame_set(380)
+    with bpy.context.temp_override(**sidebar_override()):
+        found["next_repair"] = sorted(bpy.ops.mocap_clean.next_repair())
+        found["frame_after_next"] = scene.frame_current
+        found["report_texts"] = [t for t, _ in panels.report_lines(bpy.context, obj)]
+        found["repairs_line"] = panels.repairs_line(obj)
+    with bpy.context.temp_override(
+        window=win, screen=win.screen, area=area, region=region(area, "WINDOW")
+    ):
+        bpy.ops.graph.view_all()
+    ui = region(area, "UI")
+    with bpy.context.temp_override(window=win, screen=win.screen, area=area, region=ui):
+        for _ in range(40):  # the Last Clean sub-panel is below the others: scroll to it
+            bpy.ops.view2d.scroll_down()
+    area.tag_redraw()
+    return 1.0
+
+
 def step_raw_edit_shot():
     shot("09_raw_edited")
     obj = bpy.context.active_object
@@ -493,6 +548,15 @@ def step_redone():
     return 0.5
 
 
+def step_repairs_shot():
+    shot("12_repairs")
+    scene = bpy.context.scene
+    with bpy.context.temp_override(**sidebar_override()):
+        found["previous_repair"] = sorted(bpy.ops.mocap_clean.previous_repair())
+    found["frame_after_previous"] = scene.frame_current
+    return 0.5
+
+
 #: issue 17 §8: Clean Hip again on the scene's preview range (file frames 301-500)
 RANGE = (301, 500)
 
@@ -549,7 +613,7 @@ def step_range():
 
 
 def step_range_shot():
-    shot("12_range")
+    shot("13_range")
     return None
 
 
@@ -576,6 +640,10 @@ STEPS = [
     step_units_shot,
     step_redo_type,
     step_redone,
+    step_repairs_clean,
+    step_repairs_wait,
+    step_repairs,
+    step_repairs_shot,
     step_range,
     step_range_shot,
 ]
