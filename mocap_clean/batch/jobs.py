@@ -85,6 +85,7 @@ def _clean_blender(
         entry["part"] = {"frames": f"frames {part[0][0]}-{part[0][1]}", "blend_s": part[1]}
     entry["unit"] = out["unit"]
     entry["timing"] = out["timing"]
+    entry["first_frame"] = out.get("first_frame")
     if out["bones"]:
         fill_entry(entry, out["bones"], out["reports"])
     if out["rotations"]:

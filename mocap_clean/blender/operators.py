@@ -12,14 +12,16 @@ import bpy
 from bl_operators.presets import AddPresetBase
 from bpy.props import BoolProperty, EnumProperty, FloatProperty
 
+from ..take.body import reference_pose_frames
 from ..take.pipeline import parse_bones
 from . import bones, bones_job, cleaning, feet, keys, rig, view
-from .panels import CUSTOM_HINT, PARAMETERS, draw_part
+from .panels import redo_props
 from .properties import (
     PARAM_NAMES,
     PART_NAMES,
     common_properties,
     copy_settings,
+    display_properties,
     float_setting,
     key_tolerance_from,
     param_properties,
@@ -49,7 +51,14 @@ class MOCAP_CLEAN_OT_clean(bpy.types.Operator):
     bl_idname = "mocap_clean.clean"
     bl_label = "Clean Hip"
     bl_options = {"REGISTER", "UNDO"}
-    __annotations__ = {**common_properties(), **param_properties(), **part_properties()}
+    # every setting (scripts pass any of them), the lengths also in mm for the redo panel,
+    # the part of the take (issue 17 §8)
+    __annotations__ = {
+        **common_properties(),
+        **param_properties(),
+        **display_properties(),
+        **part_properties(),
+    }
 
     def invoke(self, context, event):
         # from the sidebar: start from the scene's settings
@@ -57,25 +66,15 @@ class MOCAP_CLEAN_OT_clean(bpy.types.Operator):
         return self.execute(context)
 
     def draw(self, context):
-        layout = self.layout
-        layout.use_property_split = True
-        layout.use_property_decorate = False
-        layout.prop(self, "preset")
-        layout.prop(self, "unit")
-        layout.prop(self, "fps")
-        layout.prop(self, "bones")
-        draw_part(layout, context, self)
-        if self.preset != "CUSTOM":
-            layout.label(text=CUSTOM_HINT, icon="INFO")
-        layout.prop(self, "method")
-        main, advanced = PARAMETERS[self.method]
-        for name in (*main, *advanced):
-            if not (name == "noise_m" and self.estimate_noise):
-                layout.prop(self, name)
+        # the redo panel: only what is tweaked after a clean (panels.REDO_PROPS); a 14-row
+        # panel covered a third of the Graph Editor, the rest is in the sidebar
+        _draw_redo(self, redo_props("mocap_clean.clean", self.method))
 
     def execute(self, context):
         try:
             params = params_from(self)
+            # the first-frame rule reads the take's rotations with the panel's settings
+            rotation = rotation_settings_from(context.scene.mocap_clean)
         except ValueError as exc:
             self.report({"ERROR"}, str(exc))
             return {"CANCELLED"}
@@ -91,6 +90,11 @@ class MOCAP_CLEAN_OT_clean(bpy.types.Operator):
         done, failed = [], []
         try:
             for i, obj in enumerate(objs):
+                # the one first-frame rule reads the take's rotations (only when the hip's
+                # first frame would be repaired), with the panel's rotation settings
+                def rotations(obj=obj):
+                    return bones.take_rotation_reports(obj, context.scene, self.fps, rotation)
+
                 try:
                     done.append(
                         cleaning.clean_armature(
@@ -100,6 +104,7 @@ class MOCAP_CLEAN_OT_clean(bpy.types.Operator):
                             self.unit,
                             parse_bones(self.bones),
                             self.fps,
+                            rotations,
                             part=part,
                         )
                     )
@@ -119,8 +124,19 @@ class MOCAP_CLEAN_OT_clean(bpy.types.Operator):
         # the result on screen: the cleaned hip curves shown and framed in the Graph Editor
         active = context.active_object
         shown = next((r for r in done if active is not None and r.name == active.name), done[0])
-        view.show_cleaned(context, bpy.data.objects[shown.name], [b.bone for b in shown.bones])
+        # exclusive: only the hip curves (an FBX import leaves every bone selected)
+        view.show_cleaned(
+            context, bpy.data.objects[shown.name], [b.bone for b in shown.bones], exclusive=True
+        )
         return {"FINISHED"}
+
+
+def _draw_redo(op, names) -> None:
+    layout = op.layout
+    layout.use_property_split = True
+    layout.use_property_decorate = False
+    for name in names:
+        layout.prop(op, name)
 
 
 _ROTATION_PROPS = rotation_properties()
@@ -198,6 +214,9 @@ class MOCAP_CLEAN_OT_clean_bones(bpy.types.Operator):
             if not self.properties.is_property_set(name):
                 setattr(self, name, getattr(settings, name))
 
+    def draw(self, context):
+        _draw_redo(self, redo_props("mocap_clean.clean_bones"))
+
     def execute(self, context):
         obj = context.active_object
         if obj is None or obj.type != "ARMATURE":
@@ -272,7 +291,7 @@ class MOCAP_CLEAN_OT_clean_bones(bpy.types.Operator):
                 context.scene,
                 context.scene.mocap_clean.unit,
                 self.fps,
-                keep_first=bones.reference_pose_frames(rotated),
+                keep_first=reference_pose_frames(rotated),
                 bones=names,
             )
         except rig.RigError as exc:

@@ -1,9 +1,11 @@
 """Sidebar panels: the "Mocap Clean" tab of the Graph Editor and of the 3D Viewport.
 
-Each tab has the main panel (preset, unit, bones and the buttons), a Parameters sub-panel with
-the parameters people change, a collapsed Advanced sub-panel with the rest, and a Last Clean
-sub-panel with the report. Every text a panel draws comes from the tables below, so
-:func:`drawn_labels` can list them for the label-width check of the UI test.
+Each tab has the main panel (the presets menu - the one preset control -, unit, bones and
+the buttons), a Parameters sub-panel with the parameters people change (lengths in mm), a
+collapsed Advanced sub-panel with the rest, and a Last Clean sub-panel with the report.
+Every text a panel draws comes from the tables below, so :func:`drawn_labels` can list them
+for the label-width check of the UI test; the operators' redo panels draw
+:data:`REDO_PROPS`.
 """
 
 from __future__ import annotations
@@ -12,7 +14,8 @@ import textwrap
 
 import bpy
 
-from ..core.params import METHODS, param_infos
+from ..core.params import METHODS, PRESETS, param_infos
+from .properties import display_name
 
 
 def _parameters() -> dict[str, tuple[tuple[str, ...], tuple[str, ...]]]:
@@ -25,7 +28,9 @@ def _parameters() -> dict[str, tuple[tuple[str, ...], tuple[str, ...]]]:
         for f, info in param_infos():
             if f.name == "method" or info.method not in (method, "both"):
                 continue
-            names = ["estimate_" + f.name.removesuffix("_m"), f.name] if info.optional else [f.name]
+            # lengths are drawn through their mm properties (stored in metres)
+            shown = display_name(f.name)
+            names = ["estimate_" + f.name.removesuffix("_m"), shown] if info.optional else [shown]
             (advanced if info.advanced else main).extend(names)
         out[method] = (tuple(main), tuple(advanced))
     return out
@@ -33,9 +38,46 @@ def _parameters() -> dict[str, tuple[tuple[str, ...], tuple[str, ...]]]:
 
 #: Parameters shown per method: (in the Parameters sub-panel, in the Advanced sub-panel).
 PARAMETERS = _parameters()
-MAIN_PROPS = ("preset", "unit", "fps", "bones")
+#: The noise field, hidden while the noise is estimated.
+NOISE = display_name("noise_m")
+MAIN_PROPS = ("unit", "fps", "bones")
 CUSTOM_HINT = "Editing a value switches to Custom"
-PRESETS_MENU = "Presets"
+#: The one preset control is the presets menu (with add / remove), named after the preset in
+#: use: the bundled presets' labels by their enum name, then "Custom" (edited values, or a
+#: preset of the user's).
+PRESET_LABELS = {key.upper(): label for key, (label, _, _) in PRESETS.items()} | {
+    "CUSTOM": "Custom"
+}
+
+#: What each operator's redo panel shows: only what people tweak after a clean (the rest stays
+#: in the sidebar). Per operator, (property, methods it is shown for; () = always); a new
+#: setting for the redo panel is one more entry here.
+REDO_PROPS: dict[str, tuple[tuple[str, tuple[str, ...]], ...]] = {
+    "mocap_clean.clean": (
+        ("pop_min_offset_mm", ("robust",)),
+        ("swap_min_offset_mm", ("robust",)),
+        ("smoothing", ("robust",)),  # issue 17 §9: the strength
+        ("velocity_limit_m_s", ("wavelet_kalman",)),
+        ("weak_tracking", ("wavelet_kalman",)),
+    ),
+    "mocap_clean.clean_bones": (
+        ("rotation_pop_min_deg", ()),
+        ("smoothing", ()),
+        ("lock_feet", ()),
+    ),
+}
+
+
+def redo_props(idname: str, method: str = "robust") -> list[str]:
+    """The properties the redo panel of operator ``idname`` draws, in order."""
+    return [name for name, methods in REDO_PROPS[idname] if not methods or method in methods]
+
+
+def preset_menu_text(settings) -> str:
+    """The presets menu's text: the preset in use."""
+    return PRESET_LABELS.get(settings.preset, "Custom")
+
+
 #: Average width of a character of the UI font, px at UI scale 1 (for wrapping long notes).
 _CHAR_PX = 6.5
 
@@ -76,6 +118,13 @@ BONES_LABEL = "Clean bones:"
 ROTATION_PROPS = ("rotation_pop_min_deg", "lock_feet")
 
 
+#: The row of repair buttons (blender/repairs.py): (operator, text, icon).
+REPAIR_BUTTONS = (
+    ("mocap_clean.previous_repair", "Previous Repair", "TRIA_LEFT"),
+    ("mocap_clean.next_repair", "Next Repair", "TRIA_RIGHT"),
+)
+
+
 def _buttons(obj) -> list[list[tuple]]:
     """Rows of (operator, text, icon, properties): a row of two is two half-width buttons;
     a row of one text is a label."""
@@ -92,6 +141,7 @@ def _buttons(obj) -> list[list[tuple]]:
             ("mocap_clean.toggle_raw", _toggle_text(obj), "HIDE_OFF", {}),
         ],
         [("mocap_clean.ghost_raw", "Ghost Raw Curves", "GHOST_ENABLED", {})],
+        [(idname, text, icon, {}) for idname, text, icon in REPAIR_BUTTONS],
     ]
 
 
@@ -132,13 +182,20 @@ def report_lines(context, obj) -> list[tuple[str, str]]:
         for text in filter(None, st.feet_note.split("\n")):
             wrapped = _wrap(text, width - 25 * scale, scale)
             lines += [(t, "CON_FLOOR" if i == 0 else "BLANK1") for i, t in enumerate(wrapped)]
-        for item in list(st.rotation_reports)[:5]:  # the worst first
+        for k, item in enumerate(st.rotation_reports):  # the worst first
+            warned = [w for w in item.warnings.split("\n") if w]
+            if k >= 5 and not warned:  # the five worst, and every bone with a warning
+                continue
             text = (
                 f"{item.bone}: noise {item.noise_deg:.2f} deg, {item.frames_repaired} repaired, "
                 f"max {item.largest_correction_deg:.1f} deg"
+                + _at(item.largest_frame, item.largest_correction_deg)
             )
             lines += [(t, "CON_ROTLIKE" if i == 0 else "BLANK1")
                       for i, t in enumerate(_wrap(text, width - 25 * scale, scale))]  # fmt: skip
+            for w in warned:
+                wrapped = _wrap(w, width - 25 * scale, scale)
+                lines += [(t, "ERROR" if i == 0 else "BLANK1") for i, t in enumerate(wrapped)]
     if not st.reports:
         return lines
     # bones with nothing to report (no measurable noise, nothing repaired, no warning) are one
@@ -156,7 +213,8 @@ def report_lines(context, obj) -> list[tuple[str, str]]:
         for text in (
             "Noise: " + " / ".join(f"{v:.2f}" for v in item.noise_mm) + " mm",
             f"Repaired: {item.frames_repaired} of {item.frames} frames",
-            f"Largest correction: {item.largest_correction_mm:.1f} mm",
+            f"Largest correction: {item.largest_correction_mm:.1f} mm"
+            + _at(item.largest_frame, item.largest_correction_mm),
             f"Swaps/pops: {item.segments}; jerk {ratio:.1f}x lower",
         ):
             lines += [(t, "NONE") for t in _wrap(text, width, scale)]
@@ -172,6 +230,21 @@ def report_lines(context, obj) -> list[tuple[str, str]]:
     return lines
 
 
+def _at(frame: float, size: float) -> str:
+    """Where the largest correction ``size`` is, as the report's warnings name a scene frame
+    (" at frame 101"; "" without a correction)."""
+    return f" at frame {round(frame, 3):g}" if size > 0 else ""
+
+
+def repairs_line(obj) -> str:
+    """What the repair buttons step through: "Repairs: 12 on 3 bones"."""
+    if obj is None or obj.type != "ARMATURE" or not len(obj.mocap_clean.repairs):
+        return ""
+    reps = obj.mocap_clean.repairs
+    bones = {r.bone for r in reps}
+    return f"Repairs: {len(reps)} on {len(bones)} bone{'s' if len(bones) != 1 else ''}"
+
+
 def _nothing_to_report(item) -> bool:
     """A cleaned bone whose take had no measurable noise and nothing to repair or warn of."""
     return (
@@ -185,7 +258,7 @@ def _param_names(settings, advanced: bool) -> list[str]:
     names = PARAMETERS[settings.method][1 if advanced else 0]
     if not advanced:
         names = ("method", *names)
-    return [n for n in names if not (n == "noise_m" and settings.estimate_noise)]
+    return [n for n in names if not (n == NOISE and settings.estimate_noise)]
 
 
 def _slot(data, name: str) -> str:
@@ -202,7 +275,7 @@ def drawn_labels(context, obj=None) -> list[tuple[str, str]]:
     """
     settings = context.scene.mocap_clean
     obj = obj if obj is not None else context.active_object
-    out = [(PRESETS_MENU, "button")]
+    out = [(preset_menu_text(settings), "button")]
     out += [(settings.bl_rna.properties[n].name, "split_label") for n in MAIN_PROPS]
     if not settings.fps:
         out.append((_scene_fps_text(context), "checkbox"))  # in the value column
@@ -226,6 +299,8 @@ def drawn_labels(context, obj=None) -> list[tuple[str, str]]:
     out.append(("Reduce Keys", "button"))
     width, scale = _region_width(context)
     out += [(t, "line") for text in _keys_lines(obj) for t in _wrap(text, width, scale)]
+    if repairs_line(obj):
+        out.append((repairs_line(obj), "line"))
     out += [(t, "line") for t, _ in report_lines(context, obj)]
     return out
 
@@ -241,7 +316,7 @@ class _Main:
         obj = context.active_object
 
         row = layout.row(align=True)
-        row.menu("MOCAP_CLEAN_MT_presets", text=PRESETS_MENU)
+        row.menu("MOCAP_CLEAN_MT_presets", text=preset_menu_text(settings), icon="PRESET")
         row.operator("mocap_clean.preset_add", text="", icon="ADD")
         row.operator("mocap_clean.preset_add", text="", icon="REMOVE").remove_active = True
 
@@ -346,8 +421,12 @@ class _Report:
         return len(obj.mocap_clean.reports) > 0 or len(obj.mocap_clean.rotation_reports) > 0
 
     def draw(self, context):
+        obj = context.active_object
+        line = repairs_line(obj)
+        if line:  # what Previous / Next Repair step through (blender/repairs.py)
+            self.layout.label(text=line, icon="VIEWZOOM")
         col = self.layout.column(align=True)
-        for text, icon in report_lines(context, context.active_object):
+        for text, icon in report_lines(context, obj):
             col.label(text=text, icon=icon)
 
 

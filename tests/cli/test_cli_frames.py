@@ -75,7 +75,7 @@ def test_frames_clean_only_the_range_and_ramp_in(tmp_path, rng):
     assert entry["part"]["frames"] == "frames 301-700"
     assert entry["part"]["blend_frames"] == blend
     assert entry["part"]["frames_cleaned"] == 400
-    assert any("cleaned frames 301-700 only" in n for n in entry["notes"]["Hips"])
+    assert any("cleaned only the part 301-700 of the take" in n for n in entry["notes"]["Hips"])
 
 
 def test_frames_with_every_bone_leave_the_rest_as_read(tmp_path):
