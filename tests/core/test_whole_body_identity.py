@@ -6,6 +6,7 @@ differently, and only there is the digest skipped)."""
 
 from __future__ import annotations
 
+import dataclasses
 import hashlib
 from pathlib import Path
 
@@ -54,15 +55,27 @@ def corrupted_take(name: str, seed: int = 3):
     return tracks, hip, fps
 
 
+#: Report fields added since the digests were recorded (issue 17 §2's repair frames): left out
+#: of the digest, which covers every field the reports had then, in their repr of then.
+ADDED_FIELDS = ("largest_correction_frame", "repairs")
+
+
+def report_repr(report) -> str:
+    """A report's dataclass repr without :data:`ADDED_FIELDS` (the repr of a report of then)."""
+    shown = [f.name for f in dataclasses.fields(report) if f.repr and f.name not in ADDED_FIELDS]
+    inner = ", ".join(f"{name}={getattr(report, name)!r}" for name in shown)
+    return f"{type(report).__qualname__}({inner})"
+
+
 def digest(results, hip_out) -> str:
     h = hashlib.sha256()
     for res in results:
         for a in (res.rotations, res.angular_velocity, res.repaired):
             h.update(np.ascontiguousarray(a).tobytes())
-        h.update(repr(res.report).encode())
+        h.update(report_repr(res.report).encode())
     for key in ("position", "velocity", "acceleration", "repaired"):
         h.update(np.ascontiguousarray(getattr(hip_out, key)).tobytes())
-    h.update(repr(hip_out.report).encode())
+    h.update(f"[{', '.join(report_repr(r) for r in hip_out.report)}]".encode())
     return h.hexdigest()
 
 
