@@ -218,8 +218,13 @@ def robust_clean(y: np.ndarray, valid: np.ndarray, fps: float, params: Params) -
         # where the one-step rounding (~ lam x 1e3 x eps x |y|) is far below it (per channel,
         # so a channel cleans the same alone or with others)
         rough = lam.max(axis=1) * 1e3 * 2.2e-16 * scale < 1e-3 * np.sqrt(r)
-        states = smooth(yw, w, lam, precise=~rough, memo=memo)
-        fit = states[:, :, 0, :]
+        if not searching and (w * est > 0).all():
+            # nothing to search and no frame to fill: the fit would be used only where the
+            # re-estimation fills left-out frames, and there are none (it takes the
+            # observations everywhere) - the same bits without the solve
+            fit = yw
+        else:
+            fit = smooth(yw, w, lam, precise=~rough, memo=memo)[:, :, 0, :]
         found = np.zeros(c_, bool)
         for c in range(c_):
             if not searching:

@@ -50,3 +50,30 @@ def test_a_repeated_call_returns_its_own_copy(rng):
     again = smooth(y, w, lam, memo=memo)
     assert memo.hits == 1
     assert np.array_equal(again, keep)
+
+
+def test_a_clean_with_nothing_to_search_or_fill_solves_once(rng, monkeypatch):
+    """Without a search (Max Segment 0, the rotation cleaner's second pass) and without a frame
+    to fill, the detection round's fit is used nowhere: the clean makes only its final solve
+    (two before). That the result keeps its bits is test_whole_body_identity's digest (the
+    second pass of its bones without a first-pass repair skips the solve)."""
+    from dataclasses import replace
+
+    from mocap_clean.core import robust
+    from mocap_clean.core.params import Params
+
+    y, _, _ = track(rng, 900)
+    valid = np.ones(y.shape[:2], bool)
+    calls = []
+
+    def counted(*args, **kwargs):
+        calls.append(1)
+        return smooth(*args, **kwargs)
+
+    monkeypatch.setattr(robust, "smooth", counted)
+    robust.robust_clean(y, valid, 120.0, replace(Params(), outlier_max_segment_s=0.0))
+    assert len(calls) == 1
+    valid[0, 300] = False  # a frame to fill: the round's fit is needed there
+    calls.clear()
+    robust.robust_clean(y, valid, 120.0, replace(Params(), outlier_max_segment_s=0.0))
+    assert len(calls) == 2
