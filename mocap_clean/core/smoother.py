@@ -108,7 +108,8 @@ def smooth(
     order : int
         Model order p.
     precise : bool or ndarray of bool, shape (C,)
-        Use the two-step solve for stiff smoothing (below), for all channels or per channel.
+        Use the two-step solve for stiff smoothing (a first guess from the data, then the
+        solve for the difference: below), for all channels or per channel.
         False solves in one step, which is accurate to ~cond x 1e-16 relative: enough for
         screening, not for the result. Each channel's result is the same whether it is
         solved alone or with others.
@@ -147,25 +148,68 @@ def _states(
     """:func:`smooth`'s solve (``want``: its ``precise`` per channel)."""
     f, omega, ftof, of, ft = _model_products(order)
     stiff = want & (lam.max(axis=1, initial=0.0) > LAM_WELL_CONDITIONED)
-    lam1 = np.where(stiff[:, None], np.minimum(lam, LAM_WELL_CONDITIONED), lam)
-    products = (omega, ftof, of)
-    x = _solve(weights, lam1, products, _rhs(y, weights, order))
+    levels = factor_block_tridiagonal(*_system(weights, lam, omega, ftof, of))
+    if stiff.all():
+        x = np.zeros(y.shape[:2] + (order,) + y.shape[2:])
+    else:
+        x = np.moveaxis(solve_factored(levels, _rhs(y, weights, order)), -1, 1)
     if not stiff.any():
-        return np.moveaxis(x, -1, 1)
-    # The normal equations' condition grows like lam, and their rounding error like
-    # condition x |solution|: solving directly at lam = 1e9 loses millimetres on a take
-    # metres from the origin. Instead solve the well-conditioned lam1 problem first and then
-    # only for the small difference d = x - x1: A(lam) d = -sum_k (lam_k - lam1_k) G_k^T Omega
-    # G_k x1, where G_k x = x[k+1] - F x[k] is the model defect (small for a smooth x1).
-    # (Channels that are not stiff get a zero right-hand side, hence exactly zero d.)
-    x = np.moveaxis(x, -1, 1)
-    defect = x[:, 1:] - np.matmul(f, x[:, :-1])
-    e = (lam - lam1)[:, :, None, None] * np.matmul(omega, defect)
-    rhs2 = np.zeros_like(x)
-    rhs2[:, 1:] -= e
-    rhs2[:, :-1] += np.matmul(ft, e)
-    rhs2 = np.ascontiguousarray(np.moveaxis(rhs2, 1, -1))
-    return x + np.moveaxis(_solve(weights, lam, products, rhs2), -1, 1)
+        return x
+    # The normal equations' condition grows like lam, and the one-step solve's rounding error
+    # like condition x |solution|: at lam = 1e9 it loses millimetres on a take metres from
+    # the origin. Instead: a first guess x1 close to the answer and the solve only for the
+    # small difference d = x - x1, A d = b - A x1, the residual computed in the model-defect
+    # form (G_k x = x[k+1] - F x[k]: no large cancelling terms), whose rounding error is then
+    # cond x eps x |d|. x1 is the observations themselves with their derivatives by finite
+    # differences (gaps: linear interpolation): |d| is of the noise's size, as it was with
+    # the former x1, a solve at lam <= 10 (a second factorisation per solve, 40% of a
+    # precise solve's cost, for the same accuracy: tests/core/test_smoother_memo.py).
+    # Channels that are not stiff get a zero residual: exactly their one-step solve.
+    x[stiff] = _data_states(y[stiff], weights[stiff], order)
+    r = _residual(x, y, weights, lam, f, omega, ft)
+    r[~stiff] = 0.0
+    return x + np.moveaxis(
+        solve_factored(levels, np.ascontiguousarray(np.moveaxis(r, 1, -1))), -1, 1
+    )
+
+
+def _data_states(y: np.ndarray, weights: np.ndarray, order: int) -> np.ndarray:
+    """States (C, N, p, m) read off the observations (C, N, m): the position (frames of weight
+    0 linearly interpolated) and its scaled derivatives [T s', T^2 s'', ...] by repeated
+    second-order finite differences (exact for a quadratic)."""
+    c, n, m = y.shape
+    x = np.zeros((c, n, order, m))
+    frames = np.arange(n)
+    for ci in range(c):
+        good = weights[ci] > 0
+        col = y[ci].copy()
+        if not good.all() and good.any():
+            for j in range(m):
+                col[:, j] = np.interp(frames, frames[good], y[ci, good, j])
+        for k in range(order):
+            x[ci, :, k, :] = col
+            if k + 1 < order:
+                col = np.gradient(col, axis=0, edge_order=2) if n > 2 else np.zeros_like(col)
+    return x
+
+
+def _residual(
+    x: np.ndarray,
+    y: np.ndarray,
+    weights: np.ndarray,
+    lam: np.ndarray,
+    f: np.ndarray,
+    omega: np.ndarray,
+    ft: np.ndarray,
+) -> np.ndarray:
+    """b - A x of the normal equations for states ``x`` (C, N, p, m) (frames second), in the
+    model-defect form: w (y - s) on the position row, minus G^T (lam Omega G x)."""
+    e = lam[:, :, None, None] * np.matmul(omega, x[:, 1:] - np.matmul(f, x[:, :-1]))
+    r = np.zeros_like(x)
+    r[:, :, 0, :] = weights[:, :, None] * (y - x[:, :, 0, :])
+    r[:, 1:] -= e
+    r[:, :-1] += np.matmul(ft, e)
+    return r
 
 
 def _solve(weights: np.ndarray, lam: np.ndarray, products: tuple, rhs: np.ndarray) -> np.ndarray:

@@ -17,6 +17,11 @@ FPS = 120.0
 #: (commit e7bbad9, bpy 5.0's numpy 2 and bpy 4.2's numpy 1 alike)
 BEFORE_POSITION = "78ed6e1d4a6c2727470fed655a16072eb65663ece2713782b253ea30926f0162"
 BEFORE_EULER = "2a29fdc568bf74f712f2b917a21f9d2466dd27d9d2503d0d9d5dbca8c6d13680"
+#: the same since the stiff solve's first guess comes from the data (issue 17 §1, round two:
+#: test_smoother_first_guess holds that change within 1e-3 degrees / mm of the former
+#: solver, with which the digests above still hold: test below)
+NOW_POSITION = "77e46f2194fbbb8c0d424c7d3b33498d443a948099e6524f5027e7ecd91399c2"
+NOW_EULER = "f6ead34adb41849d55e6f87373e1f2708e10047533f42a77c6ebed10e012bb54"
 
 
 def noisy_take(seed: int = 17):
@@ -43,14 +48,30 @@ def rms_jerk(x: np.ndarray) -> float:
     return float(np.sqrt(np.mean(np.sum(d3 * d3, axis=-1))))
 
 
-def test_strength_one_is_bit_identical_to_before():
+def _strength_one_digests() -> tuple[str, str, str]:
     pos, ang = noisy_take()
-    assert digest(clean_positions(pos, FPS).position) == BEFORE_POSITION
-    assert digest(clean_positions(pos, FPS, Params(smoothing=1.0)).position) == BEFORE_POSITION
     rot = clean_rotations(
         ang, FPS, rotation_params(FPS, smoothing=1.0), representation="euler", order="YXZ"
     )
-    assert digest(rot.rotations) == BEFORE_EULER
+    return (
+        digest(clean_positions(pos, FPS).position),
+        digest(clean_positions(pos, FPS, Params(smoothing=1.0)).position),
+        digest(rot.rotations),
+    )
+
+
+def test_strength_one_is_bit_identical_to_before():
+    assert _strength_one_digests() == (NOW_POSITION, NOW_POSITION, NOW_EULER)
+
+
+def test_strength_one_with_the_former_solver_is_the_cleaner_before_the_strength(monkeypatch):
+    from mocap_clean.core import outliers, robust
+
+    from .test_smoother_first_guess import former_smooth
+
+    monkeypatch.setattr(robust, "smooth", former_smooth)
+    monkeypatch.setattr(outliers, "smooth", former_smooth)
+    assert _strength_one_digests() == (BEFORE_POSITION, BEFORE_POSITION, BEFORE_EULER)
 
 
 def test_location_jerk_falls_monotonically_and_repairs_stay():

@@ -1,8 +1,10 @@
 """Whole Body's result stays the same while its code is made faster (issue 17 §1): every bone
 of two real takes (120 fps and 30 fps), corrupted the rotation benchmark's way, cleaned bone by
-bone and all together, against digests of the output of the implementation before the speed
-work (recorded with numpy 1.26, the core tests' interpreter: other numpy versions may round
-differently, and only there is the digest skipped)."""
+bone and all together, against digests of its output (recorded with numpy 1.26, the core
+tests' interpreter: other numpy versions may round differently, and only there is the digest
+skipped). The digests were of the implementation before the speed work until the stiff solve's
+first guess changed (round two): test_smoother_first_guess holds the new result within 1e-3
+degrees and 1e-3 mm of the former solver's, these digests pin it bit for bit from there."""
 
 from __future__ import annotations
 
@@ -19,10 +21,10 @@ from mocap_clean.take.bvh import read_bvh
 
 SAMPLES = Path(__file__).resolve().parents[2] / "sample_bvh"
 #: sha256 of every bone's cleaned rotations, angular velocity, repairs and report and of the
-#: hip location's clean, as the code before issue 17's speed work gave them (numpy 1.26).
+#: hip location's clean (numpy 1.26), since the stiff solve's first guess from the data.
 DIGESTS = {
-    "05_20-mb": "6935c817686c1ff05a385dda685946179acf80643f992b09534df978888e70f1",
-    "eyesjapan_sample": "95e5abbc0d0c91d7421236364fd028c7300184da817e469146dbad81f90d024a",
+    "05_20-mb": "45d57ece3b44272d409b1116d3a229b97e27209ba9ee0b713b368a34190d9a8e",
+    "eyesjapan_sample": "a5aa199eaaba34cdbd86707e7a484c25abe914714c37d22a56d7560f5b85a2a4",
 }
 
 
