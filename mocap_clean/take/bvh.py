@@ -327,6 +327,14 @@ def read_bvh(path: str | os.PathLike) -> BVH:
             count += 1
         except ValueError as exc:
             bad = next(v for v in parts if not _is_number(v))
+            if k == len(rows) - 1 and not endings[k] and not tail and bad == parts[-1]:
+                # the file ends inside its last number ("-", "1.5e-"): a cut, not a value
+                warnings.append(
+                    f"line {row_at[k] + 1}: the last motion row is cut short (it ends in "
+                    f"{bad!r} and no line break follows): the row is left out"
+                )
+                rows, endings = rows[:-1], endings[:-1]
+                break
             raise BVHError(
                 f"line {row_at[k] + 1} (motion row {k + 1}): {bad!r} is not a number"
             ) from exc
@@ -374,19 +382,39 @@ def _decimals(token: str) -> int:
 
 
 def _cut_in_last_number(rows: list[str], endings: list[str], tail: str) -> str | None:
-    """Why the file seems to end inside its last number (no line break after it, and fewer
-    decimals than that column has in every row before), or None."""
+    """Why the file seems to end inside its last number, or None.
+
+    Only a file that ends without a line break after its last row is suspected. Its last
+    number is taken for cut when it ends in a sign, point or exponent mark, when it is an
+    integer (other than 0) in a column written with a decimal point in every row before, or
+    when it has fewer decimals than 98 % of the numbers of the 50 rows before (fixed-decimal
+    exporters write the same count everywhere; ones that drop trailing zeros rarely write few).
+    A cut that leaves a number as long as the file's usual ones cannot be told from a value.
+    """
     if len(rows) < 2 or endings[-1] or tail:
         return None
     last = rows[-1].split()[-1]
-    before = {_decimals(r.split()[-1]) for r in rows[-11:-1]}
-    if len(before) == 1 and "e" not in last.lower() and _decimals(last) < min(before):
-        return (
-            f"the file ends inside its last number? {last!r} has {_decimals(last)} decimals "
-            f"where the rows before have {min(before)}, and no line break follows: the file "
-            "may be cut short (its last row is kept; check the take's end)"
+    before = rows[-51:-1]
+    column = [r.split()[-1] for r in before]
+    if last[-1] in ".-+eE":
+        why = "it ends in " + repr(last[-1])
+    elif "." not in last and last.lstrip("+-") != "0" and all("." in t for t in column):
+        why = "an integer where the rows before all have a decimal point"
+    elif "e" in last.lower() or "." not in last:
+        return None
+    else:
+        dotted = [t for r in before for t in r.split() if "." in t and "e" not in t.lower()]
+        few = sum(_decimals(t) <= _decimals(last) for t in dotted)
+        if not dotted or few >= 0.02 * len(dotted):
+            return None
+        why = (
+            f"{_decimals(last)} decimals, as {few} of the {len(dotted)} numbers of the rows "
+            "before have"
         )
-    return None
+    return (
+        f"the file ends inside its last number? {last!r}: {why}, and no line break follows: "
+        "the file may be cut short (its last row is kept; check the take's end)"
+    )
 
 
 def _channel_layout(joints: list[Joint]) -> str:

@@ -1,0 +1,48 @@
+"""What the third torture run of issue 18 found still open on the batch side: a file cut
+inside its last number, a leading-dash input name, an output path that is a folder, a
+leniently read header, non-UTF-8 names in messages, a killed worker's blame, unbalanced
+braces without a line, and a take's name said twice."""
+
+from __future__ import annotations
+
+import glob
+import shutil
+from pathlib import Path
+
+import pytest
+
+from mocap_clean.take.bvh import read_bvh
+from tests.cli.test_cli import ROOT, SAMPLES, run_cli
+
+REAL = sorted(
+    {*map(str, SAMPLES.glob("*.bvh")), *glob.glob("/work/shared/mocap/**/*.bvh", recursive=True)}
+)
+
+
+def test_clean_files_are_not_taken_for_cut_ones(tmp_path):
+    # every real capture, as it is and without its final line break, reads without a warning
+    assert len(REAL) >= 5
+    for path in REAL:
+        assert read_bvh(path).warnings == [], path
+        raw = Path(path).read_bytes()
+        bare = tmp_path / "bare.bvh"
+        bare.write_bytes(raw.rstrip(b"\r\n"))
+        assert read_bvh(bare).warnings == [], path
+
+
+@pytest.mark.parametrize(
+    ("cut", "fragment", "rows"),
+    [("19.", "it ends in '.'", 994), ("19", "an integer where", 994),
+     ("1", "an integer where", 994), ("-", "the last motion row is cut short", 993)],
+)  # fmt: skip
+def test_a_file_cut_inside_its_last_number_is_warned_about(tmp_path, cut, fragment, rows):
+    # 131_01 drops trailing zeros (1 to 4 decimals): the old rule (one decimal count in the
+    # last ten rows) never fired there, and a cut to "-" failed the take
+    text = (SAMPLES / "131_01.bvh").read_text()
+    src = tmp_path / "cut.bvh"
+    src.write_text(text[: -len("19.734\n")] + cut)
+    res = run_cli(src, "--out", tmp_path / "o", "--jobs", "1")
+    assert res.returncode == 0, res.stderr
+    warned = [ln for ln in res.stderr.splitlines() if "warning: line 1181: " in ln]
+    assert len(warned) == 1 and fragment in warned[0], res.stderr
+    assert len(read_bvh(tmp_path / "o" / "cut.bvh").data) == rows
