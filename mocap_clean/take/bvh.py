@@ -167,6 +167,8 @@ def read_bvh(path: str | os.PathLike) -> BVH:
     joints: list[Joint] = []
     end_sites: list[EndSite] = []
     stack: list[int] = []
+    opened: list[int] = []  # the line of each '{' in stack (1-based), for messages
+    misplaced: tuple[int, int] | None = None  # the first '}' indented unlike its '{'
     column = 0
     i = 0
     pending: Joint | None = None
@@ -200,6 +202,7 @@ def read_bvh(path: str | os.PathLike) -> BVH:
                 )
             in_end_site += 1
         elif key == "{":
+            opened.append(i)
             if in_end_site:
                 stack.append(-2)
             else:
@@ -209,7 +212,10 @@ def read_bvh(path: str | os.PathLike) -> BVH:
                 pending = None
         elif key == "}":
             if not stack:
-                raise BVHError(f"line {i}: unbalanced '}}'")
+                raise BVHError(f"line {i}: unbalanced '}}': it closes no '{{'")
+            start = opened.pop()
+            if misplaced is None and _indent(lines[start - 1]) != _indent(lines[i - 1]):
+                misplaced = (start, i)
             if stack.pop() == -2:
                 in_end_site -= 1
         elif key == "OFFSET":
@@ -265,9 +271,20 @@ def read_bvh(path: str | os.PathLike) -> BVH:
     if motion_at is None:
         raise BVHError("the hierarchy is cut short or there is no MOTION section")
     if stack:
-        raise BVHError("the hierarchy is cut short (unbalanced braces before MOTION)")
+        owner = "an End Site" if stack[-1] == -2 else f"joint {joints[stack[-1]].name}"
+        hint = (
+            f"; the '}}' on line {misplaced[1]} is indented unlike the '{{' it closes (line "
+            f"{misplaced[0]}): is a '}}' missing before it?"
+            if misplaced
+            else ""
+        )
+        raise BVHError(
+            f"line {motion_at}: MOTION, but the hierarchy's braces are unbalanced: the '{{' "
+            f"on line {opened[-1]} ({owner}) is never closed{hint}"
+        )
     frames_declared = None
     frame_time = None
+    lenient: list[str] = []
     j = motion_at
     while j < len(lines) and (frames_declared is None or frame_time is None):
         s = lines[j].strip()
@@ -283,6 +300,12 @@ def read_bvh(path: str | os.PathLike) -> BVH:
             )
             raise BVHError(f"line {j}: expected {missing} after MOTION, found {s[:40]!r}")
         key, value = m.group(1).lower(), m.group(2)
+        if _SPACED_COLON.match(s):  # "Frames : 305": read, but not in BVH's own form
+            proper = " ".join(m.group(1).split()).title()
+            lenient.append(
+                f"line {j}: {s[:40]!r} has a space before its colon: read leniently as "
+                f"'{proper}: {value}' (other BVH readers may not read it)"
+            )
         try:
             if key.startswith("frames"):
                 frames_declared = int(float(value))
@@ -303,7 +326,7 @@ def read_bvh(path: str | os.PathLike) -> BVH:
     endings = [with_ends[k][len(lines[k]) :] for k in row_at]
     tail = "".join(with_ends[row_at[-1] + 1 :]) if row_at else ""
     del with_ends
-    warnings: list[str] = list(channel_notes)
+    warnings: list[str] = channel_notes + lenient
     data = np.empty((len(rows), column), dtype=np.float64)  # filled row by row
     count = 0
     for k, row in enumerate(rows):
@@ -376,6 +399,10 @@ def _wide_text(head: bytes) -> str | None:
     return None
 
 
+def _indent(line: str) -> str:
+    return line[: len(line) - len(line.lstrip())]
+
+
 def _decimals(token: str) -> int:
     mantissa = token.lower().split("e")[0]
     return len(mantissa.split(".")[1]) if "." in mantissa else 0
@@ -435,6 +462,7 @@ def _is_number(text: str) -> bool:
 
 _NUMBER = re.compile(r"\S+")
 _CHANNEL_NAMES = {f"{axis}{kind}" for axis in "xyz" for kind in ("position", "rotation")}
+_SPACED_COLON = re.compile(r"^(frames|frame\s+time)\s+:", re.IGNORECASE)
 _HEADER_LINE = re.compile(r"^(frames|frame\s+time)\s*:\s*(\S*)", re.IGNORECASE)
 #: Frame times a take can have, s (10 kHz to 0.1 Hz), and the largest value in a file: beyond
 #: these a number is a corruption, not a take (1e300 overflows every later computation).

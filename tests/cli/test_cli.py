@@ -280,7 +280,8 @@ def test_a_frames_count_with_a_space_before_its_colon_is_corrected(tmp_path):
     assert "'Frames: 1000' but the file has 994 complete rows" in res.stderr
     out = (tmp_path / "o" / "spaced.bvh").read_text()
     assert "Frames : 994\n" in out and "1000" not in out.split("MOTION")[1].split("\n")[1]
-    assert read_bvh(tmp_path / "o" / "spaced.bvh").warnings == []
+    again = read_bvh(tmp_path / "o" / "spaced.bvh").warnings  # the form is kept, the count not
+    assert len(again) == 1 and "'Frames : 994' has a space before its colon" in again[0]
 
 
 def test_a_file_cut_inside_its_last_number_is_warned_about(tmp_path):

@@ -6,13 +6,12 @@ braces without a line, and a take's name said twice."""
 from __future__ import annotations
 
 import glob
-import shutil
 from pathlib import Path
 
 import pytest
 
 from mocap_clean.take.bvh import read_bvh
-from tests.cli.test_cli import ROOT, SAMPLES, run_cli
+from tests.cli.test_cli import SAMPLES, run_cli
 
 REAL = sorted(
     {*map(str, SAMPLES.glob("*.bvh")), *glob.glob("/work/shared/mocap/**/*.bvh", recursive=True)}
@@ -46,3 +45,52 @@ def test_a_file_cut_inside_its_last_number_is_warned_about(tmp_path, cut, fragme
     warned = [ln for ln in res.stderr.splitlines() if "warning: line 1181: " in ln]
     assert len(warned) == 1 and fragment in warned[0], res.stderr
     assert len(read_bvh(tmp_path / "o" / "cut.bvh").data) == rows
+
+
+def test_a_header_read_leniently_is_warned_about(tmp_path):
+    # "Frames : 994" with the right count was read without a word
+    text = (SAMPLES / "131_01.bvh").read_text()
+    src = tmp_path / "spaced.bvh"
+    src.write_text(
+        text.replace("Frames: 994", "Frames : 994").replace("Frame Time:", "Frame Time :")
+    )
+    res = run_cli(src, "--out", tmp_path / "o", "--jobs", "1")
+    assert res.returncode == 0, res.stderr
+    warned = [ln for ln in res.stderr.splitlines() if "space before its colon" in ln]
+    assert len(warned) == 2, res.stderr
+    assert (
+        "line 186: 'Frames : 994' has a space before its colon: read leniently as 'Frames: 994'"
+        in warned[0]
+    )
+    assert (
+        "line 187: 'Frame Time : .0083333' " in warned[1]
+        and "as 'Frame Time: .0083333'" in warned[1]
+    )
+    out = (tmp_path / "o" / "spaced.bvh").read_text()
+    assert out.split("MOTION")[0] == text.split("MOTION")[0]  # the hierarchy as it was
+
+
+def _without(text: str, what: str, nth: int) -> str:
+    """``text`` with its ``nth`` (0-based) occurrence of the character ``what`` removed."""
+    at = -1
+    for _ in range(nth + 1):
+        at = text.index(what, at + 1)
+    return text[:at] + text[at + 1 :]
+
+
+def test_unbalanced_braces_are_named_by_line(tmp_path):
+    text = (SAMPLES / "131_01.bvh").read_text()
+    lines = text.splitlines()
+    assert lines[28].strip() == "}" and lines[26].strip() == "{"  # LeftToe's End Site
+    (tmp_path / "missing.bvh").write_text(_without(text, "}", 0))  # line 29's '}' gone
+    (tmp_path / "extra.bvh").write_text(text.replace("MOTION", "}\nMOTION", 1))
+    res = run_cli(tmp_path / "missing.bvh", tmp_path / "extra.bvh", "--out", tmp_path / "o")
+    assert res.returncode == 1, res.stderr
+    assert (
+        f"FAILED  {tmp_path / 'missing.bvh'}: line 185: MOTION, but the hierarchy's braces are "
+        "unbalanced: the '{' on line 3 (joint Hips) is never closed; the '}' on line 30 is "
+        "indented unlike the '{' it closes (line 27): is a '}' missing before it?"
+    ) in res.stderr, res.stderr
+    assert f"FAILED  {tmp_path / 'extra.bvh'}: line 185: unbalanced '}}': it closes no '{{'" in (
+        res.stderr
+    )
