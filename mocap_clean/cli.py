@@ -28,6 +28,7 @@ from .batch.args import (
     build_parser,
     check_out_folder,
     check_outputs,
+    dash_names,
     key_tolerance_from_args,
     params_from_args,
     rotation_settings_from_args,
@@ -58,6 +59,16 @@ def main(argv: list[str] | None = None, prog: str = "python -m mocap_clean") -> 
 
         return run_task_file(*argv[1:3])
     parser = build_parser(prog)
+    dashed = dash_names(parser, argv)
+    if dashed:  # argparse would call them unknown flags, or say "inputs are required"
+        parser.print_usage(sys.stderr)
+        for name in dashed:
+            print(
+                f"{parser.prog}: error: {name} begins with '-' and would be read as a flag: "
+                f"give it after -- (... -- {name}) or as ./{name}",
+                file=sys.stderr,
+            )
+        return 2
     args = parser.parse_args(argv)
     try:
         params = params_from_args(args)

@@ -243,3 +243,18 @@ def check_outputs(args) -> list[str]:
             except ImportError:
                 problems.append("--plot needs matplotlib (pip install matplotlib)")
     return problems
+
+
+def dash_names(parser: argparse.ArgumentParser, argv: list[str]) -> list[str]:
+    """Arguments before ``--`` that begin with '-', are no flag of ``parser`` and name an
+    existing file or folder (or a take file): argparse takes them for unknown flags."""
+    names = []
+    for arg in argv[: argv.index("--")] if "--" in argv else argv:
+        if arg == "-" or not arg.startswith("-"):
+            continue
+        flag = arg.split("=", 1)[0]
+        if any(known.startswith(flag) for known in parser._option_string_actions):
+            continue  # a flag, or an abbreviation argparse accepts
+        if os.path.lexists(arg) or arg.lower().endswith((".bvh", ".fbx", ".blend")):
+            names.append(arg)
+    return names

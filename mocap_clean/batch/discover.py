@@ -115,6 +115,12 @@ def output_conflicts(jobs: list[dict]) -> list[str]:
                 f"{job['input']}: its output {job['output']} cannot be written: "
                 f"{not_a_folder(blocker)}"
             )
+        elif os.path.isdir(job["output"]) and not os.path.islink(job["output"]):
+            problems.append(
+                f"{job['input']}: its output {job['output']} is a folder: a take cannot "
+                "replace it (not even with --overwrite); move the folder or choose another "
+                "--out"
+            )
         elif real in inputs:
             problems.append(
                 f"{job['input']}: its output {job['output']} is the input "

@@ -6,6 +6,7 @@ braces without a line, and a take's name said twice."""
 from __future__ import annotations
 
 import glob
+import shutil
 from pathlib import Path
 
 import pytest
@@ -94,3 +95,33 @@ def test_unbalanced_braces_are_named_by_line(tmp_path):
     assert f"FAILED  {tmp_path / 'extra.bvh'}: line 185: unbalanced '}}': it closes no '{{'" in (
         res.stderr
     )
+
+
+def test_an_input_name_beginning_with_a_dash_says_how_to_give_it(tmp_path):
+    shutil.copy(SAMPLES / "131_01.bvh", tmp_path / "-take.bvh")
+    res = run_cli("-take.bvh", "--out", "o", cwd=tmp_path)
+    assert res.returncode == 2
+    assert (
+        "-take.bvh begins with '-' and would be read as a flag: give it after -- "
+        "(... -- -take.bvh) or as ./-take.bvh"
+    ) in res.stderr, res.stderr
+    assert not (tmp_path / "o").exists()
+    for args in (["--out", "o", "--", "-take.bvh"], ["./-take.bvh", "--out", "o2"]):
+        res = run_cli(*args, cwd=tmp_path)  # both ways the message gives work
+        assert res.returncode == 0, res.stderr
+    assert (tmp_path / "o" / "-take.bvh").exists() and (tmp_path / "o2" / "-take.bvh").exists()
+
+
+@pytest.mark.parametrize("overwrite", [[], ["--overwrite"]])
+def test_an_output_path_that_is_a_folder_is_refused_up_front(tmp_path, overwrite):
+    # was a per-take "exists" (or, with --overwrite, an OS error) after the others ran
+    for name in ("a.bvh", "b.bvh"):
+        shutil.copy(SAMPLES / "131_01.bvh", tmp_path / name)
+    (tmp_path / "o" / "b.bvh").mkdir(parents=True)
+    res = run_cli(tmp_path / "a.bvh", tmp_path / "b.bvh", "--out", tmp_path / "o", *overwrite)
+    assert res.returncode == 2, res.stderr
+    assert (
+        f"error: {tmp_path / 'b.bvh'}: its output {tmp_path / 'o' / 'b.bvh'} is a folder: a "
+        "take cannot replace it (not even with --overwrite)"
+    ) in res.stderr, res.stderr
+    assert sorted(p.name for p in (tmp_path / "o").iterdir()) == ["b.bvh"]  # nothing written
