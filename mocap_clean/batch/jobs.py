@@ -150,8 +150,7 @@ def process_take(job: dict) -> dict:
     except OSError as exc:
         entry["error"] = os_error_text(exc, tmp, dst)
     except (TakeError, ValueError) as exc:
-        # the take is named where the error is shown: not again inside it
-        entry["error"] = str(exc).removeprefix(os.path.basename(src) + ": ")
+        entry["error"] = _without_take_name(str(exc), src)
     except Exception as exc:  # a bug must not stop the batch: report it with its trace
         entry["error"] = f"{type(exc).__name__}: {exc}"
         entry["warnings"].append(traceback.format_exc(limit=3))
@@ -162,6 +161,16 @@ def process_take(job: dict) -> dict:
                 os.remove(tmp)
     entry["seconds"] = round(time.perf_counter() - t0, 4)
     return entry
+
+
+def _without_take_name(message: str, src: str) -> str:
+    """``message`` without a leading name of the take (the file's, or the armature Blender
+    named after it: "a: no bone named Nope" for a.bvh): the take is named where the error is
+    shown, so not again inside it."""
+    name = os.path.basename(src)
+    for prefix in (name, os.path.splitext(name)[0]):
+        message = message.removeprefix(prefix + ": ")
+    return message
 
 
 class _PlotFailed(Exception):

@@ -125,3 +125,14 @@ def test_an_output_path_that_is_a_folder_is_refused_up_front(tmp_path, overwrite
         "take cannot replace it (not even with --overwrite)"
     ) in res.stderr, res.stderr
     assert sorted(p.name for p in (tmp_path / "o").iterdir()) == ["b.bvh"]  # nothing written
+
+
+def test_a_take_error_through_blender_names_the_take_once(tmp_path):
+    pytest.importorskip("bpy")
+    take = tmp_path / "a.bvh"
+    shutil.copy(SAMPLES / "131_01.bvh", take)
+    args = ["--out", tmp_path / "o", "--format", "fbx", "--jobs", "1"]
+    res = run_cli(take, *args, "--bones", "Nope")  # was "a.bvh: a: no bone named Nope"
+    assert res.returncode == 1 and f"FAILED  {take}: no bone named Nope\n" in res.stderr, res.stderr
+    res = run_cli(take, *args, "--bones", "Hips", "--lock-feet")
+    assert res.returncode == 1 and f"FAILED  {take}: Lock Feet moves the legs" in res.stderr
