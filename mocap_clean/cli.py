@@ -38,6 +38,7 @@ from .batch.discover import output_conflicts, written_conflicts
 from .batch.farm import check_farm_args, cleaning_flags
 from .batch.files import CURRENT_TMP, os_error_text, partial_name, publish
 from .batch.jobs import default_jobs, raise_interrupted, register_blender_loader, run_jobs
+from .batch.names import show_names_in_messages
 from .batch.openjd import bundle_problems, write_bundle
 from .batch.plan import plan_jobs
 from .take.feet import feet_lines
@@ -54,6 +55,7 @@ def load_blender_side() -> None:
 def main(argv: list[str] | None = None, prog: str = "python -m mocap_clean") -> int:
     argv = sys.argv[1:] if argv is None else list(argv)
     register_blender_loader(load_blender_side)
+    show_names_in_messages()
     if argv[:1] == ["--farm-task"]:  # a farm chunk's FBX/.blend takes (batch/openjd.py)
         from .batch.openjd import run_task_file
 

@@ -11,6 +11,7 @@ from pathlib import Path
 from ..take.pipeline import parse_bones
 from .args import FORMATS
 from .discover import find_takes
+from .names import from_argv
 
 
 def job_for(args, params, tolerance, rotation, src: str, rel: str | None, err: str | None) -> dict:
@@ -27,7 +28,7 @@ def job_for(args, params, tolerance, rotation, src: str, rel: str | None, err: s
         "overwrite": args.overwrite,
         "params": dataclasses.asdict(params),
         "unit": args.unit,
-        "bones": parse_bones(args.bones),
+        "bones": parse_bones(from_argv(args.bones)),
         "keys": dataclasses.asdict(tolerance) if tolerance else None,
         "rotation": dataclasses.asdict(rotation),
         "lock_feet": args.lock_feet,

@@ -6,13 +6,17 @@ braces without a line, and a take's name said twice."""
 from __future__ import annotations
 
 import glob
+import os
 import shutil
+import subprocess
+import sys
+import tempfile
 from pathlib import Path
 
 import pytest
 
 from mocap_clean.take.bvh import read_bvh
-from tests.cli.test_cli import SAMPLES, run_cli
+from tests.cli.test_cli import ROOT, SAMPLES, run_cli
 
 REAL = sorted(
     {*map(str, SAMPLES.glob("*.bvh")), *glob.glob("/work/shared/mocap/**/*.bvh", recursive=True)}
@@ -136,3 +140,36 @@ def test_a_take_error_through_blender_names_the_take_once(tmp_path):
     assert res.returncode == 1 and f"FAILED  {take}: no bone named Nope\n" in res.stderr, res.stderr
     res = run_cli(take, *args, "--bones", "Hips", "--lock-feet")
     assert res.returncode == 1 and f"FAILED  {take}: Lock Feet moves the legs" in res.stderr
+
+
+def _run_bytes(*args: bytes, cwd: Path) -> tuple[int, str]:
+    """The command with arguments as a Latin-1 terminal passes them; stderr as UTF-8."""
+    env = dict(os.environ, BLENDER_USER_RESOURCES=tempfile.mkdtemp(prefix="mocap_clean_bur_"))
+    env["PYTHONIOENCODING"] = "utf-8"
+    env["PYTHONPATH"] = os.pathsep.join(filter(None, [str(ROOT), env.get("PYTHONPATH")]))
+    res = subprocess.run(
+        [os.fsencode(sys.executable), b"-m", b"mocap_clean", *args],
+        capture_output=True,
+        cwd=cwd,
+        env=env,
+    )
+    return res.returncode, res.stderr.decode("utf-8")
+
+
+def test_latin1_names_are_shown_as_letters_and_kept_as_bytes(tmp_path):
+    # a joint and a file named in Latin-1 (0xE9: é): messages printed '\udce9', and the
+    # joint given as --bones from such a terminal was not found
+    text = (SAMPLES / "131_01.bvh").read_text().replace("JOINT LeftHip", "JOINT Hanch\xe9", 1)
+    name = b"prise_\xe9t\xe9.bvh"
+    (tmp_path / os.fsdecode(name)).write_bytes(text.encode("latin-1"))
+    code, err = _run_bytes(
+        name, b"--out", b"o", b"--bones", b"Hanch\xe9", b"--jobs", b"1", cwd=tmp_path
+    )
+    assert code == 0, err
+    assert "ok      prise_été.bvh -> o/prise_été.bvh:" in err and "(Hanché)" in err, err
+    assert "\\udc" not in err
+    out = tmp_path / "o" / os.fsdecode(name)  # the output keeps the input's name, byte for byte
+    assert os.fsencode(out.name) == name and b"JOINT Hanch\xe9\n" in out.read_bytes()
+    code, err = _run_bytes(b"\xe9.bvh", name, b"--out", b"o2", b"--bones", b"N\xe9", cwd=tmp_path)
+    assert code == 1 and "FAILED  é.bvh: no such file or folder" in err, err
+    assert "FAILED  prise_été.bvh: no joint named Né" in err and "\\udc" not in err, err

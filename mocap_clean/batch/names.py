@@ -1,0 +1,65 @@
+"""Names that are not UTF-8: bone names typed in a Latin-1 or Windows-1252 terminal and file
+names in those encodings reach Python as surrogate escapes ('\\udce9' for the byte 0xE9).
+Messages show them as the characters they most likely are; paths are kept as they are (the
+system needs their bytes), and a bone name given so matches the joint a Latin-1 BVH file
+names (the reader decodes such files as Latin-1)."""
+
+from __future__ import annotations
+
+import codecs
+import re
+import sys
+
+_ESCAPED = re.compile("[\udc80-\udcff]")
+ERRORS = "mocap_clean.names"
+
+
+def _byte_text(byte: int) -> str:
+    """A byte of a non-UTF-8 name as Windows-1252 text (what 0x80-0x9F mean there), else
+    Latin-1 (every byte is a character there)."""
+    try:
+        return bytes([byte]).decode("cp1252")
+    except UnicodeDecodeError:
+        return chr(byte)
+
+
+def shown(text: str) -> str:
+    """``text`` with each surrogate escape replaced by the character its byte stands for."""
+    return _ESCAPED.sub(lambda m: _byte_text(ord(m.group()) - 0xDC00), text)
+
+
+def from_argv(text: str) -> str:
+    """A name given on the command line, decoded as Latin-1 where it is not UTF-8 (as the
+    BVH reader decodes such files), so that it matches the file's joint names."""
+    return _ESCAPED.sub(lambda m: chr(ord(m.group()) - 0xDC00), text)
+
+
+def _show_escapes(exc: UnicodeError):
+    """The error handler of :func:`show_names_in_messages`: surrogate escapes as the
+    characters of :func:`shown` (where the stream can write them), anything else the stream
+    cannot write as backslash escapes, as Python writes them by default."""
+    if not isinstance(exc, UnicodeEncodeError):
+        raise exc
+    out = b""
+    for ch in exc.object[exc.start : exc.end]:
+        try:
+            out += shown(ch).encode(exc.encoding)
+        except (UnicodeEncodeError, LookupError):
+            out += ch.encode("ascii", "backslashreplace")
+    # bytes: the UTF-8 encoder takes no replacement text beyond ASCII
+    return out, exc.end
+
+
+def show_names_in_messages() -> None:
+    """Make standard output and error write non-UTF-8 names readably ('é', not '\\udce9')."""
+    try:
+        codecs.lookup_error(ERRORS)
+    except LookupError:
+        codecs.register_error(ERRORS, _show_escapes)
+    for stream in (sys.stdout, sys.stderr):
+        reconfigure = getattr(stream, "reconfigure", None)
+        if reconfigure is not None:
+            try:
+                reconfigure(errors=ERRORS)
+            except (ValueError, OSError, TypeError):  # a stream that cannot change it
+                pass
