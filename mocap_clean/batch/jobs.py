@@ -291,6 +291,10 @@ def _run_pool(jobs, pooled, n_jobs, results, out, bar) -> None:
     ctx = multiprocessing.get_context("spawn")
     todo = list(pooled)
     running: dict = {}
+    # which worker cleans which take (its pid, 0 when none): a worker that dies fails its own
+    # take; the others the broken pool stopped with it are cleaned again
+    cleaner = ctx.Array("q", len(jobs), lock=False)
+    procs: dict = {}
 
     def start_pool():
         with _parent_signals_held():  # workers and their helper start with them set aside
@@ -299,27 +303,32 @@ def _run_pool(jobs, pooled, n_jobs, results, out, bar) -> None:
                 max_workers=workers,
                 mp_context=ctx,
                 initializer=_worker_init,
-                initargs=(blender_loader(),),
+                initargs=(blender_loader(), cleaner),
             )
             while todo and len(running) < workers:
                 i = todo.pop(0)
-                running[pool.submit(process_take, jobs[i])] = i
-        pids.update(getattr(pool, "_processes", None) or {})
+                running[pool.submit(_pooled_take, i, jobs[i])] = i
+        procs.update(getattr(pool, "_processes", None) or {})
+        pids.update(procs)
         return pool
 
     pids: set[int] = set()
 
-    def collect(fut) -> None:
+    def collect(fut, dead: set[int] | None = None) -> None:
         i = running.pop(fut)
         if fut.done() and fut.exception() is None:
             results[i] = fut.result()
         elif not fut.done() or isinstance(fut.exception(), BrokenProcessPool):
             # a worker died on its own (the out-of-memory killer, a signal to it alone):
-            # the takes it and the others were cleaning are lost, the rest go on
+            # the take it was cleaning is lost, the rest go on
             for pid in pids:  # what a worker killed outright left (it cannot remove it)
                 tmp = partial_name(jobs[i]["output"], pid)
                 if os.path.lexists(tmp):
                     os.remove(tmp)
+            if dead and cleaner[i] not in dead:
+                todo.insert(0, i)  # stopped with the pool, not by its own worker: again
+                cleaner[i] = 0
+                return
             results[i] = new_entry(jobs[i]["input"], jobs[i]["output"])
             results[i]["error"] = (
                 "a worker process died while this take was being cleaned (killed by a "
@@ -335,18 +344,20 @@ def _run_pool(jobs, pooled, n_jobs, results, out, bar) -> None:
         while running:
             done, _ = cf.wait(running, return_when=cf.FIRST_COMPLETED)
             broken = any(isinstance(f.exception(), BrokenProcessPool) for f in done)
-            for fut in done:
-                collect(fut)
             if broken:
                 cf.wait(running, timeout=10)  # the others fail with it
-                for fut in list(running):
-                    collect(fut)
                 ex.shutdown(wait=True)
+                dead = _died_on_their_own(procs)
+                for fut in list(running):  # those done among them too
+                    collect(fut, dead)
+                procs.clear()
                 ex = start_pool()
                 continue
+            for fut in done:
+                collect(fut)
             while todo and len(running) < workers:
                 i = todo.pop(0)
-                running[ex.submit(process_take, jobs[i])] = i
+                running[ex.submit(_pooled_take, i, jobs[i])] = i
     except KeyboardInterrupt as exc:
         stop = exc if isinstance(exc, Interrupted) else Interrupted(signal.SIGINT)
         try:
@@ -371,6 +382,24 @@ def _run_pool(jobs, pooled, n_jobs, results, out, bar) -> None:
             signal.signal(signal.SIGINT, old)
         raise stop from None
     ex.shutdown(wait=True)
+
+
+def _died_on_their_own(procs: dict) -> set[int]:
+    """The pids of the workers that ended otherwise than the broken pool ends the others
+    (SIGTERM, to which a worker exits with 128 + 15): killed outright, crashed."""
+    stopped = {128 + signal.SIGTERM, -signal.SIGTERM}
+    return {pid for pid, p in procs.items() if p.exitcode is not None and p.exitcode not in stopped}
+
+
+#: In a worker: the shared table of which worker cleans which take (see :func:`_run_pool`).
+_CLEANER: list = []
+
+
+def _pooled_take(index: int, job: dict) -> dict:
+    """:func:`process_take` in a worker, known to the parent as the one cleaning it."""
+    if _CLEANER:
+        _CLEANER[0][index] = os.getpid()
+    return process_take(job)
 
 
 class _parent_signals_held:
@@ -432,13 +461,15 @@ def _worker_exit(signum, _frame) -> None:
     os._exit(128 + signum)
 
 
-def _worker_init(loader=None) -> None:
+def _worker_init(loader=None, cleaner=None) -> None:
     """In a worker: the parent's loader of the Blender side (:func:`register_blender_loader`);
     Ctrl-C is left to the parent; SIGTERM and SIGHUP remove the take being written and exit;
     and the worker exits as soon as the parent process is gone (even killed with SIGKILL),
     removing it too, so no worker goes on writing outputs on its own."""
     if loader is not None:
         register_blender_loader(loader)
+    if cleaner is not None:
+        _CLEANER[:] = [cleaner]
     signal.signal(signal.SIGINT, signal.SIG_IGN)
     if hasattr(signal, "pthread_sigmask"):
         signal.pthread_sigmask(signal.SIG_UNBLOCK, {signal.SIGINT})

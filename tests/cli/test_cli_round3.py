@@ -8,15 +8,18 @@ from __future__ import annotations
 import glob
 import os
 import shutil
+import signal
 import subprocess
 import sys
 import tempfile
+import time
 from pathlib import Path
 
 import pytest
 
 from mocap_clean.take.bvh import read_bvh
 from tests.cli.test_cli import ROOT, SAMPLES, run_cli
+from tests.cli.test_cli_safety import _children, _cmdline, _many_takes, _start
 
 REAL = sorted(
     {*map(str, SAMPLES.glob("*.bvh")), *glob.glob("/work/shared/mocap/**/*.bvh", recursive=True)}
@@ -173,3 +176,34 @@ def test_latin1_names_are_shown_as_letters_and_kept_as_bytes(tmp_path):
     code, err = _run_bytes(b"\xe9.bvh", name, b"--out", b"o2", b"--bones", b"N\xe9", cwd=tmp_path)
     assert code == 1 and "FAILED  é.bvh: no such file or folder" in err, err
     assert "FAILED  prise_été.bvh: no joint named Né" in err and "\\udc" not in err, err
+
+
+@pytest.mark.skipif(not Path("/proc/self/stat").exists(), reason="needs /proc")
+def test_a_killed_worker_fails_only_the_take_it_was_cleaning(tmp_path, reference_output):
+    # both running takes were failed; the other worker's take is now cleaned again
+    _many_takes(tmp_path / "in", 12)
+    out = tmp_path / "o"
+    proc = _start(tmp_path / "in", "--out", out, "--jobs", "2", group=True)
+    deadline = time.time() + 120
+    victim = None
+    while victim is None and time.time() < deadline:
+        assert proc.poll() is None, proc.communicate()
+        workers = [k for k in _children(proc.pid) if "spawn_main" in _cmdline(k)]
+        names = os.listdir(out) if out.exists() else []
+        # a worker's temporary file: that worker is cleaning that take now
+        victim = next(((pid, n) for n in names for pid in workers if f".partial{pid}." in n), None)
+        time.sleep(0.002)
+    assert victim is not None, "no take seen being written"
+    pid, partial = victim
+    take = partial[1:].split(".partial")[0] + ".bvh"
+    os.kill(pid, signal.SIGKILL)
+    _, err = proc.communicate(timeout=180)
+    assert proc.returncode == 1, err
+    failed = [ln for ln in err.splitlines() if ln.startswith("FAILED")]
+    assert len(failed) == 1, err
+    assert failed[0].startswith(f"FAILED  {tmp_path / 'in' / take}: a worker process died"), err
+    files = sorted(out.iterdir())
+    assert sorted(p.name for p in files) == sorted(
+        f"take_{i:02d}.bvh" for i in range(12) if f"take_{i:02d}.bvh" != take
+    )
+    assert all(p.read_bytes() == reference_output for p in files)

@@ -302,14 +302,6 @@ def _check_stopped(proc, err: str, out: Path, code: int, reference: bytes) -> No
     assert not _in_session(proc.pid)
 
 
-@pytest.fixture
-def reference_output(tmp_path) -> bytes:
-    """05_20-mb cleaned alone: what every complete output of _many_takes must be."""
-    res = run_cli(SAMPLES / "05_20-mb.bvh", "--out", tmp_path / "ref", "--jobs", "1")
-    assert res.returncode == 0, res.stderr
-    return (tmp_path / "ref" / "05_20-mb.bvh").read_bytes()
-
-
 @pytest.mark.skipif(not Path("/proc/self/stat").exists(), reason="needs /proc")
 @pytest.mark.parametrize(
     ("name", "jobs", "to_group"),
@@ -487,13 +479,16 @@ def test_a_worker_killed_alone_fails_its_take_and_the_run_goes_on(tmp_path, refe
     assert workers
     os.kill(workers[0], signal.SIGKILL)  # the out-of-memory killer's way
     _, err = proc.communicate(timeout=120)
-    assert proc.returncode == 1, err
-    assert "Traceback" not in err and "a worker process died" in err, err
+    assert "Traceback" not in err, err
     files = sorted(out.iterdir())
     assert not [p for p in files if ".partial" in p.name], files
     assert all(p.read_bytes() == reference_output for p in files)
+    # its own take fails (none if it was killed between two: the others are cleaned again;
+    # test_cli_round3 kills one while it writes a take)
     failed = err.count("FAILED")
-    assert 1 <= failed <= 2 and len(files) == 12 - failed, err
+    assert failed <= 1 and len(files) == 12 - failed, err
+    assert proc.returncode == (1 if failed else 0), err
+    assert ("a worker process died" in err) == bool(failed), err
 
 
 def test_the_default_jobs_fit_the_free_memory(tmp_path, monkeypatch):
