@@ -6,10 +6,12 @@ channel order, frame time and every other channel's text are kept as they were.
 
 from __future__ import annotations
 
+import array
 import codecs
 import math
 import os
 import re
+from collections.abc import Sequence
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -37,6 +39,64 @@ class EndSite:
     offset: tuple[float, float, float]
 
 
+class _Lines:
+    """A file's lines (split at CR LF, LF or CR), each decoded when asked for: a big take is
+    held once, as the bytes read."""
+
+    def __init__(self, raw: bytes, encoding: str):
+        self.raw, self.encoding = raw, encoding
+        starts, ends = array.array("q", [0]), array.array("q")  # (no tuple per line)
+        for m in _BREAK.finditer(raw):
+            ends.append(m.start())
+            starts.append(m.end())
+        ends.append(len(raw))
+        self.starts = np.frombuffer(starts, dtype=np.int64)
+        self.ends = np.frombuffer(ends, dtype=np.int64)
+        if self.starts[-1] == len(raw) and len(self.starts) > 1:  # a break ends the file
+            self.starts, self.ends = self.starts[:-1], self.ends[:-1]
+
+    def __len__(self) -> int:
+        return len(self.starts)
+
+    def raw_line(self, k: int) -> bytes:
+        return self.raw[self.starts[k] : self.ends[k]]
+
+    def __getitem__(self, k: int) -> str:
+        return self.raw_line(k).decode(self.encoding)
+
+    def ending(self, k: int) -> str:
+        after = self.starts[k + 1] if k + 1 < len(self.starts) else len(self.raw)
+        return self.raw[self.ends[k] : after].decode(self.encoding)
+
+    def text_before(self, k: int) -> str:
+        """The text of the lines before line ``k`` (0-based), line breaks included."""
+        return self.raw[: self.starts[k] if k < len(self.starts) else len(self.raw)].decode(
+            self.encoding
+        )
+
+    def text_after(self, k: int) -> str:
+        """The text after line ``k``'s line break."""
+        after = self.starts[k + 1] if k + 1 < len(self.starts) else len(self.raw)
+        return self.raw[after:].decode(self.encoding)
+
+
+class _Rows(Sequence):
+    """Motion rows' text (or, with ``endings``, their line breaks) read from :class:`_Lines`
+    when asked for; slicing gives rows again."""
+
+    def __init__(self, lines: _Lines, at: np.ndarray, endings: bool = False):
+        self.lines, self.at, self.endings = lines, at, endings
+
+    def __len__(self) -> int:
+        return len(self.at)
+
+    def __getitem__(self, k):
+        if isinstance(k, slice):
+            return _Rows(self.lines, self.at[k], self.endings)
+        k = int(self.at[k])
+        return self.lines.ending(k) if self.endings else self.lines[k]
+
+
 @dataclass
 class BVH:
     """A parsed BVH take.
@@ -50,9 +110,10 @@ class BVH:
         Motion rows (complete rows only).
     header : str
         Everything up to and including the ``Frame Time:`` line's end, as read.
-    rows : list of str
-        The complete motion rows' text, as read (line endings stripped).
-    endings : list of str
+    rows : sequence of str
+        The complete motion rows' text, as read (line endings stripped; decoded from the
+        bytes read when asked for).
+    endings : sequence of str
         Each row's line ending, as read (files mix CRLF and LF).
     tail : str
         Blank lines after the last row.
@@ -64,8 +125,8 @@ class BVH:
     frame_time: float
     data: np.ndarray
     header: str
-    rows: list[str]
-    endings: list[str]
+    rows: Sequence[str]
+    endings: Sequence[str]
     tail: str = ""
     warnings: list[str] = field(default_factory=list)
     encoding: str = "utf-8"  # the file's text encoding, kept for writing it back
@@ -152,18 +213,18 @@ def read_bvh(path: str | os.PathLike) -> BVH:
         )
     if b"\x00" in raw[:4096]:
         raise BVHError("not a BVH text file: it holds binary data")
-    try:
-        text = raw.decode("utf-8")
-    except UnicodeDecodeError:
-        # joint names from older tools are often Latin-1; every byte decodes, and writing
-        # back in the same encoding keeps the file byte for byte
-        text, encoding = raw.decode("latin-1"), "latin-1"
-    del raw  # a big take is held as few times as can be (its text, then its lines)
-    if not text.strip():
+    if not raw.isascii():
+        try:
+            raw.decode("utf-8")  # (ASCII, the usual take, is UTF-8 without a copy)
+        except UnicodeDecodeError:
+            # joint names from older tools are often Latin-1; every byte decodes, and
+            # writing back in the same encoding keeps the file byte for byte
+            encoding = "latin-1"
+    if not raw or raw.isspace():  # (no copy of a big take, as strip() makes)
         raise BVHError("the file is empty")
-    with_ends = text.splitlines(keepends=True)
-    del text
-    lines = [ln.rstrip("\r\n") for ln in with_ends]
+    # a big take is held once, as its bytes, with its lines decoded as they are needed (its
+    # text and its list of lines held it three times over while they were made)
+    lines = _Lines(raw, encoding)
     joints: list[Joint] = []
     end_sites: list[EndSite] = []
     stack: list[int] = []
@@ -320,17 +381,18 @@ def read_bvh(path: str | os.PathLike) -> BVH:
             f"'Frame Time: {frame_time:g}' is not a usable frame time: expected seconds per "
             f"frame between {_MIN_FRAME_TIME:g} and {_MAX_FRAME_TIME:g} (0.0083333 is 120 fps)"
         )
-    header = "".join(with_ends[:j])
-    row_at = [k for k in range(j, len(lines)) if lines[k].strip()]
-    rows = [lines[k] for k in row_at]
-    endings = [with_ends[k][len(lines[k]) :] for k in row_at]
-    tail = "".join(with_ends[row_at[-1] + 1 :]) if row_at else ""
-    del with_ends
+    header = lines.text_before(j)
+    row_at = np.array(
+        [k for k in range(j, len(lines)) if lines.raw_line(k).strip()], dtype=np.int64
+    )
+    rows = _Rows(lines, row_at)
+    endings = _Rows(lines, row_at, endings=True)
+    tail = lines.text_after(int(row_at[-1])) if len(row_at) else ""
     warnings: list[str] = channel_notes + lenient
     data = np.empty((len(rows), column), dtype=np.float64)  # filled row by row
     count = 0
-    for k, row in enumerate(rows):
-        parts = row.split()
+    for k in range(len(rows)):
+        parts = lines[int(row_at[k])].split()
         if len(parts) != column:
             if k == len(rows) - 1 and len(parts) < column:
                 warnings.append(f"last motion row is cut short ({len(parts)} of {column} values)")
@@ -369,9 +431,13 @@ def read_bvh(path: str | os.PathLike) -> BVH:
         warnings.append(f"line {row_at[len(rows) - 1] + 1}: {cut}")
     if frames_declared != count:
         warnings.append(f"'Frames: {frames_declared}' but the file has {count} complete rows")
-    bad = ~np.isfinite(data) | (np.abs(data) >= _MAX_VALUE)
-    if bad.any():
+    for a in range(0, len(data), 4096):  # blocks: np.abs of all of it was the take again
+        bad = ~(np.abs(data[a : a + 4096]) < _MAX_VALUE)  # NaN compares False
+        if bad.any():
+            break
+    if len(data) and bad.any():
         r, c = (int(v) for v in np.argwhere(bad)[0])
+        r += a
         owner = next(jt for jt in reversed(joints) if jt.first_column <= c)
         channel = owner.channels[c - owner.first_column]
         raise BVHError(
@@ -408,7 +474,7 @@ def _decimals(token: str) -> int:
     return len(mantissa.split(".")[1]) if "." in mantissa else 0
 
 
-def _cut_in_last_number(rows: list[str], endings: list[str], tail: str) -> str | None:
+def _cut_in_last_number(rows: Sequence[str], endings: Sequence[str], tail: str) -> str | None:
     """Why the file seems to end inside its last number, or None.
 
     Only a file that ends without a line break after its last row is suspected. Its last
@@ -461,6 +527,7 @@ def _is_number(text: str) -> bool:
 
 
 _NUMBER = re.compile(r"\S+")
+_BREAK = re.compile(rb"\r\n|\r|\n")
 _CHANNEL_NAMES = {f"{axis}{kind}" for axis in "xyz" for kind in ("position", "rotation")}
 _SPACED_COLON = re.compile(r"^(frames|frame\s+time)\s+:", re.IGNORECASE)
 _HEADER_LINE = re.compile(r"^(frames|frame\s+time)\s*:\s*(\S*)", re.IGNORECASE)

@@ -332,7 +332,8 @@ def test_a_big_take_is_read_and_written_holding_it_few_times(tmp_path):
     used = peak_mb(f"b = read_bvh({str(src)!r})\nwrite_bvh(b, {{0: b.data[:, 0]}}, "
                    f"{str(tmp_path / 'out.bvh')!r})")  # fmt: skip
     assert np.array_equal(read_bvh(tmp_path / "out.bvh").data, read_bvh(src).data)
-    assert used - base < 5 * size, (used - base) / size  # it was 11 times
+    # held once as its bytes and once as numbers (2.6 times here); it was 11, then 4.4
+    assert used - base < 3 * size, (used - base) / size
 
 
 def test_the_summary_is_printed_when_the_report_cannot_be_written(tmp_path, monkeypatch, capsys):
