@@ -117,6 +117,7 @@ bench: venv
 	$(PY) bench/speed.py
 	$(PY) bench/blender_speed.py
 	$(PY) bench/batch_speed.py
+	$(PY) bench/memory.py
 	$(PY) bench/rotations.py
 	$(PY) bench/body_speed.py
 	$(PY) bench/feet.py
