@@ -6,10 +6,12 @@ channel order, frame time and every other channel's text are kept as they were.
 
 from __future__ import annotations
 
+import array
 import codecs
 import math
 import os
 import re
+from collections.abc import Sequence
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -37,6 +39,64 @@ class EndSite:
     offset: tuple[float, float, float]
 
 
+class _Lines:
+    """A file's lines (split at CR LF, LF or CR), each decoded when asked for: a big take is
+    held once, as the bytes read."""
+
+    def __init__(self, raw: bytes, encoding: str):
+        self.raw, self.encoding = raw, encoding
+        starts, ends = array.array("q", [0]), array.array("q")  # (no tuple per line)
+        for m in _BREAK.finditer(raw):
+            ends.append(m.start())
+            starts.append(m.end())
+        ends.append(len(raw))
+        self.starts = np.frombuffer(starts, dtype=np.int64)
+        self.ends = np.frombuffer(ends, dtype=np.int64)
+        if self.starts[-1] == len(raw) and len(self.starts) > 1:  # a break ends the file
+            self.starts, self.ends = self.starts[:-1], self.ends[:-1]
+
+    def __len__(self) -> int:
+        return len(self.starts)
+
+    def raw_line(self, k: int) -> bytes:
+        return self.raw[self.starts[k] : self.ends[k]]
+
+    def __getitem__(self, k: int) -> str:
+        return self.raw_line(k).decode(self.encoding)
+
+    def ending(self, k: int) -> str:
+        after = self.starts[k + 1] if k + 1 < len(self.starts) else len(self.raw)
+        return self.raw[self.ends[k] : after].decode(self.encoding)
+
+    def text_before(self, k: int) -> str:
+        """The text of the lines before line ``k`` (0-based), line breaks included."""
+        return self.raw[: self.starts[k] if k < len(self.starts) else len(self.raw)].decode(
+            self.encoding
+        )
+
+    def text_after(self, k: int) -> str:
+        """The text after line ``k``'s line break."""
+        after = self.starts[k + 1] if k + 1 < len(self.starts) else len(self.raw)
+        return self.raw[after:].decode(self.encoding)
+
+
+class _Rows(Sequence):
+    """Motion rows' text (or, with ``endings``, their line breaks) read from :class:`_Lines`
+    when asked for; slicing gives rows again."""
+
+    def __init__(self, lines: _Lines, at: np.ndarray, endings: bool = False):
+        self.lines, self.at, self.endings = lines, at, endings
+
+    def __len__(self) -> int:
+        return len(self.at)
+
+    def __getitem__(self, k):
+        if isinstance(k, slice):
+            return _Rows(self.lines, self.at[k], self.endings)
+        k = int(self.at[k])
+        return self.lines.ending(k) if self.endings else self.lines[k]
+
+
 @dataclass
 class BVH:
     """A parsed BVH take.
@@ -50,9 +110,10 @@ class BVH:
         Motion rows (complete rows only).
     header : str
         Everything up to and including the ``Frame Time:`` line's end, as read.
-    rows : list of str
-        The complete motion rows' text, as read (line endings stripped).
-    endings : list of str
+    rows : sequence of str
+        The complete motion rows' text, as read (line endings stripped; decoded from the
+        bytes read when asked for).
+    endings : sequence of str
         Each row's line ending, as read (files mix CRLF and LF).
     tail : str
         Blank lines after the last row.
@@ -64,8 +125,8 @@ class BVH:
     frame_time: float
     data: np.ndarray
     header: str
-    rows: list[str]
-    endings: list[str]
+    rows: Sequence[str]
+    endings: Sequence[str]
     tail: str = ""
     warnings: list[str] = field(default_factory=list)
     encoding: str = "utf-8"  # the file's text encoding, kept for writing it back
@@ -152,21 +213,23 @@ def read_bvh(path: str | os.PathLike) -> BVH:
         )
     if b"\x00" in raw[:4096]:
         raise BVHError("not a BVH text file: it holds binary data")
-    try:
-        text = raw.decode("utf-8")
-    except UnicodeDecodeError:
-        # joint names from older tools are often Latin-1; every byte decodes, and writing
-        # back in the same encoding keeps the file byte for byte
-        text, encoding = raw.decode("latin-1"), "latin-1"
-    del raw  # a big take is held as few times as can be (its text, then its lines)
-    if not text.strip():
+    if not raw.isascii():
+        try:
+            raw.decode("utf-8")  # (ASCII, the usual take, is UTF-8 without a copy)
+        except UnicodeDecodeError:
+            # joint names from older tools are often Latin-1; every byte decodes, and
+            # writing back in the same encoding keeps the file byte for byte
+            encoding = "latin-1"
+    if not raw or raw.isspace():  # (no copy of a big take, as strip() makes)
         raise BVHError("the file is empty")
-    with_ends = text.splitlines(keepends=True)
-    del text
-    lines = [ln.rstrip("\r\n") for ln in with_ends]
+    # a big take is held once, as its bytes, with its lines decoded as they are needed (its
+    # text and its list of lines held it three times over while they were made)
+    lines = _Lines(raw, encoding)
     joints: list[Joint] = []
     end_sites: list[EndSite] = []
     stack: list[int] = []
+    opened: list[int] = []  # the line of each '{' in stack (1-based), for messages
+    misplaced: tuple[int, int] | None = None  # the first '}' indented unlike its '{'
     column = 0
     i = 0
     pending: Joint | None = None
@@ -200,6 +263,7 @@ def read_bvh(path: str | os.PathLike) -> BVH:
                 )
             in_end_site += 1
         elif key == "{":
+            opened.append(i)
             if in_end_site:
                 stack.append(-2)
             else:
@@ -209,7 +273,10 @@ def read_bvh(path: str | os.PathLike) -> BVH:
                 pending = None
         elif key == "}":
             if not stack:
-                raise BVHError(f"line {i}: unbalanced '}}'")
+                raise BVHError(f"line {i}: unbalanced '}}': it closes no '{{'")
+            start = opened.pop()
+            if misplaced is None and _indent(lines[start - 1]) != _indent(lines[i - 1]):
+                misplaced = (start, i)
             if stack.pop() == -2:
                 in_end_site -= 1
         elif key == "OFFSET":
@@ -265,9 +332,20 @@ def read_bvh(path: str | os.PathLike) -> BVH:
     if motion_at is None:
         raise BVHError("the hierarchy is cut short or there is no MOTION section")
     if stack:
-        raise BVHError("the hierarchy is cut short (unbalanced braces before MOTION)")
+        owner = "an End Site" if stack[-1] == -2 else f"joint {joints[stack[-1]].name}"
+        hint = (
+            f"; the '}}' on line {misplaced[1]} is indented unlike the '{{' it closes (line "
+            f"{misplaced[0]}): is a '}}' missing before it?"
+            if misplaced
+            else ""
+        )
+        raise BVHError(
+            f"line {motion_at}: MOTION, but the hierarchy's braces are unbalanced: the '{{' "
+            f"on line {opened[-1]} ({owner}) is never closed{hint}"
+        )
     frames_declared = None
     frame_time = None
+    lenient: list[str] = []
     j = motion_at
     while j < len(lines) and (frames_declared is None or frame_time is None):
         s = lines[j].strip()
@@ -283,6 +361,12 @@ def read_bvh(path: str | os.PathLike) -> BVH:
             )
             raise BVHError(f"line {j}: expected {missing} after MOTION, found {s[:40]!r}")
         key, value = m.group(1).lower(), m.group(2)
+        if _SPACED_COLON.match(s):  # "Frames : 305": read, but not in BVH's own form
+            proper = " ".join(m.group(1).split()).title()
+            lenient.append(
+                f"line {j}: {s[:40]!r} has a space before its colon: read leniently as "
+                f"'{proper}: {value}' (other BVH readers may not read it)"
+            )
         try:
             if key.startswith("frames"):
                 frames_declared = int(float(value))
@@ -297,17 +381,18 @@ def read_bvh(path: str | os.PathLike) -> BVH:
             f"'Frame Time: {frame_time:g}' is not a usable frame time: expected seconds per "
             f"frame between {_MIN_FRAME_TIME:g} and {_MAX_FRAME_TIME:g} (0.0083333 is 120 fps)"
         )
-    header = "".join(with_ends[:j])
-    row_at = [k for k in range(j, len(lines)) if lines[k].strip()]
-    rows = [lines[k] for k in row_at]
-    endings = [with_ends[k][len(lines[k]) :] for k in row_at]
-    tail = "".join(with_ends[row_at[-1] + 1 :]) if row_at else ""
-    del with_ends
-    warnings: list[str] = list(channel_notes)
+    header = lines.text_before(j)
+    row_at = np.array(
+        [k for k in range(j, len(lines)) if lines.raw_line(k).strip()], dtype=np.int64
+    )
+    rows = _Rows(lines, row_at)
+    endings = _Rows(lines, row_at, endings=True)
+    tail = lines.text_after(int(row_at[-1])) if len(row_at) else ""
+    warnings: list[str] = channel_notes + lenient
     data = np.empty((len(rows), column), dtype=np.float64)  # filled row by row
     count = 0
-    for k, row in enumerate(rows):
-        parts = row.split()
+    for k in range(len(rows)):
+        parts = lines[int(row_at[k])].split()
         if len(parts) != column:
             if k == len(rows) - 1 and len(parts) < column:
                 warnings.append(f"last motion row is cut short ({len(parts)} of {column} values)")
@@ -327,6 +412,14 @@ def read_bvh(path: str | os.PathLike) -> BVH:
             count += 1
         except ValueError as exc:
             bad = next(v for v in parts if not _is_number(v))
+            if k == len(rows) - 1 and not endings[k] and not tail and bad == parts[-1]:
+                # the file ends inside its last number ("-", "1.5e-"): a cut, not a value
+                warnings.append(
+                    f"line {row_at[k] + 1}: the last motion row is cut short (it ends in "
+                    f"{bad!r} and no line break follows): the row is left out"
+                )
+                rows, endings = rows[:-1], endings[:-1]
+                break
             raise BVHError(
                 f"line {row_at[k] + 1} (motion row {k + 1}): {bad!r} is not a number"
             ) from exc
@@ -338,9 +431,13 @@ def read_bvh(path: str | os.PathLike) -> BVH:
         warnings.append(f"line {row_at[len(rows) - 1] + 1}: {cut}")
     if frames_declared != count:
         warnings.append(f"'Frames: {frames_declared}' but the file has {count} complete rows")
-    bad = ~np.isfinite(data) | (np.abs(data) >= _MAX_VALUE)
-    if bad.any():
+    for a in range(0, len(data), 4096):  # blocks: np.abs of all of it was the take again
+        bad = ~(np.abs(data[a : a + 4096]) < _MAX_VALUE)  # NaN compares False
+        if bad.any():
+            break
+    if len(data) and bad.any():
         r, c = (int(v) for v in np.argwhere(bad)[0])
+        r += a
         owner = next(jt for jt in reversed(joints) if jt.first_column <= c)
         channel = owner.channels[c - owner.first_column]
         raise BVHError(
@@ -368,25 +465,49 @@ def _wide_text(head: bytes) -> str | None:
     return None
 
 
+def _indent(line: str) -> str:
+    return line[: len(line) - len(line.lstrip())]
+
+
 def _decimals(token: str) -> int:
     mantissa = token.lower().split("e")[0]
     return len(mantissa.split(".")[1]) if "." in mantissa else 0
 
 
-def _cut_in_last_number(rows: list[str], endings: list[str], tail: str) -> str | None:
-    """Why the file seems to end inside its last number (no line break after it, and fewer
-    decimals than that column has in every row before), or None."""
+def _cut_in_last_number(rows: Sequence[str], endings: Sequence[str], tail: str) -> str | None:
+    """Why the file seems to end inside its last number, or None.
+
+    Only a file that ends without a line break after its last row is suspected. Its last
+    number is taken for cut when it ends in a sign, point or exponent mark, when it is an
+    integer (other than 0) in a column written with a decimal point in every row before, or
+    when it has fewer decimals than 98 % of the numbers of the 50 rows before (fixed-decimal
+    exporters write the same count everywhere; ones that drop trailing zeros rarely write few).
+    A cut that leaves a number as long as the file's usual ones cannot be told from a value.
+    """
     if len(rows) < 2 or endings[-1] or tail:
         return None
     last = rows[-1].split()[-1]
-    before = {_decimals(r.split()[-1]) for r in rows[-11:-1]}
-    if len(before) == 1 and "e" not in last.lower() and _decimals(last) < min(before):
-        return (
-            f"the file ends inside its last number? {last!r} has {_decimals(last)} decimals "
-            f"where the rows before have {min(before)}, and no line break follows: the file "
-            "may be cut short (its last row is kept; check the take's end)"
+    before = rows[-51:-1]
+    column = [r.split()[-1] for r in before]
+    if last[-1] in ".-+eE":
+        why = "it ends in " + repr(last[-1])
+    elif "." not in last and last.lstrip("+-") != "0" and all("." in t for t in column):
+        why = "an integer where the rows before all have a decimal point"
+    elif "e" in last.lower() or "." not in last:
+        return None
+    else:
+        dotted = [t for r in before for t in r.split() if "." in t and "e" not in t.lower()]
+        few = sum(_decimals(t) <= _decimals(last) for t in dotted)
+        if not dotted or few >= 0.02 * len(dotted):
+            return None
+        why = (
+            f"{_decimals(last)} decimals, as {few} of the {len(dotted)} numbers of the rows "
+            "before have"
         )
-    return None
+    return (
+        f"the file ends inside its last number? {last!r}: {why}, and no line break follows: "
+        "the file may be cut short (its last row is kept; check the take's end)"
+    )
 
 
 def _channel_layout(joints: list[Joint]) -> str:
@@ -406,7 +527,9 @@ def _is_number(text: str) -> bool:
 
 
 _NUMBER = re.compile(r"\S+")
+_BREAK = re.compile(rb"\r\n|\r|\n")
 _CHANNEL_NAMES = {f"{axis}{kind}" for axis in "xyz" for kind in ("position", "rotation")}
+_SPACED_COLON = re.compile(r"^(frames|frame\s+time)\s+:", re.IGNORECASE)
 _HEADER_LINE = re.compile(r"^(frames|frame\s+time)\s*:\s*(\S*)", re.IGNORECASE)
 #: Frame times a take can have, s (10 kHz to 0.1 Hz), and the largest value in a file: beyond
 #: these a number is a corruption, not a take (1e300 overflows every later computation).
