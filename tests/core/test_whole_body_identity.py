@@ -6,6 +6,7 @@ differently, and only there is the digest skipped)."""
 
 from __future__ import annotations
 
+import dataclasses
 import hashlib
 from pathlib import Path
 
@@ -54,15 +55,29 @@ def corrupted_take(name: str, seed: int = 3):
     return tracks, hip, fps
 
 
+#: Report fields added after the digests were recorded (issue 17 §2: the frame of the largest
+#: correction and each run of repairs): new information, left out of the comparison.
+NEW_REPORT_FIELDS = ("largest_correction_frame", "repairs")
+
+
+def report_text(report) -> str:
+    """``repr(report)`` as it read when the digests were recorded (without NEW_REPORT_FIELDS)."""
+    if isinstance(report, (list, tuple)):
+        return "[" + ", ".join(report_text(r) for r in report) + "]"
+    fields = [f.name for f in dataclasses.fields(report) if f.name not in NEW_REPORT_FIELDS]
+    inner = ", ".join(f"{n}={getattr(report, n)!r}" for n in fields)
+    return f"{type(report).__name__}({inner})"
+
+
 def digest(results, hip_out) -> str:
     h = hashlib.sha256()
     for res in results:
         for a in (res.rotations, res.angular_velocity, res.repaired):
             h.update(np.ascontiguousarray(a).tobytes())
-        h.update(repr(res.report).encode())
+        h.update(report_text(res.report).encode())
     for key in ("position", "velocity", "acceleration", "repaired"):
         h.update(np.ascontiguousarray(getattr(hip_out, key)).tobytes())
-    h.update(repr(hip_out.report).encode())
+    h.update(report_text(hip_out.report).encode())
     return h.hexdigest()
 
 
