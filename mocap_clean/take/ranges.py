@@ -17,9 +17,11 @@ from dataclasses import dataclass, replace
 import numpy as np
 
 from ..core import MIN_FRAMES, Params, clean_many
+from ..core.api import WARN_CORRECTION_MM
 from ..core.blend import CONTEXT_S, blend_rotations, blend_values, blend_weights, context_slice
 from ..core.params import ParamInfo
 from ..core.rotations import (
+    WARN_CORRECTION_DEG,
     RotationResult,
     RotationSettings,
     as_quaternions,
@@ -198,13 +200,22 @@ def clean_part_locations(
         moved = np.linalg.norm(position[c] - partner[c], axis=-1)
         rep = rows.location_report(rep)
         at = int(np.nanargmax(moved)) if np.isfinite(moved).any() else -1
+        largest = float(np.nanmax(moved)) * 1e3 if at >= 0 else 0.0
+        # the context's largest correction is no part of what was written: the part's own
+        warnings = [w for w in rep.warnings if not w.startswith("largest correction")]
+        if largest > WARN_CORRECTION_MM:
+            warnings.append(
+                f"largest correction {largest:.1f} mm at frame {at} (over "
+                f"{WARN_CORRECTION_MM:g} mm): check the take there"
+            )
         reports.append(
             replace(
                 rep,
                 frames=world.shape[1],
                 frames_repaired=int(repaired[c].sum()),
-                largest_correction_mm=float(np.nanmax(moved)) * 1e3,
+                largest_correction_mm=largest,
                 largest_correction_frame=at,
+                warnings=tuple(warnings),
                 segments=tuple((a, b, off) for a, b, off in rep.segments if part.inside[a:b].any()),
                 repairs=tuple(r for r in rep.repairs if part.inside[r[0] : r[1]].any()),
                 notes=rep.notes + (part.note(fps),),
@@ -253,11 +264,20 @@ def clean_part_rotations(
         moved = np.linalg.norm(quat_log(quat_mul(quat_conj(q_raw), q_out)), axis=1)
         rep = SceneFrames(sl.start, 1.0).rotation_report(rep)  # the take's rows
         moved = np.degrees(moved)
+        at = int(np.nanargmax(moved)) + sl.start
+        # the context's largest correction is no part of what was written: the part's own
+        warnings = [w for w in rep.warnings if not w.startswith("largest correction")]
+        if np.nanmax(moved) > WARN_CORRECTION_DEG:
+            warnings.append(
+                f"largest correction {np.nanmax(moved):.1f} degrees at frame {at} (over "
+                f"{WARN_CORRECTION_DEG:g} degrees): check the take there"
+            )
         rep = replace(
             rep,
             frames=len(values),
             largest_correction_deg=float(np.nanmax(moved)),
-            largest_correction_frame=int(np.nanargmax(moved)) + sl.start,
+            largest_correction_frame=at,
+            warnings=tuple(warnings),
             frames_repaired=int(repaired.sum()),
             segments=tuple((a, b) for a, b in rep.segments if part.inside[a:b].any()),
             repairs=tuple(r for r in rep.repairs if part.inside[r[0] : r[1]].any()),

@@ -78,6 +78,24 @@ def test_frames_clean_only_the_range_and_ramp_in(tmp_path, rng):
     assert any("cleaned only the part 301-700 of the take" in n for n in entry["notes"]["Hips"])
 
 
+def test_a_parts_report_warns_of_the_part_only(tmp_path, rng):
+    # a 60 mm pop outside the range (in the context cleaned around it) is not written, and
+    # the report names no correction there
+    src, cols = noisy_hip_take(tmp_path, rng)
+    head, motion = src.read_text().split("MOTION", 1)
+    lines = motion.strip("\n").split("\n")
+    row = lines[2 + 250].split()
+    row[cols[0]] = f"{float(row[cols[0]]) + 0.06 / (0.0254 / 0.45):.4f}"
+    lines[2 + 250] = " ".join(row)
+    src.write_text(head + "MOTION\n" + "\n".join(lines) + "\n")
+    report = tmp_path / "r.json"
+    r = run_cli(src, "--out", tmp_path / "out", "--frames", "301-700", "--report", report)
+    assert r.returncode == 0, r.stderr
+    entry = json.loads(report.read_text())["takes"][0]
+    assert not any("largest correction" in w for w in entry["warnings"]), entry["warnings"]
+    assert entry["largest_correction_mm"]["Hips"] < 30
+
+
 def test_frames_with_every_bone_leave_the_rest_as_read(tmp_path):
     src = SAMPLES / "131_03.bvh"
     r = run_cli(src, "--out", tmp_path / "out", "--bones", "all", "--frames", "1-200")
