@@ -29,6 +29,7 @@ from .batch.args import (
     check_out_folder,
     check_outputs,
     dash_names,
+    frames_from_args,
     key_tolerance_from_args,
     params_from_args,
     rotation_settings_from_args,
@@ -41,6 +42,7 @@ from .batch.jobs import default_jobs, raise_interrupted, register_blender_loader
 from .batch.names import show_names_in_messages
 from .batch.openjd import bundle_problems, write_bundle
 from .batch.plan import plan_jobs
+from .take.bvh import count_frames
 from .take.feet import feet_lines
 from .take.pipeline import TakeError, parse_bones
 
@@ -76,6 +78,7 @@ def main(argv: list[str] | None = None, prog: str = "python -m mocap_clean") -> 
         params = params_from_args(args)
         tolerance = key_tolerance_from_args(args)
         rotation = rotation_settings_from_args(args)
+        frames_from_args(args)  # --frames and --blend (checked again per take)
         if args.jobs is not None and args.jobs < 1:
             raise UsageError("--jobs must be at least 1")
         check_farm_args(args)
@@ -84,6 +87,11 @@ def main(argv: list[str] | None = None, prog: str = "python -m mocap_clean") -> 
             raise UsageError(
                 f"--bones {args.bones!r} names no bone: give 'all', or bone names separated "
                 "by commas (leave --bones out for the root and hip bones)"
+            )
+        if args.lock_feet and args.frames is not None:
+            raise UsageError(
+                "--lock-feet cleans the whole take's legs and --frames only part of it: use "
+                "one of them (Lock Feet needs the whole take cleaned)"
             )
         if args.lock_feet and not parse_bones(args.bones):
             raise UsageError(
@@ -95,7 +103,7 @@ def main(argv: list[str] | None = None, prog: str = "python -m mocap_clean") -> 
         print(f"{parser.prog}: error: {exc}", file=sys.stderr)
         return 2
     jobs = plan_jobs(args, params, tolerance, rotation)
-    conflicts = check_outputs(args)
+    conflicts = check_outputs(args) + frames_outside(jobs)
     if not conflicts:
         conflicts = output_conflicts(jobs) + written_conflicts(
             jobs, args.report, args.plot, args.overwrite
@@ -160,6 +168,23 @@ def main(argv: list[str] | None = None, prog: str = "python -m mocap_clean") -> 
     finally:
         _restore_signals(handlers)
     return 0 if all(e["status"] == "ok" for e in entries) else 1
+
+
+def frames_outside(jobs: list[dict]) -> list[str]:
+    """``--frames`` reaching outside a BVH take (its rows counted up front; FBX and .blend
+    takes are checked when Blender has read them)."""
+    out = []
+    for j in jobs:
+        if not j.get("frames") or j.get("error") or not j["input"].lower().endswith(".bvh"):
+            continue
+        count = count_frames(j["input"])
+        first, last = j["frames"]
+        if count and (first < 1 or last > count):
+            out.append(
+                f"--frames {first}-{last} reaches outside {j['input']}, which has frames "
+                f"1-{count} (BVH frames count from 1)"
+            )
+    return out
 
 
 #: Whether a run began (``python -m mocap_clean``: a Ctrl-C after it says what it did itself).

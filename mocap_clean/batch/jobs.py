@@ -19,6 +19,7 @@ from ..core import Params
 from ..core.keys import KeyTolerance
 from ..core.rotations import RotationSettings
 from ..take.pipeline import TakeError
+from ..take.ranges import BLEND_DEFAULT_S
 from .bvh_takes import clean_bvh_take
 from .discover import check_take_file
 from .files import (
@@ -75,8 +76,13 @@ def _blender_cleaner():
     return _BLENDER_CLEANER[0]
 
 
-def _clean_blender(src, tmp, fmt, params, unit, bones, keys, rotation, entry, lock_feet=False):
-    out = _blender_cleaner()(src, tmp, fmt, params, unit, bones, keys, rotation, lock_feet)
+def _clean_blender(
+    src, tmp, fmt, params, unit, bones, keys, rotation, entry, lock_feet=False, part=None
+):
+    extra = {"frames": part[0], "blend_s": part[1]} if part and part[0] is not None else {}
+    out = _blender_cleaner()(src, tmp, fmt, params, unit, bones, keys, rotation, lock_feet, **extra)
+    if extra:
+        entry["part"] = {"frames": f"frames {part[0][0]}-{part[0][1]}", "blend_s": part[1]}
     entry["unit"] = out["unit"]
     entry["timing"] = out["timing"]
     entry["first_frame"] = out.get("first_frame")
@@ -113,7 +119,16 @@ def process_take(job: dict) -> dict:
         check_take_file(src)
         if in_ext == ".bvh" and job["format"] == "bvh":
             tracks = clean_bvh_take(
-                src, tmp, params, job["unit"], job["bones"], entry, rotation, job.get("lock_feet")
+                src,
+                tmp,
+                params,
+                job["unit"],
+                job["bones"],
+                entry,
+                rotation,
+                job.get("lock_feet"),
+                frames=job.get("frames"),
+                blend_s=job.get("blend_s", BLEND_DEFAULT_S),
             )
         else:
             keys = KeyTolerance(**job["keys"]) if job.get("keys") else None
@@ -129,6 +144,7 @@ def process_take(job: dict) -> dict:
                     rotation,
                     entry,
                     job.get("lock_feet", False),
+                    (job.get("frames"), job.get("blend_s", BLEND_DEFAULT_S)),
                 )
                 publish(tmp, dst, job["overwrite"])
                 tmp = None

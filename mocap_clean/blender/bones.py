@@ -24,6 +24,7 @@ from ..take.body import (
     worst_first,
 )
 from ..take.frames import SceneFrames
+from ..take.ranges import clean_part_rotations
 from . import cleaning, compat, fcurve_io, rig
 from .cleaning import CleanError, ObjectResult
 
@@ -110,12 +111,16 @@ def clean_bone_rotations(
     fps: float = 0.0,
     progress=None,
     rotation: RotationSettings | None = None,
+    smoothing: float = 1.0,
+    part: cleaning.PartRequest | None = None,
 ) -> RotationsResult:
     """Clean the rotation curves of ``bones`` (empty: every bone with rotation curves) with
-    the ``rotation`` settings (None: the defaults).
+    the ``rotation`` settings (None: the defaults) and the strength ``smoothing``
+    (``Params.smoothing``).
 
     ``progress(done, total)`` is called after each bone (a long take's whole body takes
-    seconds: the operator shows it in the cursor).
+    seconds: the operator shows it in the cursor). ``part``: only that part of the take
+    (:func:`.cleaning.clean_armature`); a bone without selected keys is left as it is.
 
     Raises
     ------
@@ -139,10 +144,22 @@ def clean_bone_rotations(
 
     # gather everything first: any error below leaves the file untouched
     jobs, skipped = rotation_jobs(obj, source, names)
-    cleaned = clean_rotation_tracks(
-        [(j[3], j[1]) for j in jobs], fps, rotation, progress, ROTATION_CACHE
-    )
+    if part is not None:
+        jobs = _part_jobs(obj, target, jobs, part, fps)
+    if part is None:
+        cleaned = clean_rotation_tracks(
+            [(j[3], j[1]) for j in jobs], fps, rotation, progress, ROTATION_CACHE, smoothing
+        )
+    else:  # each bone's own part (selected keys differ from bone to bone)
+        cleaned = []
+        for k, (_, mode, _, values, cut, now) in enumerate(jobs):
+            cleaned += clean_part_rotations(
+                [(values, mode)], fps, cut, rotation, smoothing, partners=[now]
+            )
+            if progress is not None:
+                progress(k + 1, len(jobs))
     results = [(*job[:3], res) for job, res in zip(jobs, cleaned, strict=True)]
+    parts = {job[0]: job[4] if part is not None else None for job in jobs}
     # the report names scene frames (the rows' frames: the action's first key on)
     reports = {j[0]: _scene_frames(j[2]).rotation_report(r.report)
                for j, r in zip(jobs, cleaned, strict=True)}  # fmt: skip
@@ -152,8 +169,13 @@ def clean_bone_rotations(
     edited = []
     for name, mode, frames, res in results:
         path = rig.rotation_path(name, mode)
+        cut = parts[name]
         for i in range(res.rotations.shape[1]):
-            if changes.write(path, i, name, fcurve_io.write_baked, frames, res.rotations[:, i]):
+            if cut is None:
+                args = (fcurve_io.write_baked, frames, res.rotations[:, i])
+            else:  # only the part: every key outside it stays as it is
+                args = (fcurve_io.write_part, frames, res.rotations[:, i], cut.inside)
+            if changes.write(path, i, name, *args):
                 edited.append(f"{name} rotation")
     ordered = worst_first(results, lambda r: r[3].report)
     result = RotationsResult(obj.name, [(n, m, reports[n]) for n, m, _, _ in ordered], skipped, fps)
@@ -226,6 +248,39 @@ def rotation_jobs(obj, source, names) -> tuple[list[tuple], list[str]]:
     return jobs, skipped
 
 
+def _part_jobs(obj, target, jobs: list[tuple], part, fps: float) -> list[tuple]:
+    """The rotation jobs with the part of each bone's take and its rotation as it is now in
+    the working action ``target`` (what the part meets): ``[(bone, mode, frames, values,
+    Part, now)]``; bones without selected keys (``part.selected_keys``) dropped.
+
+    Raises
+    ------
+    NoRotations
+        Selected keys asked for and no bone has any on its rotation curves.
+    CleanError
+        The part cannot be cleaned (off the take, too few frames), NaN keys.
+    """
+    out = []
+    for name, mode, frames, values in jobs:
+        shown = rig.rotation_curves(target, name, mode)
+        cut = cleaning.part_for(part, frames, fps, f"{obj.name} {name}", shown)
+        if cut is None:
+            continue  # no selected keys: not asked for
+        now = np.stack(
+            [fcurve_io.sample(fc, frames) if fc is not None and len(fc.keyframe_points)
+             else values[:, i] for i, fc in enumerate(shown)], axis=1
+        )  # fmt: skip
+        if not np.isfinite(now).all():
+            raise CleanError(f"{obj.name}: bone {name} has NaN or infinite rotation keys")
+        out.append((name, mode, frames, values, cut, now))
+    if not out:
+        raise NoRotations(
+            f"{obj.name}: no selected keys on the rotation curves of the bones in scope: "
+            "select keys in the Graph Editor or Dope Sheet (or turn Selected Keys Only off)"
+        )
+    return out
+
+
 @dataclass
 class BonesResult:
     """What Clean Bones did: the rotations, and the locations (None: no bone in scope has
@@ -252,6 +307,7 @@ def clean_bones(
     fps: float = 0.0,
     progress=None,
     rotation: RotationSettings | None = None,
+    part: cleaning.PartRequest | None = None,
 ) -> BonesResult:
     """Clean the rotation curves of ``bones`` (with the ``rotation`` settings) and the
     location curves of those that have them.
@@ -273,7 +329,9 @@ def clean_bones(
     loc_bones = [b for b in bones if b in located]
     rot = None
     try:
-        rot = clean_bone_rotations(obj, scene, bones, fps, progress, rotation)
+        rot = clean_bone_rotations(
+            obj, scene, bones, fps, progress, rotation, params.smoothing, part
+        )
     except NoRotations:  # other problems (NaN keys, unknown bones) are the user's to see
         if not loc_bones:
             raise
@@ -282,7 +340,9 @@ def clean_bones(
     # the one first-frame rule: a reference pose the rotations kept keeps its locations too
     rotated = {b: r for b, _, r in rot.bones} if rot is not None else {}
     try:
-        locs = cleaning.clean_armature(obj, scene, params, unit, loc_bones, fps, rotated)
+        locs = cleaning.clean_armature(obj, scene, params, unit, loc_bones, fps, rotated, part)
     except CleanError as exc:
+        if rot is None and part is not None:
+            raise  # nothing in the part to clean at all: nothing was changed
         return BonesResult(rot, None, str(exc))
     return BonesResult(rot, locs)

@@ -49,7 +49,13 @@ class WholeBodyJob:
     """
 
     def __init__(
-        self, obj, scene, names: list[str], fps: float, rotation: RotationSettings | None
+        self,
+        obj,
+        scene,
+        names: list[str],
+        fps: float,
+        rotation: RotationSettings | None,
+        smoothing: float = 1.0,
     ) -> None:
         cleaning._check_object(obj)
         st = obj.mocap_clean
@@ -59,6 +65,7 @@ class WholeBodyJob:
             raise cleaning.CleanError(f"{obj.name}: its action has no F-curves for this object")
         self.fps = float(fps) if fps else scene.render.fps / scene.render.fps_base
         self.rotation = rotation
+        self.smoothing = smoothing  # the strength (Params.smoothing), part of the cache key
         jobs, _ = bones.rotation_jobs(obj, source, names)
         self.todo = [(name, values, mode) for name, mode, _, values in jobs]
         self.total = len(self.todo)
@@ -86,9 +93,9 @@ class WholeBodyJob:
         t0 = time.perf_counter()
         while not self.finished and not self.cancelled:
             _, values, mode = self.todo[self.done]
-            key = track_key(values, mode, self.fps, self.rotation)
+            key = track_key(values, mode, self.fps, self.rotation, self.smoothing)
             if key not in bones.ROTATION_CACHE:
-                res = clean_rotation_track(values, mode, self.fps, self.rotation)
+                res = clean_rotation_track(values, mode, self.fps, self.rotation, self.smoothing)
                 bones.ROTATION_CACHE.put(key, res)
             self.done += 1
             if time.perf_counter() - t0 >= budget_s:
@@ -100,14 +107,16 @@ class WholeBodyJob:
 
 
 # ----------------------------------------------------------------------------- the operator's side
-def start(op, context, names: list[str], rotation: RotationSettings | None) -> set[str] | None:
+def start(
+    op, context, names: list[str], rotation: RotationSettings | None, smoothing: float = 1.0
+) -> set[str] | None:
     """Start ``op`` (the Clean Bones operator) as a modal job in the window; None when it
     cannot run that way (no window, background, an error the caller's ``execute`` reports)."""
     wm = context.window_manager
     if context.window is None or wm is None:
         return None
     try:
-        job = WholeBodyJob(context.active_object, context.scene, names, op.fps, rotation)
+        job = WholeBodyJob(context.active_object, context.scene, names, op.fps, rotation, smoothing)
     except cleaning.CleanError:
         return None
     op._job = job

@@ -18,14 +18,18 @@ from . import bones, bones_job, cleaning, feet, keys, rig, view
 from .panels import redo_props
 from .properties import (
     PARAM_NAMES,
+    PART_NAMES,
     common_properties,
     copy_settings,
     display_properties,
+    float_setting,
     key_tolerance_from,
     param_properties,
     params_from,
+    part_properties,
     rotation_properties,
     rotation_settings_from,
+    smoothing_property,
     write_params,
 )
 
@@ -47,8 +51,14 @@ class MOCAP_CLEAN_OT_clean(bpy.types.Operator):
     bl_idname = "mocap_clean.clean"
     bl_label = "Clean Hip"
     bl_options = {"REGISTER", "UNDO"}
-    # every setting (scripts pass any of them), the lengths also in mm for the redo panel
-    __annotations__ = {**common_properties(), **param_properties(), **display_properties()}
+    # every setting (scripts pass any of them), the lengths also in mm for the redo panel,
+    # the part of the take (issue 17 §8)
+    __annotations__ = {
+        **common_properties(),
+        **param_properties(),
+        **display_properties(),
+        **part_properties(),
+    }
 
     def invoke(self, context, event):
         # from the sidebar: start from the scene's settings
@@ -74,6 +84,7 @@ class MOCAP_CLEAN_OT_clean(bpy.types.Operator):
         if not objs:
             self.report({"ERROR"}, "no active object: select an armature with an imported take")
             return {"CANCELLED"}
+        part = cleaning.part_request(context.scene, self.selected_keys_only, self.blend_s)
         wm = context.window_manager
         wm.progress_begin(0, len(objs))
         done, failed = [], []
@@ -94,6 +105,7 @@ class MOCAP_CLEAN_OT_clean(bpy.types.Operator):
                             parse_bones(self.bones),
                             self.fps,
                             rotations,
+                            part=part,
                         )
                     )
                 except rig.RigError as exc:
@@ -129,6 +141,8 @@ def _draw_redo(op, names) -> None:
 
 _ROTATION_PROPS = rotation_properties()
 _POP_MIN_DEG = _ROTATION_PROPS["rotation_pop_min_deg"]
+_PART_PROPS = part_properties()
+_SELECTED_KEYS_ONLY, _BLEND_S = _PART_PROPS["selected_keys_only"], _PART_PROPS["blend_s"]
 
 
 class MOCAP_CLEAN_OT_clean_bones(bpy.types.Operator):
@@ -156,6 +170,9 @@ class MOCAP_CLEAN_OT_clean_bones(bpy.types.Operator):
     )
     # the panel's rotation settings (taken when not given), here so the redo panel tweaks them
     rotation_pop_min_deg: _POP_MIN_DEG
+    smoothing: smoothing_property()
+    selected_keys_only: _SELECTED_KEYS_ONLY
+    blend_s: _BLEND_S
     lock_feet: BoolProperty(
         name="Lock Feet",
         default=True,
@@ -178,8 +195,11 @@ class MOCAP_CLEAN_OT_clean_bones(bpy.types.Operator):
             rotation = rotation_settings_from(self)
         except ValueError:
             return None  # execute says why
+        if cleaning.part_request(context.scene, self.selected_keys_only, self.blend_s):
+            return None  # a part of the take: execute cleans it (the job cleans whole takes)
         names = bones.bones_in_scope(obj, self.scope)
-        return bones_job.start(self, context, names, rotation) if names else None
+        smoothing = float_setting(self.smoothing)
+        return bones_job.start(self, context, names, rotation, smoothing) if names else None
 
     def modal(self, context, event):
         return bones_job.modal(self, context, event)
@@ -189,7 +209,8 @@ class MOCAP_CLEAN_OT_clean_bones(bpy.types.Operator):
 
     def _panel_settings(self, context) -> None:
         settings = context.scene.mocap_clean
-        for name in (*_ROTATION_PROPS, "lock_feet"):  # not given (the panel, a script): the panel's
+        # not given (the panel, a script): the panel's
+        for name in (*_ROTATION_PROPS, "lock_feet", "smoothing", *PART_NAMES):
             if not self.properties.is_property_set(name):
                 setattr(self, name, getattr(settings, name))
 
@@ -205,10 +226,13 @@ class MOCAP_CLEAN_OT_clean_bones(bpy.types.Operator):
         self._panel_settings(context)
         try:
             params = params_from(settings)
+            # the redo panel's strength (the panel's, when not given)
+            params = params.replace(smoothing=float_setting(self.smoothing))
             rotation = rotation_settings_from(self)
         except ValueError as exc:
             self.report({"ERROR"}, str(exc))
             return {"CANCELLED"}
+        part = cleaning.part_request(context.scene, self.selected_keys_only, self.blend_s)
         names = bones.bones_in_scope(obj, self.scope)
         if not names:
             self.report({"ERROR"}, "no bone selected: select bones in Pose mode, or Whole Body")
@@ -225,6 +249,7 @@ class MOCAP_CLEAN_OT_clean_bones(bpy.types.Operator):
                 self.fps,
                 progress=lambda done, total: wm.progress_update(done / max(total, 1)),
                 rotation=rotation,
+                part=part,
             )
         except rig.RigError as exc:
             self.report({"ERROR"}, str(exc))
@@ -244,7 +269,12 @@ class MOCAP_CLEAN_OT_clean_bones(bpy.types.Operator):
         if res.location_problem:
             self.report({"WARNING"}, f"locations left as they were: {res.location_problem}")
         obj.mocap_clean.feet_note = ""
-        if self.lock_feet:
+        if self.lock_feet and part is not None:
+            # Lock Feet solves the whole take's legs: it would reach outside the part
+            obj.mocap_clean.feet_note = "feet not locked: only part of the take was cleaned"
+            self.report({"WARNING"}, f"{obj.name}: feet not locked (only part of the take "
+                        "was cleaned; Lock Feet works on the whole take)")  # fmt: skip
+        elif self.lock_feet:
             self._lock_feet(context, obj, res, names)
         if res.rotations is not None and res.rotations.bones:
             # the bone with the largest correction is the one to look at first

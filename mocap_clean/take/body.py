@@ -36,7 +36,11 @@ def means_all_bones(requested: Sequence[str]) -> bool:
 
 
 def clean_rotation_track(
-    values: np.ndarray, mode: str, fps: float, settings: RotationSettings | None = None
+    values: np.ndarray,
+    mode: str,
+    fps: float,
+    settings: RotationSettings | None = None,
+    smoothing: float = 1.0,
 ) -> RotationResult:
     """Clean one bone's rotation channels in its Blender rotation ``mode``.
 
@@ -52,9 +56,12 @@ def clean_rotation_track(
     settings : RotationSettings, optional
         The user's rotation settings (None: the defaults), made into the core's parameters by
         :func:`mocap_clean.core.rotations.rotation_params`.
+    smoothing : float
+        The strength (``Params.smoothing``, 0.25-4; 1: as estimated from the take), the
+        same one the locations are cleaned with.
     """
     representation, order = rotation_representation(mode)
-    params = rotation_params(fps, settings)
+    params = rotation_params(fps, settings, smoothing)
     return clean_rotations(values, fps, params, representation=representation, order=order)
 
 
@@ -71,14 +78,21 @@ def rotation_representation(mode: str) -> tuple[str, str]:
 
 
 def track_key(
-    values: np.ndarray, mode: str, fps: float, settings: RotationSettings | None = None
+    values: np.ndarray,
+    mode: str,
+    fps: float,
+    settings: RotationSettings | None = None,
+    smoothing: float = 1.0,
 ) -> str:
     """A digest of everything one bone's rotation clean depends on: its values (bit for bit),
-    rotation mode, frame rate and settings (the key of :class:`RotationCache`)."""
+    rotation mode, frame rate, settings and strength (the key of :class:`RotationCache`)."""
     arr = np.ascontiguousarray(values, dtype=np.float64)
     h = hashlib.sha256(arr.tobytes())
     settings = RotationSettings() if settings is None else settings
-    h.update(repr((arr.shape, mode, float(fps), astuple(settings))).encode())
+    key = (arr.shape, mode, float(fps), astuple(settings))
+    if smoothing != 1.0:  # (the keys of strength 1 as they were)
+        key += (float(smoothing),)
+    h.update(repr(key).encode())
     return h.hexdigest()
 
 
@@ -140,6 +154,7 @@ def clean_rotation_tracks(
     settings: RotationSettings | None = None,
     progress=None,
     cache: RotationCache | None = None,
+    smoothing: float = 1.0,
 ) -> list[RotationResult]:
     """Clean many bones' rotations: ``tracks`` is ``[(values, mode)]`` as for
     :func:`clean_rotation_track`; one result each, in order, bit-identical to cleaning each
@@ -153,10 +168,10 @@ def clean_rotation_tracks(
     """
     out = []
     for k, (values, mode) in enumerate(tracks):
-        key = track_key(values, mode, fps, settings) if cache is not None else ""
+        key = track_key(values, mode, fps, settings, smoothing) if cache is not None else ""
         res = cache.get(key) if cache is not None else None
         if res is None:
-            res = clean_rotation_track(values, mode, fps, settings)
+            res = clean_rotation_track(values, mode, fps, settings, smoothing)
             if cache is not None:
                 cache.put(key, res)
         out.append(res)

@@ -543,8 +543,14 @@ def format_value(v: float) -> str:
     return f"{v:.6f}"
 
 
-def write_bvh(bvh: BVH, columns: dict[int, np.ndarray], path: str | os.PathLike) -> None:
-    """Write ``bvh`` with the values of ``columns`` ({column: (F,) values}) replaced.
+def write_bvh(
+    bvh: BVH,
+    columns: dict[int, np.ndarray],
+    path: str | os.PathLike,
+    rows: np.ndarray | None = None,
+) -> None:
+    """Write ``bvh`` with the values of ``columns`` ({column: (F,) values}) replaced, in the
+    frames where ``rows`` (F,) bool is True (None: every frame).
 
     Every other character of the file is written as it was read, except a ``Frames:`` count
     that disagrees with the rows, which is set to the number of rows written.
@@ -562,10 +568,11 @@ def write_bvh(bvh: BVH, columns: dict[int, np.ndarray], path: str | os.PathLike)
             if len(block) == 4096:
                 f.write("".join(block))
                 block.clear()
-            spans = [mm.span() for mm in _NUMBER.finditer(row)] if cols else []
+            here = cols if rows is None or rows[k] else []
+            spans = [mm.span() for mm in _NUMBER.finditer(row)] if here else []
             pieces = []
             last = 0
-            for c in cols:
+            for c in here:
                 a, b = spans[c]
                 pieces.append(row[last:a])
                 pieces.append(format_value(float(columns[c][k])))
@@ -573,3 +580,18 @@ def write_bvh(bvh: BVH, columns: dict[int, np.ndarray], path: str | os.PathLike)
             pieces.append(row[last:])
             block.append("".join(pieces) + (bvh.endings[k] or "\n"))
         f.write("".join(block) + bvh.tail)
+
+
+def count_frames(path: str | os.PathLike) -> int | None:
+    """The motion rows of a BVH file (non-blank lines after ``Frame Time``), without parsing
+    them: for checks made before a run (``--frames``); None if the file has no such section
+    or cannot be read (the take's own read then says why)."""
+    try:
+        with open(path, "rb") as f:
+            data = f.read()
+    except OSError:
+        return None
+    m = re.search(rb"^\s*Frame\s*Time\s*:[^\n]*\n", data, re.IGNORECASE | re.MULTILINE)
+    if m is None:
+        return None
+    return sum(1 for line in data[m.end() :].splitlines() if line.strip())

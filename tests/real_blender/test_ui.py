@@ -32,6 +32,7 @@ KEEP = (
     "09_raw_edited",
     "11_panel_units",
     "12_repairs",
+    "13_range",
 )
 ARM = "LeftElbow"  # its rotation gets noise and a pop: Clean Bones, the arm curve on screen
 
@@ -122,6 +123,7 @@ def test_ui_runs_without_errors(session):
         "09_raw_edited",
         "11_panel_units",
         "12_repairs",
+        "13_range",
     ]
     assert found["clean"] == ["FINISHED"] and found["ghost"] == ["FINISHED"]
     assert found["toggle"] == ["FINISHED"] and found["showing_raw"] is True
@@ -280,3 +282,16 @@ def test_ui_repairs_are_findable(session):
     assert found["frame_after_previous"] == (earlier[-1] if earlier else 401)
     colours, brightness = _png_stats(png("12_repairs"))
     assert colours > 200 and 10 < brightness < 245
+
+
+def test_ui_range_clean_leaves_the_frames_outside_bit_identical(session):
+    # issue 17 §8: Clean Hip pressed with the scene's preview range on (frames 301-500), at
+    # the end of the session: the hip's keys outside the range keep every attribute, those
+    # inside change
+    found, path, _ = session
+    assert found["range_clean"] == ["FINISHED"]
+    assert found["range_outside_identical"] == [True, True, True]
+    assert all(n > 150 for n in found["range_inside_changed"]), found["range_inside_changed"]
+    assert "cleaned only the part 301-500 of the take" in found["range_note"]
+    colours, mean = _png_stats(path("13_range"))
+    assert colours > 200 and 10 < mean < 245
