@@ -12,6 +12,7 @@ from . import (
     operators,
     panels,
     properties,
+    view,
 )
 
 _CLASSES = (*operators.CLASSES, *panels.CLASSES)
@@ -23,6 +24,7 @@ def register() -> None:
     properties.register()
     for cls in _CLASSES:
         bpy.utils.register_class(cls)
+    view.register()  # ghosts follow the curves on show
     # blender --background --command mocap_clean ...
     _cli_handle = bpy.utils.register_cli_command("mocap_clean", cli.blender_command)
     if not bpy.app.binary_path:
@@ -37,6 +39,7 @@ def unregister() -> None:
     if _cli_handle is not None:
         bpy.utils.unregister_cli_command(_cli_handle)
         _cli_handle = None
+    view.unregister()
     for cls in reversed(_CLASSES):
         bpy.utils.unregister_class(cls)
     properties.unregister()

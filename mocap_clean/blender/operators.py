@@ -408,18 +408,14 @@ class MOCAP_CLEAN_OT_ghost_raw(bpy.types.Operator):
             error = view.clear_ghosts(context)
         else:
             # the raw take of the curves on show (Clean shows the hip's, Clean Bones the
-            # worst bone's rotation); none selected: the hip's
-            paths = view.selected_paths(obj)
-            hips = [r.bone for r in st.reports]
-            if not paths:
-                paths = view.curve_paths(obj, hips)
-            bones = sorted({b for b in map(rig.bone_of_path, paths) if b is not None})
-            error = view.ghost_raw(context, obj, st.raw_action, paths, bones)
+            # worst bone's rotation), kept following what is on show
+            keys, error = view.ghost_raw(context, obj)
         if error:
             self.report({"ERROR"}, error)
             return {"CANCELLED"}
         if not self.clear:
-            self.report({"INFO"}, f"raw curves of {', '.join(bones)} ghosted")
+            bones = sorted({b for b in (rig.bone_of_path(p) for p, _ in keys) if b is not None})
+            self.report({"INFO"}, f"raw curves of {', '.join(bones) or obj.name} ghosted")
         return {"FINISHED"}
 
 

@@ -7,13 +7,26 @@ colour), the hip bones' other curves are hidden (Alt+H in the Graph Editor shows
 their rotations would set the scale), and every Graph Editor frames them. The raw
 curves become ghost curves drawn in a neutral grey, so they can be told apart from the cleaned
 curves (which keep Blender's X/Y/Z = red/green/blue).
+
+Ghosts follow what is on show: they are made of the curves the Graph Editor shows (not of
+every curve of the raw take), and a draw handler compares that set at every redraw with the
+one the ghosts were made of; when it changed (another bone selected, a curve hidden) a timer
+makes them anew (ghost curves are the editor's runtime data: the Graph Editor has no Python
+access to them, and a draw callback may not edit ID data). A ghost is drawn on the cleaned
+curve's winding (``core.winding``): each raw Euler value moved by the whole turns that bring
+it nearest the cleaned value on that frame, each raw quaternion into the cleaned one's
+hemisphere, so ghost and curve overlay wherever the motion is the same. Framing with ghosts
+fits both the keys and the ghosts' values (Blender's View All fits the keys alone).
 """
 
 from __future__ import annotations
 
+import functools
+
 import bpy
 import numpy as np
 
+from ..core import winding
 from . import compat, rig
 from .feet import CONTACT_PATH_START
 
@@ -88,60 +101,257 @@ def show_cleaned(context, obj, bones, kind: str = "location", exclusive: bool = 
                 if fc.group is not None and fc.group.name in bones:
                     fc.hide = True
     context.view_layer.update()
-    for win, area, region in graph_editors(context):
+    for editor in graph_editors(context):
+        win, area, region = editor
+        state = _ghosts.get(area.spaces.active.as_pointer())
         try:
-            with context.temp_override(**_override(win, area, region)):
-                bpy.ops.graph.view_all()
+            if state is not None and state["object"] == obj.name:
+                # ghosts on in this editor: of the curves now on show, on the new winding
+                sync_ghosts(context, editor, obj, frame=True)
+            else:
+                with context.temp_override(**_override(win, area, region)):
+                    bpy.ops.graph.view_all()
         except RuntimeError:
             pass  # an editor that shows nothing of this object (e.g. pinned elsewhere)
         area.tag_redraw()
 
 
-def selected_paths(obj) -> set[str]:
-    """Data paths of the object's selected, visible curves in its working action."""
-    container = compat.fcurve_container(obj)
-    if container is None:
+#: Ghosts on show, per Graph Editor space (``as_pointer()``): {"object": name, "curves":
+#: the (data path, index) set on show when they were made, "ghosted": whether any ghost was
+#: made of it, "pending": a refresh is queued}. Runtime only, as the ghost curves themselves.
+_ghosts: dict[int, dict] = {}
+
+CurveKey = tuple[str, int]
+
+
+def shown_curves(context, obj) -> set[CurveKey]:
+    """(data path, index) of the curves of ``obj``'s assigned action that the Graph Editor
+    of ``context`` shows (its ``visible_fcurves``: eye on, bone shown by the filters)."""
+    action = compat.assigned_action(obj)
+    if action is None:
         return set()
-    return {fc.data_path for fc in container.fcurves if fc.select and not fc.hide}
+    curves = getattr(context, "visible_fcurves", None) or []
+    return {(fc.data_path, fc.array_index) for fc in curves if fc.id_data == action}
 
 
-def ghost_raw(context, obj, raw_action, paths: set[str], bones) -> str | None:
-    """Ghost curves of the raw take's curves with ``paths`` (of ``bones``) in the first
-    Graph Editor.
+def _co(fc, attr: str = "co") -> np.ndarray:
+    """(n, 2) float64 of a keyframe attribute (co, handle_left, handle_right), in bulk."""
+    kp = fc.keyframe_points
+    out = np.empty(2 * len(kp), np.float32)
+    kp.foreach_get(attr, out)
+    return out.reshape(-1, 2).astype(np.float64)
 
-    Returns None on success, else a message for the user.
+
+def _shift_values(fc, offset: np.ndarray, scale: np.ndarray | None = None) -> None:
+    """Value of each key (and its handles) times ``scale`` plus ``offset`` (one per key)."""
+    kp = fc.keyframe_points
+    for attr in ("co", "handle_left", "handle_right"):
+        co = _co(fc, attr)
+        if scale is not None:
+            co[:, 1] *= scale
+        co[:, 1] += offset
+        kp.foreach_set(attr, co.astype(np.float32).ravel())
+
+
+def _reference(clean_fc, frames: np.ndarray) -> np.ndarray | None:
+    """The cleaned curve's key values at ``frames`` (linear between its keys)."""
+    if clean_fc is None or not len(clean_fc.keyframe_points):
+        return None
+    cco = _co(clean_fc)
+    return np.interp(frames, cco[:, 0], cco[:, 1])
+
+
+def wind_ghost_curves(ghost, clean, keys: set[CurveKey]) -> int:
+    """Put the curves ``keys`` of container ``ghost`` (a copy of the raw take) on the winding
+    of the same curves in container ``clean``; returns how many curves changed.
+
+    Euler angles (rad) get whole turns, frame by frame; quaternions the sign of the cleaned
+    one's hemisphere (all four of a bone at once). Keys stay on their frames.
     """
-    editors = graph_editors(context)
-    if not editors:
-        return "open a Graph Editor to see ghost curves"
-    win, area, region = editors[0]
-    current = compat.assigned_action(obj)
-    raw = compat.fcurve_container(obj, raw_action)
-    saved = [(fc, fc.color_mode, tuple(fc.color)) for fc in raw.fcurves]
+    changed = 0
+    quats = set()
+    for path, index in keys:
+        if path.endswith("rotation_quaternion"):
+            quats.add(path)
+            continue
+        if not path.endswith("rotation_euler"):
+            continue
+        gfc = ghost.fcurves.find(path, index=index)
+        if gfc is None or not len(gfc.keyframe_points):
+            continue
+        frames = _co(gfc)[:, 0]
+        ref = _reference(clean.fcurves.find(path, index=index), frames)
+        if ref is None:
+            continue
+        offset = winding.wind_onto(_co(gfc)[:, 1], ref)
+        if offset.any():
+            _shift_values(gfc, offset)
+            changed += 1
+    for path in quats:
+        gfcs = [ghost.fcurves.find(path, index=i) for i in range(4)]
+        cfcs = [clean.fcurves.find(path, index=i) for i in range(4)]
+        if any(f is None or not len(f.keyframe_points) for f in gfcs + cfcs):
+            continue
+        cos = [_co(f) for f in gfcs]
+        frames = cos[0][:, 0]
+        if any(len(c) != len(frames) or not np.array_equal(c[:, 0], frames) for c in cos):
+            continue  # keys on different frames: no per-frame quaternion to compare
+        refs = [_reference(f, frames) for f in cfcs]
+        signs = winding.quaternion_signs(np.stack([c[:, 1] for c in cos], 1), np.stack(refs, 1))
+        if (signs < 0).any():
+            for f in gfcs:
+                _shift_values(f, np.zeros(len(frames)), signs)
+            changed += 4
+    return changed
+
+
+def display_factor(obj, scene, data_path: str) -> float:
+    """What the Graph Editor multiplies a curve's values by to draw them: 180/pi for
+    rotation-unit properties (Euler, axis-angle) when the scene shows degrees, else 1."""
+    owner_path, _, name = data_path.rpartition(".")
+    if not owner_path or scene.unit_settings.system_rotation == "RADIANS":
+        return 1.0
     try:
-        compat.assign_action(obj, raw_action)
-        select_curves(raw, paths)
-        for fc in raw.fcurves:
+        owner = obj.path_resolve(owner_path)
+        prop = owner.bl_rna.properties.get(name)
+    except (ValueError, AttributeError):
+        return 1.0
+    return float(np.degrees(1.0)) if prop is not None and prop.unit == "ROTATION" else 1.0
+
+
+def _bounds(container, keys: set[CurveKey], obj, scene) -> np.ndarray | None:
+    """[frame min, frame max, value min, value max] of the keys of ``keys`` in ``container``,
+    values as drawn (display units)."""
+    parts = []
+    for path, index in keys:
+        fc = container.fcurves.find(path, index=index)
+        if fc is None or not len(fc.keyframe_points):
+            continue
+        co = _co(fc)
+        v = co[:, 1] * display_factor(obj, scene, path)
+        parts.append([co[:, 0].min(), co[:, 0].max(), v.min(), v.max()])
+    if not parts:
+        return None
+    parts = np.array(parts)
+    return np.r_[parts[:, 0].min(), parts[:, 1].max(), parts[:, 2].min(), parts[:, 3].max()]
+
+
+def frame_rect(win, area, region, rect, context) -> None:
+    """Frame the view rectangle ``rect`` = [frame min, frame max, value min, value max]
+    (display units) in a Graph Editor, with a margin (Blender's View All has none for
+    ghosts, so this zooms to a border computed here)."""
+    x0, x1, y0, y1 = (float(v) for v in rect)
+    dx, dy = max(x1 - x0, 1.0), max(y1 - y0, 1e-3)
+    x0, x1, y0, y1 = x0 - 0.02 * dx, x1 + 0.02 * dx, y0 - 0.1 * dy, y1 + 0.1 * dy
+    v2d = region.view2d
+    px0, py0 = v2d.view_to_region(x0, y0, clip=False)
+    px1, py1 = v2d.view_to_region(x1, y1, clip=False)
+    with context.temp_override(**_override(win, area, region)):
+        bpy.ops.view2d.zoom_border(
+            xmin=int(px0), xmax=int(px1), ymin=int(py0), ymax=int(py1), wait_for_input=False
+        )
+
+
+def view_rect(region) -> tuple[float, float, float, float]:
+    """(frame min, frame max, value min, value max) the region shows now."""
+    x0, y0 = region.view2d.region_to_view(0, 0)
+    x1, y1 = region.view2d.region_to_view(region.width, region.height)
+    return x0, x1, y0, y1
+
+
+def _make_ghosts(context, editor, obj, raw_action, keys: set[CurveKey]):
+    """Ghosts of the raw take's curves ``keys`` in ``editor``, on the assigned (cleaned)
+    action's winding; returns the ghosts' bounds (as ``_bounds``) or None.
+
+    A temporary copy of the raw take carries the wound curves (the raw copy itself is
+    never touched) and is removed once the editor has sampled it.
+    """
+    win, area, region = editor
+    current = compat.assigned_action(obj)
+    clean = compat.fcurve_container(obj)
+    temp = raw_action.copy()
+    temp.use_fake_user = False
+    selection = {pb.name: compat.bone_selected(obj, pb.name) for pb in obj.pose.bones}
+    try:
+        ghost = compat.fcurve_container(obj, temp)
+        wind_ghost_curves(ghost, clean, keys)
+        for fc in ghost.fcurves:
+            shown = (fc.data_path, fc.array_index) in keys
+            fc.select, fc.hide = shown, not shown
             fc.color_mode = "CUSTOM"
             fc.color = GHOST_RGB
-        for name in bones:
-            if name in obj.pose.bones:
+        bounds = _bounds(ghost, keys, obj, context.scene)
+        compat.assign_action(obj, temp)
+        for name in {rig.bone_of_path(p) for p, _ in keys} - {None}:
+            if name in obj.pose.bones:  # Only Show Selected shows selected bones' curves
                 compat.select_bone(obj, name, True)
         context.view_layer.update()
         with context.temp_override(**_override(win, area, region)):
             result = bpy.ops.graph.ghost_curves_create()
-    except RuntimeError as exc:
-        return f"the Graph Editor could not create ghost curves: {exc}"
     finally:
-        # the raw copy's look is restored (its keys are never touched)
-        for fc, mode, color in saved:
-            fc.color_mode = mode
-            fc.color = color
         compat.assign_action(obj, current)
+        for name, sel in selection.items():
+            compat.select_bone(obj, name, sel)
+        bpy.data.actions.remove(temp)
+        context.view_layer.update()
     area.tag_redraw()
     if "FINISHED" not in result:
-        return "the Graph Editor could not create ghost curves"
-    return None
+        raise RuntimeError("the Graph Editor could not create ghost curves")
+    return bounds
+
+
+def sync_ghosts(context, editor, obj, frame: bool = False) -> set[CurveKey]:
+    """Make ``editor``'s ghosts those of the raw take's curves ``obj`` has on show there
+    (cleared if none); ``frame``: then fit the view to the curves and the ghosts.
+
+    Returns the curves ghosted. Raises RuntimeError if the editor refuses.
+    """
+    win, area, region = editor
+    space = area.spaces.active
+    st = obj.mocap_clean
+    with context.temp_override(**_override(win, area, region)):
+        shown = shown_curves(context, obj)
+    raw = compat.fcurve_container(obj, st.raw_action) if st.raw_action is not None else None
+    keys = {k for k in shown if raw is not None and raw.fcurves.find(k[0], index=k[1])}
+    state = {"object": obj.name, "curves": shown, "ghosted": bool(keys), "pending": False}
+    _ghosts[space.as_pointer()] = state
+    if not keys:
+        if space.has_ghost_curves:
+            with context.temp_override(**_override(win, area, region)):
+                bpy.ops.graph.ghost_curves_clear()
+        area.tag_redraw()
+        return keys
+    ghost_bounds = _make_ghosts(context, editor, obj, st.raw_action, keys)
+    if frame:
+        clean = _bounds(compat.fcurve_container(obj), keys, obj, context.scene)
+        parts = [b for b in (clean, ghost_bounds) if b is not None]
+        if space.use_normalization or not parts:
+            with context.temp_override(**_override(win, area, region)):
+                bpy.ops.graph.view_all()  # normalized curves: Blender's own framing
+        else:
+            parts = np.array(parts)
+            rect = [parts[:, 0].min(), parts[:, 1].max(), parts[:, 2].min(), parts[:, 3].max()]
+            frame_rect(win, area, region, rect, context)
+    return keys
+
+
+def ghost_raw(context, obj, frame: bool = True) -> tuple[set[CurveKey], str | None]:
+    """Ghost curves of the raw take of the curves ``obj`` has on show in the first Graph
+    Editor, kept following what is on show; ``frame``: fit the view to curves and ghosts.
+
+    Returns (the curves ghosted, None) on success, else (empty set, a message for the user).
+    """
+    editors = graph_editors(context)
+    if not editors:
+        return set(), "open a Graph Editor to see ghost curves"
+    try:
+        keys = sync_ghosts(context, editors[0], obj, frame=frame)
+    except RuntimeError as exc:
+        return set(), f"the Graph Editor could not create ghost curves: {exc}"
+    if not keys:
+        _ghosts.pop(editors[0][1].spaces.active.as_pointer(), None)
+        return set(), f"no curve of {obj.name}'s raw take is on show in the Graph Editor"
+    return keys, None
 
 
 def clear_ghosts(context) -> str | None:
@@ -149,6 +359,82 @@ def clear_ghosts(context) -> str | None:
     if not editors:
         return "open a Graph Editor to clear ghost curves"
     for win, area, region in editors:
+        _ghosts.pop(area.spaces.active.as_pointer(), None)
         with context.temp_override(**_override(win, area, region)):
             bpy.ops.graph.ghost_curves_clear()
     return None
+
+
+def _editor_of(pointer: int):
+    for editor in graph_editors(bpy.context):
+        if editor[1].spaces.active.as_pointer() == pointer:
+            return editor
+    return None
+
+
+def _refresh(pointer: int) -> None:
+    """Timer: make the ghosts of an editor whose curves on show changed anew."""
+    state = _ghosts.get(pointer)
+    if state is None:
+        return None
+    state["pending"] = False
+    editor = _editor_of(pointer)
+    obj = bpy.data.objects.get(state["object"])
+    if editor is None or obj is None or obj.mocap_clean.raw_action is None:
+        _ghosts.pop(pointer, None)
+        return None
+    try:
+        sync_ghosts(bpy.context, editor, obj)
+    except RuntimeError:
+        _ghosts.pop(pointer, None)  # the editor refused: ghosts off there
+    return None
+
+
+def ghosts_outdated(context) -> bool:
+    """Whether the Graph Editor of ``context`` (a draw callback's) shows other curves than
+    its ghosts were made of; forgets the ghosts if they were cleared by Blender's own
+    Clear Ghost Curves or their take is gone."""
+    space = context.space_data
+    if space is None or space.type != "GRAPH_EDITOR" or space.mode != "FCURVES":
+        return False
+    pointer = space.as_pointer()
+    state = _ghosts.get(pointer)
+    if state is None or state["pending"]:
+        return False
+    obj = bpy.data.objects.get(state["object"])
+    if obj is None or obj.type != "ARMATURE" or obj.mocap_clean.raw_action is None:
+        _ghosts.pop(pointer, None)
+        return False
+    if state["ghosted"] and not space.has_ghost_curves:
+        _ghosts.pop(pointer, None)  # cleared in the Graph Editor's own menu
+        return False
+    if obj.mocap_clean.showing_raw:
+        return False  # the raw take itself is on show: its ghost would be itself
+    return shown_curves(context, obj) != state["curves"]
+
+
+def _on_draw() -> None:
+    """Graph Editor draw handler: queue a refresh when the curves on show changed (a draw
+    callback must not edit data, so the ghosts are made in a timer)."""
+    context = bpy.context
+    if ghosts_outdated(context):
+        pointer = context.space_data.as_pointer()
+        _ghosts[pointer]["pending"] = True
+        bpy.app.timers.register(functools.partial(_refresh, pointer), first_interval=0.0)
+
+
+_handle = None
+
+
+def register() -> None:
+    global _handle
+    if _handle is None:
+        _handle = bpy.types.SpaceGraphEditor.draw_handler_add(_on_draw, (), "WINDOW", "POST_VIEW")
+
+
+def unregister() -> None:
+    global _handle
+    if _handle is not None:
+        bpy.types.SpaceGraphEditor.draw_handler_remove(_handle, "WINDOW")
+        _handle = None
+    _ghosts.clear()

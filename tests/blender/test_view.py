@@ -5,7 +5,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from mocap_clean.blender import compat, panels, rig
+from mocap_clean.blender import compat, panels, rig, view
 from tests.blender.conftest import (
     bpy,
     hip_curves,
@@ -100,8 +100,9 @@ def test_clean_bones_shows_the_worst_bone_and_ghosts_its_raw_rotation(blank):
         assert bone_selected(obj, worst) and obj.data.bones.active.name == worst
         assert bpy.ops.mocap_clean.ghost_raw() == {"FINISHED"}
         assert bpy.context.space_data.has_ghost_curves
-    raw = compat.fcurve_container(obj, obj.mocap_clean.raw_action)
-    assert {f.data_path for f in raw.fcurves if f.select} == {path}
+        assert view._ghosts[bpy.context.space_data.as_pointer()]["curves"] == {
+            (path, i) for i in range(3)
+        }
 
 
 def test_bones_with_nothing_to_report_are_one_line(blank):
@@ -123,3 +124,131 @@ def test_bones_with_nothing_to_report_are_one_line(blank):
     assert "3 bones: no measurable noise, kept as they are" in " ".join(texts)  # wrapped
     assert texts.count("Hips") == 1 and not any(t in names[1:] for t in texts)
     assert any("x lower" in t for t in texts) and not any("jerk /" in t for t in texts)
+
+
+ELBOW = "LeftElbow"
+ELBOW_PATH = f'pose.bones["{ELBOW}"].rotation_euler'
+
+
+def clean_elbow():
+    """131_01 with only the left elbow cleaned (Clean bones: Selected), a Graph Editor, no
+    smooth view (the view moves at once, as the tests read it)."""
+    bpy.context.preferences.view.smooth_view = 0
+    obj = import_bvh()
+    compat.select_bone(obj, ELBOW, True)
+    editor = graph_editor()
+    with bpy.context.temp_override(**view._override(*editor)):
+        assert bpy.ops.mocap_clean.clean_bones(scope="SELECTED", lock_feet=False) == {"FINISHED"}
+    return obj, editor
+
+
+def wind_raw(obj, turns: int, spike_deg: float = 0.0, frame: int = 400) -> np.ndarray:
+    """The raw copy's elbow Euler curves set to the cleaned ones plus ``turns`` whole turns
+    (and a spike of ``spike_deg`` on X at ``frame``); returns the cleaned (n, 3) values."""
+    clean = compat.fcurve_container(obj)
+    raw = compat.fcurve_container(obj, obj.mocap_clean.raw_action)
+    values = []
+    for i in range(3):
+        co = key_co(clean.fcurves.find(ELBOW_PATH, index=i))
+        values.append(co[:, 1].copy())
+        co[:, 1] += 2 * np.pi * turns
+        if i == 0 and spike_deg:
+            co[np.searchsorted(co[:, 0], frame), 1] += np.radians(spike_deg)
+        set_keys(raw.fcurves.find(ELBOW_PATH, index=i), co)
+    return np.stack(values, 1)
+
+
+def test_ghost_is_drawn_on_the_cleaned_curves_winding(blank):
+    # issue 17: where the cleaned Euler curves are wound differently from the imported
+    # ones, ghost and curve sat hundreds of degrees apart. Closed form: a raw curve wound
+    # +720 degrees against the cleaned one gives a ghost on the cleaned curve
+    obj, _ = clean_elbow()
+    cleaned = wind_raw(obj, turns=2)
+    n_actions = len(bpy.data.actions)
+    temp = obj.mocap_clean.raw_action.copy()
+    ghost = compat.fcurve_container(obj, temp)
+    keys = {(ELBOW_PATH, i) for i in range(3)}
+    assert view.wind_ghost_curves(ghost, compat.fcurve_container(obj), keys) == 3
+    for i in range(3):
+        co = key_co(ghost.fcurves.find(ELBOW_PATH, index=i))
+        assert np.abs(co[:, 1] - cleaned[:, i]).max() < 1e-5  # float32 keys
+        hl = np.empty(2 * len(co), np.float32)
+        ghost.fcurves.find(ELBOW_PATH, index=i).keyframe_points.foreach_get("handle_left", hl)
+        assert np.abs(hl[1::2] - co[:, 1]).max() < 0.5  # handles moved with their keys
+    bpy.data.actions.remove(temp)
+    # through the operator: the raw copy untouched, the temporary copy gone
+    raw = compat.fcurve_container(obj, obj.mocap_clean.raw_action)
+    before = [key_co(raw.fcurves.find(ELBOW_PATH, index=i)) for i in range(3)]
+    with bpy.context.temp_override(**view._override(*graph_editor())):
+        assert bpy.ops.mocap_clean.ghost_raw() == {"FINISHED"}
+        assert bpy.context.space_data.has_ghost_curves
+    after = [key_co(raw.fcurves.find(ELBOW_PATH, index=i)) for i in range(3)]
+    assert all(np.array_equal(a, b) for a, b in zip(before, after, strict=True))
+    assert len(bpy.data.actions) == n_actions
+    assert compat.assigned_action(obj) == obj.mocap_clean.clean_action
+
+
+def test_framing_fits_the_ghosts_spikes(blank):
+    # issue 17: framing fitted the cleaned keys and cut the ghost's spikes off
+    obj, editor = clean_elbow()
+    cleaned = np.degrees(wind_raw(obj, turns=2, spike_deg=150.0))
+    frames = key_co(compat.fcurve_container(obj).fcurves.find(ELBOW_PATH, index=0))[:, 0]
+    peak = cleaned[np.searchsorted(frames, 400), 0] + 150.0  # the ghost's spike, degrees
+    top = cleaned.max()
+    assert peak > top + 40  # the spike is far above every cleaned curve
+    with bpy.context.temp_override(**view._override(*editor)):
+        bpy.ops.graph.view_all()  # Blender's own framing: the keys alone
+        assert view.view_rect(editor[2])[3] < peak
+        assert bpy.ops.mocap_clean.ghost_raw() == {"FINISHED"}
+    x0, x1, y0, y1 = view.view_rect(editor[2])
+    assert y1 > peak and y0 < cleaned.min()  # spike and curves in view
+    assert y1 < peak + 0.5 * (peak - cleaned.min())  # and not far beyond (a margin)
+    assert x0 <= frames[0] and x1 >= frames[-1]
+    assert x1 - x0 < 1.2 * (frames[-1] - frames[0])
+
+
+def test_ghosts_follow_the_curves_on_show(blank):
+    # issue 17: ghosts of curves shown earlier stayed behind the next bone's curves
+    obj, editor = clean_elbow()
+    space = editor[1].spaces.active
+    pointer = space.as_pointer()
+    cont = compat.fcurve_container(obj)
+    with bpy.context.temp_override(**view._override(*editor)):
+        assert bpy.ops.mocap_clean.ghost_raw() == {"FINISHED"}
+        elbow = {(ELBOW_PATH, i) for i in range(3)}
+        assert view._ghosts[pointer]["curves"] == elbow
+        assert not view.ghosts_outdated(bpy.context)
+        # a curve hidden: the draw handler queues a refresh, the refresh ghosts the rest
+        cont.fcurves.find(ELBOW_PATH, index=1).hide = True
+        assert view.ghosts_outdated(bpy.context)
+        view._on_draw()
+        assert view._ghosts[pointer]["pending"]
+        view._on_draw()  # one refresh queued, not one per redraw
+        view._refresh(pointer)
+        assert view._ghosts[pointer]["curves"] == elbow - {(ELBOW_PATH, 1)}
+        assert space.has_ghost_curves and not view.ghosts_outdated(bpy.context)
+        # another bone selected (Only Show Selected): its curves ghosted, the elbow's gone
+        compat.select_bone(obj, ELBOW, False)
+        compat.select_bone(obj, "LeftWrist", True)
+        shown = view.shown_curves(bpy.context, obj)
+        assert shown and all("LeftWrist" in p for p, _ in shown)
+        assert view.ghosts_outdated(bpy.context)
+        view._refresh(pointer)
+        assert view._ghosts[pointer]["curves"] == shown and space.has_ghost_curves
+        # nothing on show: no ghost; shown again: ghosted again
+        compat.select_bone(obj, "LeftWrist", False)
+        assert view.shown_curves(bpy.context, obj) == set()
+        view._refresh(pointer)
+        assert not space.has_ghost_curves and pointer in view._ghosts
+        assert not view.ghosts_outdated(bpy.context)  # ghosts off: not taken as cleared
+        compat.select_bone(obj, ELBOW, True)
+        assert view.ghosts_outdated(bpy.context)
+        view._refresh(pointer)
+        assert space.has_ghost_curves
+        # cleared with the Graph Editor's own menu: forgotten, not made again
+        bpy.ops.graph.ghost_curves_clear()
+        assert not view.ghosts_outdated(bpy.context) and pointer not in view._ghosts
+        # cleared with the add-on's button: the same
+        assert bpy.ops.mocap_clean.ghost_raw() == {"FINISHED"}
+        assert bpy.ops.mocap_clean.ghost_raw(clear=True) == {"FINISHED"}
+        assert pointer not in view._ghosts and not space.has_ghost_curves
