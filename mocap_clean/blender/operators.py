@@ -419,6 +419,29 @@ class MOCAP_CLEAN_OT_ghost_raw(bpy.types.Operator):
         return {"FINISHED"}
 
 
+class MOCAP_CLEAN_OT_curves_only(bpy.types.Operator):
+    """Curves Only: draw the curves in colour without their per-frame keys (a baked take's
+    thousands of keys hide the colours and the ghosts at whole-take zoom); click a curve to
+    see its keys. Switches Blender's preference "Only Selected Curve Keyframes" (saved with
+    the preferences); press again to draw every key"""
+
+    bl_idname = "mocap_clean.curves_only"
+    bl_label = "Curves Only"
+    bl_options = {"REGISTER"}
+
+    def execute(self, context):
+        on = not view.keys_hidden(context)
+        obj = context.active_object
+        view.curves_only(context, obj if obj is not None and obj.type == "ARMATURE" else None, on)
+        self.report(
+            {"INFO"},
+            "Curves Only: keys drawn on selected curves only (click a curve to see its keys)"
+            if on
+            else "every curve's keys drawn again",
+        )
+        return {"FINISHED"}
+
+
 class MOCAP_CLEAN_MT_presets(bpy.types.Menu):
     bl_label = "Cleaning Presets"
     preset_subdir = PRESET_SUBDIR
@@ -454,6 +477,7 @@ CLASSES = (
     MOCAP_CLEAN_OT_revert,
     MOCAP_CLEAN_OT_toggle_raw,
     MOCAP_CLEAN_OT_ghost_raw,
+    MOCAP_CLEAN_OT_curves_only,
     MOCAP_CLEAN_MT_presets,
     MOCAP_CLEAN_OT_preset_add,
 )

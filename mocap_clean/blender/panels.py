@@ -252,6 +252,14 @@ class _Main:
                     setattr(op, key, value)
             if buttons[0][0] == "mocap_clean.ghost_raw":
                 row.operator("mocap_clean.ghost_raw", text="", icon="GHOST_DISABLED").clear = True
+                row.operator(
+                    "mocap_clean.curves_only",
+                    text="",
+                    icon="FCURVE"
+                    if context.preferences.edit.show_only_selected_curve_keyframes
+                    else "KEYFRAME_HLT",
+                    depress=context.preferences.edit.show_only_selected_curve_keyframes,
+                )
         status = _status_lines(context, obj)
         icon = "ACTION" if obj is not None and obj.type == "ARMATURE" else "INFO"
         col = layout.column(align=True)

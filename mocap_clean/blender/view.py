@@ -83,6 +83,9 @@ def show_cleaned(context, obj, bones, kind: str = "location", exclusive: bool = 
     if bones and bones[0] in obj.data.bones:
         obj.data.bones.active = obj.data.bones[bones[0]]
     container = compat.fcurve_container(obj)
+    # with Blender's "Only Selected Curve Keyframes" on (Curves Only), unselected curves draw
+    # without their per-frame keys: the cleaned curves are then left unselected, in colour
+    select = not keys_hidden(context)
     if container is not None:
         paths = curve_paths(obj, bones, kind)
         if exclusive:  # Lock Feet's 0/1 contacts would share the view: the Dope Sheet has them
@@ -91,7 +94,7 @@ def show_cleaned(context, obj, bones, kind: str = "location", exclusive: bool = 
                     fc.hide = True
         for fc in container.fcurves:
             if fc.data_path in paths:
-                fc.select, fc.hide = True, False
+                fc.select, fc.hide = select, False
                 n = len(fc.keyframe_points)
                 off = np.zeros(n, bool)
                 for attr in ("select_control_point", "select_left_handle", "select_right_handle"):
@@ -113,6 +116,33 @@ def show_cleaned(context, obj, bones, kind: str = "location", exclusive: bool = 
                     bpy.ops.graph.view_all()
         except RuntimeError:
             pass  # an editor that shows nothing of this object (e.g. pinned elsewhere)
+        area.tag_redraw()
+
+
+def keys_hidden(context) -> bool:
+    """Whether Blender draws the keys of selected curves only (Preferences > Animation >
+    Only Selected Curve Keyframes): the Curves Only view."""
+    return bool(context.preferences.edit.show_only_selected_curve_keyframes)
+
+
+def curves_only(context, obj, on: bool) -> None:
+    """Curves Only view: the per-frame keys of a baked take are not drawn (a take's
+    thousands of black key points hide the curves' colours and the ghosts at whole-take
+    zoom), the curves on show stay in colour. Sets Blender's own preference "Only Selected
+    Curve Keyframes" (a preference: it holds in every Graph Editor and is saved with the
+    preferences) and deselects ``obj``'s curves on show; off: the preference off, the
+    curves on show selected again."""
+    context.preferences.edit.show_only_selected_curve_keyframes = on
+    container = compat.fcurve_container(obj) if obj is not None else None
+    editors = graph_editors(context)
+    if container is not None and editors:
+        win, area, region = editors[0]
+        with context.temp_override(**_override(win, area, region)):
+            shown = shown_curves(context, obj)
+        for fc in container.fcurves:
+            if (fc.data_path, fc.array_index) in shown:
+                fc.select = not on
+    for _win, area, _region in editors:
         area.tag_redraw()
 
 

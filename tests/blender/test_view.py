@@ -252,3 +252,28 @@ def test_ghosts_follow_the_curves_on_show(blank):
         assert bpy.ops.mocap_clean.ghost_raw() == {"FINISHED"}
         assert bpy.ops.mocap_clean.ghost_raw(clear=True) == {"FINISHED"}
         assert pointer not in view._ghosts and not space.has_ghost_curves
+
+
+def test_curves_only_leaves_the_cleaned_curves_unselected_and_the_preference_as_it_was(blank):
+    # with Blender's "Only Selected Curve Keyframes", unselected curves draw without their
+    # per-frame keys; Curves Only turns it on and deselects the curves on show (the
+    # real-window test measures the colours)
+    obj = import_bvh()
+    edit = bpy.context.preferences.edit
+    assert not edit.show_only_selected_curve_keyframes
+    editor = graph_editor()
+    with bpy.context.temp_override(**view._override(*editor)):
+        assert bpy.ops.mocap_clean.clean() == {"FINISHED"}
+        hips = {(rig.location_path("Hips"), i) for i in range(3)}
+        assert {(f.data_path, f.array_index) for f in bpy.context.selected_visible_fcurves} == hips
+        assert bpy.ops.mocap_clean.curves_only() == {"FINISHED"}
+        assert edit.show_only_selected_curve_keyframes
+        assert {(f.data_path, f.array_index) for f in bpy.context.visible_fcurves} == hips
+        assert not bpy.context.selected_visible_fcurves
+        # a clean while it is on keeps the cleaned curves unselected (in colour)
+        assert bpy.ops.mocap_clean.clean() == {"FINISHED"}
+        assert {(f.data_path, f.array_index) for f in bpy.context.visible_fcurves} == hips
+        assert not bpy.context.selected_visible_fcurves
+        assert bpy.ops.mocap_clean.curves_only() == {"FINISHED"}
+        assert not edit.show_only_selected_curve_keyframes
+        assert {(f.data_path, f.array_index) for f in bpy.context.selected_visible_fcurves} == hips

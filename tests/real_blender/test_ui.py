@@ -21,7 +21,15 @@ from .conftest import ROOT
 
 WIDTH, HEIGHT = 1600, 900
 CMU_M = 0.0254 / 0.45  # metres per unit of the CMU BVH conversion
-KEEP = ("01_panel", "02_cleaned", "05_ghost_zoom", "07_arm_ghost", "08_contacts")  # README
+KEEP = (  # README, docs/panel.md
+    "01_panel",
+    "02_cleaned",
+    "05_ghost_zoom",
+    "07_arm_ghost",
+    "08_contacts",
+    "09_wound_ghost_zoom",
+    "12_whole_take_curves_only",
+)
 ARM = "LeftElbow"  # its rotation gets noise and a pop: Clean Bones, the arm curve on screen
 
 
@@ -105,6 +113,10 @@ def test_ui_runs_without_errors(session):
         "04_showing_raw",
         "07_arm_ghost",
         "08_contacts",
+        "09_wound_ghost_zoom",
+        "10_wound_no_ghost",
+        "11_whole_take_keys",
+        "12_whole_take_curves_only",
     ]
     assert found["clean"] == ["FINISHED"] and found["ghost"] == ["FINISHED"]
     assert found["toggle"] == ["FINISHED"] and found["showing_raw"] is True
@@ -176,3 +188,72 @@ def test_ui_whole_body_locks_the_feet_and_shows_the_contacts(session):
     assert '["mocap_contact LeftAnkle"][0]' in found["visible_feet"], found["visible_feet"]
     colours, brightness = _png_stats(png("08_contacts"))
     assert colours > 200 and 10 < brightness < 245
+
+
+def _graph_box(found) -> tuple[int, int, int, int]:
+    x, y, w, h = found["graph_region"]  # Blender's origin is the window's bottom left
+    return (x, HEIGHT - (y + h), x + w, HEIGHT - y)
+
+
+def _dilate(mask: np.ndarray, r: int) -> np.ndarray:
+    """``mask`` grown by ``r`` pixels in x and y (a square neighbourhood)."""
+    out = mask.copy()
+    for d in range(1, r + 1):
+        out[d:] |= mask[:-d]
+        out[:-d] |= mask[d:]
+    grown = out.copy()
+    for d in range(1, r + 1):
+        grown[:, d:] |= out[:, :-d]
+        grown[:, :-d] |= out[:, d:]
+    return grown
+
+
+def test_ui_ghost_overlays_a_curve_wound_otherwise(session):
+    # issue 17 §3: the cleaned elbow X curve one turn (360 degrees) away from the raw take
+    # from frame 300 on; zoomed on frames 450-600 the ghost must lie on the curve, not a
+    # turn away (out of view)
+    found, png, _ = session
+    assert found["wound_visible"] == ['pose.bones["LeftElbow"].rotation_euler[0]']
+    assert abs(found["wound_clean_x"] - found["wound_raw_x"] - 2 * np.pi) < 0.2
+    assert found["wound_ghost"] == ["FINISHED"]
+    assert found["wound_ghost_curves"] == found["wound_visible"]  # the curve on show only
+    box = _graph_box(found)
+    with_ghost = _region_pixels(png("09_wound_ghost_zoom"), box)
+    without = _region_pixels(png("10_wound_no_ghost"), box)
+    ghost = np.any(np.abs(with_ghost - without) > 0.1, axis=-1)
+    assert ghost.mean() > 0.005, ghost.mean()  # measured 0.017: the ghost is in view
+    # the curve: its red line and its black key points
+    curve = (without.max(axis=-1) - without.min(axis=-1) > 0.2) | (without.max(axis=-1) < 0.08)
+    near = _dilate(curve, 10)[ghost].mean()
+    assert near > 0.6, near  # measured 0.78 (the raw take's 1-degree noise is ~12 px here)
+
+
+def test_ui_ghosts_follow_the_curves_on_show(session):
+    # the elbow ghosted, then the wrist shown instead: the draw handler made the wrist's
+    found, _, _ = session
+    assert found["ghost_before_follow"] == ['pose.bones["LeftElbow"].rotation_euler[0]']
+    wrist = [f'pose.bones["LeftWrist"].rotation_euler[{i}]' for i in range(3)]
+    assert found["visible_follow"] == wrist
+    assert found["ghost_followed"] == wrist and found["has_follow_ghost"] is True
+
+
+def test_ui_curve_colours_show_at_whole_take_zoom(session):
+    # issue 17 §3: at whole-take zoom a baked take's per-frame keys drew as black bands over
+    # the curve colours; Curves Only draws the curves without their keys
+    found, png, _ = session
+    assert found["curves_only"] == ["FINISHED"] and found["keys_hidden"] is True
+    assert found["keys_hidden_after"] is False  # pressed again: the preference as it was
+    assert found["visible_curves_only"] == [
+        f'pose.bones["LeftAnkle"].rotation_euler[{i}]' for i in range(3)
+    ]
+    box = _graph_box(found)
+    shares = {}
+    for name in ("11_whole_take_keys", "12_whole_take_curves_only"):
+        img = _region_pixels(png(name), box)
+        coloured = (img.max(axis=-1) - img.min(axis=-1) > 0.06).mean()
+        black = (img.max(axis=-1) < 0.08).mean()
+        shares[name] = (coloured, black)
+    (c0, b0), (c1, b1) = shares.values()
+    # measured: coloured 1.3% -> 2.3% of the editor, black 4.9% -> 0.1%
+    assert b0 > 0.02 and b1 < 0.2 * b0, shares
+    assert c1 > 1.3 * c0 and c1 / (c1 + b1) > 0.8, shares

@@ -255,6 +255,120 @@ def step_arm_shot():
 
 def step_feet_shot():
     shot("08_contacts")
+    return 1.0
+
+
+ELBOW_X = ('pose.bones["LeftElbow"].rotation_euler', 0)
+
+
+def _view():
+    from bl_ext.user_default.mocap_clean.blender import view
+
+    return view
+
+
+def _ghost_curves() -> list[str]:
+    """The curves the add-on's ghosts in the Graph Editor were made of."""
+    win, area = graph_area()
+    state = _view()._ghosts.get(area.spaces.active.as_pointer(), {})
+    return sorted(f"{p}[{i}]" for p, i in state.get("curves", ()))
+
+
+def step_wind():
+    """Issue 17 §3: the cleaned elbow's X rotation wound one turn further from frame 300 on
+    (as a cleaner unwrapping otherwise than the import would), only that curve on show, its
+    raw take ghosted, zoomed on frames 450-600: the ghost must overlay the curve."""
+    from bl_ext.user_default.mocap_clean.blender import compat
+
+    view = _view()
+    obj = bpy.context.active_object
+    win, area = graph_area()
+    area.spaces.active.use_normalization = False
+    view.show_cleaned(bpy.context, obj, ["LeftElbow"], "rotation", exclusive=True)
+    fcs = action_fcurves(obj, obj.animation_data.action)
+    fc = fcs.find(ELBOW_X[0], index=0)
+    kp = fc.keyframe_points
+    for attr in ("co", "handle_left", "handle_right"):
+        co = np.empty(2 * len(kp), np.float32)
+        kp.foreach_get(attr, co)
+        co[1::2][co[0::2] >= 300] += 2 * np.pi
+        kp.foreach_set(attr, co)
+    fc.update()
+    for other in fcs:
+        if other.data_path == ELBOW_X[0] and other.array_index != 0:
+            other.hide = True
+    found["wound_visible"] = curve_names("visible_fcurves")
+    found["wound_raw_x"] = (
+        compat.fcurve_container(obj, obj.mocap_clean.raw_action)
+        .fcurves.find(ELBOW_X[0], index=0)
+        .evaluate(500)
+    )
+    found["wound_clean_x"] = fc.evaluate(500)
+    with bpy.context.temp_override(**sidebar_override()):
+        found["wound_ghost"] = sorted(bpy.ops.mocap_clean.ghost_raw())
+    frame_keys([fc], 450, 600)
+    area.tag_redraw()
+    return 1.0
+
+
+def step_wind_shot():
+    shot("09_wound_ghost_zoom")
+    found["wound_ghost_curves"] = _ghost_curves()
+    with bpy.context.temp_override(**sidebar_override()):
+        bpy.ops.mocap_clean.ghost_raw(clear=True)
+    win, area = graph_area()
+    area.tag_redraw()
+    return 1.0
+
+
+def step_wind_no_ghost():
+    """The same view without the ghost; then the ghost made again and the wrist shown
+    instead of the elbow: the draw handler must make the ghosts of the wrist."""
+    from bl_ext.user_default.mocap_clean.blender import compat
+
+    shot("10_wound_no_ghost")
+    obj = bpy.context.active_object
+    with bpy.context.temp_override(**sidebar_override()):
+        bpy.ops.mocap_clean.ghost_raw()
+    found["ghost_before_follow"] = _ghost_curves()
+    compat.select_bone(obj, "LeftElbow", False)
+    compat.select_bone(obj, "LeftWrist", True)
+    found["visible_follow"] = curve_names("visible_fcurves")
+    win, area = graph_area()
+    area.tag_redraw()
+    return 1.0
+
+
+def step_follow():
+    view = _view()
+    obj = bpy.context.active_object
+    win, area = graph_area()
+    found["ghost_followed"] = _ghost_curves()
+    found["has_follow_ghost"] = area.spaces.active.has_ghost_curves
+    with bpy.context.temp_override(**sidebar_override()):
+        bpy.ops.mocap_clean.ghost_raw(clear=True)
+    # the whole take of the left ankle's rotation, every key drawn (Blender's default)
+    view.show_cleaned(bpy.context, obj, ["LeftAnkle"], "rotation", exclusive=True)
+    area.tag_redraw()
+    return 1.0
+
+
+def step_whole_keys():
+    shot("11_whole_take_keys")
+    with bpy.context.temp_override(**sidebar_override()):
+        found["curves_only"] = sorted(bpy.ops.mocap_clean.curves_only())
+    found["keys_hidden"] = bpy.context.preferences.edit.show_only_selected_curve_keyframes
+    found["visible_curves_only"] = curve_names("visible_fcurves")
+    win, area = graph_area()
+    area.tag_redraw()
+    return 1.0
+
+
+def step_whole_curves_only():
+    shot("12_whole_take_curves_only")
+    with bpy.context.temp_override(**sidebar_override()):
+        bpy.ops.mocap_clean.curves_only()  # back: every key drawn, the preference as it was
+    found["keys_hidden_after"] = bpy.context.preferences.edit.show_only_selected_curve_keyframes
     return None
 
 
@@ -270,6 +384,12 @@ STEPS = [
     step_arm,
     step_arm_shot,
     step_feet_shot,
+    step_wind,
+    step_wind_shot,
+    step_wind_no_ghost,
+    step_follow,
+    step_whole_keys,
+    step_whole_curves_only,
 ]
 
 
