@@ -419,6 +419,30 @@ class MOCAP_CLEAN_OT_ghost_raw(bpy.types.Operator):
         return {"FINISHED"}
 
 
+class MOCAP_CLEAN_OT_view_all(bpy.types.Operator):
+    """Frame the curves on show and the raw take's ghosts (Home in the Graph Editor while
+    ghosts are on; without ghosts Home is Blender's own View All)"""
+
+    bl_idname = "mocap_clean.view_all"
+    bl_label = "Frame All with Ghosts"
+    bl_options = {"REGISTER"}
+
+    @classmethod
+    def poll(cls, context):
+        space = context.space_data
+        if space is None or space.type != "GRAPH_EDITOR" or view.ghosts_of(space) is None:
+            cls.poll_message_set("no ghost curves of a clean in this Graph Editor")
+            return False
+        return True
+
+    def execute(self, context):
+        region = context.region
+        if region is None or region.type != "WINDOW":
+            region = next(r for r in context.area.regions if r.type == "WINDOW")
+        view.frame_with_ghosts(context, (context.window, context.area, region))
+        return {"FINISHED"}
+
+
 class MOCAP_CLEAN_OT_curves_only(bpy.types.Operator):
     """Curves Only: draw the curves in colour without their per-frame keys (a baked take's
     thousands of keys hide the colours and the ghosts at whole-take zoom); click a curve to
@@ -478,6 +502,7 @@ CLASSES = (
     MOCAP_CLEAN_OT_toggle_raw,
     MOCAP_CLEAN_OT_ghost_raw,
     MOCAP_CLEAN_OT_curves_only,
+    MOCAP_CLEAN_OT_view_all,
     MOCAP_CLEAN_MT_presets,
     MOCAP_CLEAN_OT_preset_add,
 )

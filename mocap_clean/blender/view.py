@@ -351,18 +351,43 @@ def sync_ghosts(context, editor, obj, frame: bool = False) -> set[CurveKey]:
                 bpy.ops.graph.ghost_curves_clear()
         area.tag_redraw()
         return keys
-    ghost_bounds = _make_ghosts(context, editor, obj, st.raw_action, keys)
+    state["bounds"] = _make_ghosts(context, editor, obj, st.raw_action, keys)
     if frame:
-        clean = _bounds(compat.fcurve_container(obj), keys, obj, context.scene)
-        parts = [b for b in (clean, ghost_bounds) if b is not None]
-        if space.use_normalization or not parts:
-            with context.temp_override(**_override(win, area, region)):
-                bpy.ops.graph.view_all()  # normalized curves: Blender's own framing
-        else:
-            parts = np.array(parts)
-            rect = [parts[:, 0].min(), parts[:, 1].max(), parts[:, 2].min(), parts[:, 3].max()]
-            frame_rect(win, area, region, rect, context)
+        frame_with_ghosts(context, editor)
     return keys
+
+
+def ghosts_of(space) -> dict | None:
+    """The add-on's ghost state of a Graph Editor space, if its ghosts are on show."""
+    state = _ghosts.get(space.as_pointer())
+    if state is None or not state["ghosted"] or not space.has_ghost_curves:
+        return None
+    return state
+
+
+def frame_with_ghosts(context, editor) -> None:
+    """Fit ``editor``'s view to its curves on show and its ghosts (Blender's View All fits
+    the keys alone and cuts a ghost's spikes off); normalized curves or no ghosts: Blender's
+    own View All."""
+    win, area, region = editor
+    space = area.spaces.active
+    state = ghosts_of(space)
+    obj = bpy.data.objects.get(state["object"]) if state is not None else None
+    parts = []
+    if obj is not None and not space.use_normalization:
+        with context.temp_override(**_override(win, area, region)):
+            shown = shown_curves(context, obj)
+        container = compat.fcurve_container(obj)
+        for b in (_bounds(container, shown, obj, context.scene), state.get("bounds")):
+            if b is not None:
+                parts.append(b)
+    if not parts:
+        with context.temp_override(**_override(win, area, region)):
+            bpy.ops.graph.view_all()
+        return
+    parts = np.array(parts)
+    rect = [parts[:, 0].min(), parts[:, 1].max(), parts[:, 2].min(), parts[:, 3].max()]
+    frame_rect(win, area, region, rect, context)
 
 
 def ghost_raw(context, obj, frame: bool = True) -> tuple[set[CurveKey], str | None]:
@@ -454,12 +479,19 @@ def _on_draw() -> None:
 
 
 _handle = None
+_keymap_items: list = []
 
 
 def register() -> None:
     global _handle
     if _handle is None:
         _handle = bpy.types.SpaceGraphEditor.draw_handler_add(_on_draw, (), "WINDOW", "POST_VIEW")
+    # Home in the Graph Editor frames the ghosts too while the add-on's ghosts are on; its
+    # poll is false otherwise and the key falls through to Blender's own View All
+    keyconfig = bpy.context.window_manager.keyconfigs.addon
+    if keyconfig is not None and not _keymap_items:
+        km = keyconfig.keymaps.new(name="Graph Editor", space_type="GRAPH_EDITOR")
+        _keymap_items.append((km, km.keymap_items.new("mocap_clean.view_all", "HOME", "PRESS")))
 
 
 def unregister() -> None:
@@ -467,4 +499,7 @@ def unregister() -> None:
     if _handle is not None:
         bpy.types.SpaceGraphEditor.draw_handler_remove(_handle, "WINDOW")
         _handle = None
+    for km, kmi in _keymap_items:
+        km.keymap_items.remove(kmi)
+    _keymap_items.clear()
     _ghosts.clear()

@@ -205,6 +205,17 @@ def test_framing_fits_the_ghosts_spikes(blank):
     assert y1 < peak + 0.5 * (peak - cleaned.min())  # and not far beyond (a margin)
     assert x0 <= frames[0] and x1 >= frames[-1]
     assert x1 - x0 < 1.2 * (frames[-1] - frames[0])
+    # Home: Blender's View All cuts the spike off again, the add-on's (Home while ghosts
+    # are on) fits it; without ghosts its poll is false (Home is Blender's own)
+    with bpy.context.temp_override(**view._override(*editor)):
+        bpy.ops.graph.view_all()
+        assert view.view_rect(editor[2])[3] < peak
+        assert bpy.ops.mocap_clean.view_all() == {"FINISHED"}
+        assert view.view_rect(editor[2])[3] > peak
+        assert bpy.ops.mocap_clean.ghost_raw(clear=True) == {"FINISHED"}
+        assert not bpy.ops.mocap_clean.view_all.poll()
+    km = bpy.context.window_manager.keyconfigs.addon.keymaps["Graph Editor"]
+    assert any(k.idname == "mocap_clean.view_all" and k.type == "HOME" for k in km.keymap_items)
 
 
 def test_ghosts_follow_the_curves_on_show(blank):
@@ -258,7 +269,7 @@ def test_curves_only_leaves_the_cleaned_curves_unselected_and_the_preference_as_
     # with Blender's "Only Selected Curve Keyframes", unselected curves draw without their
     # per-frame keys; Curves Only turns it on and deselects the curves on show (the
     # real-window test measures the colours)
-    obj = import_bvh()
+    import_bvh()
     edit = bpy.context.preferences.edit
     assert not edit.show_only_selected_curve_keyframes
     editor = graph_editor()
