@@ -21,14 +21,16 @@ from .conftest import ROOT
 
 WIDTH, HEIGHT = 1600, 900
 CMU_M = 0.0254 / 0.45  # metres per unit of the CMU BVH conversion
-KEEP = (  # README, docs/panel.md
+# the README's and docs/panel.md's pictures
+KEEP = (
     "01_panel",
     "02_cleaned",
     "05_ghost_zoom",
     "07_arm_ghost",
     "08_contacts",
-    "09_wound_ghost_zoom",
-    "12_whole_take_curves_only",
+    "09_raw_edited",
+    "10_wound_ghost_zoom",
+    "13_whole_take_curves_only",
 )
 ARM = "LeftElbow"  # its rotation gets noise and a pop: Clean Bones, the arm curve on screen
 
@@ -113,10 +115,11 @@ def test_ui_runs_without_errors(session):
         "04_showing_raw",
         "07_arm_ghost",
         "08_contacts",
-        "09_wound_ghost_zoom",
-        "10_wound_no_ghost",
-        "11_whole_take_keys",
-        "12_whole_take_curves_only",
+        "09_raw_edited",
+        "10_wound_ghost_zoom",
+        "11_wound_no_ghost",
+        "12_whole_take_keys",
+        "13_whole_take_curves_only",
     ]
     assert found["clean"] == ["FINISHED"] and found["ghost"] == ["FINISHED"]
     assert found["toggle"] == ["FINISHED"] and found["showing_raw"] is True
@@ -190,6 +193,26 @@ def test_ui_whole_body_locks_the_feet_and_shows_the_contacts(session):
     assert colours > 200 and 10 < brightness < 245
 
 
+def test_ui_an_edit_while_the_raw_take_is_shown_never_reaches_the_raw_copy(session):
+    found, png, _ = session
+    assert found["show_raw_for_edit"] == ["FINISHED"] and found["edit"] == ["FINISHED"]
+    # the key really moved on screen (5 cm up in the Graph Editor's value axis)
+    before, after = found["edited_key_before"], found["edited_key_after"]
+    assert before[0] == after[0] and abs(after[1] - before[1] - 5.0) < 1e-4, (before, after)
+    assert found["shown_action"] != "noisy_131_01.raw"
+    assert found["raw_after_edit"] == found["raw_before_edit"]  # bit for bit
+    assert found["show_clean_after_edit"] == ["FINISHED"]
+    assert found["kept_edit"] == ["noisy_131_01.raw edited"], found["kept_edit"]
+    colours, brightness = _png_stats(png("09_raw_edited"))
+    assert colours > 200 and 10 < brightness < 245
+
+
+def test_ui_revert_after_whole_body_gives_back_the_raw_take_exactly(session):
+    found, _, _ = session
+    assert found["revert"] == ["FINISHED"]
+    assert found["reverted_curves"] > 90 and found["reverted_equal_raw"] is True
+
+
 def _graph_box(found) -> tuple[int, int, int, int]:
     x, y, w, h = found["graph_region"]  # Blender's origin is the window's bottom left
     return (x, HEIGHT - (y + h), x + w, HEIGHT - y)
@@ -218,8 +241,8 @@ def test_ui_ghost_overlays_a_curve_wound_otherwise(session):
     assert found["wound_ghost"] == ["FINISHED"]
     assert found["wound_ghost_curves"] == found["wound_visible"]  # the curve on show only
     box = _graph_box(found)
-    with_ghost = _region_pixels(png("09_wound_ghost_zoom"), box)
-    without = _region_pixels(png("10_wound_no_ghost"), box)
+    with_ghost = _region_pixels(png("10_wound_ghost_zoom"), box)
+    without = _region_pixels(png("11_wound_no_ghost"), box)
     ghost = np.any(np.abs(with_ghost - without) > 0.1, axis=-1)
     assert ghost.mean() > 0.005, ghost.mean()  # measured 0.017: the ghost is in view
     # the curve: its red line and its black key points
@@ -248,7 +271,7 @@ def test_ui_curve_colours_show_at_whole_take_zoom(session):
     ]
     box = _graph_box(found)
     shares = {}
-    for name in ("11_whole_take_keys", "12_whole_take_curves_only"):
+    for name in ("12_whole_take_keys", "13_whole_take_curves_only"):
         img = _region_pixels(png(name), box)
         coloured = (img.max(axis=-1) - img.min(axis=-1) > 0.06).mean()
         black = (img.max(axis=-1) < 0.08).mean()
