@@ -16,7 +16,14 @@ access to them, and a draw callback may not edit ID data). A ghost is drawn on t
 curve's winding (``core.winding``): each raw Euler value moved by the whole turns that bring
 it nearest the cleaned value on that frame, each raw quaternion into the cleaned one's
 hemisphere, so ghost and curve overlay wherever the motion is the same. Framing with ghosts
-fits both the keys and the ghosts' values (Blender's View All fits the keys alone).
+fits both the keys and the ghosts' values (Blender's View All fits the keys alone): after
+Ghost Raw Curves, after a clean with ghosts on, and on Home while ghosts are on (the add-on's
+``mocap_clean.view_all``; without ghosts its poll is false and Home is Blender's own).
+
+Curves Only: a baked take has a key on every frame, and at whole-take zoom Blender draws them
+as black bands over the curves' colours and the ghosts. Blender's preference "Only Selected
+Curve Keyframes" draws no keys on unselected curves; Curves Only switches it and leaves the
+curves on show unselected (measured in the real-window test).
 """
 
 from __future__ import annotations
@@ -61,14 +68,6 @@ def curve_paths(obj, bones, kind: str = "location") -> set[str]:
     return {
         rig.rotation_path(b, obj.pose.bones[b].rotation_mode) for b in bones if b in obj.pose.bones
     }
-
-
-def select_curves(container, paths: set[str]) -> None:
-    """Select (and unhide) exactly the curves with ``paths`` in ``container``."""
-    for fc in container.fcurves:
-        fc.select = fc.data_path in paths
-        if fc.select:
-            fc.hide = False
 
 
 def show_cleaned(context, obj, bones, kind: str = "location", exclusive: bool = False) -> None:

@@ -88,7 +88,8 @@ def session(debian, installed):
     assert pref.returncode == 0, pref.stdout + pref.stderr
     res = debian.run(
         "xvfb-run", "-a", "-s", f"-screen 0 {WIDTH}x{HEIGHT}x24",
-        "blender", "-noaudio", "--python", script, "--", work + "/noisy_131_01.bvh", work,
+        "blender", "-noaudio", "--enable-event-simulate",  # Home pressed by the session
+        "--python", script, "--", work + "/noisy_131_01.bvh", work,
         timeout=600,
     )  # fmt: skip
     found_path = debian.host(work + "/found.json")
@@ -236,6 +237,7 @@ def test_ui_ghost_overlays_a_curve_wound_otherwise(session):
     # from frame 300 on; zoomed on frames 450-600 the ghost must lie on the curve, not a
     # turn away (out of view)
     found, png, _ = session
+    assert found["reclean"] == ["FINISHED"]
     assert found["wound_visible"] == ['pose.bones["LeftElbow"].rotation_euler[0]']
     assert abs(found["wound_clean_x"] - found["wound_raw_x"] - 2 * np.pi) < 0.2
     assert found["wound_ghost"] == ["FINISHED"]
@@ -280,3 +282,19 @@ def test_ui_curve_colours_show_at_whole_take_zoom(session):
     # measured: coloured 1.3% -> 2.3% of the editor, black 4.9% -> 0.1%
     assert b0 > 0.02 and b1 < 0.2 * b0, shares
     assert c1 > 1.3 * c0 and c1 / (c1 + b1) > 0.8, shares
+
+
+def test_ui_home_frames_the_ghosts_too(session):
+    # issue 17 §3: framing fitted the cleaned keys and cut the ghosts' spikes off; Home (a
+    # key press in the window) frames keys and ghosts while ghosts are on, and is Blender's
+    # own View All without them
+    found, _, _ = session
+    assert found["home_ghost"] == ["FINISHED"]
+    _, _, g0, g1 = found["home_ghost_bounds"]  # frames and values (degrees) of the ghosts
+    x0, x1, y0, y1 = found["home_rect"]
+    k0, k1 = found["home_key_frames"]
+    assert found["zoomed_rect"][1] - found["zoomed_rect"][0] < 0.3 * (k1 - k0)  # zoomed in
+    assert x0 <= k0 and x1 >= k1 and x1 - x0 < 1.2 * (k1 - k0), (found["home_rect"], k0, k1)
+    assert y0 <= g0 and y1 >= g1, (found["home_rect"], found["home_ghost_bounds"])
+    px0, px1, _, _ = found["home_plain_rect"]
+    assert px0 <= k0 and px1 >= k1 and px1 - px0 < 1.2 * (k1 - k0), found["home_plain_rect"]

@@ -337,6 +337,14 @@ def _ghost_curves() -> list[str]:
     return sorted(f"{p}[{i}]" for p, i in state.get("curves", ()))
 
 
+def step_reclean():
+    """Whole Body again (the steps before reverted it), lock feet off: the ghosts below are of
+    a cleaned take."""
+    with bpy.context.temp_override(**sidebar_override()):
+        found["reclean"] = sorted(bpy.ops.mocap_clean.clean_bones(scope="ALL", lock_feet=False))
+    return 1.5
+
+
 def step_wind():
     """Issue 17 §3: the cleaned elbow's X rotation wound one turn further from frame 300 on
     (as a cleaner unwrapping otherwise than the import would), only that curve on show, its
@@ -432,6 +440,58 @@ def step_whole_curves_only():
     with bpy.context.temp_override(**sidebar_override()):
         bpy.ops.mocap_clean.curves_only()  # back: every key drawn, the preference as it was
     found["keys_hidden_after"] = bpy.context.preferences.edit.show_only_selected_curve_keyframes
+    return 1.0
+
+
+def press_home() -> None:
+    """Home with the mouse over the Graph Editor's curves, as a key press (Blender runs with
+    --enable-event-simulate here, so the window's own keymaps decide what it does)."""
+    win, area = graph_area()
+    wr = region(area, "WINDOW")
+    x, y = wr.x + wr.width // 2, wr.y + wr.height // 2
+    win.event_simulate(type="MOUSEMOVE", value="NOTHING", x=x, y=y)
+    win.event_simulate(type="HOME", value="PRESS", x=x, y=y)
+    win.event_simulate(type="HOME", value="RELEASE", x=x, y=y)
+
+
+def _rect() -> list[float]:
+    win, area = graph_area()
+    return list(_view().view_rect(region(area, "WINDOW")))
+
+
+def step_home():
+    """Home while ghosts are on: the elbow's curves and ghosts framed from a zoomed view."""
+    view = _view()
+    obj = bpy.context.active_object
+    view.show_cleaned(bpy.context, obj, ["LeftElbow"], "rotation", exclusive=True)
+    with bpy.context.temp_override(**sidebar_override()):
+        found["home_ghost"] = sorted(bpy.ops.mocap_clean.ghost_raw())
+    win, area = graph_area()
+    state = view._ghosts.get(area.spaces.active.as_pointer(), {})
+    found["home_ghost_bounds"] = [float(v) for v in state.get("bounds", [])]
+    fcs = [fc for fc in action_fcurves(obj, obj.animation_data.action) if fc.select]
+    found["home_key_frames"] = [
+        min(fc.keyframe_points[0].co[0] for fc in fcs),
+        max(fc.keyframe_points[-1].co[0] for fc in fcs),
+    ]
+    frame_keys(fcs, 450, 600)
+    press_home()
+    return 1.0
+
+
+def step_home_read():
+    found["home_rect"] = _rect()
+    with bpy.context.temp_override(**sidebar_override()):
+        bpy.ops.mocap_clean.ghost_raw(clear=True)
+    obj = bpy.context.active_object
+    frame_keys([fc for fc in action_fcurves(obj, obj.animation_data.action) if fc.select], 450, 600)
+    found["zoomed_rect"] = _rect()
+    press_home()  # no ghosts: Blender's own View All
+    return 1.0
+
+
+def step_home_plain():
+    found["home_plain_rect"] = _rect()
     return None
 
 
@@ -449,12 +509,16 @@ STEPS = [
     step_feet_shot,
     step_raw_edit,
     step_raw_edit_shot,
+    step_reclean,
     step_wind,
     step_wind_shot,
     step_wind_no_ghost,
     step_follow,
     step_whole_keys,
     step_whole_curves_only,
+    step_home,
+    step_home_read,
+    step_home_plain,
 ]
 
 
