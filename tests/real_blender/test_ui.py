@@ -294,7 +294,11 @@ def test_ui_home_frames_the_ghosts_too(session):
     x0, x1, y0, y1 = found["home_rect"]
     k0, k1 = found["home_key_frames"]
     assert found["zoomed_rect"][1] - found["zoomed_rect"][0] < 0.3 * (k1 - k0)  # zoomed in
-    assert x0 <= k0 and x1 >= k1 and x1 - x0 < 1.2 * (k1 - k0), (found["home_rect"], k0, k1)
+    # the add-on's framing (view.frame_rect: 2% of the frames each side; measured -18.8 and
+    # 1015.1 for frames 1-994), not Blender's View All (its own margin: -50.3, 1046.6)
+    margin = 0.02 * (k1 - k0)
+    assert abs(x0 - (k0 - margin)) < 3 and abs(x1 - (k1 + margin)) < 3, found["home_rect"]
     assert y0 <= g0 and y1 >= g1, (found["home_rect"], found["home_ghost_bounds"])
     px0, px1, _, _ = found["home_plain_rect"]
     assert px0 <= k0 and px1 >= k1 and px1 - px0 < 1.2 * (k1 - k0), found["home_plain_rect"]
+    assert px0 < x0 - 10, (found["home_plain_rect"], found["home_rect"])  # Blender's own
