@@ -436,10 +436,43 @@ class MOCAP_CLEAN_OT_view_all(bpy.types.Operator):
         return True
 
     def execute(self, context):
-        region = context.region
-        if region is None or region.type != "WINDOW":
-            region = next(r for r in context.area.regions if r.type == "WINDOW")
-        view.frame_with_ghosts(context, (context.window, context.area, region))
+        view.frame_with_ghosts(context, (context.window, context.area, _window_region(context)))
+        return {"FINISHED"}
+
+
+def _window_region(context):
+    region = context.region
+    if region is None or region.type != "WINDOW":
+        region = next(r for r in context.area.regions if r.type == "WINDOW")
+    return region
+
+
+class MOCAP_CLEAN_OT_view_selected(bpy.types.Operator):
+    """Frame the selected keys and their raw take's ghosts (numpad . in the Graph Editor
+    while ghosts are on; otherwise Blender's own Frame Selected)"""
+
+    bl_idname = "mocap_clean.view_selected"
+    bl_label = "Frame Selected with Ghosts"
+    bl_options = {"REGISTER"}
+
+    @classmethod
+    def poll(cls, context):
+        space, area = context.space_data, context.area
+        if space is None or space.type != "GRAPH_EDITOR" or view.ghosts_of(space) is None:
+            cls.poll_message_set("no ghost curves of a clean in this Graph Editor")
+            return False
+        editor = (context.window, area, _window_region(context))
+        if view.selected_keys_rect(context, editor) is None:
+            cls.poll_message_set("no selected key of the curves on show")
+            return False
+        return True
+
+    def execute(self, context):
+        editor = (context.window, context.area, _window_region(context))
+        rect = view.selected_keys_rect(context, editor)
+        if rect is None:
+            return {"CANCELLED"}
+        view.frame_rect(*editor, rect, context)
         return {"FINISHED"}
 
 
@@ -503,6 +536,7 @@ CLASSES = (
     MOCAP_CLEAN_OT_ghost_raw,
     MOCAP_CLEAN_OT_curves_only,
     MOCAP_CLEAN_OT_view_all,
+    MOCAP_CLEAN_OT_view_selected,
     MOCAP_CLEAN_MT_presets,
     MOCAP_CLEAN_OT_preset_add,
 )

@@ -18,7 +18,9 @@ it nearest the cleaned value on that frame, each raw quaternion into the cleaned
 hemisphere, so ghost and curve overlay wherever the motion is the same. Framing with ghosts
 fits both the keys and the ghosts' values (Blender's View All fits the keys alone): after
 Ghost Raw Curves, after a clean with ghosts on, and on Home while ghosts are on (the add-on's
-``mocap_clean.view_all``; without ghosts its poll is false and Home is Blender's own).
+``mocap_clean.view_all``; without ghosts its poll is false and Home is Blender's own), and
+Frame Selected (numpad ., ``mocap_clean.view_selected``) fits the selected keys and their
+ghosts between those frames.
 
 Curves Only: a baked take has a key on every frame, and at whole-take zoom Blender draws them
 as black bands over the curves' colours and the ghosts. Blender's preference "Only Selected
@@ -290,7 +292,8 @@ def view_rect(region) -> tuple[float, float, float, float]:
 
 def _make_ghosts(context, editor, obj, raw_action, keys: set[CurveKey]):
     """Ghosts of the raw take's curves ``keys`` in ``editor``, on the assigned (cleaned)
-    action's winding; returns the ghosts' bounds (as ``_bounds``) or None.
+    action's winding; returns the ghosts' bounds (as ``_bounds``) or None, and their key
+    values as drawn ({curve: (frames (n,), values (n,))}, for Frame Selected).
 
     A temporary copy of the raw take carries the wound curves (the raw copy itself is
     never touched) and is removed once the editor has sampled it.
@@ -310,6 +313,15 @@ def _make_ghosts(context, editor, obj, raw_action, keys: set[CurveKey]):
             fc.color_mode = "CUSTOM"
             fc.color = GHOST_RGB
         bounds = _bounds(ghost, keys, obj, context.scene)
+        samples = {}
+        for path, index in keys:
+            fc = ghost.fcurves.find(path, index=index)
+            if fc is not None and len(fc.keyframe_points):
+                co = _co(fc)
+                samples[(path, index)] = (
+                    co[:, 0],
+                    co[:, 1] * display_factor(obj, context.scene, path),
+                )
         compat.assign_action(obj, temp)
         for name in {rig.bone_of_path(p) for p, _ in keys} - {None}:
             if name in obj.pose.bones:  # Only Show Selected shows selected bones' curves
@@ -326,7 +338,7 @@ def _make_ghosts(context, editor, obj, raw_action, keys: set[CurveKey]):
     area.tag_redraw()
     if "FINISHED" not in result:
         raise RuntimeError("the Graph Editor could not create ghost curves")
-    return bounds
+    return bounds, samples
 
 
 def sync_ghosts(context, editor, obj, frame: bool = False) -> set[CurveKey]:
@@ -350,7 +362,7 @@ def sync_ghosts(context, editor, obj, frame: bool = False) -> set[CurveKey]:
                 bpy.ops.graph.ghost_curves_clear()
         area.tag_redraw()
         return keys
-    state["bounds"] = _make_ghosts(context, editor, obj, st.raw_action, keys)
+    state["bounds"], state["samples"] = _make_ghosts(context, editor, obj, st.raw_action, keys)
     if frame:
         frame_with_ghosts(context, editor)
     return keys
@@ -387,6 +399,42 @@ def frame_with_ghosts(context, editor) -> None:
     parts = np.array(parts)
     rect = [parts[:, 0].min(), parts[:, 1].max(), parts[:, 2].min(), parts[:, 3].max()]
     frame_rect(win, area, region, rect, context)
+
+
+def selected_keys_rect(context, editor) -> list[float] | None:
+    """[frame min, frame max, value min, value max] (display units) of the selected keys of
+    the curves on show and of their ghosts between those frames; None without ghosts or
+    selected keys (Frame Selected is then Blender's own)."""
+    win, area, region = editor
+    state = ghosts_of(area.spaces.active)
+    obj = bpy.data.objects.get(state["object"]) if state is not None else None
+    if obj is None or area.spaces.active.use_normalization:
+        return None
+    with context.temp_override(**_override(win, area, region)):
+        shown = shown_curves(context, obj)
+    container = compat.fcurve_container(obj)
+    picked = []
+    for path, index in shown:
+        fc = container.fcurves.find(path, index=index)
+        if fc is None or not len(fc.keyframe_points):
+            continue
+        sel = np.empty(len(fc.keyframe_points), bool)
+        fc.keyframe_points.foreach_get("select_control_point", sel)
+        if sel.any():
+            co = _co(fc)[sel]
+            picked.append(
+                ((path, index), co[:, 0], co[:, 1] * display_factor(obj, context.scene, path))
+            )
+    if not picked:
+        return None
+    x0 = min(f.min() for _, f, _ in picked)
+    x1 = max(f.max() for _, f, _ in picked)
+    values = [v for _, _, v in picked]
+    for key, _, _ in picked:
+        frames, ghost = state.get("samples", {}).get(key, (np.empty(0), np.empty(0)))
+        values.append(ghost[(frames >= x0) & (frames <= x1)])
+    values = np.concatenate(values)
+    return [x0, x1, values.min(), values.max()]
 
 
 def ghost_raw(context, obj, frame: bool = True) -> tuple[set[CurveKey], str | None]:
@@ -491,6 +539,9 @@ def register() -> None:
     if keyconfig is not None and not _keymap_items:
         km = keyconfig.keymaps.new(name="Graph Editor", space_type="GRAPH_EDITOR")
         _keymap_items.append((km, km.keymap_items.new("mocap_clean.view_all", "HOME", "PRESS")))
+        # Frame Selected (numpad .): the selected keys and their ghosts, the same way
+        kmi = km.keymap_items.new("mocap_clean.view_selected", "NUMPAD_PERIOD", "PRESS")
+        _keymap_items.append((km, kmi))
 
 
 def unregister() -> None:

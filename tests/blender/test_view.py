@@ -212,10 +212,26 @@ def test_framing_fits_the_ghosts_spikes(blank):
         assert view.view_rect(editor[2])[3] < peak
         assert bpy.ops.mocap_clean.view_all() == {"FINISHED"}
         assert view.view_rect(editor[2])[3] > peak
+        # Frame Selected (numpad .): the keys of frames 380-420 and their ghosts there
+        assert not bpy.ops.mocap_clean.view_selected.poll()  # no key selected
+        fc = compat.fcurve_container(obj).fcurves.find(ELBOW_PATH, index=0)
+        fc.keyframe_points.foreach_set("select_control_point", (frames >= 380) & (frames <= 420))
+        bpy.ops.graph.view_selected()  # Blender's: the keys alone
+        assert view.view_rect(editor[2])[3] < peak
+        assert bpy.ops.mocap_clean.view_selected() == {"FINISHED"}
+        x0, x1, y0, y1 = view.view_rect(editor[2])
+        near = cleaned[(frames >= 380) & (frames <= 420), 0]
+        assert y1 > peak and y0 < near.min() and y1 - y0 < 1.5 * (peak - near.min())
+        assert 378 < x0 < 380 and 420 < x1 < 422  # 2% margins of 40 frames
         assert bpy.ops.mocap_clean.ghost_raw(clear=True) == {"FINISHED"}
         assert not bpy.ops.mocap_clean.view_all.poll()
+        assert not bpy.ops.mocap_clean.view_selected.poll()
     km = bpy.context.window_manager.keyconfigs.addon.keymaps["Graph Editor"]
     assert any(k.idname == "mocap_clean.view_all" and k.type == "HOME" for k in km.keymap_items)
+    assert any(
+        k.idname == "mocap_clean.view_selected" and k.type == "NUMPAD_PERIOD"
+        for k in km.keymap_items
+    )
 
 
 def test_ghosts_follow_the_curves_on_show(blank):
