@@ -13,12 +13,13 @@ from bl_operators.presets import AddPresetBase
 from bpy.props import BoolProperty, EnumProperty, FloatProperty
 
 from ..take.pipeline import parse_bones
-from . import bones, cleaning, feet, keys, rig, view
-from .panels import CUSTOM_HINT, PARAMETERS
+from . import bones, bones_job, cleaning, feet, keys, rig, view
+from .panels import redo_props
 from .properties import (
     PARAM_NAMES,
     common_properties,
     copy_settings,
+    display_properties,
     key_tolerance_from,
     param_properties,
     params_from,
@@ -45,7 +46,8 @@ class MOCAP_CLEAN_OT_clean(bpy.types.Operator):
     bl_idname = "mocap_clean.clean"
     bl_label = "Clean Hip"
     bl_options = {"REGISTER", "UNDO"}
-    __annotations__ = {**common_properties(), **param_properties()}
+    # every setting (scripts pass any of them), the lengths also in mm for the redo panel
+    __annotations__ = {**common_properties(), **param_properties(), **display_properties()}
 
     def invoke(self, context, event):
         # from the sidebar: start from the scene's settings
@@ -53,20 +55,9 @@ class MOCAP_CLEAN_OT_clean(bpy.types.Operator):
         return self.execute(context)
 
     def draw(self, context):
-        layout = self.layout
-        layout.use_property_split = True
-        layout.use_property_decorate = False
-        layout.prop(self, "preset")
-        layout.prop(self, "unit")
-        layout.prop(self, "fps")
-        layout.prop(self, "bones")
-        if self.preset != "CUSTOM":
-            layout.label(text=CUSTOM_HINT, icon="INFO")
-        layout.prop(self, "method")
-        main, advanced = PARAMETERS[self.method]
-        for name in (*main, *advanced):
-            if not (name == "noise_m" and self.estimate_noise):
-                layout.prop(self, name)
+        # the redo panel: only what is tweaked after a clean (panels.REDO_PROPS); a 14-row
+        # panel covered a third of the Graph Editor, the rest is in the sidebar
+        _draw_redo(self, redo_props("mocap_clean.clean", self.method))
 
     def execute(self, context):
         try:
@@ -112,8 +103,19 @@ class MOCAP_CLEAN_OT_clean(bpy.types.Operator):
         # the result on screen: the cleaned hip curves shown and framed in the Graph Editor
         active = context.active_object
         shown = next((r for r in done if active is not None and r.name == active.name), done[0])
-        view.show_cleaned(context, bpy.data.objects[shown.name], [b.bone for b in shown.bones])
+        # exclusive: only the hip curves (an FBX import leaves every bone selected)
+        view.show_cleaned(
+            context, bpy.data.objects[shown.name], [b.bone for b in shown.bones], exclusive=True
+        )
         return {"FINISHED"}
+
+
+def _draw_redo(op, names) -> None:
+    layout = op.layout
+    layout.use_property_split = True
+    layout.use_property_decorate = False
+    for name in names:
+        layout.prop(op, name)
 
 
 _ROTATION_PROPS = rotation_properties()
@@ -153,7 +155,37 @@ class MOCAP_CLEAN_OT_clean_bones(bpy.types.Operator):
 
     def invoke(self, context, event):
         self.fps = context.scene.mocap_clean.fps
-        return self.execute(context)
+        # in the window: bone by bone from a timer, progress shown, Esc cancels (bones_job);
+        # scripts and background runs (no invoke) and its end take execute
+        started = self._start_job(context)
+        return started if started is not None else self.execute(context)
+
+    def _start_job(self, context):
+        obj = context.active_object
+        if bpy.app.background or obj is None or obj.type != "ARMATURE":
+            return None
+        self._panel_settings(context)
+        try:
+            rotation = rotation_settings_from(self)
+        except ValueError:
+            return None  # execute says why
+        names = bones.bones_in_scope(obj, self.scope)
+        return bones_job.start(self, context, names, rotation) if names else None
+
+    def modal(self, context, event):
+        return bones_job.modal(self, context, event)
+
+    def cancel(self, context):
+        bones_job.stop(self, context)
+
+    def _panel_settings(self, context) -> None:
+        settings = context.scene.mocap_clean
+        for name in (*_ROTATION_PROPS, "lock_feet"):  # not given (the panel, a script): the panel's
+            if not self.properties.is_property_set(name):
+                setattr(self, name, getattr(settings, name))
+
+    def draw(self, context):
+        _draw_redo(self, redo_props("mocap_clean.clean_bones"))
 
     def execute(self, context):
         obj = context.active_object
@@ -161,9 +193,7 @@ class MOCAP_CLEAN_OT_clean_bones(bpy.types.Operator):
             self.report({"ERROR"}, "select an armature with an imported take")
             return {"CANCELLED"}
         settings = context.scene.mocap_clean
-        for name in (*_ROTATION_PROPS, "lock_feet"):  # not given (the panel, a script): the panel's
-            if not self.properties.is_property_set(name):
-                setattr(self, name, getattr(settings, name))
+        self._panel_settings(context)
         try:
             params = params_from(settings)
             rotation = rotation_settings_from(self)

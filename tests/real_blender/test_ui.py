@@ -21,7 +21,7 @@ from .conftest import ROOT
 
 WIDTH, HEIGHT = 1600, 900
 CMU_M = 0.0254 / 0.45  # metres per unit of the CMU BVH conversion
-# the README's and docs/panel.md's pictures
+#: The screenshots docs/panel.md and the README show.
 KEEP = (
     "01_panel",
     "02_cleaned",
@@ -29,8 +29,9 @@ KEEP = (
     "07_arm_ghost",
     "08_contacts",
     "09_raw_edited",
-    "10_wound_ghost_zoom",
-    "13_whole_take_curves_only",
+    "11_panel_units",
+    "12_wound_ghost_zoom",
+    "15_whole_take_curves_only",
 )
 ARM = "LeftElbow"  # its rotation gets noise and a pop: Clean Bones, the arm curve on screen
 
@@ -88,8 +89,9 @@ def session(debian, installed):
     assert pref.returncode == 0, pref.stdout + pref.stderr
     res = debian.run(
         "xvfb-run", "-a", "-s", f"-screen 0 {WIDTH}x{HEIGHT}x24",
-        "blender", "-noaudio", "--enable-event-simulate",  # Home pressed by the session
-        "--python", script, "--", work + "/noisy_131_01.bvh", work,
+        # event simulation: steps press keys as a person would (Esc, F3 search, Enter)
+        "blender", "-noaudio", "--enable-event-simulate", "--python", script, "--",
+        work + "/noisy_131_01.bvh", work,
         timeout=600,
     )  # fmt: skip
     found_path = debian.host(work + "/found.json")
@@ -114,13 +116,15 @@ def test_ui_runs_without_errors(session):
         "05_ghost_zoom",
         "06_zoom_no_ghost",
         "04_showing_raw",
+        "10_whole_body_progress",
         "07_arm_ghost",
         "08_contacts",
         "09_raw_edited",
-        "10_wound_ghost_zoom",
-        "11_wound_no_ghost",
-        "12_whole_take_keys",
-        "13_whole_take_curves_only",
+        "11_panel_units",
+        "12_wound_ghost_zoom",
+        "13_wound_no_ghost",
+        "14_whole_take_keys",
+        "15_whole_take_curves_only",
     ]
     assert found["clean"] == ["FINISHED"] and found["ghost"] == ["FINISHED"]
     assert found["toggle"] == ["FINISHED"] and found["showing_raw"] is True
@@ -172,13 +176,26 @@ def test_ui_screenshots_are_not_blank_and_the_ghost_is_drawn(session):
 
 def test_ui_clean_bones_shows_the_arm_with_its_raw_ghost(session):
     found, png, _ = session
-    assert found["clean_bones"] == ["FINISHED"] and found["arm_ghost"] == ["FINISHED"]
+    # in the window Whole Body runs as a modal job, finished from a timer
+    assert found["clean_bones"] == ["RUNNING_MODAL"] and found["bones_done"] is True
+    assert found["arm_ghost"] == ["FINISHED"]
     arm = [f'pose.bones["{ARM}"].rotation_euler[{i}]' for i in range(3)]
     assert set(found["visible_arm"]) == set(arm), found["visible_arm"]
     assert found["arm_report"]["frames_repaired"] >= 2
     assert found["arm_report"]["largest_correction_deg"] > 20
     assert found["has_arm_ghost"] is True
     colours, brightness = _png_stats(png("07_arm_ghost"))
+    assert colours > 200 and 10 < brightness < 245
+
+
+def test_ui_whole_body_esc_leaves_the_take_as_it_was(session):
+    found, png, _ = session
+    # started from the sidebar, cancelled by Esc in the window's event queue: not one key of
+    # any action changed, no report written
+    assert found["clean_bones_esc"] == ["RUNNING_MODAL"]
+    assert found["digest_after_esc"] == found["digest_before_esc"]
+    assert found["reports_after_esc"] == 0
+    colours, brightness = _png_stats(png("10_whole_body_progress"))
     assert colours > 200 and 10 < brightness < 245
 
 
@@ -214,6 +231,37 @@ def test_ui_revert_after_whole_body_gives_back_the_raw_take_exactly(session):
     assert found["reverted_curves"] > 90 and found["reverted_equal_raw"] is True
 
 
+def test_ui_panel_has_one_preset_control_mm_and_a_lean_redo_panel(session):
+    found, png, _ = session
+    # one preset control: the menu, named after the preset; no Preset dropdown
+    assert found["menu_text"] == "Default"
+    assert "Preset" not in found["drawn_final"] and "Default" in found["drawn_final"]
+    # lengths in mm, typed in mm, stored in metres (the edit turns the preset Custom)
+    assert {"Min Pop mm", "Min Swap mm"} <= set(found["drawn_final"])
+    assert "Min Pop" not in found["drawn_final"]
+    assert abs(found["swap_m_after_mm_edit"] - 0.012) < 1e-8  # float32
+    assert found["preset_after_mm_edit"] == "CUSTOM"
+    # Clean Hip (F3, Enter) with other bones selected (as after Whole Body): only the hip
+    # curves on show
+    hips = [f'pose.bones["Hips"].location[{i}]' for i in range(3)]
+    assert len(found["visible_before_hip_again"]) > 3, found["visible_before_hip_again"]
+    assert found["visible_hip_again"] == hips, found["visible_hip_again"]
+    # its redo panel: edited in mm, the operator's SI value follows; two rows high
+    assert found["last_op"] == "MOCAP_CLEAN_OT_clean"
+    assert abs(found["redo_pop_m"] - 0.008) < 1e-8 and found["redo_preset"] == "CUSTOM"
+    # the redo panel open (taller than its header) holds two rows: 14 rows were ~330 px
+    assert found["hud"] is not None and found["hud_closed"] is not None
+    assert found["hud"][3] > 60, (found["hud_closed"], found["hud"])
+    assert found["hud"][3] < 120, found["hud"]
+    colours, brightness = _png_stats(png("11_panel_units"))
+    assert colours > 200 and 10 < brightness < 245
+    # 60 typed into the redo panel's Min Pop mm: the clean is redone (its summary replaces
+    # the marker) with 0.06 m
+    assert found["redone_op"] == "MOCAP_CLEAN_OT_clean"
+    assert abs(found["redone_pop_m"] - 0.06) < 1e-8, found["redone_pop_m"]  # float32
+    assert found["redone_summary"] not in ("", "before the redo"), found["redone_summary"]
+
+
 def _graph_box(found) -> tuple[int, int, int, int]:
     x, y, w, h = found["graph_region"]  # Blender's origin is the window's bottom left
     return (x, HEIGHT - (y + h), x + w, HEIGHT - y)
@@ -243,8 +291,8 @@ def test_ui_ghost_overlays_a_curve_wound_otherwise(session):
     assert found["wound_ghost"] == ["FINISHED"]
     assert found["wound_ghost_curves"] == found["wound_visible"]  # the curve on show only
     box = _graph_box(found)
-    with_ghost = _region_pixels(png("10_wound_ghost_zoom"), box)
-    without = _region_pixels(png("11_wound_no_ghost"), box)
+    with_ghost = _region_pixels(png("12_wound_ghost_zoom"), box)
+    without = _region_pixels(png("13_wound_no_ghost"), box)
     ghost = np.any(np.abs(with_ghost - without) > 0.1, axis=-1)
     assert ghost.mean() > 0.005, ghost.mean()  # measured 0.017: the ghost is in view
     # the curve: its red line and its black key points
@@ -273,7 +321,7 @@ def test_ui_curve_colours_show_at_whole_take_zoom(session):
     ]
     box = _graph_box(found)
     shares = {}
-    for name in ("12_whole_take_keys", "13_whole_take_curves_only"):
+    for name in ("14_whole_take_keys", "15_whole_take_curves_only"):
         img = _region_pixels(png(name), box)
         coloured = (img.max(axis=-1) - img.min(axis=-1) > 0.06).mean()
         black = (img.max(axis=-1) < 0.08).mean()

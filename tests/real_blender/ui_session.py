@@ -1,13 +1,15 @@
 """Drive a real Blender window the way an animator would; run by tests/real_blender/test_ui.py.
 
-    xvfb-run -s '-screen 0 1600x900x24' blender -noaudio --python ui_session.py -- TAKE OUTDIR
+    xvfb-run -s '-screen 0 1600x900x24' blender -noaudio --enable-event-simulate \
+        --python ui_session.py -- TAKE OUTDIR
 
 Imports TAKE, turns the largest area into a Graph Editor with its sidebar on the Mocap Clean
 tab, presses Clean, Ghost Raw, Toggle and Clean Bones (Whole Body) as buttons of that sidebar
-would (operator calls with the sidebar's context), and grabs the X screen after each step
-(``bpy.ops.screen.screenshot`` is black under Xvfb). Writes OUTDIR/found.json with what it
-saw for the test to assert on. Every step runs from a timer so the window exists and is
-redrawn between steps.
+would (operator calls with the sidebar's context; the last Clean Hip through F3 search with
+simulated key presses, so it gets a redo panel, and 60 typed into that redo panel), and
+grabs the X screen after each step (``bpy.ops.screen.screenshot`` is black under Xvfb).
+Writes OUTDIR/found.json with what it saw for the test to assert on. Every step runs from a
+timer so the window exists and is redrawn between steps.
 """
 
 from __future__ import annotations
@@ -193,15 +195,70 @@ def step_zoomed_no_ghost():
     return 1.5
 
 
+def take_digest() -> str:
+    """sha256 of every key of every action in the file and of the assigned action's name."""
+    import hashlib
+
+    obj = bpy.context.active_object
+    h = hashlib.sha256(obj.animation_data.action.name.encode())
+    for action in sorted(bpy.data.actions, key=lambda a: a.name):
+        h.update(action.name.encode())
+        for fc in action_fcurves(obj, action):
+            co = np.empty(2 * len(fc.keyframe_points), np.float32)
+            fc.keyframe_points.foreach_get("co", co)
+            h.update(f"{fc.data_path}[{fc.array_index}]".encode() + co.tobytes())
+    return h.hexdigest()
+
+
 def step_raw():
     found["showing_raw"] = bpy.context.active_object.mocap_clean.showing_raw
     shot("04_showing_raw")
     with bpy.context.temp_override(**sidebar_override()):
         bpy.ops.mocap_clean.toggle_raw()  # back to the cleaned take
+    # Whole Body started and cancelled with Esc (issue 17 §1): the take exactly as it was
+    found["digest_before_esc"] = take_digest()
+    with bpy.context.temp_override(**sidebar_override()):
+        found["clean_bones_esc"] = sorted(
+            bpy.ops.mocap_clean.clean_bones("INVOKE_DEFAULT", scope="ALL")
+        )
+    return 0.5
+
+
+def step_bones_esc():
+    shot("10_whole_body_progress")  # the status bar's progress line while it runs
+    win, _ = graph_area()
+    try:  # Blender started with --enable-event-simulate: a real Esc in the window's queue
+        win.event_simulate(type="ESC", value="PRESS")
+        win.event_simulate(type="ESC", value="RELEASE")
+    except Exception as exc:
+        found["errors"].append(f"Esc: {exc}")
+    return 1.0
+
+
+def step_bones():
+    found["digest_after_esc"] = take_digest()
+    found["reports_after_esc"] = len(bpy.context.active_object.mocap_clean.rotation_reports)
+    import time
+
+    found["bones_started"] = time.perf_counter()
+    with bpy.context.temp_override(**sidebar_override()):
         found["clean_bones"] = sorted(
             bpy.ops.mocap_clean.clean_bones("INVOKE_DEFAULT", scope="ALL")
         )
-    return 1.5
+    return 0.2
+
+
+def step_bones_wait():
+    """Wait for the modal Whole Body to finish (its report filled), at most 60 s."""
+    import time
+
+    waited = time.perf_counter() - found["bones_started"]
+    if not bpy.context.active_object.mocap_clean.rotation_reports and waited < 60:
+        STEPS.insert(0, step_bones_wait)
+        return 0.2
+    found["bones_seconds"] = waited
+    found["bones_done"] = bool(bpy.context.active_object.mocap_clean.rotation_reports)
+    return 0.5
 
 
 def step_arm():
@@ -318,6 +375,121 @@ def step_raw_edit_shot():
     raw = _values(obj, st.raw_action)
     found["reverted_equal_raw"] = all(live.get((p, i)) == co for p, i, co in raw)
     found["reverted_curves"] = len(raw)
+    return step_units()
+
+
+def step_units():
+    """Issue 17 §6: one preset control, lengths edited in mm reaching the SI values; then
+    Clean Hip pressed as a person does (F3, "Clean Hip", Enter: simulated events, so it is
+    registered and gets its redo panel, unlike an operator call from Python), with other
+    bones selected as after Whole Body."""
+    from bl_ext.user_default.mocap_clean.blender import compat, panels
+
+    settings = bpy.context.scene.mocap_clean
+    settings.preset = "DEFAULT"
+    settings.swap_min_offset_mm = 12.0  # as typed in the Parameters sub-panel
+    found["swap_m_after_mm_edit"] = settings.swap_min_offset_m
+    found["preset_after_mm_edit"] = settings.preset
+    settings.preset = "DEFAULT"
+    with bpy.context.temp_override(**sidebar_override()):
+        found["menu_text"] = panels.preset_menu_text(settings)
+        found["drawn_final"] = [text for text, _ in panels.drawn_labels(bpy.context)]
+    obj = bpy.context.active_object
+    for name in ("LeftAnkle", "Chest"):
+        compat.select_bone(obj, name, True)
+    found["visible_before_hip_again"] = curve_names("visible_fcurves")
+    bpy.context.preferences.view.show_developer_ui = True  # F3 lists every operator
+    win, area = graph_area()
+    wr = region(area, "WINDOW")
+    x, y = wr.x + wr.width // 2, wr.y + wr.height // 2
+    win.event_simulate(type="MOUSEMOVE", value="NOTHING", x=x, y=y)
+    win.event_simulate(type="F3", value="PRESS", x=x, y=y)
+    win.event_simulate(type="F3", value="RELEASE", x=x, y=y)
+    return 1.0
+
+
+_DIGITS = ("ZERO", "ONE", "TWO", "THREE", "FOUR", "FIVE", "SIX", "SEVEN", "EIGHT", "NINE")
+
+
+def _keys(win, text: str) -> None:
+    for ch in text:
+        kind = "SPACE" if ch == " " else _DIGITS[int(ch)] if ch.isdigit() else ch.upper()
+        win.event_simulate(type=kind, value="PRESS", unicode=ch)
+        win.event_simulate(type=kind, value="RELEASE")
+
+
+def step_search():
+    win, _ = graph_area()
+    _keys(win, "Clean Hip")
+    return 1.0
+
+
+def step_search_enter():
+    win, _ = graph_area()
+    win.event_simulate(type="RET", value="PRESS")
+    win.event_simulate(type="RET", value="RELEASE")
+    return 2.5
+
+
+def step_cleaned_again():
+    wm = bpy.context.window_manager
+    op = wm.operators[-1] if len(wm.operators) else None
+    found["last_op"] = op.bl_idname if op is not None else None
+    found["visible_hip_again"] = curve_names("visible_fcurves")
+    if op is not None and op.bl_idname == "MOCAP_CLEAN_OT_clean":
+        op.properties.pop_min_offset_mm = 8.0  # as typed in the redo panel
+        found["redo_pop_m"] = op.properties.pop_min_offset_m
+        found["redo_preset"] = op.properties.preset
+        op.properties.pop_min_offset_mm = 5.0  # what the clean ran with, for the screenshot
+    win, area = graph_area()
+    hud = next((r for r in area.regions if r.type == "HUD"), None)
+    found["hud_closed"] = [hud.x, hud.y, hud.width, hud.height] if hud is not None else None
+    if hud is not None and hud.height < 40:  # shown collapsed: open it by its header
+        x, y = hud.x + 40, hud.y + hud.height // 2
+        win.event_simulate(type="MOUSEMOVE", value="NOTHING", x=x, y=y)
+        win.event_simulate(type="LEFTMOUSE", value="PRESS", x=x, y=y)
+        win.event_simulate(type="LEFTMOUSE", value="RELEASE", x=x, y=y)
+    area.tag_redraw()
+    return 1.0
+
+
+def step_units_shot():
+    win, area = graph_area()
+    hud = next((r for r in area.regions if r.type == "HUD"), None)
+    found["hud"] = [hud.x, hud.y, hud.width, hud.height] if hud is not None else None
+    shot("11_panel_units")
+    if hud is None:
+        return None
+    # then type 60 into the redo panel's Min Pop mm (its first row) as a person would: a click
+    # on the field, the digits, Enter; the clean is redone with 0.06 m
+    obj = bpy.context.active_object
+    found["largest_before_redo"] = obj.mocap_clean.reports[0].largest_correction_mm
+    obj.mocap_clean.summary = "before the redo"  # a redo (undo + clean) replaces it
+    x, y = hud.x + int(0.7 * hud.width), hud.y + hud.height - 42
+    win.event_simulate(type="MOUSEMOVE", value="NOTHING", x=x, y=y)
+    win.event_simulate(type="LEFTMOUSE", value="PRESS", x=x, y=y)
+    win.event_simulate(type="LEFTMOUSE", value="RELEASE", x=x, y=y)
+    return 1.0
+
+
+def step_redo_type():
+    win, _ = graph_area()
+    win.event_simulate(type="A", value="PRESS", ctrl=True)
+    win.event_simulate(type="A", value="RELEASE", ctrl=True)
+    _keys(win, "60")
+    win.event_simulate(type="RET", value="PRESS")
+    win.event_simulate(type="RET", value="RELEASE")
+    return 3.0
+
+
+def step_redone():
+    wm = bpy.context.window_manager
+    obj = bpy.context.active_object
+    op = wm.operators[-1] if len(wm.operators) else None
+    found["redone_op"] = op.bl_idname if op is not None else None
+    found["redone_pop_m"] = op.properties.pop_min_offset_m if op is not None else None
+    found["redone_summary"] = obj.mocap_clean.summary
+    found["largest_after_redo"] = obj.mocap_clean.reports[0].largest_correction_mm
     return 1.0
 
 
@@ -383,7 +555,7 @@ def step_wind():
 
 
 def step_wind_shot():
-    shot("10_wound_ghost_zoom")
+    shot("12_wound_ghost_zoom")
     found["wound_ghost_curves"] = _ghost_curves()
     with bpy.context.temp_override(**sidebar_override()):
         bpy.ops.mocap_clean.ghost_raw(clear=True)
@@ -397,7 +569,7 @@ def step_wind_no_ghost():
     instead of the elbow: the draw handler must make the ghosts of the wrist."""
     from bl_ext.user_default.mocap_clean.blender import compat
 
-    shot("11_wound_no_ghost")
+    shot("13_wound_no_ghost")
     obj = bpy.context.active_object
     with bpy.context.temp_override(**sidebar_override()):
         bpy.ops.mocap_clean.ghost_raw()
@@ -425,7 +597,7 @@ def step_follow():
 
 
 def step_whole_keys():
-    shot("12_whole_take_keys")
+    shot("14_whole_take_keys")
     with bpy.context.temp_override(**sidebar_override()):
         found["curves_only"] = sorted(bpy.ops.mocap_clean.curves_only())
     found["keys_hidden"] = bpy.context.preferences.edit.show_only_selected_curve_keyframes
@@ -436,7 +608,7 @@ def step_whole_keys():
 
 
 def step_whole_curves_only():
-    shot("13_whole_take_curves_only")
+    shot("15_whole_take_curves_only")
     with bpy.context.temp_override(**sidebar_override()):
         bpy.ops.mocap_clean.curves_only()  # back: every key drawn, the preference as it was
     found["keys_hidden_after"] = bpy.context.preferences.edit.show_only_selected_curve_keyframes
@@ -504,11 +676,20 @@ STEPS = [
     step_zoomed,
     step_zoomed_no_ghost,
     step_raw,
+    step_bones_esc,
+    step_bones,
+    step_bones_wait,
     step_arm,
     step_arm_shot,
     step_feet_shot,
     step_raw_edit,
     step_raw_edit_shot,
+    step_search,
+    step_search_enter,
+    step_cleaned_again,
+    step_units_shot,
+    step_redo_type,
+    step_redone,
     step_reclean,
     step_wind,
     step_wind_shot,
