@@ -524,12 +524,17 @@ def _on_draw() -> None:
     context = bpy.context
     if ghosts_outdated(context):
         pointer = context.space_data.as_pointer()
+        timer = functools.partial(_refresh, pointer)
         _ghosts[pointer]["pending"] = True
-        bpy.app.timers.register(functools.partial(_refresh, pointer), first_interval=0.0)
+        _timers[:] = [t for t in _timers if bpy.app.timers.is_registered(t)] + [timer]
+        bpy.app.timers.register(timer, first_interval=0.0)
 
 
 _handle = None
 _keymap_items: list = []
+#: Refresh timers queued by the draw handler, unregistered with the add-on (a timer still
+#: queued at exit hangs the bpy module 4.5's interpreter exit).
+_timers: list = []
 
 
 def register() -> None:
@@ -555,4 +560,8 @@ def unregister() -> None:
     for km, kmi in _keymap_items:
         km.keymap_items.remove(kmi)
     _keymap_items.clear()
+    for timer in _timers:
+        if bpy.app.timers.is_registered(timer):
+            bpy.app.timers.unregister(timer)
+    _timers.clear()
     _ghosts.clear()

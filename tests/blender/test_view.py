@@ -300,6 +300,10 @@ def test_ghosts_follow_the_curves_on_show(blank):
         view._on_draw()
         assert view._ghosts[pointer]["pending"]
         view._on_draw()  # one refresh queued, not one per redraw
+        assert len(view._timers) == 1
+        # the timer runs only in a window's event loop: run it here, then take it off (a
+        # timer left queued hangs the bpy module 4.5 at exit)
+        bpy.app.timers.unregister(view._timers.pop())
         view._refresh(pointer)
         assert view._ghosts[pointer]["curves"] == elbow - {(ELBOW_PATH, 1)}
         assert space.has_ghost_curves and not view.ghosts_outdated(bpy.context)
