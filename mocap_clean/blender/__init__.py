@@ -12,10 +12,11 @@ from . import (
     operators,
     panels,
     properties,
+    repairs,
     view,
 )
 
-_CLASSES = (*operators.CLASSES, *panels.CLASSES)
+_CLASSES = (*operators.CLASSES, *repairs.CLASSES, *panels.CLASSES)
 _cli_handle = None
 
 

@@ -21,10 +21,9 @@ from ..core.rotations import RotationReport, RotationSettings
 from ..take.body import (
     RotationCache,
     clean_rotation_tracks,
-    location_keep_first,
-    reference_pose_frames,
     worst_first,
 )
+from ..take.frames import SceneFrames
 from . import cleaning, compat, fcurve_io, rig
 from .cleaning import CleanError, ObjectResult
 
@@ -55,7 +54,7 @@ class RotationsResult:
         return (
             f"{self.name}: {len(self.bones)} bones' rotations cleaned, {repaired} frames "
             f"repaired; largest correction {worst[2].largest_correction_deg:.1f} degrees "
-            f"({worst[0]})"
+            f"({worst[0]}, frame {worst[2].largest_correction_frame:g})"
         )
 
 
@@ -73,6 +72,35 @@ def _skip_reason(pb, curves) -> str | None:
     if any(fc.mute or fc.lock for fc in curves):
         return "rotation curves muted or locked"
     return None
+
+
+def _scene_frames(frames: np.ndarray) -> SceneFrames:
+    """Rows -> scene frames of a rotation read on ``frames`` (a uniform grid:
+    :func:`.cleaning.sample_grid`)."""
+    step = float(frames[-1] - frames[0]) / (len(frames) - 1) if len(frames) > 1 else 1.0
+    return SceneFrames(float(frames[0]), step)
+
+
+def take_rotation_reports(
+    obj, scene, fps: float = 0.0, rotation: RotationSettings | None = None
+) -> dict[str, RotationReport]:
+    """``{bone: RotationReport}`` of every bone's rotation in the take (its raw copy once
+    cleaned), cleaned but not written: what Clean Hip reads the first-frame rule from
+    (:func:`mocap_clean.take.body.clean_locations_first_frame`). Row frames, as the core's."""
+    st = obj.mocap_clean
+    action = st.raw_action if st.raw_action is not None else compat.assigned_action(obj)
+    source = compat.fcurve_container(obj, action)
+    if source is None:
+        return {}
+    try:
+        jobs, _ = rotation_jobs(obj, source, [pb.name for pb in obj.pose.bones])
+    except NoRotations:
+        return {}
+    fps = float(fps) if fps else scene.render.fps / scene.render.fps_base
+    # from the cache Whole Body fills (and fills it): the same rotations clean once
+    tracks = [(j[3], j[1]) for j in jobs]
+    cleaned = clean_rotation_tracks(tracks, fps, rotation, None, ROTATION_CACHE)
+    return {j[0]: r.report for j, r in zip(jobs, cleaned, strict=True)}
 
 
 def clean_bone_rotations(
@@ -115,6 +143,9 @@ def clean_bone_rotations(
         [(j[3], j[1]) for j in jobs], fps, rotation, progress, ROTATION_CACHE
     )
     results = [(*job[:3], res) for job, res in zip(jobs, cleaned, strict=True)]
+    # the report names scene frames (the rows' frames: the action's first key on)
+    reports = {j[0]: _scene_frames(j[2]).rotation_report(r.report)
+               for j, r in zip(jobs, cleaned, strict=True)}  # fmt: skip
 
     target, notes = cleaning.prepare_write(obj)
     changes = cleaning.Changes(obj, target)
@@ -125,8 +156,12 @@ def clean_bone_rotations(
             if changes.write(path, i, name, fcurve_io.write_baked, frames, res.rotations[:, i]):
                 edited.append(f"{name} rotation")
     ordered = worst_first(results, lambda r: r[3].report)
-    result = RotationsResult(obj.name, [(n, m, r.report) for n, m, _, r in ordered], skipped, fps)
+    result = RotationsResult(obj.name, [(n, m, reports[n]) for n, m, _, _ in ordered], skipped, fps)
     result.warnings = [f"{obj.name}: {n}" for n in notes]
+    # every rotation warning, worst bone first, with the bone and its scene frame
+    result.warnings += [
+        f"{obj.name} {b} rotation: {w}" for b, _, r in result.bones for w in r.warnings
+    ]
     result.warnings += cleaning.replaced_edits(obj, list(dict.fromkeys(edited)))
     result.warnings += cleaning.modifier_notes(
         obj,
@@ -143,6 +178,9 @@ def clean_bone_rotations(
         item.noise_deg = rep.noise_deg
         item.frames_repaired = rep.frames_repaired
         item.largest_correction_deg = rep.largest_correction_deg
+        item.largest_frame = float(rep.largest_correction_frame)
+        item.warnings = "\n".join(rep.warnings)
+    cleaning.store_repairs(obj, "rotation", [(b, r.repairs) for b, _, r in result.bones], "degrees")
     st.rotation_note = result.summary()
     return result
 
@@ -241,12 +279,10 @@ def clean_bones(
             raise
     if not loc_bones:
         return BonesResult(rot, None)
-    # a reference pose the rotations kept on the first frame keeps its locations too
+    # the one first-frame rule: a reference pose the rotations kept keeps its locations too
     rotated = {b: r for b, _, r in rot.bones} if rot is not None else {}
-    keep = location_keep_first(loc_bones, rotated, reference_pose_frames(list(rotated.values())))
-    keep_first = dict(zip(loc_bones, keep, strict=True))
     try:
-        locs = cleaning.clean_armature(obj, scene, params, unit, loc_bones, fps, keep_first)
+        locs = cleaning.clean_armature(obj, scene, params, unit, loc_bones, fps, rotated)
     except CleanError as exc:
         return BonesResult(rot, None, str(exc))
     return BonesResult(rot, locs)

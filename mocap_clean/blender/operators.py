@@ -12,6 +12,7 @@ import bpy
 from bl_operators.presets import AddPresetBase
 from bpy.props import BoolProperty, EnumProperty, FloatProperty
 
+from ..take.body import reference_pose_frames
 from ..take.pipeline import parse_bones
 from . import bones, bones_job, cleaning, feet, keys, rig, view
 from .panels import redo_props
@@ -62,6 +63,8 @@ class MOCAP_CLEAN_OT_clean(bpy.types.Operator):
     def execute(self, context):
         try:
             params = params_from(self)
+            # the first-frame rule reads the take's rotations with the panel's settings
+            rotation = rotation_settings_from(context.scene.mocap_clean)
         except ValueError as exc:
             self.report({"ERROR"}, str(exc))
             return {"CANCELLED"}
@@ -76,6 +79,11 @@ class MOCAP_CLEAN_OT_clean(bpy.types.Operator):
         done, failed = [], []
         try:
             for i, obj in enumerate(objs):
+                # the one first-frame rule reads the take's rotations (only when the hip's
+                # first frame would be repaired), with the panel's rotation settings
+                def rotations(obj=obj):
+                    return bones.take_rotation_reports(obj, context.scene, self.fps, rotation)
+
                 try:
                     done.append(
                         cleaning.clean_armature(
@@ -85,6 +93,7 @@ class MOCAP_CLEAN_OT_clean(bpy.types.Operator):
                             self.unit,
                             parse_bones(self.bones),
                             self.fps,
+                            rotations,
                         )
                     )
                 except rig.RigError as exc:
@@ -252,7 +261,7 @@ class MOCAP_CLEAN_OT_clean_bones(bpy.types.Operator):
                 context.scene,
                 context.scene.mocap_clean.unit,
                 self.fps,
-                keep_first=bones.reference_pose_frames(rotated),
+                keep_first=reference_pose_frames(rotated),
                 bones=names,
             )
         except rig.RigError as exc:

@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import json
 import os
+import re
 import shutil
 
 import numpy as np
@@ -30,8 +31,9 @@ KEEP = (
     "08_contacts",
     "09_raw_edited",
     "11_panel_units",
-    "12_wound_ghost_zoom",
-    "15_whole_take_curves_only",
+    "12_repairs",
+    "13_wound_ghost_zoom",
+    "16_whole_take_curves_only",
 )
 ARM = "LeftElbow"  # its rotation gets noise and a pop: Clean Bones, the arm curve on screen
 
@@ -121,10 +123,11 @@ def test_ui_runs_without_errors(session):
         "08_contacts",
         "09_raw_edited",
         "11_panel_units",
-        "12_wound_ghost_zoom",
-        "13_wound_no_ghost",
-        "14_whole_take_keys",
-        "15_whole_take_curves_only",
+        "12_repairs",
+        "13_wound_ghost_zoom",
+        "14_wound_no_ghost",
+        "15_whole_take_keys",
+        "16_whole_take_curves_only",
     ]
     assert found["clean"] == ["FINISHED"] and found["ghost"] == ["FINISHED"]
     assert found["toggle"] == ["FINISHED"] and found["showing_raw"] is True
@@ -262,6 +265,29 @@ def test_ui_panel_has_one_preset_control_mm_and_a_lean_redo_panel(session):
     assert found["redone_summary"] not in ("", "before the redo"), found["redone_summary"]
 
 
+def test_ui_repairs_are_findable(session):
+    # issue 17 §2: the frames the report names are Blender's (the importer starts the take
+    # on frame 1: the file's row 250 is frame 251), the hip's 60 mm pop is warned about with
+    # its bone and frame, the elbow's 35-degree glitch (rows 400-401) is named with its frame,
+    # and Next Repair moves the current frame to the elbow's repair
+    found, png, _ = session
+    # Whole Body again after the Revert above (a modal job in the window), to its end
+    assert found["repairs_clean"] == ["RUNNING_MODAL"] and found["repairs_clean_done"] is True
+    texts = " ".join(found["report_texts"])
+    assert f"{ARM}: noise" in texts, found["report_texts"]
+    assert re.search(r"largest correction \d+\.\d mm at frame 251 \(over 50 mm\)", texts), texts
+    assert re.search(rf"{ARM}: noise [^:]* max \d+\.\d deg at frame 40[12]\b", texts), texts
+    assert found["repairs_line"].startswith("Repairs: ")
+    elbow = sorted(f for bone, kind, f, _ in found["repairs"] if bone == ARM)
+    assert 401 in elbow, found["repairs"]
+    assert found["next_repair"] == ["FINISHED"]
+    assert found["frame_after_next"] == min(f for f in elbow if f > 380) == 401
+    earlier = [f for f in elbow if f < 401]
+    assert found["frame_after_previous"] == (earlier[-1] if earlier else 401)
+    colours, brightness = _png_stats(png("12_repairs"))
+    assert colours > 200 and 10 < brightness < 245
+
+
 def _graph_box(found) -> tuple[int, int, int, int]:
     x, y, w, h = found["graph_region"]  # Blender's origin is the window's bottom left
     return (x, HEIGHT - (y + h), x + w, HEIGHT - y)
@@ -291,8 +317,8 @@ def test_ui_ghost_overlays_a_curve_wound_otherwise(session):
     assert found["wound_ghost"] == ["FINISHED"]
     assert found["wound_ghost_curves"] == found["wound_visible"]  # the curve on show only
     box = _graph_box(found)
-    with_ghost = _region_pixels(png("12_wound_ghost_zoom"), box)
-    without = _region_pixels(png("13_wound_no_ghost"), box)
+    with_ghost = _region_pixels(png("13_wound_ghost_zoom"), box)
+    without = _region_pixels(png("14_wound_no_ghost"), box)
     ghost = np.any(np.abs(with_ghost - without) > 0.1, axis=-1)
     assert ghost.mean() > 0.005, ghost.mean()  # measured 0.017: the ghost is in view
     # the curve: its red line and its black key points
@@ -321,7 +347,7 @@ def test_ui_curve_colours_show_at_whole_take_zoom(session):
     ]
     box = _graph_box(found)
     shares = {}
-    for name in ("14_whole_take_keys", "15_whole_take_curves_only"):
+    for name in ("15_whole_take_keys", "16_whole_take_curves_only"):
         img = _region_pixels(png(name), box)
         coloured = (img.max(axis=-1) - img.min(axis=-1) > 0.06).mean()
         black = (img.max(axis=-1) < 0.08).mean()

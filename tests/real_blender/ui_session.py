@@ -25,6 +25,7 @@ import bpy
 import numpy as np
 
 TAKE, OUT = sys.argv[sys.argv.index("--") + 1 :][:2]
+ARM_BONE = "LeftElbow"  # the bone the test gives a glitch on file frame 400 (Blender's 401)
 found: dict = {"steps": [], "errors": []}
 
 
@@ -361,6 +362,60 @@ def step_raw_edit():
     return 1.0
 
 
+def step_repairs_clean():
+    """Whole Body again (the Revert before undid it): the repairs to go to."""
+    import time
+
+    found["repairs_clean_started"] = time.perf_counter()
+    with bpy.context.temp_override(**sidebar_override()):
+        found["repairs_clean"] = sorted(
+            bpy.ops.mocap_clean.clean_bones("INVOKE_DEFAULT", scope="ALL")
+        )
+    return 0.2
+
+
+def step_repairs_wait():
+    """Wait for that modal Whole Body to finish (its report filled), at most 60 s."""
+    import time
+
+    waited = time.perf_counter() - found["repairs_clean_started"]
+    if not bpy.context.active_object.mocap_clean.rotation_reports and waited < 60:
+        STEPS.insert(0, step_repairs_wait)
+        return 0.2
+    found["repairs_clean_done"] = bool(bpy.context.active_object.mocap_clean.rotation_reports)
+    return 0.5
+
+
+def step_repairs():
+    """Issue 17 §2: the left elbow on show, the current frame before its glitch, Next Repair
+    pressed in the sidebar; the Last Clean report (its warnings with Blender frames) scrolled
+    into view."""
+    from bl_ext.user_default.mocap_clean.blender import panels, view
+
+    obj = bpy.context.active_object
+    scene = bpy.context.scene
+    view.show_cleaned(bpy.context, obj, [ARM_BONE], "rotation", exclusive=True)
+    win, area = graph_area()
+    area.spaces.active.use_normalization = False
+    found["repairs"] = [[r.bone, r.kind, r.frame, r.size] for r in obj.mocap_clean.repairs]
+    scene.frame_set(380)
+    with bpy.context.temp_override(**sidebar_override()):
+        found["next_repair"] = sorted(bpy.ops.mocap_clean.next_repair())
+        found["frame_after_next"] = scene.frame_current
+        found["report_texts"] = [t for t, _ in panels.report_lines(bpy.context, obj)]
+        found["repairs_line"] = panels.repairs_line(obj)
+    with bpy.context.temp_override(
+        window=win, screen=win.screen, area=area, region=region(area, "WINDOW")
+    ):
+        bpy.ops.graph.view_all()
+    ui = region(area, "UI")
+    with bpy.context.temp_override(window=win, screen=win.screen, area=area, region=ui):
+        for _ in range(40):  # the Last Clean sub-panel is below the others: scroll to it
+            bpy.ops.view2d.scroll_down()
+    area.tag_redraw()
+    return 1.0
+
+
 def step_raw_edit_shot():
     shot("09_raw_edited")
     obj = bpy.context.active_object
@@ -490,6 +545,15 @@ def step_redone():
     found["redone_pop_m"] = op.properties.pop_min_offset_m if op is not None else None
     found["redone_summary"] = obj.mocap_clean.summary
     found["largest_after_redo"] = obj.mocap_clean.reports[0].largest_correction_mm
+    return 0.5
+
+
+def step_repairs_shot():
+    shot("12_repairs")
+    scene = bpy.context.scene
+    with bpy.context.temp_override(**sidebar_override()):
+        found["previous_repair"] = sorted(bpy.ops.mocap_clean.previous_repair())
+    found["frame_after_previous"] = scene.frame_current
     return 1.0
 
 
@@ -555,7 +619,7 @@ def step_wind():
 
 
 def step_wind_shot():
-    shot("12_wound_ghost_zoom")
+    shot("13_wound_ghost_zoom")
     found["wound_ghost_curves"] = _ghost_curves()
     with bpy.context.temp_override(**sidebar_override()):
         bpy.ops.mocap_clean.ghost_raw(clear=True)
@@ -569,7 +633,7 @@ def step_wind_no_ghost():
     instead of the elbow: the draw handler must make the ghosts of the wrist."""
     from bl_ext.user_default.mocap_clean.blender import compat
 
-    shot("13_wound_no_ghost")
+    shot("14_wound_no_ghost")
     obj = bpy.context.active_object
     with bpy.context.temp_override(**sidebar_override()):
         bpy.ops.mocap_clean.ghost_raw()
@@ -597,7 +661,7 @@ def step_follow():
 
 
 def step_whole_keys():
-    shot("14_whole_take_keys")
+    shot("15_whole_take_keys")
     with bpy.context.temp_override(**sidebar_override()):
         found["curves_only"] = sorted(bpy.ops.mocap_clean.curves_only())
     found["keys_hidden"] = bpy.context.preferences.edit.show_only_selected_curve_keyframes
@@ -608,7 +672,7 @@ def step_whole_keys():
 
 
 def step_whole_curves_only():
-    shot("15_whole_take_curves_only")
+    shot("16_whole_take_curves_only")
     with bpy.context.temp_override(**sidebar_override()):
         bpy.ops.mocap_clean.curves_only()  # back: every key drawn, the preference as it was
     found["keys_hidden_after"] = bpy.context.preferences.edit.show_only_selected_curve_keyframes
@@ -690,6 +754,10 @@ STEPS = [
     step_units_shot,
     step_redo_type,
     step_redone,
+    step_repairs_clean,
+    step_repairs_wait,
+    step_repairs,
+    step_repairs_shot,
     step_reclean,
     step_wind,
     step_wind_shot,
