@@ -477,18 +477,94 @@ class MOCAP_CLEAN_OT_ghost_raw(bpy.types.Operator):
             error = view.clear_ghosts(context)
         else:
             # the raw take of the curves on show (Clean shows the hip's, Clean Bones the
-            # worst bone's rotation); none selected: the hip's
-            paths = view.selected_paths(obj)
-            hips = [r.bone for r in st.reports]
-            if not paths:
-                paths = view.curve_paths(obj, hips)
-            bones = sorted({b for b in map(rig.bone_of_path, paths) if b is not None})
-            error = view.ghost_raw(context, obj, st.raw_action, paths, bones)
+            # worst bone's rotation), kept following what is on show
+            keys, error = view.ghost_raw(context, obj)
         if error:
             self.report({"ERROR"}, error)
             return {"CANCELLED"}
         if not self.clear:
-            self.report({"INFO"}, f"raw curves of {', '.join(bones)} ghosted")
+            bones = sorted({b for b in (rig.bone_of_path(p) for p, _ in keys) if b is not None})
+            self.report({"INFO"}, f"raw curves of {', '.join(bones) or obj.name} ghosted")
+        return {"FINISHED"}
+
+
+class MOCAP_CLEAN_OT_view_all(bpy.types.Operator):
+    """Frame the curves on show and the raw take's ghosts (Home in the Graph Editor while
+    ghosts are on; without ghosts Home is Blender's own View All)"""
+
+    bl_idname = "mocap_clean.view_all"
+    bl_label = "Frame All with Ghosts"
+    bl_options = {"REGISTER"}
+
+    @classmethod
+    def poll(cls, context):
+        space = context.space_data
+        if space is None or space.type != "GRAPH_EDITOR" or view.ghosts_of(space) is None:
+            cls.poll_message_set("no ghost curves of a clean in this Graph Editor")
+            return False
+        return True
+
+    def execute(self, context):
+        view.frame_with_ghosts(context, (context.window, context.area, _window_region(context)))
+        return {"FINISHED"}
+
+
+def _window_region(context):
+    region = context.region
+    if region is None or region.type != "WINDOW":
+        region = next(r for r in context.area.regions if r.type == "WINDOW")
+    return region
+
+
+class MOCAP_CLEAN_OT_view_selected(bpy.types.Operator):
+    """Frame the selected keys and their raw take's ghosts (numpad . in the Graph Editor
+    while ghosts are on; otherwise Blender's own Frame Selected)"""
+
+    bl_idname = "mocap_clean.view_selected"
+    bl_label = "Frame Selected with Ghosts"
+    bl_options = {"REGISTER"}
+
+    @classmethod
+    def poll(cls, context):
+        space, area = context.space_data, context.area
+        if space is None or space.type != "GRAPH_EDITOR" or view.ghosts_of(space) is None:
+            cls.poll_message_set("no ghost curves of a clean in this Graph Editor")
+            return False
+        editor = (context.window, area, _window_region(context))
+        if view.selected_keys_rect(context, editor) is None:
+            cls.poll_message_set("no selected key of the curves on show")
+            return False
+        return True
+
+    def execute(self, context):
+        editor = (context.window, context.area, _window_region(context))
+        rect = view.selected_keys_rect(context, editor)
+        if rect is None:
+            return {"CANCELLED"}
+        view.frame_rect(*editor, rect, context)
+        return {"FINISHED"}
+
+
+class MOCAP_CLEAN_OT_curves_only(bpy.types.Operator):
+    """Curves Only: draw the curves in colour without their per-frame keys (a baked take's
+    thousands of keys hide the colours and the ghosts at whole-take zoom); click a curve to
+    see its keys. Switches Blender's preference "Only Selected Curve Keyframes" (saved with
+    the preferences); press again to draw every key"""
+
+    bl_idname = "mocap_clean.curves_only"
+    bl_label = "Curves Only"
+    bl_options = {"REGISTER"}
+
+    def execute(self, context):
+        on = not view.keys_hidden(context)
+        obj = context.active_object
+        view.curves_only(context, obj if obj is not None and obj.type == "ARMATURE" else None, on)
+        self.report(
+            {"INFO"},
+            "Curves Only: keys drawn on selected curves only (click a curve to see its keys)"
+            if on
+            else "every curve's keys drawn again",
+        )
         return {"FINISHED"}
 
 
@@ -527,6 +603,9 @@ CLASSES = (
     MOCAP_CLEAN_OT_revert,
     MOCAP_CLEAN_OT_toggle_raw,
     MOCAP_CLEAN_OT_ghost_raw,
+    MOCAP_CLEAN_OT_curves_only,
+    MOCAP_CLEAN_OT_view_all,
+    MOCAP_CLEAN_OT_view_selected,
     MOCAP_CLEAN_MT_presets,
     MOCAP_CLEAN_OT_preset_add,
 )

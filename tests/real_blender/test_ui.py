@@ -32,7 +32,9 @@ KEEP = (
     "09_raw_edited",
     "11_panel_units",
     "12_repairs",
-    "13_range",
+    "17_range",
+    "13_wound_ghost_zoom",
+    "16_whole_take_curves_only",
 )
 ARM = "LeftElbow"  # its rotation gets noise and a pop: Clean Bones, the arm curve on screen
 
@@ -123,7 +125,11 @@ def test_ui_runs_without_errors(session):
         "09_raw_edited",
         "11_panel_units",
         "12_repairs",
-        "13_range",
+        "17_range",
+        "13_wound_ghost_zoom",
+        "14_wound_no_ghost",
+        "15_whole_take_keys",
+        "16_whole_take_curves_only",
     ]
     assert found["clean"] == ["FINISHED"] and found["ghost"] == ["FINISHED"]
     assert found["toggle"] == ["FINISHED"] and found["showing_raw"] is True
@@ -293,5 +299,95 @@ def test_ui_range_clean_leaves_the_frames_outside_bit_identical(session):
     assert found["range_outside_identical"] == [True, True, True]
     assert all(n > 150 for n in found["range_inside_changed"]), found["range_inside_changed"]
     assert "cleaned only the part 301-500 of the take" in found["range_note"]
-    colours, mean = _png_stats(path("13_range"))
+    colours, mean = _png_stats(path("17_range"))
     assert colours > 200 and 10 < mean < 245
+
+
+def _graph_box(found) -> tuple[int, int, int, int]:
+    x, y, w, h = found["graph_region"]  # Blender's origin is the window's bottom left
+    return (x, HEIGHT - (y + h), x + w, HEIGHT - y)
+
+
+def _dilate(mask: np.ndarray, r: int) -> np.ndarray:
+    """``mask`` grown by ``r`` pixels in x and y (a square neighbourhood)."""
+    out = mask.copy()
+    for d in range(1, r + 1):
+        out[d:] |= mask[:-d]
+        out[:-d] |= mask[d:]
+    grown = out.copy()
+    for d in range(1, r + 1):
+        grown[:, d:] |= out[:, :-d]
+        grown[:, :-d] |= out[:, d:]
+    return grown
+
+
+def test_ui_ghost_overlays_a_curve_wound_otherwise(session):
+    # issue 17 §3: the cleaned elbow X curve one turn (360 degrees) away from the raw take
+    # from frame 300 on; zoomed on frames 450-600 the ghost must lie on the curve, not a
+    # turn away (out of view)
+    found, png, _ = session
+    assert found["reclean"] == ["FINISHED"]
+    assert found["wound_visible"] == ['pose.bones["LeftElbow"].rotation_euler[0]']
+    assert abs(found["wound_clean_x"] - found["wound_raw_x"] - 2 * np.pi) < 0.2
+    assert found["wound_ghost"] == ["FINISHED"]
+    assert found["wound_ghost_curves"] == found["wound_visible"]  # the curve on show only
+    box = _graph_box(found)
+    with_ghost = _region_pixels(png("13_wound_ghost_zoom"), box)
+    without = _region_pixels(png("14_wound_no_ghost"), box)
+    ghost = np.any(np.abs(with_ghost - without) > 0.1, axis=-1)
+    assert ghost.mean() > 0.005, ghost.mean()  # measured 0.017: the ghost is in view
+    # the curve: its red line and its black key points
+    curve = (without.max(axis=-1) - without.min(axis=-1) > 0.2) | (without.max(axis=-1) < 0.08)
+    near = _dilate(curve, 10)[ghost].mean()
+    assert near > 0.6, near  # measured 0.78 (the raw take's 1-degree noise is ~12 px here)
+
+
+def test_ui_ghosts_follow_the_curves_on_show(session):
+    # the elbow ghosted, then the wrist shown instead: the draw handler made the wrist's
+    found, _, _ = session
+    assert found["ghost_before_follow"] == ['pose.bones["LeftElbow"].rotation_euler[0]']
+    wrist = [f'pose.bones["LeftWrist"].rotation_euler[{i}]' for i in range(3)]
+    assert found["visible_follow"] == wrist
+    assert found["ghost_followed"] == wrist and found["has_follow_ghost"] is True
+
+
+def test_ui_curve_colours_show_at_whole_take_zoom(session):
+    # issue 17 §3: at whole-take zoom a baked take's per-frame keys drew as black bands over
+    # the curve colours; Curves Only draws the curves without their keys
+    found, png, _ = session
+    assert found["curves_only"] == ["FINISHED"] and found["keys_hidden"] is True
+    assert found["keys_hidden_after"] is False  # pressed again: the preference as it was
+    assert found["visible_curves_only"] == [
+        f'pose.bones["LeftAnkle"].rotation_euler[{i}]' for i in range(3)
+    ]
+    box = _graph_box(found)
+    shares = {}
+    for name in ("15_whole_take_keys", "16_whole_take_curves_only"):
+        img = _region_pixels(png(name), box)
+        coloured = (img.max(axis=-1) - img.min(axis=-1) > 0.06).mean()
+        black = (img.max(axis=-1) < 0.08).mean()
+        shares[name] = (coloured, black)
+    (c0, b0), (c1, b1) = shares.values()
+    # measured: coloured 1.3% -> 2.3% of the editor, black 4.9% -> 0.1%
+    assert b0 > 0.02 and b1 < 0.2 * b0, shares
+    assert c1 > 1.3 * c0 and c1 / (c1 + b1) > 0.8, shares
+
+
+def test_ui_home_frames_the_ghosts_too(session):
+    # issue 17 §3: framing fitted the cleaned keys and cut the ghosts' spikes off; Home (a
+    # key press in the window) frames keys and ghosts while ghosts are on, and is Blender's
+    # own View All without them
+    found, _, _ = session
+    assert found["home_ghost"] == ["FINISHED"]
+    _, _, g0, g1 = found["home_ghost_bounds"]  # frames and values (degrees) of the ghosts
+    x0, x1, y0, y1 = found["home_rect"]
+    k0, k1 = found["home_key_frames"]
+    assert found["zoomed_rect"][1] - found["zoomed_rect"][0] < 0.3 * (k1 - k0)  # zoomed in
+    # the add-on's framing (view.frame_rect: 2% of the frames each side; measured -18.8 and
+    # 1015.1 for frames 1-994), not Blender's View All (its own margin: -50.3, 1046.6)
+    margin = 0.02 * (k1 - k0)
+    assert abs(x0 - (k0 - margin)) < 3 and abs(x1 - (k1 + margin)) < 3, found["home_rect"]
+    assert y0 <= g0 and y1 >= g1, (found["home_rect"], found["home_ghost_bounds"])
+    px0, px1, _, _ = found["home_plain_rect"]
+    assert px0 <= k0 and px1 >= k1 and px1 - px0 < 1.2 * (k1 - k0), found["home_plain_rect"]
+    assert px0 < x0 - 10, (found["home_plain_rect"], found["home_rect"])  # Blender's own
