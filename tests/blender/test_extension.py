@@ -331,7 +331,13 @@ def test_sample_fbx_take(blank):
     fps = blank.render.fps / blank.render.fps_base
     frames = key_frames(hip_curves(obj)[0])
     raw = world_track(obj, "Hips", frames) * CMU
-    expected = clean_positions(raw, fps).position
+    # the take opens on its T-pose (the rotations keep their first frame as a reference pose):
+    # by the one first-frame rule that frame stays as captured, left out of the clean
+    gap = raw.copy()
+    gap[0] = np.nan
+    expected = clean_positions(gap, fps).position
+    expected[0] = raw[0]
+    assert clean_positions(raw, fps).repaired[0]  # the frame the cleaner alone would repair
     assert bpy.ops.mocap_clean.clean() == {"FINISHED"}
     assert obj.mocap_clean.unit_note.startswith("auto: CMU")
     got = world_track(obj, "Hips", frames) * CMU
