@@ -28,6 +28,7 @@ from .batch.args import (
     build_parser,
     check_out_folder,
     check_outputs,
+    dash_names,
     frames_from_args,
     key_tolerance_from_args,
     params_from_args,
@@ -38,6 +39,7 @@ from .batch.discover import output_conflicts, written_conflicts
 from .batch.farm import check_farm_args, cleaning_flags
 from .batch.files import CURRENT_TMP, os_error_text, partial_name, publish
 from .batch.jobs import default_jobs, raise_interrupted, register_blender_loader, run_jobs
+from .batch.names import show_names_in_messages
 from .batch.openjd import bundle_problems, write_bundle
 from .batch.plan import plan_jobs
 from .take.bvh import count_frames
@@ -55,11 +57,22 @@ def load_blender_side() -> None:
 def main(argv: list[str] | None = None, prog: str = "python -m mocap_clean") -> int:
     argv = sys.argv[1:] if argv is None else list(argv)
     register_blender_loader(load_blender_side)
+    show_names_in_messages()
     if argv[:1] == ["--farm-task"]:  # a farm chunk's FBX/.blend takes (batch/openjd.py)
         from .batch.openjd import run_task_file
 
         return run_task_file(*argv[1:3])
     parser = build_parser(prog)
+    dashed = dash_names(parser, argv)
+    if dashed:  # argparse would call them unknown flags, or say "inputs are required"
+        parser.print_usage(sys.stderr)
+        for name in dashed:
+            print(
+                f"{parser.prog}: error: {name} begins with '-' and would be read as a flag: "
+                f"give it after -- (... -- {name}) or as ./{name}",
+                file=sys.stderr,
+            )
+        return 2
     args = parser.parse_args(argv)
     try:
         params = params_from_args(args)

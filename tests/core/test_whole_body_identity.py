@@ -57,16 +57,18 @@ def corrupted_take(name: str, seed: int = 3):
     return tracks, hip, fps
 
 
-#: Report fields added since the digests were recorded (issue 17 §2's repair frames): left out
-#: of the digest, which covers every field the reports had then, in their repr of then.
-ADDED_FIELDS = ("largest_correction_frame", "repairs")
+#: Report fields added after the digests were recorded (issue 17 §2: the frame of the largest
+#: correction and each run of repairs): new information, left out of the comparison.
+NEW_REPORT_FIELDS = ("largest_correction_frame", "repairs")
 
 
-def report_repr(report) -> str:
-    """A report's dataclass repr without :data:`ADDED_FIELDS` (the repr of a report of then)."""
-    shown = [f.name for f in dataclasses.fields(report) if f.repr and f.name not in ADDED_FIELDS]
-    inner = ", ".join(f"{name}={getattr(report, name)!r}" for name in shown)
-    return f"{type(report).__qualname__}({inner})"
+def report_text(report) -> str:
+    """``repr(report)`` as it read when the digests were recorded (without NEW_REPORT_FIELDS)."""
+    if isinstance(report, (list, tuple)):
+        return "[" + ", ".join(report_text(r) for r in report) + "]"
+    fields = [f.name for f in dataclasses.fields(report) if f.name not in NEW_REPORT_FIELDS]
+    inner = ", ".join(f"{n}={getattr(report, n)!r}" for n in fields)
+    return f"{type(report).__name__}({inner})"
 
 
 def digest(results, hip_out) -> str:
@@ -74,10 +76,10 @@ def digest(results, hip_out) -> str:
     for res in results:
         for a in (res.rotations, res.angular_velocity, res.repaired):
             h.update(np.ascontiguousarray(a).tobytes())
-        h.update(report_repr(res.report).encode())
+        h.update(report_text(res.report).encode())
     for key in ("position", "velocity", "acceleration", "repaired"):
         h.update(np.ascontiguousarray(getattr(hip_out, key)).tobytes())
-    h.update(f"[{', '.join(report_repr(r) for r in hip_out.report)}]".encode())
+    h.update(report_text(hip_out.report).encode())
     return h.hexdigest()
 
 
