@@ -60,10 +60,19 @@ def _strength_one_digests() -> tuple[str, str, str]:
     )
 
 
+#: the digests were recorded with numpy 1.26 (the core tests' interpreter); numpy 2 rounds
+#: some reductions otherwise, and there only these are skipped
+NUMPY_OF_THE_DIGESTS = pytest.mark.skipif(
+    not np.__version__.startswith("1.26"), reason=f"digests of numpy 1.26, this is {np.__version__}"
+)
+
+
+@NUMPY_OF_THE_DIGESTS
 def test_strength_one_is_bit_identical_to_before():
     assert _strength_one_digests() == (NOW_POSITION, NOW_POSITION, NOW_EULER)
 
 
+@NUMPY_OF_THE_DIGESTS
 def test_strength_one_with_the_former_solver_is_the_cleaner_before_the_strength(monkeypatch):
     from mocap_clean.core import outliers, robust
 
