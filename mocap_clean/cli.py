@@ -38,7 +38,13 @@ from .batch.dask import run_dask
 from .batch.discover import output_conflicts, written_conflicts
 from .batch.farm import check_farm_args, cleaning_flags
 from .batch.files import CURRENT_TMP, os_error_text, partial_name, publish
-from .batch.jobs import default_jobs, raise_interrupted, register_blender_loader, run_jobs
+from .batch.jobs import (
+    default_jobs,
+    raise_interrupted,
+    register_blender_loader,
+    register_host_blender,
+    run_jobs,
+)
 from .batch.names import show_names_in_messages
 from .batch.openjd import bundle_problems, write_bundle
 from .batch.plan import plan_jobs
@@ -309,8 +315,10 @@ def _summary(entries: list[dict], failures_only: bool = False) -> None:
         )
 
 
-def blender_command(argv: list[str]) -> int:
-    """``blender --background --command mocap_clean ...`` (registered by the extension)."""
+def blender_command(argv: list[str], binary_path: str = "") -> int:
+    """``blender --background --command mocap_clean ...`` (registered by the extension, which
+    passes the Blender binary it runs in: ``bpy.app.binary_path``)."""
+    register_host_blender(binary_path)
     try:
         return main(list(argv), prog="blender --background --command mocap_clean")
     except SystemExit as exc:  # argparse: --help (0) and usage errors (2)

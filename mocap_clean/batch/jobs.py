@@ -234,9 +234,24 @@ def default_jobs(jobs: list[dict], cpus: int | None = None, memory: int | None =
     return max(1, int(n))
 
 
+#: The Blender binary this run is inside (``blender --command mocap_clean``), registered by
+#: that entry point; empty for ``python -m mocap_clean`` (with or without the bpy module).
+_HOST_BLENDER: list[str] = []
+
+
+def register_host_blender(binary_path: str) -> None:
+    """Called by the Blender command's entry point with ``bpy.app.binary_path``: the run is
+    inside that Blender (its takes one after another; a job bundle names it)."""
+    _HOST_BLENDER[:] = [binary_path] if binary_path else []
+
+
+def host_blender() -> str:
+    """The Blender binary this run is inside, or "" (see :func:`register_host_blender`)."""
+    return _HOST_BLENDER[0] if _HOST_BLENDER else ""
+
+
 def in_blender_binary() -> bool:
-    bpy = sys.modules.get("bpy")
-    return bool(bpy is not None and getattr(bpy.app, "binary_path", ""))
+    return bool(host_blender())
 
 
 def run_jobs(jobs: list[dict], n_jobs: int, quiet: bool, out: list[dict]) -> list[dict]:

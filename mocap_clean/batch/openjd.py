@@ -36,7 +36,7 @@ import uuid
 
 from .. import __version__
 from .farm import DEFAULT_CHUNK, parse_cleaning_flags, settings, write_atomic
-from .jobs import in_blender_binary, process_take
+from .jobs import host_blender, in_blender_binary, process_take
 from .plan import job_for
 
 TEMPLATE = "template.yaml"
@@ -288,10 +288,8 @@ def write_bundle(parser, args, jobs: list[dict], flags: list[str]) -> int:
     if in_blender_binary() or __name__.startswith("bl_ext."):
         # made by blender --command mocap_clean: this Blender for the FBX/.blend takes; its
         # own Python cannot import the extension as mocap_clean
-        import bpy
-
         values["Python"], values["PackagePath"] = "python3", ""
-        values["Blender"] = bpy.app.binary_path or "blender"
+        values["Blender"] = host_blender() or "blender"
     else:
         values["Python"] = sys.executable or "python3"
         values["Blender"] = os.environ.get("MOCAP_CLEAN_BLENDER", "blender")

@@ -20,6 +20,12 @@ _CLASSES = (*operators.CLASSES, *repairs.CLASSES, *panels.CLASSES)
 _cli_handle = None
 
 
+def _blender_command(argv: list[str]) -> int:
+    """The batch command inside this Blender binary (the batch never imports bpy: it is told
+    which binary it runs in)."""
+    return cli.blender_command(argv, bpy.app.binary_path)
+
+
 def register() -> None:
     global _cli_handle
     properties.register()
@@ -27,7 +33,7 @@ def register() -> None:
         bpy.utils.register_class(cls)
     view.register()  # ghosts follow the curves on show
     # blender --background --command mocap_clean ...
-    _cli_handle = bpy.utils.register_cli_command("mocap_clean", cli.blender_command)
+    _cli_handle = bpy.utils.register_cli_command("mocap_clean", _blender_command)
     if not bpy.app.binary_path:
         # the bpy *module* 4.2 crashes at interpreter exit while Python classes or CLI
         # commands are still registered (Blender itself unregisters add-ons on quit)

@@ -38,6 +38,25 @@ def test_the_lower_packages_never_name_the_blender_side(package):
         assert "importlib" not in names, path.name
 
 
+@pytest.mark.parametrize("package", ["batch", "take", "core"])
+def test_the_lower_packages_never_reach_bpy(package):
+    # only mocap_clean/blender imports bpy: not by an import, nor through sys.modules
+    for path in sorted((PACKAGE / package).glob("*.py")):
+        names = imported_names(path)
+        assert not [n for n in names if n.split(".")[0] == "bpy"], (path.name, names)
+        text = path.read_text(encoding="utf-8")
+        assert 'modules.get("bpy")' not in text and "modules['bpy']" not in text, path.name
+
+
+def test_the_blender_command_tells_the_batch_its_binary(monkeypatch):
+    from mocap_clean import cli
+
+    monkeypatch.setattr(jobs, "_HOST_BLENDER", [])
+    assert not jobs.in_blender_binary()  # python -m mocap_clean, the bpy module or not
+    assert cli.blender_command(["--version"], "/opt/blender/blender") == 0
+    assert jobs.in_blender_binary() and jobs.host_blender() == "/opt/blender/blender"
+
+
 def test_without_a_loader_blender_takes_are_refused_with_a_message(monkeypatch):
     monkeypatch.setattr(jobs, "_BLENDER_CLEANER", [])
     monkeypatch.setattr(jobs, "_BLENDER_LOADER", [])
