@@ -452,7 +452,7 @@ def test_os_errors_name_the_output_never_its_temporary_file(tmp_path, monkeypatc
     from mocap_clean import cli
     from mocap_clean.batch import bvh_takes
 
-    def full_disk(bvh, columns, path):
+    def full_disk(bvh, columns, path, *_rows):
         with open(path, "w") as f:
             f.write("half a take")
         # a failed write names no file; a failed open names the one it opened
