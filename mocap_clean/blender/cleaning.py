@@ -606,15 +606,20 @@ class Changes:
 
     def _keep(self, item, fc) -> None:
         item.existed = fc is not None
-        before = _before_container(self.obj)
-        kept = before.fcurves.find(item.data_path, index=item.index)
-        if fc is None:
-            if kept is not None:
-                before.fcurves.remove(kept)
-            return
-        if kept is None:
-            kept = compat.new_fcurve(before, item.data_path, item.index, item.group)
-        fcurve_io.restore(kept, fcurve_io.snapshot(fc))
+        _put_curve(_before_container(self.obj), item, fc)
+
+
+def _put_curve(container, item, src) -> None:
+    """Make ``container``'s curve ``item.data_path[item.index]`` a copy of the F-curve ``src``
+    (keys, handles, interpolation), made if missing; removed when ``src`` is None."""
+    dst = container.fcurves.find(item.data_path, index=item.index)
+    if src is None:
+        if dst is not None:
+            container.fcurves.remove(dst)
+        return
+    if dst is None:
+        dst = compat.new_fcurve(container, item.data_path, item.index, item.group)
+    fcurve_io.restore(dst, fcurve_io.snapshot(src))
 
 
 def _before_container(obj):
@@ -741,14 +746,8 @@ def revert(obj) -> str:
         fc = target.fcurves.find(item.data_path, index=item.index)
         if fc is not None and fcurve_io.digest(fc) != item.digest:
             edited += 1
-        src = kept[item.data_path, item.index]
-        if src is None:  # a curve the cleans created
-            if fc is not None:
-                target.fcurves.remove(fc)
-            continue
-        if fc is None:
-            fc = compat.new_fcurve(target, item.data_path, item.index, item.group)
-        fcurve_io.restore(fc, fcurve_io.snapshot(src))
+        # None: a curve the cleans created, removed
+        _put_curve(target, item, kept[item.data_path, item.index])
     message = f"{obj.name}: restored {describe_curves(c.data_path for c in st.changed)}"
     message += " as they were before the cleans"
     if edited:
