@@ -12,6 +12,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from ..core.api import runs_of
 from .compat import LINEAR
 
 _PAIRS = ("co", "handle_left", "handle_right")
@@ -142,9 +143,7 @@ def _reach_keys(inside: np.ndarray, frames: np.ndarray, key_frames: np.ndarray) 
     (nothing added where the frame next to an edge is a key)."""
     out = inside.copy()
     tol = 1e-3
-    m = np.concatenate([[False], inside, [False]])
-    edges = np.flatnonzero(m[1:] != m[:-1])
-    for a, b in zip(edges[::2], edges[1::2], strict=True):
+    for a, b in runs_of(inside):
         before = key_frames[key_frames < frames[a] - tol]
         if len(before):
             out[(frames > before[-1] + tol) & (frames < frames[a])] = True

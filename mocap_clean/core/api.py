@@ -128,13 +128,18 @@ class CleanResult:
     report: CleanReport | list[CleanReport] = field(repr=False)
 
 
+def runs_of(mask: np.ndarray) -> list[tuple[int, int]]:
+    """(start, stop) of each run of True in a (N,) bool array, stop exclusive."""
+    m = np.concatenate([[False], np.asarray(mask, bool), [False]])
+    edges = np.flatnonzero(m[1:] != m[:-1])
+    return list(zip(edges[::2].tolist(), edges[1::2].tolist(), strict=True))
+
+
 def repair_runs(repaired: np.ndarray, size: np.ndarray) -> tuple[tuple[int, int, float], ...]:
     """(start, stop, largest size) of each run of True in ``repaired`` (N,) bool, the size the
     largest finite value of ``size`` (N,) in the run (0 if none is finite)."""
-    m = np.concatenate([[False], np.asarray(repaired, bool), [False]])
-    edges = np.flatnonzero(m[1:] != m[:-1])
     out = []
-    for a, b in zip(edges[::2].tolist(), edges[1::2].tolist(), strict=True):
+    for a, b in runs_of(repaired):
         s = size[a:b][np.isfinite(size[a:b])]
         out.append((a, b, float(s.max()) if len(s) else 0.0))
     return tuple(out)

@@ -17,6 +17,7 @@ import math
 
 import numpy as np
 
+from .api import runs_of
 from .rotations import (
     as_quaternions,
     continuous,
@@ -34,13 +35,6 @@ from .rotations import (
 CONTEXT_S = 1.0
 
 
-def runs(mask: np.ndarray) -> list[tuple[int, int]]:
-    """(start, stop) of each run of True in a 1-D mask, stop exclusive."""
-    m = np.concatenate([[False], np.asarray(mask, bool), [False]])
-    edges = np.flatnonzero(m[1:] != m[:-1])
-    return [(int(a), int(b)) for a, b in zip(edges[::2], edges[1::2], strict=True)]
-
-
 def edge_distance(inside: np.ndarray) -> np.ndarray:
     """Frames from each frame inside the part to the nearest untouched frame (1 next to one),
     (N,) int; 0 outside. A run reaching a take's end counts no edge there; a part that is the
@@ -48,7 +42,7 @@ def edge_distance(inside: np.ndarray) -> np.ndarray:
     inside = np.asarray(inside, bool)
     n = len(inside)
     d = np.zeros(n, dtype=np.int64)
-    for a, b in runs(inside):
+    for a, b in runs_of(inside):
         k = np.arange(a, b)
         left = k - a + 1 if a > 0 else np.full(b - a, n + 1)
         right = b - k if b < n else np.full(b - a, n + 1)
@@ -134,7 +128,7 @@ def blend_rotations(
         # take's first): a ramp as the Euler angles nearest it, a fully cleaned stretch as
         # cleaned, turned by whole turns per channel if it was wound apart; no step of 360
         # degrees appears at a ramp
-        for a, b in runs(w > 0.0):
+        for a, b in runs_of(w > 0.0):
             prev = out[a - 1] if a > 0 else None
             for c, d in _stretches(mid[a:b], a):
                 if mid[c]:

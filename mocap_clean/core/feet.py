@@ -31,7 +31,8 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from .rotations import quat_exp, quat_log, quat_to_matrix, runs_of
+from .api import runs_of
+from .rotations import quat_exp, quat_log, quat_to_matrix
 from .skeleton import (
     Pose,
     Skeleton,

@@ -32,7 +32,7 @@ from dataclasses import dataclass, replace
 import numpy as np
 
 from . import noise
-from .api import _validate_fps, clean_many, repair_runs
+from .api import _validate_fps, clean_many, repair_runs, runs_of
 from .params import ParamInfo, Params, check_ranges, param_infos
 
 #: Blender's Euler orders (the first letter is the axis applied first).
@@ -454,13 +454,6 @@ def _in_degrees(text: str) -> str:
         lambda m: f"{math.degrees(float(m.group(1)) * 1e-3):.1f} degrees",
         text,
     )
-
-
-def runs_of(mask: np.ndarray) -> list[tuple[int, int]]:
-    """(start, stop) of each run of True in a (N,) bool array."""
-    m = np.concatenate([[False], np.asarray(mask, bool), [False]])
-    edges = np.flatnonzero(m[1:] != m[:-1])
-    return list(zip(edges[::2].tolist(), edges[1::2].tolist(), strict=True))
 
 
 def glitch_evidence(q: np.ndarray, a: int, b: int) -> bool:
