@@ -413,7 +413,7 @@ def select_segments(
     n: int,
     end_first: int = 0,
 ) -> list[Segment]:
-    """Greedy choice, most significant first, of segments that do not cross accepted ones.
+    """Greedy choice, most significant first, of segments not accepted yet.
 
     ``offset_min`` is (one frame, longer segment): the smallest offsets accepted, m. ``n`` is
     the number of frames.
@@ -439,9 +439,11 @@ def select_segments(
         need = offset_min[0] if b - a == 1 else offset_min[1]
         if chi2 < chi2_min or math.sqrt(float(np.dot(delta, delta))) < need:
             continue
-        # earlier accepted segments may contain new ones (a pop inside a swap); segments
-        # accepted together may not overlap at all
-        if any(_crosses(a, b, s) or (a == s.start and b == s.stop) for s in accepted):
+        # earlier accepted segments may contain new ones (a pop inside a swap) or cross them
+        # (two swaps overlapping by a few frames: their offsets add where both hold, and the
+        # joint offset update fits them together); segments accepted together may not
+        # overlap at all
+        if any(a == s.start and b == s.stop for s in accepted):
             continue
         if any(a < s.stop + separation and s.start < b + separation for s in new):
             deferred.append((a, b, separation))
@@ -452,11 +454,3 @@ def select_segments(
         new.append(Segment(a, b, tuple(float(v) for v in delta), chi2))
     return new
 
-
-def _crosses(a: int, b: int, s: Segment) -> bool:
-    """True if [a, b) and s overlap without one containing the other."""
-    if b <= s.start or a >= s.stop:
-        return False
-    inside = s.start <= a and b <= s.stop
-    contains = a <= s.start and s.stop <= b
-    return not (inside or contains)
