@@ -192,7 +192,9 @@ def _rms_jerk(p: np.ndarray, valid: np.ndarray | None, fps: float) -> np.ndarray
     return np.sqrt(sq.sum(axis=1) / np.maximum(ok.sum(axis=1), 1)) * fps**3
 
 
-def _run(arr: np.ndarray, fps: float, params: Params) -> tuple[dict, list[CleanReport]]:
+def _run(
+    arr: np.ndarray, fps: float, params: Params, compound_events: bool = True
+) -> tuple[dict, list[CleanReport]]:
     c_, n, _ = arr.shape
     valid = ~np.isnan(arr).any(axis=-1)
     # the smoother works relative to each channel's mean (conditioning, translation
@@ -207,7 +209,7 @@ def _run(arr: np.ndarray, fps: float, params: Params) -> tuple[dict, list[CleanR
     kept_raw = np.zeros(c_, int)
     if params.method == "robust":
         pos, vel, acc, rep, noise_m, kept_raw = _robust(
-            y, valid, fps, params, warnings, notes, seg_lists
+            y, valid, fps, params, warnings, notes, seg_lists, compound_events
         )
         _hold_missing_ends(pos, vel, acc, valid, int(params.bridge_max_s * fps))
     else:
@@ -262,7 +264,7 @@ def _run(arr: np.ndarray, fps: float, params: Params) -> tuple[dict, list[CleanR
     return {"position": pos, "velocity": vel, "acceleration": acc, "repaired": rep}, reports
 
 
-def _robust(y, valid, fps, params, warnings, notes, seg_lists):
+def _robust(y, valid, fps, params, warnings, notes, seg_lists, compound_events=True):
     """The robust cleaner on every channel: the channels in one vectorised call, except those
     whose frames repeat in a regular pattern, each cleaned at its true rate and filled in."""
     c_, n, _ = y.shape
@@ -276,12 +278,12 @@ def _robust(y, valid, fps, params, warnings, notes, seg_lists):
     groups += [([c], patterns[c]) for c in range(c_) if patterns[c] is not None]
     for chans, pattern in groups:
         if pattern is None:
-            fit = robust_clean(y[chans], valid[chans], fps, params)
+            fit = robust_clean(y[chans], valid[chans], fps, params, compound_events)
             f = fps
         else:
             f = fps / pattern.k
             sub = y[chans][:, pattern.source]
-            fit = robust_clean(sub, np.ones(sub.shape[:2], bool), f, params)
+            fit = robust_clean(sub, np.ones(sub.shape[:2], bool), f, params, compound_events)
         for i, c in enumerate(chans):
             segs = [(s.start, s.stop, tuple(1e3 * v for v in s.offset)) for s in fit.segments[i]]
             _robust_notes(fit, i, f, params, warnings[c], notes[c])
@@ -420,7 +422,13 @@ def clean_positions(positions: np.ndarray, fps: float, params: Params | None = N
     return CleanResult(**{k: v[0] for k, v in out.items()}, report=reports[0])
 
 
-def clean_many(positions: np.ndarray, fps: float, params: Params | None = None) -> CleanResult:
+def clean_many(
+    positions: np.ndarray,
+    fps: float,
+    params: Params | None = None,
+    *,
+    compound_events: bool = True,
+) -> CleanResult:
     """Clean C trajectories of equal length at once (bones of one take, or takes).
 
     Equal to C separate :func:`clean_positions` calls; the numerical work is vectorised over C.
@@ -432,6 +440,10 @@ def clean_many(positions: np.ndarray, fps: float, params: Params | None = None) 
     fps : float
         Hz.
     params : Params, optional
+    compound_events : bool
+        Search for compound glitches (swaps and pops nested, chained or overlapping: see
+        :func:`mocap_clean.core.outliers.score_segments`); the rotations' passes
+        (:mod:`.rotations`) leave it off, their glitches are a joint's own.
 
     Returns
     -------
@@ -440,5 +452,5 @@ def clean_many(positions: np.ndarray, fps: float, params: Params | None = None) 
     """
     params = Params() if params is None else params
     arr, fps = _validate(positions, fps, batched=True)
-    out, reports = _run(arr, fps, params)
+    out, reports = _run(arr, fps, params, compound_events)
     return CleanResult(**out, report=reports)

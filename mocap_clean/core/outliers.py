@@ -278,6 +278,8 @@ def score_segments(
     steps: np.ndarray,
     hits: np.ndarray | None = None,
     data: tuple[np.ndarray, np.ndarray, float] | None = None,
+    compounds: list | None = None,
+    compound_min: float = 0.0,
 ) -> list[tuple[int, int, np.ndarray, float]]:
     """GLS offset and chi-square (3 dof) of every candidate segment that is step-shaped.
 
@@ -304,6 +306,17 @@ def score_segments(
         deviations. Where the fit rounds off a real step in the motion (a keyed jump, a
         marker re-attached for good), the frames next to the step look displaced against the
         fit, but nothing happens in the data at their other end.
+    compounds : list, optional
+        When given, candidates with a large step inside them that their offset does not
+        explain are tested again as compound events (a pop or a swap inside a swap, swaps
+        chained or overlapping): split at their large steps into parts with one offset each,
+        fitted jointly (:func:`_compound`). Those the joint model explains are appended as
+        (start, stop, parts, chi2): parts a list of (start, stop, offset (3,) m, chi2 of
+        that offset), chi2 the candidate's as one segment (its rank among the others).
+    compound_min : float
+        Candidates whose chi-square as one segment is below this are not tried as compounds
+        (every part must be significant; a span that is not, as a whole, rarely has parts
+        that are - and the test is the costly part of a round).
 
     Returns
     -------
@@ -354,12 +367,138 @@ def score_segments(
     ok &= ~(inner_a & (a >= 2)) | (-unexplained(a - 1) < half_out)  # not a spike's return
     ok &= ~(inner_b & long_) | (unexplained(b - 1) < half_back)
     ok &= ~(inner_b & (b + 1 < n)) | (unexplained(b + 1) < half_back)
+    splits: dict[int, np.ndarray] = {}
     if hits is not None and len(hits):
-        ok &= ~_step_inside(hits, a, b, n, ok, resp, ra, rb, steps, unit, size, half_out, half_back)
+        bad, splits = _step_inside(
+            hits, a, b, n, g > 1e-9, resp, ra, rb, steps, unit, size, half_out, half_back
+        )
+        ok &= ~bad
     if data is not None:
         ok &= _data_jumps(data, a, b, n, unit, size)
     chi2 = np.sum(total * total, axis=1) / (np.where(ok, g, 1.0) * r)
-    return [(int(a[i]), int(b[i]), delta[i], float(chi2[i])) for i in np.flatnonzero(ok)]
+    out = [(int(a[i]), int(b[i]), delta[i], float(chi2[i])) for i in np.flatnonzero(ok)]
+    if compounds is not None and splits:
+        # ranked as one segment over the span: more parts fit better, which is no evidence
+        rank = np.sum(total * total, axis=1) / (np.where(g > 1e-9, g, 1.0) * r)
+        order = sorted(splits, key=lambda i: -rank[i])
+        for i in order[:_MAX_COMPOUNDS]:
+            if len(splits[i]) <= _MAX_SPLITS and rank[i] >= compound_min:
+                found = _compound(int(a[i]), int(b[i]), splits[i], cw, resp, r, steps, data)
+                if found is not None:
+                    compounds.append((*found, float(rank[i])))
+    return out
+
+
+#: Most large steps inside one compound event, and most compounds tested per round.
+_MAX_SPLITS = 8
+_MAX_COMPOUNDS = 2000
+#: A split must change the offset as significantly as a candidate edge is a step (3 dof).
+_SPLIT_CHI2 = chi2_3dof_quantile(1e-2)
+
+
+def _compound(
+    a: int,
+    b: int,
+    ks: np.ndarray,
+    cw: np.ndarray,
+    resp: StepResponses,
+    r: float,
+    steps: np.ndarray,
+    data: tuple[np.ndarray, np.ndarray, float] | None,
+) -> tuple[int, int, list] | None:
+    """[a, b) as parts split at frames ``ks``, each with its own offset, fitted jointly.
+
+    The splits are pruned, weakest first, until each changes the offset significantly
+    (:data:`_SPLIT_CHI2`, from the joint covariance) and the data jump there too (as at a
+    segment's edge, :func:`_data_jumps`); none left: not a compound.
+
+    Parameters
+    ----------
+    a, b : int
+        The span, frames a..b-1.
+    ks : array of int
+        Sorted frames of the large residual steps inside it (a < k < b).
+    cw : ndarray, shape (N + 1, 3)
+        Cumulative sums of w * residual, m.
+    resp, r, steps, data
+        As for :func:`score_segments`.
+
+    Returns
+    -------
+    (a, b, parts) or None
+        parts: list of (start, stop, offset (3,) m, chi2 of that offset from the joint
+        covariance, 3 dof). None where the joint model does not explain the event: the outer
+        edges must jump (out at ``a``, back at ``b``) by half of what the joint offsets
+        predict there, no large step at a split or next to the outer edges may go
+        unexplained by half of the smaller edge jump, and the data must jump at both ends.
+    """
+    n = len(steps)
+    ks = [int(k) for k in ks]
+    while True:
+        edges = np.array([a, *ks, b], dtype=np.int64)
+        parts = np.stack([edges[:-1], edges[1:]], axis=1)
+        gram = segment_gram(parts, resp)
+        rhs = cw[parts[:, 1]] - cw[parts[:, 0]]
+        inv = np.linalg.pinv(gram, rcond=1e-10)
+        delta = inv @ rhs  # (m, 3)
+        var = np.diag(inv) * r
+        if np.any(var <= 0):
+            return None
+        # every split must be a real change of offset: significant (3 dof, the compound's
+        # own false-alarm level: that of the candidate steps) and a jump in the data
+        dd = delta[1:] - delta[:-1]
+        dvar = r * (np.diag(inv)[1:] + np.diag(inv)[:-1] - 2.0 * np.diag(inv, 1))
+        dchi = np.sum(dd * dd, axis=1) / np.maximum(dvar, 1e-300)
+        dsize = np.linalg.norm(dd, axis=1)
+        if data is not None:
+            jump = _data_jumps(
+                data, edges[1:-1], np.full(len(ks), n), n, dd / dsize[:, None].clip(1e-300), dsize
+            )
+            dchi = np.where(jump, dchi, 0.0)
+        weakest = int(np.argmin(dchi))
+        if dchi[weakest] >= _SPLIT_CHI2:
+            break
+        del ks[weakest]
+        if not ks:
+            return None
+    ra, rb = resp.rows(parts[:, 0]), resp.rows(parts[:, 1])
+    # the residual step into each frame that matters, as the joint offsets predict it
+    frames = np.clip(np.array([a, b, a - 1, a + 1, b - 1, b + 1, *ks]), 1, n - 1)[:, None]
+    resp_k = resp.at(ra[None, :], frames) - resp.at(rb[None, :], frames)
+    resp_k1 = resp.at(ra[None, :], frames - 1) - resp.at(rb[None, :], frames - 1)
+    pred = (resp_k - resp_k1) @ delta  # (F, 3)
+    extra = steps[frames[:, 0]] - pred  # what the offsets leave unexplained
+
+    def unit(v: np.ndarray) -> np.ndarray:
+        return v / max(float(np.linalg.norm(v)), 1e-300)
+
+    jumps = []  # (row in frames for the neighbours, predicted step)
+    for row, e in ((0, a), (1, b)):
+        if 0 < e < n:
+            p = pred[row]
+            if float(steps[e] @ unit(p)) < 0.5 * float(np.linalg.norm(p)):
+                return None
+            jumps.append((2 + 2 * row, e, p))
+    if not jumps:
+        return None
+    limit = 0.5 * min(float(np.linalg.norm(p)) for _, _, p in jumps)
+    if np.any(np.linalg.norm(extra[6:], axis=1) >= limit):
+        return None
+    for row, e, p in jumps:  # next to an edge, nothing may undo half of its jump
+        u_e = unit(p)
+        for j, k in ((row, e - 1), (row + 1, e + 1)):
+            if 1 <= k < n and -float(extra[j] @ u_e) >= 0.5 * float(np.linalg.norm(p)):
+                return None
+    if data is not None:
+        ends = np.array([delta[0], delta[-1]])
+        size = np.linalg.norm(ends, axis=1)
+        units = ends / np.maximum(size, 1e-300)[:, None]
+        # out at a with the first part's offset, back at b with the last one's
+        if not _data_jumps(data, np.array([a, 0]), np.array([n, b]), n, units, size).all():
+            return None
+    chi2 = np.sum(delta * delta, axis=1) / var
+    out = [(int(s), int(t), d, float(c)) for (s, t), d, c in zip(parts, delta, chi2, strict=True)]
+    return a, b, out
 
 
 def _data_jumps(data, a, b, n, unit, size) -> np.ndarray:
@@ -381,13 +520,14 @@ def _data_jumps(data, a, b, n, unit, size) -> np.ndarray:
 
 def _step_inside(hits, a, b, n, ok, resp, ra, rb, steps, unit, size, half_out, half_back):
     """Candidates with a large step inside them (a < k < b) that their offset does not
-    explain by half of its edge jump, (K,) bool."""
+    explain by half of its edge jump, (K,) bool, and those steps' frames (candidate index ->
+    sorted frames)."""
     lo = np.searchsorted(hits, a + 1)
     hi = np.searchsorted(hits, b - 1, side="right")
     count = np.where(ok, np.maximum(hi - lo, 0), 0)
     bad = np.zeros(len(a), bool)
     if not count.any():
-        return bad
+        return bad, {}
     cand = np.repeat(np.arange(len(a)), count)
     offs = np.arange(count.sum()) - np.repeat(np.cumsum(count) - count, count)
     k = hits[lo[cand] + offs]
@@ -400,8 +540,70 @@ def _step_inside(hits, a, b, n, ok, resp, ra, rb, steps, unit, size, half_out, h
     extra = np.abs(np.sum(steps[k] * unit[cand], axis=1) - expect)
     edge = np.where(a[cand] > 0, half_out[cand], half_back[cand])
     edge = np.where(b[cand] < n, np.minimum(edge, half_back[cand]), edge)
-    np.logical_or.at(bad, cand, extra >= edge)
-    return bad
+    unexplained = extra >= edge
+    np.logical_or.at(bad, cand, unexplained)
+    splits: dict[int, np.ndarray] = {}
+    for i in np.unique(cand[unexplained]):
+        # split at every large step inside, not only the unexplained ones: the single
+        # offset is a blend of the parts', so which steps it explains says little
+        splits[int(i)] = k[cand == i]
+    return bad, splits
+
+
+def profile_neighbours(
+    tested: list[tuple[int, int, np.ndarray, float]],
+    kept: np.ndarray,
+    resp: StepResponses,
+    weighted_resid: np.ndarray,
+    r: float,
+    reach: int,
+) -> list[tuple[int, int, np.ndarray, float]]:
+    """Offsets and chi-squares of ``tested`` with the accepted kept segments near each refit
+    with it (the joint GLS: their offsets free, not held at their current values).
+
+    A pop next to a repaired swap (on its edge, or just after it) shares frames of the fit
+    with it: held fixed, the swap's offset keeps the part of the pop it absorbed and the pop
+    looks smaller and less significant than it is. With the neighbours' offsets free the
+    candidate's estimate is (t_c - G_ce G_ee^-1 t_e) / (G_cc - G_ce G_ee^-1 G_ec), its
+    information the denominator: the score test of adding it to the model as it stands.
+
+    Parameters
+    ----------
+    tested : list of (start, stop, offset (3,) m, chi2)
+        From :func:`score_segments`.
+    kept : ndarray of int, shape (K, 2)
+        (start, stop) of the accepted segments whose frames keep their offset.
+    resp : StepResponses
+        Responses of every candidate's and kept segment's edges.
+    weighted_resid : ndarray, shape (N, 3)
+        w * (observation - smooth fit), m.
+    r : float
+        Noise variance per axis, m^2.
+    reach : int
+        Frames apart within which a kept segment counts as a neighbour.
+    """
+    if len(kept) == 0 or not tested:
+        return tested
+    kept = np.asarray(kept, dtype=np.int64).reshape(-1, 2)
+    cw = np.concatenate([np.zeros((1, 3)), np.cumsum(weighted_resid, axis=0)])
+    out = []
+    for a, b, delta, chi2 in tested:
+        near = (kept[:, 0] < b + reach) & (a < kept[:, 1] + reach)
+        near &= ~((kept[:, 0] == a) & (kept[:, 1] == b))
+        if not near.any():
+            out.append((a, b, delta, chi2))
+            continue
+        spans = np.concatenate([[[a, b]], kept[near]])
+        gram = segment_gram(spans, resp)
+        rhs = cw[spans[:, 1]] - cw[spans[:, 0]]
+        g_ee = np.linalg.pinv(gram[1:, 1:], rcond=1e-10)
+        info = gram[0, 0] - gram[0, 1:] @ g_ee @ gram[1:, 0]
+        if not info > 1e-9:
+            out.append((a, b, delta, chi2))
+            continue
+        t = rhs[0] - gram[0, 1:] @ g_ee @ rhs[1:]
+        out.append((a, b, t / info, float(t @ t) / (info * r)))
+    return out
 
 
 def select_segments(
@@ -412,6 +614,7 @@ def select_segments(
     separation: int,
     n: int,
     end_first: int = 0,
+    compounds: list | None = None,
 ) -> list[Segment]:
     """Greedy choice, most significant first, of segments not accepted yet.
 
@@ -428,6 +631,11 @@ def select_segments(
     drags the smooth fit, which makes its neighbours look displaced until it is repaired. A
     segment held back for that reason also holds back the weaker candidates near it (they
     are mostly its drag), and they theirs, until the next round.
+
+    ``compounds`` (from :func:`score_segments`) compete on their span's chi-square as one
+    segment and are taken whole: every part must be significant and large enough on its
+    own; parts already accepted are not added again (the next round's joint offset update
+    refits them with the new ones).
     """
     new: list[Segment] = []
     deferred: list[tuple[int, int, int]] = []  # (start, stop, how near it holds others back)
@@ -435,9 +643,23 @@ def select_segments(
     def at_end(a: int, b: int) -> bool:
         return (a == 0 or b == n) and b - a <= end_first
 
-    for a, b, delta, chi2 in sorted(tested, key=lambda t: (not at_end(t[0], t[1]), -t[3])):
+    def passes(a: int, b: int, delta: np.ndarray, chi2: float) -> bool:
         need = offset_min[0] if b - a == 1 else offset_min[1]
-        if chi2 < chi2_min or math.sqrt(float(np.dot(delta, delta))) < need:
+        return chi2 >= chi2_min and math.sqrt(float(np.dot(delta, delta))) >= need
+
+    entries = [(a, b, delta, chi2, None) for a, b, delta, chi2 in tested]
+    # (one-frame candidates at a swap's edges are mostly the fit's overshoot there)
+    simple = [(a, b) for a, b, delta, chi2 in tested if b - a > 1 and passes(a, b, delta, chi2)]
+    for a, b, parts, chi2 in compounds or []:
+        # a jump at its end that starts another displaced segment is that one's, not this
+        # one's return (nor one at its start another's return): between two swaps the
+        # joint offsets of short parts can drift from the first swap's to the second's
+        if any(s == b or e == a for s, e in simple):
+            continue
+        if all(passes(*p) for p in parts):
+            entries.append((a, b, None, chi2, parts))
+    for a, b, delta, chi2, parts in sorted(entries, key=lambda t: (not at_end(t[0], t[1]), -t[3])):
+        if parts is None and not passes(a, b, delta, chi2):
             continue
         # earlier accepted segments may contain new ones (a pop inside a swap) or cross them
         # (two swaps overlapping by a few frames: their offsets add where both hold, and the
@@ -451,6 +673,10 @@ def select_segments(
         if any(a < e + m and s < b + m for s, e, m in deferred):
             deferred.append((a, b, 1))  # and the weaker ones touching it wait with it
             continue
-        new.append(Segment(a, b, tuple(float(v) for v in delta), chi2))
+        if parts is None:
+            new.append(Segment(a, b, tuple(float(v) for v in delta), chi2))
+            continue
+        for pa, pb, pd, pc in parts:
+            if not any(pa == s.start and pb == s.stop for s in accepted):
+                new.append(Segment(pa, pb, tuple(float(v) for v in pd), pc))
     return new
-

@@ -24,9 +24,11 @@ import numpy as np
 from . import noise
 from .outliers import (
     Segment,
+    StepResponses,
     candidate_segments,
     chi2_3dof_quantile,
     dropout_holds,
+    profile_neighbours,
     repeated_frames,
     residual_steps,
     score_segments,
@@ -152,13 +154,32 @@ def _retest(segments, chi2_kept, resid, r, chi2_min, need) -> list[Segment]:
     return out
 
 
+def _updated_residual(
+    resid: np.ndarray, spans: np.ndarray, step: np.ndarray, resp: StepResponses
+) -> np.ndarray:
+    """The residual (N, 3) m once the offsets of the kept ``spans`` (K, 2) grow by ``step``
+    (K, 3) m: removing e_j d_j more from the observations moves the residual by
+    -(I - S) e_j d_j, the segment's response (``resp`` holds its edges)."""
+    out = resid.copy()
+    length = resp.h.shape[1]
+    for (a, b), d in zip(spans, step, strict=True):
+        ra, rb = resp.rows(np.array([a, b]))
+        lo = int(min(resp.start[ra], resp.start[rb]))
+        frames = np.arange(lo, min(len(resid), int(max(resp.start[ra], resp.start[rb])) + length))
+        h = resp.at(np.full(len(frames), ra), frames) - resp.at(np.full(len(frames), rb), frames)
+        out[frames] -= h[:, None] * d[None, :]
+    return out
+
+
 def _pad_frames(lam: np.ndarray) -> int:
     """Context for local solves: several smoothing lengths (lam^(1/2p) frames) either side."""
     length = float(np.max(lam)) ** (1.0 / (2 * ORDER))
     return int(min(400, math.ceil(3.0 * length) + 6))
 
 
-def robust_clean(y: np.ndarray, valid: np.ndarray, fps: float, params: Params) -> RobustFit:
+def robust_clean(
+    y: np.ndarray, valid: np.ndarray, fps: float, params: Params, compound_events: bool = True
+) -> RobustFit:
     """Clean C trajectories.
 
     Parameters
@@ -171,6 +192,9 @@ def robust_clean(y: np.ndarray, valid: np.ndarray, fps: float, params: Params) -
         Frame rate, Hz.
     params : Params
         ``method="robust"`` parameters.
+    compound_events : bool
+        Also test candidates with a large step inside them as compound events, split into
+        parts (:func:`.outliers.score_segments`).
     """
     c_, n, _ = y.shape
     dt = 1.0 / fps
@@ -242,25 +266,46 @@ def robust_clean(y: np.ndarray, valid: np.ndarray, fps: float, params: Params) -
                 ),
                 dtype=np.int64,
             ).reshape(-1, 2)
-            resp = step_responses(cands.ravel(), w[c], lam[c], pad + 2, pad)
+            kept_spans = np.array(
+                [(s.start, s.stop) for s in segments[c] if s.length > bridge_len],
+                dtype=np.int64,
+            ).reshape(-1, 2)
+            edges = cands.ravel()
+            if compound_events:
+                edges = np.concatenate([edges, kept_spans.ravel()])
+            resp = step_responses(edges, w[c], lam[c], pad + 2, pad)
             hits = np.unique(cands[(cands > 0) & (cands < n)])
             data = (yw[c], usable, float(np.sqrt(r[c])))
-            tested = score_segments(cands, wres, resp, float(r[c]), steps, hits, data)
+            compounds: list | None = [] if compound_events else None
+            tested = score_segments(
+                cands, wres, resp, float(r[c]), steps, hits, data, compounds, chi2_min
+            )
+            if compound_events:
+                # a candidate next to a kept repair is judged with that repair refit with it
+                tested = profile_neighbours(tested, kept_spans, resp, wres, float(r[c]), pad)
             tested = [t for t in tested if (t[0], t[1]) not in dropped[c]]
-            new = select_segments(tested, segments[c], chi2_min, need, pad, n, end_first)
+            compounds = [
+                t for t in compounds or [] if not any((p[0], p[1]) in dropped[c] for p in t[2])
+            ]
+            new = select_segments(tested, segments[c], chi2_min, need, pad, n, end_first, compounds)
             # joint GLS update of the offsets this fit was made with: one Newton step is exact
             # (in the adapted phase; the global phase only places the segments)
             kept = [i for i, s in enumerate(segments[c]) if s.length > bridge_len]
             adapted = local[c] or params.adapt_window_s == 0
             chi2_now = {}
+            resid_now = resid
             if kept and adapted:
                 spans = np.array([(segments[c][i].start, segments[c][i].stop) for i in kept])
-                gram = segment_gram(
-                    spans, step_responses(spans.ravel(), w[c], lam[c], pad + 2, pad)
-                )
+                resp_kept = step_responses(spans.ravel(), w[c], lam[c], pad + 2, pad)
+                gram = segment_gram(spans, resp_kept)
                 wr = np.concatenate([np.zeros((1, 3)), np.cumsum(w[c][:, None] * resid, 0)])
                 rhs = np.array([wr[b] - wr[a] for a, b in spans])
                 step = np.linalg.lstsq(gram, rhs, rcond=1e-10)[0]
+                if compound_events:
+                    # the bridged segments are re-tested on the residual of the updated
+                    # offsets (a pop next to a swap: on the stale fit, it carries the part of
+                    # itself that the swap's offset had absorbed)
+                    resid_now = _updated_residual(resid, spans, step, resp_kept)
                 # the offsets' joint covariance is R G^-1
                 var = np.diag(np.linalg.pinv(gram, rcond=1e-10)) * float(r[c])
                 for i, d, v in zip(kept, step, var, strict=True):
@@ -271,7 +316,7 @@ def robust_clean(y: np.ndarray, valid: np.ndarray, fps: float, params: Params) -
             if adapted and segments[c]:
                 # re-test every accepted segment now that its neighbours are repaired too: a
                 # segment accepted next to an unrepaired swap may have been that swap's drag
-                keep = _retest(segments[c], chi2_now, resid, float(r[c]), chi2_min, need)
+                keep = _retest(segments[c], chi2_now, resid_now, float(r[c]), chi2_min, need)
                 if len(keep) < len(segments[c]):
                     dropped[c] |= {(s.start, s.stop) for s in segments[c] if s not in keep}
                     segments[c] = keep

@@ -618,7 +618,7 @@ def clean_rotations(
     # (the strength, params.smoothing, scales only the final solve of each pass: the repairs
     # found do not depend on it; this pass's result makes the next pass's reference, whose
     # own jerk the output keeps, so both passes take it)
-    first = clean_many(dev[None], fps, params)
+    first = clean_many(dev[None], fps, params, compound_events=False)
     q = continuous(quat_mul(ref, quat_exp(first.position[0])))
     repaired = first.repaired[0].copy()
     # a repair must look like a glitch in the data; where the motion around it is as fast, it
@@ -649,7 +649,7 @@ def clean_rotations(
         capped = _quiet_noise_cap(dev, gaps, raw_q, fps)
     if capped is not None:
         smooth_params = replace(smooth_params, noise_m=max(capped[1], 1e-7))
-    second = clean_many(dev[None], fps, smooth_params)
+    second = clean_many(dev[None], fps, smooth_params, compound_events=False)
     if long_segments:  # that pass searched again: its new repairs need the same evidence
         weak_2 = _weak_repairs(raw_q, second.repaired[0] & ~gaps & valid)
         if weak_2.any():
