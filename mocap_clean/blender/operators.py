@@ -29,7 +29,9 @@ from .properties import (
     part_properties,
     rotation_properties,
     rotation_settings_from,
+    show_display_properties,
     smoothing_property,
+    take_display_properties,
     write_params,
 )
 
@@ -56,7 +58,7 @@ class MOCAP_CLEAN_OT_clean(bpy.types.Operator):
     __annotations__ = {
         **common_properties(),
         **param_properties(),
-        **display_properties(),
+        **display_properties(operator=True),
         **part_properties(),
     }
 
@@ -71,6 +73,7 @@ class MOCAP_CLEAN_OT_clean(bpy.types.Operator):
         _draw_redo(self, redo_props("mocap_clean.clean", self.method))
 
     def execute(self, context):
+        take_display_properties(self)  # lengths a script or the redo panel gave in mm
         try:
             params = params_from(self)
             # the first-frame rule reads the take's rotations with the panel's settings
@@ -80,6 +83,7 @@ class MOCAP_CLEAN_OT_clean(bpy.types.Operator):
             return {"CANCELLED"}
         if self.preset != "CUSTOM":
             write_params(self, params)
+        show_display_properties(self)
         objs = _armatures(context)
         if not objs:
             self.report({"ERROR"}, "no active object: select an armature with an imported take")

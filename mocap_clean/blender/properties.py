@@ -157,16 +157,23 @@ def display_name(name: str) -> str:
     return name if scale == 1.0 else name.removesuffix("_" + _INFOS[name].unit) + "_" + unit
 
 
-def display_properties() -> dict:
-    """Display-only properties of the parameters the panel shows in another unit (lengths in
-    mm), each reading and writing its SI property: one value stored, in SI as the core,
-    the presets and scripts have it.
+def display_properties(operator: bool = False) -> dict:
+    """Properties of the parameters the panel shows in another unit (lengths in mm).
 
-    Blender's unit display would not do: a length property in a metre scene shows metres.
-    Writing one writes the SI property, so it counts as an edit of it (the preset switches
-    to Custom). Where Python callbacks crash the process (the bpy 4.2 module,
-    :data:`compat.UPDATE_CALLBACKS`) they are plain properties there, not linked.
+    On the scene's settings (``operator=False``) each reads and writes its SI property: one
+    value stored, in SI as the core, the presets and scripts have it. Blender's unit display
+    would not do: a length property in a metre scene shows metres. Writing one writes the SI
+    property, so it counts as an edit of it (the preset switches to Custom). Where Python
+    callbacks crash the process (the bpy 4.2 module, :data:`compat.UPDATE_CALLBACKS`) they
+    are plain properties there, not linked.
+
+    On an operator (``operator=True``) they are stored values that
+    :func:`take_display_properties` and :func:`show_display_properties` reconcile
+    with the SI ones when it runs: Blender applies
+    an operator call's keyword arguments to a copy, so a setter writing the SI property
+    there is lost (``bpy.ops.mocap_clean.clean(pop_min_offset_mm=8)`` ran with 5 mm).
     """
+    edited = compat.update_callback(_param_edited)
     out = {}
     for f, info in param_infos():
         unit, scale = display_unit(info)
@@ -186,8 +193,68 @@ def display_properties() -> dict:
             step=DISPLAY_UNITS[info.unit][2],
             # the same significant digits as the SI value had
             precision=max(0, info.precision - round(math.log10(scale))),
-            **compat.getset(_display_get(si, scale), _display_set(si, scale)),
+            **(
+                {"update": edited}
+                if operator
+                else compat.getset(_display_get(si, scale), _display_set(si, scale))
+            ),
         )
+    return out
+
+
+def take_display_properties(op) -> None:
+    """Before an operator runs: its lengths given in mm (a script's keyword, the redo panel)
+    become the SI values it runs with, and a setting given that differs from the preset's
+    makes it Custom (where update callbacks do not run, the bpy 4.2 module, a script's
+    ``pop_min_offset_m=0.07`` ran with the preset's 5 mm)."""
+    for f, shown, scale in _display_pairs():
+        if not op.properties.is_property_set(shown):
+            continue
+        si = getattr(op, shown) / scale
+        if not math.isclose(si, getattr(op, f), rel_tol=1e-6, abs_tol=1e-12):
+            setattr(op, f, si)
+            op.preset = "CUSTOM"
+    if op.preset == "CUSTOM":
+        return
+    preset = preset_params(op.preset)
+    for name in PARAM_NAMES:
+        if not op.properties.is_property_set(name):
+            continue
+        value = getattr(op, name)
+        if name == "estimate_noise":
+            same = value == (preset.noise_m is None)
+        elif name == "noise_m":
+            same = preset.noise_m is None or math.isclose(value, preset.noise_m, rel_tol=1e-6)
+        elif name == "outlier_false_alarm":
+            same = value == false_alarm_item(preset.outlier_false_alarm)
+        elif isinstance(value, str):
+            same = value == getattr(preset, name)
+        else:
+            same = math.isclose(value, getattr(preset, name), rel_tol=1e-6, abs_tol=1e-12)
+        if not same:
+            op.preset = "CUSTOM"
+            return
+
+
+def show_display_properties(op) -> None:
+    """After an operator has its final settings: the mm properties show the SI values (the
+    redo panel draws them)."""
+    global _applying
+    was, _applying = _applying, True
+    try:
+        for f, shown, scale in _display_pairs():
+            setattr(op, shown, getattr(op, f) * scale)
+    finally:
+        _applying = was
+
+
+def _display_pairs() -> list[tuple[str, str, float]]:
+    """(SI property, display property, scale) of every parameter shown in another unit."""
+    out = []
+    for f, info in param_infos():
+        scale = display_unit(info)[1]
+        if scale != 1.0:
+            out.append((f.name, display_name(f.name), scale))
     return out
 
 

@@ -7,7 +7,7 @@ from __future__ import annotations
 import blf
 import pytest
 
-from mocap_clean.blender import compat, panels, properties
+from mocap_clean.blender import cleaning, compat, panels, properties, rig
 from mocap_clean.core import Params
 from mocap_clean.core.params import param_infos
 from tests.blender.conftest import bpy, import_bvh
@@ -288,3 +288,30 @@ def test_mm_display_round_trips_to_the_si_value(blank):
     s.preset = "DEFAULT"
     assert s.pop_min_offset_mm == pytest.approx(5.0, rel=1e-6)
     assert s.swap_min_offset_mm == pytest.approx(10.0, rel=1e-6)
+
+
+@pytest.mark.parametrize(
+    ("given", "expected_m"),
+    [
+        ({}, 0.005),  # the preset's
+        ({"pop_min_offset_mm": 80.0}, 0.08),  # a script's keyword in mm (was ignored: 5 mm)
+        ({"pop_min_offset_m": 0.07}, 0.07),  # in SI as before
+        ({"swap_min_offset_mm": 25.0}, 0.005),  # another length in mm leaves this one
+    ],
+)
+def test_operator_takes_lengths_given_in_mm(blank, monkeypatch, given, expected_m):
+    seen = []
+
+    def fake_clean(obj, scene, params, *args, **kw):
+        seen.append(params)
+        raise rig.RigError("stop here")  # only the settings the clean would run with matter
+
+    import_bvh()
+    monkeypatch.setattr(cleaning, "clean_armature", fake_clean)
+    with pytest.raises(RuntimeError, match="stop here"):
+        bpy.ops.mocap_clean.clean(**given)
+    (params,) = seen
+    assert params.pop_min_offset_m == pytest.approx(expected_m, rel=1e-6)
+    if "swap_min_offset_mm" in given:
+        assert params.swap_min_offset_m == pytest.approx(0.025, rel=1e-6)
+    assert (params == Params()) == (not given)
