@@ -253,7 +253,7 @@ def test_ui_panel_has_one_preset_control_mm_and_a_lean_redo_panel(session):
     assert found["visible_hip_again"] == hips, found["visible_hip_again"]
     # its redo panel: edited in mm, the operator's SI value follows; two rows high
     assert found["last_op"] == "MOCAP_CLEAN_OT_clean"
-    assert abs(found["redo_pop_m"] - 0.008) < 1e-8 and found["redo_preset"] == "CUSTOM"
+    assert abs(found["redo_pop_mm"] - 8.0) < 1e-5 and found["redo_preset"] == "CUSTOM"
     # the redo panel open (taller than its header) holds two rows: 14 rows were ~330 px
     assert found["hud"] is not None and found["hud_closed"] is not None
     assert found["hud"][3] > 60, (found["hud_closed"], found["hud"])

@@ -492,8 +492,10 @@ def step_cleaned_again():
     found["last_op"] = op.bl_idname if op is not None else None
     found["visible_hip_again"] = curve_names("visible_fcurves")
     if op is not None and op.bl_idname == "MOCAP_CLEAN_OT_clean":
-        op.properties.pop_min_offset_mm = 8.0  # as typed in the redo panel
-        found["redo_pop_m"] = op.properties.pop_min_offset_m
+        # as typed in the redo panel: an edit (Custom); the redo runs with it in metres
+        # (step_redone checks a real redo)
+        op.properties.pop_min_offset_mm = 8.0
+        found["redo_pop_mm"] = op.properties.pop_min_offset_mm
         found["redo_preset"] = op.properties.preset
         op.properties.pop_min_offset_mm = 5.0  # what the clean ran with, for the screenshot
     win, area = graph_area()
