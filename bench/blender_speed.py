@@ -1,4 +1,5 @@
-"""Speed of the Blender layer: hip-only clean of a 40,845-frame take at 100 fps, headless.
+"""Speed of the Blender layer: hip-only clean of a 40,845-frame take at 100 fps, and the
+Blender side of Whole Body on a 4,500-frame take of 31 bones, headless.
 
     .venv/bin/python bench/blender_speed.py
     MOCAP_CLEAN_BENCH_QUICK=1 .venv/bin/python bench/blender_speed.py   # smoke: 2,000 frames
@@ -7,12 +8,20 @@ Compares, in the same run: the bare bulk round trip of the three hip curves (for
 foreach_set + update), mocap_clean.clean (total, and its Blender-side cost = total - core),
 Blender's own graph.butterworth_smooth on the same curves, and the per-frame keyframe_insert
 path (timed on 2,000 frames and extrapolated; it is super-linear, so this flatters it).
-Writes bench/results/blender_speed.md.
+
+Whole Body (bench/body_speed.py's take: CMU 01_01 extended to 4,500 frames, corrupted, as a
+BVH imported by Blender's importer): Clean Bones on every bone with Lock Feet, its rotations
+answered from the rotation cache - what runs after the window's modal job has cleaned every
+bone, with no progress and no Esc: writing 96 curves, the hip's location clean, Lock Feet,
+the report. Against the bare bulk round trip of every curve of the take and against the same
+call with each curve's keys read for every digest (``cleaning.one_clean`` off: the code
+before it, in the same run). Writes bench/results/blender_speed.md.
 """
 
 from __future__ import annotations
 
 import os
+import statistics
 import sys
 import tempfile
 import time
@@ -151,6 +160,7 @@ def main():
         pb.keyframe_insert("location", frame=N + 10 + f)
     t_insert = (time.perf_counter() - t0) * N / k
 
+    body = whole_body_tail()
     layer_first, layer_again = t_layer_first, t_layer
     lines = [
         "# Blender layer speed",
@@ -169,7 +179,68 @@ def main():
         f"| Blender's graph.butterworth_smooth (6 Hz, order 4) | {t_bw * 1e3:.0f} ms | {t_bw / t_rt:.1f}x |",
         f"| per-frame keyframe_insert (extrapolated from {k:,} frames) | {t_insert:.1f} s | {t_insert / t_rt:.0f}x |",
     ]
+    rt, tail, plain, frames, n_curves = body
+    lines += [
+        "",
+        f"Whole Body's Blender side: Clean Bones (every bone, Lock Feet) on {frames:,} frames "
+        f"of 31 bones ({n_curves} curves) with the rotations from the rotation cache, as after "
+        "the window's modal job; medians of 3 (each after a Revert).",
+        "",
+        "| step | time | ratio to the bare bulk round trip |",
+        "|---|---|---|",
+        f"| bare bulk round trip of every curve (foreach_get + foreach_set + update) | {rt * 1e3:.0f} ms | 1.0x |",
+        f"| Clean Bones from the cache | {tail * 1e3:.0f} ms | **{tail / rt:.1f}x** |",
+        f"| the same, each curve's keys read for every digest (before `one_clean`) | {plain * 1e3:.0f} ms | {plain / rt:.1f}x |",
+    ]
     publish(lines, "blender_speed.md")
+
+
+def whole_body_tail() -> tuple[float, float, float, int, int]:
+    """(bulk round trip, Clean Bones from the cache, the same without one_clean) s, frames,
+    curves: see the module docstring."""
+    import contextlib
+
+    from body_speed import noisy_file
+
+    from mocap_clean.blender import cleaning
+
+    frames = quick(4500, 600)
+    path = Path(tempfile.mkdtemp()) / "whole_body.bvh"
+    noisy_file(path, "01_01", frames)
+    bpy.ops.wm.read_factory_settings(use_empty=True)
+    if not hasattr(bpy.types.Scene, "mocap_clean"):
+        mocap_clean.register()
+    bpy.ops.import_anim.bvh(filepath=str(path), update_scene_fps=True)
+    path.unlink()
+    curves = list(compat.fcurve_container(bpy.context.active_object).fcurves)
+
+    def round_trip():
+        for fc in curves:
+            kp = fc.keyframe_points
+            co = np.empty(2 * len(kp), np.float32)
+            kp.foreach_get("co", co)
+            kp.foreach_set("co", co)
+            fc.update()
+
+    def clean():
+        run(lambda: bpy.ops.mocap_clean.clean_bones(scope="ALL", lock_feet=True))
+
+    def after_revert():
+        run(bpy.ops.mocap_clean.revert)
+        t0 = time.perf_counter()
+        clean()
+        return time.perf_counter() - t0
+
+    t_rt = timed(round_trip, 5)
+    clean()  # every bone's rotation into the cache
+    t_tail = statistics.median(after_revert() for _ in range(quick(3, 1)))
+    real = cleaning.one_clean
+    cleaning.one_clean = contextlib.nullcontext
+    try:
+        t_plain = statistics.median(after_revert() for _ in range(quick(3, 1)))
+    finally:
+        cleaning.one_clean = real
+    return t_rt, t_tail, t_plain, frames, len(curves)
 
 
 if __name__ == "__main__":

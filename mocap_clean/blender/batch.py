@@ -249,7 +249,8 @@ def clean_take(
     part = None
     if frames is not None:
         part = cleaning.PartRequest(float(frames[0]), float(frames[1]), False, blend_s, True)
-    results = clean_file(src, tmp, fmt, params, unit, bones, keys, rotation, lock_feet, part)
+    with cleaning.one_clean():  # each curve's keys read about once (cleaning.one_clean)
+        results = clean_file(src, tmp, fmt, params, unit, bones, keys, rotation, lock_feet, part)
     several = len(results) > 1
     out = {"bones": [], "reports": [], "rotations": [], "tracks": [], "keys": None, "feet": None}
     units, timings, frames, fps = [], [], None, None

@@ -17,7 +17,9 @@ first clean, so their take and the raw copy stay as they were.
 
 from __future__ import annotations
 
+import contextlib
 import math
+from collections.abc import Iterator
 from dataclasses import dataclass, field
 
 import bpy
@@ -485,6 +487,46 @@ def clean_armature(
     return result
 
 
+@dataclass
+class _OneClean:
+    """Digests already known within one operator call (:func:`one_clean`), so that a Whole
+    Body - its rotations, locations and Lock Feet, each writing through :class:`Changes` -
+    reads every curve's keys about once instead of seven times (4-6 s of a 4,500-frame
+    take's 31 bones went to reading keys for digests)."""
+
+    #: the raw copy's {(path, index): digest}, by its F-curve container (nothing writes it)
+    raw: dict[int, dict[tuple[str, int], str]] = field(default_factory=dict)
+    #: {(container, path, index): digest} of the curves written in this call, as written
+    written: dict[tuple[int, str, int], str] = field(default_factory=dict)
+
+
+_one_clean: _OneClean | None = None
+
+
+@contextlib.contextmanager
+def one_clean() -> Iterator[None]:
+    """One operator call's writes: digests of what it read or wrote are kept for the call
+    (within it nothing but :class:`Changes` writes the curves it tracks). Nests."""
+    global _one_clean
+    outer = _one_clean
+    if outer is None:
+        _one_clean = _OneClean()
+    try:
+        yield
+    finally:
+        _one_clean = outer
+
+
+def _raw_digests(raw) -> dict[tuple[str, int], str]:
+    """The raw copy's per-curve digests (read once per :func:`one_clean`)."""
+    if _one_clean is None:
+        return fcurve_io.curve_digests(raw)
+    key = raw.as_pointer()
+    if key not in _one_clean.raw:
+        _one_clean.raw[key] = fcurve_io.curve_digests(raw)
+    return _one_clean.raw[key]
+
+
 def prepare_write(obj) -> tuple[object, list[str]]:
     """Before a clean changes anything: the raw copy made (the first time), and an action of
     the object's own when it shares its action with other armatures (their take stays as it
@@ -514,10 +556,15 @@ def prepare_write(obj) -> tuple[object, list[str]]:
             action = own
         st.raw_action = raw
         st.clean_action = action
-        st.raw_digest = fcurve_io.container_digest(compat.fcurve_container(obj, raw))
+        raw_cont = compat.fcurve_container(obj, raw)
+        st.raw_digest = fcurve_io.container_digest(raw_cont, _raw_digests(raw_cont))
     else:
         raw = compat.fcurve_container(obj, st.raw_action)
-        now = fcurve_io.container_digest(raw) if st.raw_digest and raw is not None else ""
+        now = (
+            fcurve_io.container_digest(raw, _raw_digests(raw))
+            if st.raw_digest and raw is not None
+            else ""
+        )
         if now and now != st.raw_digest:
             notes.append(
                 f"the raw copy {st.raw_action.name} was edited since the first clean made it; "
@@ -568,7 +615,7 @@ class Changes:
         raw = self.st.raw_action
         self.raw = compat.fcurve_container(obj, raw) if raw is not None else None
         current = {key: target.fcurves.find(key[0], index=key[1]) for key in self.index}
-        digests = {key: fcurve_io.digest(fc) if fc else "" for key, fc in current.items()}
+        digests = {key: self._digest_now(key, fc) for key, fc in current.items()}
         if any(digests[key] != self.st.changed[i].digest for key, i in self.index.items()):
             # the animator edited what a clean wrote: Revert now goes back to the take as it
             # is, hand edits and all (the raw take stays in its copy)
@@ -587,31 +634,51 @@ class Changes:
             item = self.st.changed.add()
             item.data_path, item.index, item.group = path, index, group
             i = self.index[path, index] = len(self.st.changed) - 1
-            edited = self._differs_from_raw(path, index, fc)
-            self._keep(item, fc)
+            snap = fcurve_io.snapshot(fc) if fc is not None else None  # read once for both
+            edited = self._differs_from_raw(path, index, snap)
+            self._keep(item, fc, snap)
         else:
             item = self.st.changed[i]
             edited, item.edited = item.edited, False
         if fc is None:
             fc = compat.new_fcurve(self.target, path, index, group)
         fn(fc, *args)
-        self.st.changed[i].digest = fcurve_io.digest(fc)
+        written = self.st.changed[i].digest = fcurve_io.digest(fc)
+        if _one_clean is not None:
+            _one_clean.written[self.target.as_pointer(), path, index] = written
         return edited
 
-    def _differs_from_raw(self, path: str, index: int, fc) -> bool:
+    def _digest_now(self, key: tuple[str, int], fc) -> str:
+        """The digest of the tracked curve ``fc`` as it is now: known without reading it when
+        this operator call wrote it (nothing else writes it within the call)."""
+        if fc is None:
+            return ""
+        if _one_clean is not None:
+            known = _one_clean.written.get((self.target.as_pointer(), *key))
+            if known is not None and known == self.st.changed[self.index[key]].digest:
+                return known
+        return fcurve_io.digest(fc)
+
+    def _differs_from_raw(self, path: str, index: int, snap) -> bool:
+        """Whether the curve (its snapshot, None: missing) differs from the raw take's."""
         raw = self.raw.fcurves.find(path, index=index) if self.raw is not None else None
-        if raw is None or fc is None:
-            return (raw is None) != (fc is None)
-        return fcurve_io.digest(raw) != fcurve_io.digest(fc)
+        if raw is None or snap is None:
+            return (raw is None) != (snap is None)
+        if _one_clean is None:
+            before = fcurve_io.digest(raw)
+        else:
+            before = _raw_digests(self.raw)[path, index]
+        return before != fcurve_io.snapshot_digest(snap)
 
-    def _keep(self, item, fc) -> None:
+    def _keep(self, item, fc, snap=None) -> None:
         item.existed = fc is not None
-        _put_curve(_before_container(self.obj), item, fc)
+        _put_curve(_before_container(self.obj), item, fc, snap)
 
 
-def _put_curve(container, item, src) -> None:
+def _put_curve(container, item, src, snap: fcurve_io.KeySnapshot | None = None) -> None:
     """Make ``container``'s curve ``item.data_path[item.index]`` a copy of the F-curve ``src``
-    (keys, handles, interpolation), made if missing; removed when ``src`` is None."""
+    (keys, handles, interpolation; ``snap``: its snapshot, when already read), made if
+    missing; removed when ``src`` is None."""
     dst = container.fcurves.find(item.data_path, index=item.index)
     if src is None:
         if dst is not None:
@@ -619,7 +686,7 @@ def _put_curve(container, item, src) -> None:
         return
     if dst is None:
         dst = compat.new_fcurve(container, item.data_path, item.index, item.group)
-    fcurve_io.restore(dst, fcurve_io.snapshot(src))
+    fcurve_io.restore(dst, snap if snap is not None else fcurve_io.snapshot(src))
 
 
 def _before_container(obj):

@@ -219,16 +219,28 @@ def restore(fc, snap: KeySnapshot) -> None:
 def digest(fc) -> str:
     """A fingerprint of every stored attribute of the curve's keys (:func:`snapshot`): equal
     digests, the same keys bit for bit."""
-    snap = snapshot(fc)
+    return snapshot_digest(snapshot(fc))
+
+
+def snapshot_digest(snap: KeySnapshot) -> str:
+    """:func:`digest` of a curve whose :func:`snapshot` is already read."""
     h = hashlib.blake2b(str(snap.count).encode(), digest_size=16)
     for name in sorted(snap.arrays):
         h.update(snap.arrays[name].tobytes())
     return h.hexdigest()
 
 
-def container_digest(container) -> str:
-    """A fingerprint of every curve's keys in an F-curve container, with their paths."""
+def curve_digests(container) -> dict[tuple[str, int], str]:
+    """{(data path, array index): :func:`digest`} of every curve of an F-curve container."""
+    return {(fc.data_path, fc.array_index): digest(fc) for fc in container.fcurves}
+
+
+def container_digest(container, digests: dict[tuple[str, int], str] | None = None) -> str:
+    """A fingerprint of every curve's keys in an F-curve container, with their paths
+    (``digests``: its :func:`curve_digests`, when already read)."""
+    if digests is None:
+        digests = curve_digests(container)
     h = hashlib.blake2b(digest_size=16)
-    for fc in sorted(container.fcurves, key=lambda c: (c.data_path, c.array_index)):
-        h.update(f"{fc.data_path}[{fc.array_index}]={digest(fc)};".encode())
+    for (path, index), d in sorted(digests.items()):
+        h.update(f"{path}[{index}]={d};".encode())
     return h.hexdigest()

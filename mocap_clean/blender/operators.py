@@ -6,6 +6,7 @@ Their ``bl_idname`` s are public API for scripts: ``mocap_clean.clean``, ``mocap
 
 from __future__ import annotations
 
+import functools
 import os
 
 import bpy
@@ -37,6 +38,18 @@ from .properties import (
 
 PRESET_SUBDIR = "mocap_clean"
 BUNDLED_PRESETS = os.path.join(os.path.dirname(__file__), "presets")
+
+
+def _one_clean(execute):
+    """An operator's ``execute`` as one clean (:func:`.cleaning.one_clean`: each curve's keys
+    read about once however many steps write them)."""
+
+    @functools.wraps(execute)
+    def wrapped(self, context):
+        with cleaning.one_clean():
+            return execute(self, context)
+
+    return wrapped
 
 
 def _armatures(context) -> list:
@@ -72,6 +85,7 @@ class MOCAP_CLEAN_OT_clean(bpy.types.Operator):
         # panel covered a third of the Graph Editor, the rest is in the sidebar
         _draw_redo(self, redo_props("mocap_clean.clean", self.method))
 
+    @_one_clean
     def execute(self, context):
         take_display_properties(self)  # lengths a script or the redo panel gave in mm
         try:
@@ -221,6 +235,7 @@ class MOCAP_CLEAN_OT_clean_bones(bpy.types.Operator):
     def draw(self, context):
         _draw_redo(self, redo_props("mocap_clean.clean_bones"))
 
+    @_one_clean
     def execute(self, context):
         obj = context.active_object
         if obj is None or obj.type != "ARMATURE":
@@ -335,6 +350,7 @@ class MOCAP_CLEAN_OT_reduce_keys(bpy.types.Operator):
     bl_label = "Reduce Keys"
     bl_options = {"REGISTER", "UNDO"}
 
+    @_one_clean
     def execute(self, context):
         settings = context.scene.mocap_clean
         try:

@@ -369,3 +369,31 @@ def test_an_fbx_output_of_the_batch_carries_the_cleaned_take_alone(blank, tmp_pa
     arm = next(o for o in bpy.data.objects if o.type == "ARMATURE")
     got = hip_curves(arm)[0]
     assert got is not None and len(got.keyframe_points) == cleaned[0].count
+
+
+def test_whole_body_reads_each_curve_about_once_and_still_sees_hand_edits(blank, monkeypatch):
+    """One operator call keeps the digests it read or wrote (cleaning.one_clean): a Whole
+    Body with Lock Feet read every curve's keys 8 times (4-6 s on a 4,500-frame take);
+    between two calls nothing is assumed, so an edit is still seen and kept for Revert."""
+    obj = import_bvh()
+    curves = len(compat.fcurve_container(obj).fcurves)
+    reads = []
+    real = fcurve_io.snapshot
+    monkeypatch.setattr(fcurve_io, "snapshot", lambda fc: reads.append(1) or real(fc))
+    assert bpy.ops.mocap_clean.clean_bones(scope="ALL", lock_feet=True) == {"FINISHED"}
+    # the raw copy's digest, the curve as it was (for Revert and the raw comparison) and
+    # each write's digest (the lock rewrites the legs): about 3 reads per curve
+    assert len(reads) <= 3.5 * curves, (len(reads), curves)
+    assert bpy.ops.mocap_clean.revert() == {"FINISHED"}
+    assert bpy.ops.mocap_clean.clean_bones(scope="ALL", lock_feet=False) == {"FINISHED"}
+    body = all_curves(obj)
+    hand_edit(rot_curves(obj, "LeftKnee")[0])
+    edited = all_curves(obj)
+    with cleaning.one_clean():  # as an operator call runs it
+        res = bones.clean_bones(
+            obj, bpy.context.scene, Params(), "AUTO", bones.bones_in_scope(obj, "ALL")
+        )
+    assert [w for w in res.rotations.warnings if "LeftKnee rotation" in w]  # the edit seen
+    assert bpy.ops.mocap_clean.revert() == {"FINISHED"}
+    assert same_curves(all_curves(obj), edited)  # given back, bit for bit
+    assert not same_curves(edited, body)
