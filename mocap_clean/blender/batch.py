@@ -200,6 +200,9 @@ def clean_file(
         raise RigError("BVH holds one skeleton: this file has several armatures")
     results = []
     for obj in armatures:
+        # a .blend saved while the panel showed the raw take: the output is the cleaned take
+        # (it exported the raw copy, "ok"), the raw view closed as Show Clean closes it
+        shown = cleaning.show_raw(obj, False) if obj.mocap_clean.showing_raw else None
         if not bones:
             # the first-frame rule reads the take's rotations with the batch's settings
             rotations = lambda obj=obj: take_rotation_reports(obj, scene, 0.0, rotation)  # noqa: E731
@@ -221,6 +224,9 @@ def clean_file(
         reduced = None
         if keys_tolerance is not None:
             reduced = reduce_object_keys(obj, scene, keys_tolerance, unit)
+        if shown is not None and hip is not None:
+            hip.warnings.insert(0, f"the file showed the raw take: cleaned and written as "
+                                f"the clean take ({shown})")  # fmt: skip
         results.append((obj.name, hip, body, reduced, locked))
     _export(dst, fmt, armatures)
     return results

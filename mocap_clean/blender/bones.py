@@ -97,7 +97,7 @@ def take_rotation_reports(
         jobs, _ = rotation_jobs(obj, source, [pb.name for pb in obj.pose.bones])
     except NoRotations:
         return {}
-    fps = float(fps) if fps else scene.render.fps / scene.render.fps_base
+    fps = cleaning.take_fps(scene, fps)
     # from the cache Whole Body fills (and fills it): the same rotations clean once
     tracks = [(j[3], j[1]) for j in jobs]
     cleaned = clean_rotation_tracks(tracks, fps, rotation, None, ROTATION_CACHE)
@@ -140,7 +140,7 @@ def clean_bone_rotations(
     missing = [b for b in names if b not in obj.pose.bones]
     if missing:
         raise CleanError(f"{obj.name}: no bone named {', '.join(missing)}")
-    fps = float(fps) if fps else scene.render.fps / scene.render.fps_base
+    fps = cleaning.take_fps(scene, fps)
 
     # gather everything first: any error below leaves the file untouched
     jobs, skipped = rotation_jobs(obj, source, names)
@@ -228,6 +228,13 @@ def rotation_jobs(obj, source, names) -> tuple[list[tuple], list[str]]:
             skipped.append(f"{name}: {why}")
             continue
         if not any(curves):
+            other = _curves_of_another_mode(source, name, mode)
+            if other:  # skipped without a word before (torture run 18b, W7)
+                skipped.append(
+                    f"{name}: its rotation mode is {_mode_label(pb)} but its curves are "
+                    f"{other} (Blender plays the mode's own property: set the bone's rotation "
+                    "mode to match its curves)"
+                )
             continue
         keys = [fcurve_io.key_frames_values(fc) for fc in curves]
         frames, _, _ = cleaning.sample_grid([k[0] for k in keys])
@@ -243,9 +250,39 @@ def rotation_jobs(obj, source, names) -> tuple[list[tuple], list[str]]:
     if not jobs:
         raise NoRotations(
             f"{obj.name}: no bone rotation to clean"
-            + (f" ({'; '.join(skipped)})" if skipped else " (no rotation curves)")
+            + (f" ({_fold_reasons(skipped)})" if skipped else " (no rotation curves)")
         )
     return jobs, skipped
+
+
+def _mode_label(pb) -> str:
+    """The bone's rotation mode as Blender's menu names it ("Quaternion (WXYZ)")."""
+    items = pb.bl_rna.properties["rotation_mode"].enum_items
+    return items[pb.rotation_mode].name if pb.rotation_mode in items else pb.rotation_mode
+
+
+def _curves_of_another_mode(source, name: str, mode: str) -> str:
+    """The rotation property (``rotation_euler`` ...) of the bone's curves when they are not
+    those of its rotation mode, else ""."""
+    own = rig.rotation_path(name, mode)
+    for other in ("XYZ", "QUATERNION", "AXIS_ANGLE"):
+        path = rig.rotation_path(name, other)
+        if path != own and any(rig.rotation_curves(source, name, other)):
+            return path.rpartition(".")[2]
+    return ""
+
+
+def _fold_reasons(skipped: list[str]) -> str:
+    """ "bone: why" lines with the bones sharing a reason folded ("31 bones: 10 frames, at
+    least 16 needed"), so a short take's message is one line, not 31 clauses."""
+    by_reason: dict[str, list[str]] = {}
+    for line in skipped:
+        bone, _, why = line.partition(": ")
+        by_reason.setdefault(why, []).append(bone)
+    return "; ".join(
+        f"{names[0]}: {why}" if len(names) == 1 else f"{len(names)} bones: {why}"
+        for why, names in by_reason.items()
+    )
 
 
 def _part_jobs(obj, target, jobs: list[tuple], part, fps: float) -> list[tuple]:
@@ -327,14 +364,15 @@ def clean_bones(
     source = compat.fcurve_container(obj, source_action)
     located = set(rig.location_curves(source)) if source is not None else set()
     loc_bones = [b for b in bones if b in located]
-    rot = None
+    rot = none = None
     try:
         rot = clean_bone_rotations(
             obj, scene, bones, fps, progress, rotation, params.smoothing, part
         )
-    except NoRotations:  # other problems (NaN keys, unknown bones) are the user's to see
+    except NoRotations as exc:  # other problems (NaN keys, unknown bones) are the user's to see
         if not loc_bones:
             raise
+        none = exc
     if not loc_bones:
         return BonesResult(rot, None)
     # the one first-frame rule: a reference pose the rotations kept keeps its locations too
@@ -342,7 +380,9 @@ def clean_bones(
     try:
         locs = cleaning.clean_armature(obj, scene, params, unit, loc_bones, fps, rotated, part)
     except CleanError as exc:
-        if rot is None and part is not None:
-            raise  # nothing in the part to clean at all: nothing was changed
+        if rot is None:
+            # nothing cleaned at all (a take of 10 frames said FINISHED and went on to Lock
+            # Feet): an error, nothing was changed
+            raise CleanError(f"{exc}; {none}: nothing was changed") from exc
         return BonesResult(rot, None, str(exc))
     return BonesResult(rot, locs)

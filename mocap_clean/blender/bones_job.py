@@ -63,7 +63,7 @@ class WholeBodyJob:
         source = compat.fcurve_container(obj, action)
         if source is None:
             raise cleaning.CleanError(f"{obj.name}: its action has no F-curves for this object")
-        self.fps = float(fps) if fps else scene.render.fps / scene.render.fps_base
+        self.fps = cleaning.take_fps(scene, fps)
         self.rotation = rotation
         self.smoothing = smoothing  # the strength (Params.smoothing), part of the cache key
         jobs, _ = bones.rotation_jobs(obj, source, names)

@@ -27,7 +27,7 @@ import numpy as np
 
 from ..core import MIN_FRAMES, CleanReport, Params
 from ..take.body import clean_locations_first_frame
-from ..take.frames import SceneFrames
+from ..take.frames import SceneFrames, fps_problem
 from ..take.pipeline import TakeError, bone_summary
 from ..take.ranges import (
     BLEND_DEFAULT_S,
@@ -192,6 +192,26 @@ def working_action(obj):
             f"delete its custom property {KEPT_MARK})"
         )
     return action
+
+
+def take_fps(scene, fps: float = 0.0) -> float:
+    """The take's frame rate, Hz: ``fps`` (the panel's Frame Rate) or, for 0, the scene's.
+
+    Raises
+    ------
+    CleanError
+        Outside :data:`~mocap_clean.take.frames.FPS_MIN` - ``FPS_MAX`` (0.001 fps was
+        cleaned, "contacts 5000 s"; the batch refuses such a Frame Time).
+    """
+    rate = float(fps) if fps else scene.render.fps / scene.render.fps_base
+    why = fps_problem(rate)
+    if why:
+        where = "the Frame Rate set for the clean" if fps else "the scene's frame rate"
+        raise CleanError(
+            f"{why}: {where} - set the take's frame rate (0 = the scene's, Output Properties "
+            "> Frame Rate)"
+        )
+    return rate
 
 
 def _forget_other_take(obj) -> str | None:
@@ -364,9 +384,8 @@ def clean_armature(
         for fc in target_curves.get(bone, []):
             if fc is not None and fc.lock:
                 raise CleanError(f"{fc.data_path}[{fc.array_index}] is locked: unlock it to clean")
-    scene_fps = scene.render.fps / scene.render.fps_base
     fps_note = "the scene's" if not fps else "set for the clean"
-    fps = float(fps) if fps else scene_fps
+    fps = take_fps(scene, fps)
     m_per_bu, unit_note = rig.metres_per_unit(obj, scene, unit)
     skipped: dict[str, list[str]] = {}
     for bone in names:
@@ -541,6 +560,14 @@ def prepare_write(obj) -> tuple[object, list[str]]:
                 f"{obj.name} shares its action {action.name} with {', '.join(others)} and is "
                 "in NLA tweak mode: leave tweak mode (Tab in the NLA Editor) so that it can "
                 "get its own copy to clean"
+            )
+        if st.clean_action is not None and st.clean_action == action:
+            # the raw copy was deleted after a clean (torture run 18b: remade from the cleaned
+            # keys without a word): say so; the user's deletion stands
+            notes.append(
+                "its raw copy was deleted: this clean started from the take as it is now "
+                f"(already cleaned), kept as its new raw copy {action.name}.raw; Revert still "
+                "restores the take as it was before the cleans"
             )
         raw = action.copy()
         raw.name = action.name + ".raw"

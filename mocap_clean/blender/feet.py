@@ -305,7 +305,7 @@ def _legs_and_contacts(obj, scene, unit: str, fps: float, why: str = ""):
 
 def detect(obj, scene, unit: str = "AUTO") -> FeetResult:
     """Detect Contacts: the contacts found on the current curves, keyed anew."""
-    fps = scene.render.fps / scene.render.fps_base
+    fps = cleaning.take_fps(scene)
     target, take, legs, auto = _legs_and_contacts(obj, scene, unit, fps)
     write_contacts(obj, target, take, legs, auto)
     for fc in target.fcurves:  # on show in the Graph Editor, for the animator to edit
@@ -332,7 +332,7 @@ def lock(obj, scene, unit: str, fps: float, keep_first: int = 0, bones=None) -> 
     CleanError
         With a message; nothing changed.
     """
-    fps = float(fps) if fps else scene.render.fps / scene.render.fps_base
+    fps = cleaning.take_fps(scene, fps)
     target, take, legs, auto = _legs_and_contacts(obj, scene, unit, fps, ": feet not locked")
     joints = {take.bones[j] for g in legs for j in (g.hip, g.knee, g.ankle)}
     if bones is not None and not joints <= set(bones):

@@ -14,6 +14,7 @@ from bl_operators.presets import AddPresetBase
 from bpy.props import BoolProperty, EnumProperty, FloatProperty
 
 from ..take.body import reference_pose_frames
+from ..take.frames import FPS_MAX
 from ..take.pipeline import parse_bones
 from . import bones, bones_job, cleaning, feet, keys, rig, view
 from .panels import redo_props
@@ -181,10 +182,10 @@ class MOCAP_CLEAN_OT_clean_bones(bpy.types.Operator):
     )
     fps: FloatProperty(
         name="Frame Rate",
-        description="The take's frame rate, Hz; 0: the scene's",
+        description="The take's frame rate, Hz (0.1-10000); 0: the scene's",
         default=0.0,
         min=0.0,
-        max=1000.0,
+        max=FPS_MAX,
     )
     # the panel's rotation settings (taken when not given), here so the redo panel tweaks them
     rotation_pop_min_deg: _POP_MIN_DEG

@@ -29,6 +29,7 @@ from ..core import Params
 from ..core.keys import TOLERANCE_INFO, KeyTolerance
 from ..core.params import DISPLAY_UNITS, METHODS, PRESETS, display_unit, param_infos
 from ..core.rotations import ROTATION_INFO, RotationSettings
+from ..take.frames import FPS_MAX
 from ..take.ranges import BLEND_DEFAULT_S, BLEND_INFO
 from . import compat
 
@@ -289,11 +290,12 @@ def common_properties() -> dict:
         ),
         "fps": FloatProperty(
             name="Frame Rate",
-            description="The take's frame rate, Hz; 0: the scene's (Output Properties > Frame "
-            "Rate). Blender keeps no frame rate per action: set it for a take of another rate",
+            description="The take's frame rate, Hz (0.1-10000); 0: the scene's (Output "
+            "Properties > Frame Rate). Blender keeps no frame rate per action: set it for a take "
+            "of another rate",
             default=0.0,
             min=0.0,
-            max=1000.0,
+            max=FPS_MAX,
             soft_max=240.0,
             step=100,
             precision=3,

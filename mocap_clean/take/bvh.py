@@ -16,6 +16,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from .frames import FPS_MAX, FPS_MIN
 from .pipeline import TakeError
 
 
@@ -533,7 +534,7 @@ _SPACED_COLON = re.compile(r"^(frames|frame\s+time)\s+:", re.IGNORECASE)
 _HEADER_LINE = re.compile(r"^(frames|frame\s+time)\s*:\s*(\S*)", re.IGNORECASE)
 #: Frame times a take can have, s (10 kHz to 0.1 Hz), and the largest value in a file: beyond
 #: these a number is a corruption, not a take (1e300 overflows every later computation).
-_MIN_FRAME_TIME, _MAX_FRAME_TIME = 1e-4, 10.0
+_MIN_FRAME_TIME, _MAX_FRAME_TIME = 1.0 / FPS_MAX, 1.0 / FPS_MIN
 _MAX_VALUE = 1e9
 _FRAMES_LINE = re.compile(r"^(\s*Frames\s*:\s*)(\S+)(.*)$", re.IGNORECASE | re.MULTILINE)
 

@@ -19,6 +19,21 @@ from ..core.rotations import RotationReport
 #: The scene frame of a BVH file's first frame (Blender's BVH importer starts the take there).
 BVH_FIRST_FRAME = 1
 
+#: The frame rates a take may have, Hz: a frame time of 10 s to 0.1 ms (a BVH file's Frame
+#: Time, the panel's Frame Rate and the scene's alike).
+FPS_MIN, FPS_MAX = 0.1, 10000.0
+
+
+def fps_problem(fps: float) -> str | None:
+    """Why ``fps`` (Hz) is not a usable frame rate, or None."""
+    if not (FPS_MIN <= fps <= FPS_MAX):  # NaN too
+        return (
+            f"a frame rate of {fps:g} fps is outside {FPS_MIN:g}-{FPS_MAX:g} fps (a frame every "
+            f"10 s to every 0.1 ms)"
+        )
+    return None
+
+
 # "frame 12", "frames 0-3": how the core's messages name rows (counts read "12 frames")
 _FRAMES = re.compile(r"\b(frames?) (\d+)(?:-(\d+))?\b")
 

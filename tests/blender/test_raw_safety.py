@@ -36,6 +36,25 @@ def test_whole_body_on_a_take_of_18_frames(blank):
     assert same_snapshots(snapshots(obj), before)
 
 
+@pytest.mark.parametrize("frames", [10, 15])
+def test_whole_body_on_a_take_too_short_to_clean_changes_nothing_and_says_so(blank, frames):
+    """Clean Hip refused a take of 10 or 15 frames; Whole Body said FINISHED, cleaned nothing
+    without a word, then Lock Feet turned the legs and keyed contact curves Revert could not
+    remove (torture run 18b, W4)."""
+    obj = import_bvh()
+    for fc in compat.fcurve_container(obj).fcurves:
+        set_keys(fc, key_co(fc)[:frames])
+    before = all_curves(obj)
+    with pytest.raises(RuntimeError) as err:
+        bpy.ops.mocap_clean.clean_bones(scope="ALL", lock_feet=True)
+    message = str(err.value)
+    assert f"{frames} frames; at least 16 needed" in message  # the hip's locations
+    assert f"(31 bones: {frames} frames, at least 16 needed)" in message  # one clause
+    assert message.rstrip().endswith("nothing was changed")
+    assert same_curves(all_curves(obj), before)  # no contact curves, no leg turned
+    assert obj.mocap_clean.raw_action is None
+
+
 def test_show_raw_in_nla_tweak_mode_is_a_message(blank):
     obj = import_bvh()
     assert bpy.ops.mocap_clean.clean() == {"FINISHED"}
@@ -339,6 +358,24 @@ def test_revert_after_the_raw_copy_was_deleted(blank):
     assert same_curves(all_curves(obj), raw)
 
 
+def test_a_clean_after_the_raw_copy_was_deleted_says_it_starts_from_the_cleaned_take(blank):
+    """Clean, delete <take>.raw, clean again: a new raw copy was made from the cleaned keys
+    without a word, and Show Raw showed cleaned data as the capture (torture run 18b, W5)."""
+    obj = import_bvh()
+    raw = all_curves(obj)
+    first = cleaning.clean_armature(obj, bpy.context.scene, Params())
+    assert not [w for w in first.warnings if "raw copy was deleted" in w]
+    bpy.data.actions.remove(obj.mocap_clean.raw_action)
+    again = cleaning.clean_armature(obj, bpy.context.scene, Params())
+    (note,) = [w for w in again.warnings if "raw copy was deleted" in w]
+    assert "started from the take as it is now (already cleaned)" in note
+    assert obj.mocap_clean.raw_action is not None
+    third = cleaning.clean_armature(obj, bpy.context.scene, Params())  # told once
+    assert not [w for w in third.warnings if "raw copy was deleted" in w]
+    assert bpy.ops.mocap_clean.revert() == {"FINISHED"}
+    assert same_curves(all_curves(obj), raw)  # Revert: the take before the cleans
+
+
 def test_curves_without_keys_and_an_unassigned_action_are_no_tracebacks(blank):
     obj = import_bvh()
     hip_curves(obj)[0].keyframe_points.clear()  # every key of the hip's X deleted
@@ -371,6 +408,31 @@ def test_an_fbx_output_of_the_batch_carries_the_cleaned_take_alone(blank, tmp_pa
     assert got is not None and len(got.keyframe_points) == cleaned[0].count
 
 
+def test_a_blend_saved_showing_the_raw_take_is_written_as_the_clean_take(blank, tmp_path):
+    """The batch exported the assigned action: a .blend saved while Show Raw was on gave the
+    raw take as its 'cleaned' output, ok, exit 0 (torture run 18b, W1)."""
+    from mocap_clean.blender import batch
+
+    obj = import_bvh()
+    assert bpy.ops.mocap_clean.clean() == {"FINISHED"}
+    assert bpy.ops.mocap_clean.toggle_raw() == {"FINISHED"}
+    assert obj.mocap_clean.showing_raw
+    src = str(tmp_path / "shown.blend")
+    bpy.ops.wm.save_as_mainfile(filepath=src)
+    out = str(tmp_path / "out.blend")
+    ((name, hip, *_),) = batch.clean_file(src, out, "blend", Params(), "AUTO", [])
+    assert hip.warnings[0].startswith("the file showed the raw take: cleaned and written")
+    bpy.ops.wm.open_mainfile(filepath=out)
+    arm = bpy.data.objects[name]
+    st = arm.mocap_clean
+    assert not st.showing_raw and compat.assigned_action(arm) == st.clean_action
+    raw = snapshots(arm, action=st.raw_action)
+    written = snapshots(arm)
+    assert not same_snapshots(written, raw)  # the cleaned keys, not the capture
+    assert bpy.ops.mocap_clean.revert() == {"FINISHED"}
+    assert same_snapshots(snapshots(arm), raw)
+
+
 def test_whole_body_reads_each_curve_about_once_and_still_sees_hand_edits(blank, monkeypatch):
     """One operator call keeps the digests it read or wrote (cleaning.one_clean): a Whole
     Body with Lock Feet read every curve's keys 8 times (4-6 s on a 4,500-frame take);
@@ -397,3 +459,42 @@ def test_whole_body_reads_each_curve_about_once_and_still_sees_hand_edits(blank,
     assert bpy.ops.mocap_clean.revert() == {"FINISHED"}
     assert same_curves(all_curves(obj), edited)  # given back, bit for bit
     assert not same_curves(edited, body)
+
+
+def test_a_bone_whose_curves_are_not_of_its_rotation_mode_is_named(blank):
+    """LeftKnee set to Quaternion with its Euler curves: "30 bones' rotations cleaned" and
+    nothing named it (torture run 18b, W7)."""
+    obj = import_bvh()
+    obj.pose.bones["LeftKnee"].rotation_mode = "QUATERNION"
+    res = bones.clean_bones(
+        obj, bpy.context.scene, Params(), "AUTO", bones.bones_in_scope(obj, "ALL")
+    )
+    assert res.rotations.skipped == [
+        "LeftKnee: its rotation mode is Quaternion (WXYZ) but its curves are rotation_euler "
+        "(Blender plays the mode's own property: set the bone's rotation mode to match its "
+        "curves)"
+    ]
+    assert "LeftKnee" not in [b for b, _, _ in res.rotations.bones]
+
+
+@pytest.mark.parametrize("fps", [0.001, 0.05])
+def test_a_frame_rate_the_batch_refuses_is_refused_by_the_panel_too(blank, fps):
+    """0.001 fps was cleaned ("contacts 5000 s") and 2000 silently clamped to 1000, where the
+    batch takes 0.1-10000 fps (torture run 18b, W6): one range, take.frames.FPS_MIN/MAX."""
+    from mocap_clean.take.frames import FPS_MAX, FPS_MIN
+
+    obj = import_bvh()
+    before = all_curves(obj)
+    for call in (
+        lambda: bpy.ops.mocap_clean.clean(fps=fps),
+        lambda: bpy.ops.mocap_clean.clean_bones(scope="ALL", fps=fps),
+    ):
+        with pytest.raises(
+            RuntimeError, match=rf"a frame rate of {fps:g} fps is outside 0.1-10000"
+        ):
+            call()
+    assert same_curves(all_curves(obj), before)
+    assert (FPS_MIN, FPS_MAX) == (0.1, 10000.0)
+    rna = bpy.ops.mocap_clean.clean_bones.get_rna_type().properties["fps"]
+    assert rna.hard_max == FPS_MAX  # a script's 2000 is not clamped to 1000
+    assert bpy.context.scene.mocap_clean.bl_rna.properties["fps"].hard_max == FPS_MAX
