@@ -481,6 +481,13 @@ def glitch_evidence(q: np.ndarray, a: int, b: int) -> bool:
     return min(jumps) >= need and excursion >= need
 
 
+def _trailing(mask: np.ndarray) -> int:
+    """How many frames at the end of ``mask`` (N,) are True, when not all are."""
+    if not mask[-1] or mask.all():
+        return 0
+    return len(mask) - 1 - int(np.flatnonzero(~mask)[-1])
+
+
 def held_frames(values: np.ndarray, fps: float) -> np.ndarray:
     """(N, C) bool: the frames of each column that belong to an exact hold (the same number
     on at least ``max(3 frames, 0.05 s)`` consecutive frames, the first one included)."""
@@ -678,6 +685,28 @@ def clean_rotations(
             f"{frames} kept as captured, {off.max():.0f} degrees from the motion that follows "
             "(a reference pose such as a T-pose, or a glitch): left out of the cleaning",
         )
+    # The last frames likewise: a repair that runs to the take's end has no frame after it
+    # to show the motion coming back - a glitch cannot be told from a real movement there (a
+    # thumb turning at the end of a 2 kHz take was "repaired" by 176 degrees). Kept as
+    # captured, and said.
+    tail = _trailing(repaired & valid)
+    if tail:
+        end = len(q) - tail
+        off = np.degrees(
+            np.linalg.norm(quat_log(quat_mul(quat_conj(raw_q[end:]), q[end:])), axis=1)
+        )
+        q[end:] = raw_q[end:] * np.sign(
+            np.sum(raw_q[end:] * q[end:], axis=1, keepdims=True) + 1e-300
+        )
+        repaired[end:] = False
+        segments = [(a, b) for a, b in segments if a < end]
+        segments = [(a, min(b, end)) for a, b in segments]
+        frames = f"frame {end}" if tail == 1 else f"frames {end}-{len(q) - 1}"
+        extra_notes += (
+            f"{frames} at the take's end kept as captured, {off.max():.0f} degrees off the "
+            "motion before them: no frame after them shows the motion coming back (a "
+            "glitch, or a real movement: check the take there)",
+        )
     # a jump kept as captured (a step the data never comes back from, or a repair with weak
     # evidence) is no part of the motion to smooth across: around it, frames the smoothing
     # moved further than the noise explains keep their captured rotation (a thumb's
@@ -735,6 +764,8 @@ def clean_rotations(
     else:
         out = continuous_euler(q, order, start=filled[0])
     out[:lead] = filled[:lead]  # kept as captured: the input's own numbers
+    if tail:
+        out[len(out) - tail :] = filled[len(out) - tail :]
     if representation == "euler":
         out = _within_capture(out, arr, held, order)
         q = continuous(euler_to_quat(out, order))

@@ -493,3 +493,35 @@ def test_a_jump_the_data_never_comes_back_from_is_not_smoothed_across(rng):
     assert r.report.largest_correction_deg < 10.0
     far = np.r_[0:250, 350:600]
     assert angle_deg(r.rotations[far], true[far]).mean() < 0.6 * angle_deg(y[far], true[far]).mean()
+
+
+@pytest.mark.parametrize(("representation", "fps"), [("euler", 120.0), ("quaternion", 2000.0)])
+def test_a_turn_at_the_takes_end_is_kept_as_captured(rng, representation, fps):
+    """A jump no frame after shows the motion coming back from (the take ends) cannot be told
+    from a real movement: a thumb turning 176 degrees in the last 8 frames of a 2 kHz take
+    was 'repaired' (torture run 18b)."""
+    true = euler_to_quat(motion(fps, 8.0), "ZXY")
+    y = quat_mul(true, quat_exp(rng.normal(0, np.radians(0.5), (len(true), 3))))
+    n, tail = len(y), 8
+    turn = quat_exp(np.tile([0.0, 0.0, np.radians(170.0) / 2], (tail, 1)))  # 170 deg about z
+    y[n - tail :] = quat_mul(y[n - tail :], turn)
+    values = quat_to_euler(y, "ZXY", near=motion(fps, 8.0)) if representation == "euler" else y
+    r = clean_rotations(values, fps, representation=representation, order="ZXY")
+    out_q = euler_to_quat(r.rotations, "ZXY") if representation == "euler" else r.rotations
+    assert angle_deg(out_q[n - tail :], y[n - tail :]).max() < 8.0  # the turn stays
+    assert not r.repaired[n - tail :].any()
+    assert not [s for s in r.report.segments if s[1] > n - tail]
+    assert r.report.largest_correction_deg < 10.0  # no 170-degree "repair" reported
+    m = n - 3 * tail  # the take before the turn is still cleaned
+    assert angle_deg(out_q[:m], true[:m]).mean() < 0.8 * angle_deg(y[:m], true[:m]).mean()
+    if fps < 1000:
+        return
+    # at 2 kHz the same turn inside the take, 4 ms there and back, is a glitch: still repaired
+    inner = quat_mul(true, quat_exp(rng.normal(0, np.radians(0.5), (n, 3))))
+    inner[n // 2 : n // 2 + tail] = quat_mul(inner[n // 2 : n // 2 + tail], turn)
+    values = (
+        quat_to_euler(inner, "ZXY", near=motion(fps, 8.0)) if representation == "euler" else inner
+    )
+    r = clean_rotations(values, fps, representation=representation, order="ZXY")
+    out_q = euler_to_quat(r.rotations, "ZXY") if representation == "euler" else r.rotations
+    assert angle_deg(out_q[n // 2 : n // 2 + tail], true[n // 2 : n // 2 + tail]).max() < 5.0
