@@ -456,14 +456,21 @@ def _in_degrees(text: str) -> str:
     )
 
 
-def glitch_evidence(q: np.ndarray, a: int, b: int) -> bool:
+def frame_steps(q: np.ndarray) -> np.ndarray:
+    """Angle of each frame-to-frame step of unit quaternions (N, 4), (N-1,) radians."""
+    return np.linalg.norm(quat_log(quat_mul(quat_conj(q[:-1]), q[1:])), axis=1)
+
+
+def glitch_evidence(q: np.ndarray, a: int, b: int, step: np.ndarray | None = None) -> bool:
     """Whether frames [a, b) of continuous unit quaternions (N, 4) look like a glitch: the
     jumps into and out of them and their largest excursion off the slerp between their
     neighbours are each at least :data:`EVIDENCE_FACTOR` times the largest step of the
     motion on the two frames either side. At a take's end only the inner edge is tested.
+    ``step``: :func:`frame_steps` of ``q`` when the caller has it (one per take, not one
+    per repair).
     """
     n = len(q)
-    step = np.linalg.norm(quat_log(quat_mul(quat_conj(q[:-1]), q[1:])), axis=1)  # (N-1,)
+    step = frame_steps(q) if step is None else step  # (N-1,)
     around = np.concatenate([step[max(0, a - 3) : max(0, a - 1)], step[b : b + 2]])
     speed = float(around.max()) if len(around) else 0.0
     jumps = ([step[a - 1]] if a > 0 else []) + ([step[b - 1]] if b < n else [])
@@ -494,21 +501,20 @@ def held_frames(values: np.ndarray, fps: float) -> np.ndarray:
     return out
 
 
-def _weak_repairs(q: np.ndarray, repaired: np.ndarray) -> np.ndarray:
+def _weak_repairs(q: np.ndarray, repaired: np.ndarray, step: np.ndarray) -> np.ndarray:
     """(N,) bool: the repaired frames (runs of ``repaired``) whose data does not look like a
-    glitch (:func:`glitch_evidence`)."""
+    glitch (:func:`glitch_evidence`; ``step``: :func:`frame_steps` of ``q``)."""
     weak = np.zeros(len(q), bool)
     for a, b in runs_of(repaired):
-        if not glitch_evidence(q, a, b):
+        if not glitch_evidence(q, a, b, step):
             weak[a:b] = True
     return weak
 
 
-def _kept_jumps(q: np.ndarray, repaired: np.ndarray, pop: float) -> np.ndarray:
+def _kept_jumps(step: np.ndarray, repaired: np.ndarray, pop: float) -> np.ndarray:
     """(N,) bool: frames the rotation jumps into by more than ``pop`` (radians) and
     :data:`EVIDENCE_FACTOR` times its steps on the two frames either side, where neither
-    side was repaired."""
-    step = np.linalg.norm(quat_log(quat_mul(quat_conj(q[:-1]), q[1:])), axis=1)
+    side was repaired (``step``: :func:`frame_steps` of the rotation)."""
     n = len(step)
     pad = np.concatenate([np.zeros(2), step, np.zeros(2)])
     around = np.max(np.stack([pad[0:n], pad[1 : n + 1], pad[3 : n + 3], pad[4 : n + 4]]), axis=0)
@@ -623,7 +629,8 @@ def clean_rotations(
     repaired = first.repaired[0].copy()
     # a repair must look like a glitch in the data; where the motion around it is as fast, it
     # is fast real motion (or weak evidence) and stays as captured
-    weak = _weak_repairs(raw_q, repaired & valid)
+    raw_steps = frame_steps(raw_q)  # one per take: every repair's evidence reads it
+    weak = _weak_repairs(raw_q, repaired & valid, raw_steps)
     if weak.any():
         repaired &= ~weak
         sign = np.sign(np.sum(raw_q[weak] * q[weak], axis=1, keepdims=True) + 1e-300)
@@ -651,7 +658,7 @@ def clean_rotations(
         smooth_params = replace(smooth_params, noise_m=max(capped[1], 1e-7))
     second = clean_many(dev[None], fps, smooth_params)
     if long_segments:  # that pass searched again: its new repairs need the same evidence
-        weak_2 = _weak_repairs(raw_q, second.repaired[0] & ~gaps & valid)
+        weak_2 = _weak_repairs(raw_q, second.repaired[0] & ~gaps & valid, raw_steps)
         if weak_2.any():
             weak |= weak_2
             second = clean_many(dev[None], fps, replace(smooth_params, outlier_max_segment_s=0.0))
@@ -682,7 +689,7 @@ def clean_rotations(
     # evidence) is no part of the motion to smooth across: around it, frames the smoothing
     # moved further than the noise explains keep their captured rotation (a thumb's
     # 172-degree flip in one frame was rounded off by 63 degrees)
-    breaks = _kept_jumps(raw_q, repaired | ~valid, params.pop_min_offset_m) | weak
+    breaks = _kept_jumps(raw_steps, repaired | ~valid, params.pop_min_offset_m) | weak
     if breaks.any():
         near = np.zeros(len(q), bool)
         half = near_span // 2 + 1  # the neighbourhood of a jump, whatever the strength
