@@ -16,6 +16,7 @@ while the performer stands and follow jumps and landings.
 from __future__ import annotations
 
 import math
+from functools import lru_cache
 
 import numpy as np
 
@@ -156,19 +157,13 @@ def estimate_global(
     """
     per_axis = _periodogram(z, None)  # (C, J, 3)
     i_sum = per_axis.sum(axis=-1)
-    b, c = _spectra(z.shape[-2])
-    # the spectra are smooth in log frequency: bins of ~1 % width lose nothing and make the
-    # likelihood search cheap on long takes
-    edges = np.unique(np.round(np.geomspace(1, len(b) + 1, 1200)).astype(int)) - 1
-    edges[-1] = len(b)
-    count = np.diff(edges).astype(float)
-    b_bin = np.add.reduceat(b, edges[:-1]) / count
-    c_bin = np.add.reduceat(c, edges[:-1]) / count
+    grid = _Grid.of(z.shape[-2])
+    b, c, edges = grid.b, grid.c, grid.edges
     i_bin = np.add.reduceat(i_sum, edges[:-1], axis=-1)
     lam = np.empty(z.shape[0])
     r = np.empty(z.shape[0])
     for ch in range(z.shape[0]):
-        lam[ch], r[ch] = _fit_one(i_bin[ch], b_bin, c_bin, count, noise_m)
+        lam[ch], r[ch] = _fit_one(i_bin[ch], grid, noise_m)
     denom = c[None, :] + b[None, :] / lam[:, None]
     r_axis = np.mean(per_axis / denom[:, :, None], axis=1)
     if noise_m is not None:
@@ -176,28 +171,69 @@ def estimate_global(
     return lam, r, r_axis
 
 
-def _fit_one(i_bin, b, c, count, noise_m):
+class _Grid:
+    """What the likelihood search of :func:`estimate_global` needs that depends only on the
+    number of differences m, not on the data: the spectra b, c (frequencies 1..m/2), the
+    log-frequency bins (``edges``, ``count``, binned ``b_bin``, ``c_bin``) and, per search
+    grid of log10 lam, S / R of every bin and its log-likelihood term. Computed once per m
+    (a whole-body clean fits ~5 per bone, every one the same length) with the same
+    expressions as before: the same bits."""
+
+    def __init__(self, m: int) -> None:
+        b, c = _spectra(m)
+        # the spectra are smooth in log frequency: bins of ~1 % width lose nothing and make
+        # the likelihood search cheap on long takes
+        edges = np.unique(np.round(np.geomspace(1, len(b) + 1, 1200)).astype(int)) - 1
+        edges[-1] = len(b)
+        count = np.diff(edges).astype(float)
+        self.b, self.c, self.edges, self.count = b, c, edges, count
+        self.b_bin = np.add.reduceat(b, edges[:-1]) / count
+        self.c_bin = np.add.reduceat(c, edges[:-1]) / count
+        self._terms: dict[int, tuple[np.ndarray, np.ndarray, np.ndarray]] = {}
+        for a in (b, c, edges, count, self.b_bin, self.c_bin):
+            a.setflags(write=False)
+
+    @staticmethod
+    @lru_cache(maxsize=4)
+    def of(m: int) -> _Grid:
+        return _Grid(m)
+
+    def terms(self, log_lam: np.ndarray, key: int) -> tuple[np.ndarray, np.ndarray]:
+        """(d = S / R (G, bins), 3 sum(count log d) (G,)) on the grid ``log_lam`` (G,), kept
+        under ``key`` (the grid is a function of it)."""
+        hit = self._terms.get(key)
+        if hit is None:
+            lam = 10.0 ** log_lam[:, None]
+            d = self.c_bin[None, :] + self.b_bin[None, :] / lam  # S / R
+            hit = (log_lam, d, 3.0 * np.sum(self.count * np.log(d), axis=1))
+            if len(self._terms) < 25:  # the coarse grid, the fine ones around its minima (a MB)
+                self._terms[key] = hit
+        return hit[1], hit[2]
+
+
+def _fit_one(i_bin, grid: _Grid, noise_m):
     """Profile Whittle likelihood of lam on binned periodogram sums (R profiled out)."""
     floor = _NOISE_FLOOR_M**2
+    count = grid.count
     j = count.sum()
 
-    def objective(log_lam: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        lam = 10.0 ** log_lam[:, None]
-        d = c[None, :] + b[None, :] / lam  # S / R
+    def objective(log_lam: np.ndarray, key: int) -> tuple[np.ndarray, np.ndarray]:
+        d, log_term = grid.terms(log_lam, key)
         if noise_m is None:
             r = np.maximum(np.sum(i_bin[None, :] / d, axis=1) / (3.0 * j), floor)
         else:
             r = np.full(len(log_lam), noise_m**2)
-        obj = 3.0 * np.sum(count * np.log(d), axis=1) + 3.0 * j * np.log(r)
+        obj = log_term + 3.0 * j * np.log(r)
         obj = obj + np.sum(i_bin[None, :] / d, axis=1) / r
         return obj, r
 
     lo, hi = np.log10(LAM_MIN), np.log10(LAM_MAX)
     coarse = np.arange(lo, hi + 1e-9, 0.25)
-    obj, _ = objective(coarse)
-    best = coarse[int(np.argmin(obj))]
+    obj, _ = objective(coarse, -1)
+    at = int(np.argmin(obj))
+    best = coarse[at]
     fine = np.arange(max(lo, best - 0.3), min(hi, best + 0.3) + 1e-9, _GRID_STEP)
-    obj, r = objective(fine)
+    obj, r = objective(fine, at)
     k = int(np.argmin(obj))
     return 10.0 ** fine[k], r[k]
 
