@@ -95,7 +95,10 @@ class WholeBodyJob:
             _, values, mode = self.todo[self.done]
             key = track_key(values, mode, self.fps, self.rotation, self.smoothing)
             if key not in bones.ROTATION_CACHE:
-                res = clean_rotation_track(values, mode, self.fps, self.rotation, self.smoothing)
+                memo = bones.ROTATION_CACHE.memo  # a redo's steps kept (Min Pop changed)
+                res = clean_rotation_track(
+                    values, mode, self.fps, self.rotation, self.smoothing, memo
+                )
                 bones.ROTATION_CACHE.put(key, res)
             self.done += 1
             if time.perf_counter() - t0 >= budget_s:

@@ -20,6 +20,7 @@ from functools import lru_cache
 
 import numpy as np
 
+from . import memo as _memo
 from .smoother import ORDER
 
 #: Bounds of the dimensionless smoothing lam = R / (q T^5).
@@ -87,6 +88,10 @@ def high_band_noise(z: np.ndarray) -> np.ndarray:
     number formatting (6 decimals, float32: about 1 micrometre or less). ``z`` should have its
     pops shrunk (:func:`clip_norm`).
     """
+    return _memo.cached("high_band_noise", lambda: _high_band_noise(z), z)
+
+
+def _high_band_noise(z: np.ndarray) -> np.ndarray:
     m = z.shape[-2]
     per = _periodogram(z - z.mean(axis=-2, keepdims=True), None).sum(axis=-1) / 3.0
     w = 2.0 * np.pi * np.arange(1, m // 2 + 1) / m
@@ -155,6 +160,12 @@ def estimate_global(
     r_axis : ndarray, shape (C, 3)
         Noise variance of each axis at that smoothing, m^2.
     """
+    return _memo.cached("estimate_global", lambda: _estimate_global(z, noise_m), z, noise_m)
+
+
+def _estimate_global(
+    z: np.ndarray, noise_m: float | None
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     per_axis = _periodogram(z, None)  # (C, J, 3)
     i_sum = per_axis.sum(axis=-1)
     grid = _Grid.of(z.shape[-2])
@@ -261,6 +272,16 @@ def estimate_local(
     ndarray, shape (C, N - 1)
         Dimensionless smoothing lam of each interval.
     """
+    return _memo.cached(
+        "estimate_local",
+        lambda: _estimate_local(z, r, lam_global, window, n_intervals),
+        z, r, lam_global, int(window), int(n_intervals),
+    )  # fmt: skip
+
+
+def _estimate_local(
+    z: np.ndarray, r: np.ndarray, lam_global: np.ndarray, window: int, n_intervals: int
+) -> np.ndarray:
     c_, m, _ = z.shape
     if window >= m:
         return np.repeat(lam_global[:, None], n_intervals, axis=1)

@@ -31,6 +31,7 @@ from dataclasses import dataclass, replace
 
 import numpy as np
 
+from . import memo as _memo
 from . import noise
 from .api import _validate_fps, clean_many, repair_runs, runs_of
 from .params import ParamInfo, Params, check_ranges, param_infos
@@ -418,6 +419,13 @@ def _quadratic_reference(q: np.ndarray, width: int) -> np.ndarray:
     return ref / np.linalg.norm(ref, axis=1, keepdims=True)
 
 
+def _search_reference(raw_q: np.ndarray, span: int) -> np.ndarray:
+    """The first pass's glitch-blind reference: the local quadratic fit over ``span`` frames
+    of the running median over a glitch's length either side."""
+    median = _median_reference(raw_q, 2 * _LONGEST_GLITCH_FRAMES + 1)
+    return _reference(_quadratic_reference(median, span), raw_q)
+
+
 def _reference(ref: np.ndarray, raw_q: np.ndarray) -> np.ndarray:
     """A reference made continuous and put on ``raw_q``'s hemisphere."""
     ref = continuous(ref)
@@ -615,10 +623,8 @@ def clean_rotations(
     near_span = min(max(3, int(round(_SMOOTH_REFERENCE_S * fps)) | 1), widest)
     # pass 1 (search): the default on the deviation from a glitch-blind reference of the raw
     # rotation (gaps: their interpolated values make the reference there)
-    ref = _reference(
-        _quadratic_reference(_median_reference(raw_q, 2 * _LONGEST_GLITCH_FRAMES + 1), search_span),
-        raw_q,
-    )
+    ref = _memo.cached("search_reference", lambda: _search_reference(raw_q, search_span),
+                       raw_q, search_span)  # fmt: skip
     dev = quat_log(quat_mul(quat_conj(ref), raw_q))
     dev[~valid] = np.nan
     # (the strength, params.smoothing, scales only the final solve of each pass: the repairs

@@ -13,6 +13,7 @@ import numpy as np
 
 from ..core import clean_many
 from ..core.api import missing_frames_warning, repair_runs
+from ..core.memo import Memo, using
 from ..core.params import Params
 from ..core.rotations import (
     ORDERS,
@@ -41,6 +42,7 @@ def clean_rotation_track(
     fps: float,
     settings: RotationSettings | None = None,
     smoothing: float = 1.0,
+    memo: Memo | None = None,
 ) -> RotationResult:
     """Clean one bone's rotation channels in its Blender rotation ``mode``.
 
@@ -59,10 +61,15 @@ def clean_rotation_track(
     smoothing : float
         The strength (``Params.smoothing``, 0.25-4; 1: as estimated from the take), the
         same one the locations are cleaned with.
+    memo : mocap_clean.core.memo.Memo, optional
+        The core's step results kept from earlier cleans (:attr:`RotationCache.memo`): a
+        clean of the same values with another Min Pop reuses every step the change does not
+        reach (the same bits as without it).
     """
     representation, order = rotation_representation(mode)
     params = rotation_params(fps, settings, smoothing)
-    return clean_rotations(values, fps, params, representation=representation, order=order)
+    with using(memo):
+        return clean_rotations(values, fps, params, representation=representation, order=order)
 
 
 def rotation_representation(mode: str) -> tuple[str, str]:
@@ -100,12 +107,18 @@ class RotationCache:
     """Cleaned rotations kept by :func:`track_key`, the least recently used dropped past
     ``max_bytes``: a redo of Whole Body (the redo panel's Lock Feet, a cancelled run started
     again) reuses every bone whose input and settings did not change instead of cleaning it
-    again. A hit is a copy: a caller may change its arrays."""
+    again. A hit is a copy: a caller may change its arrays.
 
-    def __init__(self, max_bytes: int = 256 * 2**20) -> None:
+    ``memo`` (:class:`mocap_clean.core.memo.Memo`, ``memo_bytes`` at most) keeps the core's
+    step results of the bones cleaned through this cache: a redo with another Min Pop cleans
+    every bone again but reuses each step its new value does not reach (the noise estimates,
+    the first search rounds' solves), bit for bit."""
+
+    def __init__(self, max_bytes: int = 256 * 2**20, memo_bytes: int = 192 * 2**20) -> None:
         self.max_bytes = max_bytes
         self._items: OrderedDict[str, RotationResult] = OrderedDict()
         self._bytes = 0
+        self.memo = Memo(memo_bytes)
 
     def __len__(self) -> int:
         return len(self._items)
@@ -133,6 +146,7 @@ class RotationCache:
     def clear(self) -> None:
         self._items.clear()
         self._bytes = 0
+        self.memo.clear()
 
 
 def _copied(res: RotationResult) -> RotationResult:
@@ -171,7 +185,8 @@ def clean_rotation_tracks(
         key = track_key(values, mode, fps, settings, smoothing) if cache is not None else ""
         res = cache.get(key) if cache is not None else None
         if res is None:
-            res = clean_rotation_track(values, mode, fps, settings, smoothing)
+            memo = cache.memo if cache is not None else None
+            res = clean_rotation_track(values, mode, fps, settings, smoothing, memo)
             if cache is not None:
                 cache.put(key, res)
         out.append(res)
