@@ -16,6 +16,7 @@ and other callers are unaffected); without one, every step computes as it always
 
 from __future__ import annotations
 
+import dataclasses
 import hashlib
 from collections import OrderedDict
 from collections.abc import Callable, Iterator
@@ -124,16 +125,25 @@ def cached(name: str, compute: Callable[[], Any], *parts: Any) -> Any:
 
 
 def _copy(value: Any) -> Any:
+    """Arrays copied, in tuples, lists and dataclasses too (frozen ones' other fields are
+    immutable: shared)."""
     if isinstance(value, np.ndarray):
         return value.copy()
     if isinstance(value, tuple):
         return tuple(_copy(v) for v in value)
+    if isinstance(value, list):
+        return [_copy(v) for v in value]
+    if dataclasses.is_dataclass(value) and not isinstance(value, type):
+        fields = {f.name: _copy(getattr(value, f.name)) for f in dataclasses.fields(value)}
+        return dataclasses.replace(value, **{k: v for k, v in fields.items() if v is not None})
     return value
 
 
 def _nbytes(value: Any) -> int:
     if isinstance(value, np.ndarray):
         return value.nbytes
-    if isinstance(value, tuple):
+    if isinstance(value, tuple | list):
         return sum(_nbytes(v) for v in value) + 64
+    if dataclasses.is_dataclass(value) and not isinstance(value, type):
+        return sum(_nbytes(getattr(value, f.name)) for f in dataclasses.fields(value)) + 64
     return 64

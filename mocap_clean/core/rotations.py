@@ -419,6 +419,27 @@ def _quadratic_reference(q: np.ndarray, width: int) -> np.ndarray:
     return ref / np.linalg.norm(ref, axis=1, keepdims=True)
 
 
+def _smoothing_pass(dev: np.ndarray, fps: float, params: Params):
+    """``clean_many(dev[None], fps, params)`` for the second pass, from the active memo
+    (:mod:`.memo`) when it holds it. Without a search (``outlier_max_segment_s`` 0) the
+    glitch thresholds are never read, so the key leaves them out: a redo with another Min
+    Pop whose first pass came out the same finds the whole second pass (the same bits:
+    tests/core/test_step_memo.py)."""
+    if _memo.active() is None:
+        return clean_many(dev[None], fps, params)
+    keyed = params
+    if params.outlier_max_segment_s == 0.0:
+        plain = Params()
+        keyed = replace(
+            params,
+            pop_min_offset_m=plain.pop_min_offset_m,
+            swap_min_offset_m=plain.swap_min_offset_m,
+        )
+    return _memo.cached(
+        "smoothing_pass", lambda: clean_many(dev[None], fps, params), dev, float(fps), repr(keyed)
+    )
+
+
 def _search_reference(raw_q: np.ndarray, span: int) -> np.ndarray:
     """The first pass's glitch-blind reference: the local quadratic fit over ``span`` frames
     of the running median over a glitch's length either side."""
@@ -662,7 +683,7 @@ def clean_rotations(
         capped = _quiet_noise_cap(dev, gaps, raw_q, fps)
     if capped is not None:
         smooth_params = replace(smooth_params, noise_m=max(capped[1], 1e-7))
-    second = clean_many(dev[None], fps, smooth_params)
+    second = _smoothing_pass(dev, fps, smooth_params)
     if long_segments:  # that pass searched again: its new repairs need the same evidence
         weak_2 = _weak_repairs(raw_q, second.repaired[0] & ~gaps & valid, raw_steps)
         if weak_2.any():

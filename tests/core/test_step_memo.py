@@ -88,3 +88,24 @@ def test_the_digest_tells_inputs_apart():
     }
     assert len(keys) == 7
     assert memo.digest("a", x, 1) == memo.digest("a", x.copy(), 1)
+
+
+def test_without_a_search_the_glitch_thresholds_are_never_read(rng):
+    """The premise of the second pass's key (rotations._smoothing_pass): with
+    ``outlier_max_segment_s`` 0 the result is the same whatever Min Pop, bit for bit."""
+    from dataclasses import replace
+
+    from mocap_clean.core.rotations import rotation_params
+
+    dev = rng.normal(0, np.radians(1.0), (1, 900, 3))
+    dev[0, 400:402] += np.radians(30.0)  # a glitch no search may repair
+    dev[0, 600:610] = np.nan  # gaps are filled either way
+    out = [
+        clean_many(dev, 120.0, replace(rotation_params(120.0, RotationSettings(pop_min_deg=p)),
+                                       outlier_max_segment_s=0.0))
+        for p in (1.0, 10.0, 45.0)
+    ]  # fmt: skip
+    for res in out[1:]:
+        for key in ("position", "velocity", "acceleration", "repaired"):
+            assert np.array_equal(getattr(res, key), getattr(out[0], key))
+        assert res.report == out[0].report
