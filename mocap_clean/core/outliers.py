@@ -19,6 +19,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from . import memo as _memo
 from .smoother import smooth
 
 _BATCH = 256  # windows per batched solve (memory)
@@ -243,6 +244,7 @@ def step_responses(
     start = np.clip(edges - reach - pad - 1, 0, n - length)
     h = np.zeros((len(edges), length))
     inner = np.flatnonzero((edges > 0) & (edges < n))  # u_0 = 1 and u_N = 0: h = 0 exactly
+    inner = _kept_responses(inner, edges, start, length, weights, lam, h)
     for lo in range(0, len(inner), _BATCH):
         sl = inner[lo : lo + _BATCH]
         frames = start[sl, None] + np.arange(length)[None, :]
@@ -250,10 +252,41 @@ def step_responses(
         # steps are O(1): the one-step solve is accurate enough for a significance test
         su = smooth(u[:, :, None], weights[frames], lam[frames[:, :-1]], precise=False)
         h[sl] = u - su[:, :, 0, 0]
+        _keep_responses(sl, edges, start, length, weights, lam, h)
     w = weights[start[:, None] + np.arange(length)[None, :]]
     cum = np.zeros((len(edges), length + 1))
     np.cumsum(w * h, axis=1, out=cum[:, 1:])
     return StepResponses(edges, start, h, cum)
+
+
+def _response_key(j: int, start: int, length: int, weights, lam) -> bytes:
+    """Digest of what edge j's windowed response depends on (each window solves to the same
+    bits alone or in a batch: every operation of the solve is elementwise over windows)."""
+    w = weights[start : start + length]
+    return _memo.digest("step_response", int(j), int(start), w, lam[start : start + length - 1])
+
+
+def _kept_responses(inner, edges, start, length, weights, lam, h) -> np.ndarray:
+    """The rows of ``inner`` still to solve: those an active memo holds (a redo with another
+    Min Pop: the same windows around other candidates) are written into ``h``."""
+    memo = _memo.active()
+    if memo is None or not len(inner):
+        return inner
+    todo = []
+    for i in inner:
+        hit = memo.lookup(_response_key(edges[i], start[i], length, weights, lam))
+        if hit is None:
+            todo.append(i)
+        else:
+            h[i] = hit
+    return np.array(todo, dtype=inner.dtype)
+
+
+def _keep_responses(rows, edges, start, length, weights, lam, h) -> None:
+    memo = _memo.active()
+    if memo is not None:
+        for i in rows:
+            memo.store(_response_key(edges[i], start[i], length, weights, lam), h[i])
 
 
 def segment_gram(spans: np.ndarray, resp: StepResponses) -> np.ndarray:
