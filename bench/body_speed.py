@@ -15,7 +15,9 @@ cleaning 60 bones x 40,000 frames one bone at a time (the batch's way), measured
 and the 60 bones' input and output arrays added (the per-bone peak does not grow with the
 number of bones). Issue 17 §1: whole body <= 1.5 s (aim 1 s); a redo from the rotation
 cache (take.body.RotationCache: the redo panel's Lock Feet, a Whole Body started again) and a
-redo with a new Min Pop (every bone cleaned again) against 0.5 s; and, as processes on a noisy
+redo with a new Min Pop (10 -> 12 degrees after a Whole Body at 10: every bone cleaned again,
+from the cache's memo of the core's steps the change does not reach, against the same redo
+with nothing kept) against 0.5 s; and, as processes on a noisy
 BVH file of that take, ``python -m mocap_clean TAKE --bones all`` against a process running the
 standard method on every joint (reading and writing the same file) - target <= 1.5x. Writes
 bench/out/body_speed.md (bench/results with --publish).
@@ -146,12 +148,20 @@ def main() -> None:
     clean_rotation_tracks(tracks, fps, cache=cache)
     t_redo = best_of(lambda: clean_rotation_tracks(tracks, fps, cache=cache), 5)
     other = RotationSettings(pop_min_deg=12.0)
-    t_minpop = best_of(
-        lambda: (
-            clean_rotation_tracks(tracks, fps, other, cache=RotationCache()),
-            clean_many(hip[None], fps),
-        )
-    )
+
+    def minpop_redo(kept: bool) -> float:
+        """The redo panel's Min Pop 10 -> 12 after a Whole Body at 10, s: through the cache
+        that Whole Body filled (its memo of the core's steps kept), or a fresh one."""
+        cache = RotationCache()
+        clean_rotation_tracks(tracks, fps, cache=cache)  # the Whole Body before (untimed)
+        cache = cache if kept else RotationCache()
+        t0 = time.perf_counter()
+        clean_rotation_tracks(tracks, fps, other, cache=cache)
+        clean_many(hip[None], fps)
+        return time.perf_counter() - t0
+
+    t_minpop = min(minpop_redo(True) for _ in range(quick(3, 1)))
+    t_minpop_fresh = min(minpop_redo(False) for _ in range(quick(3, 1)))
     t_cli, t_std_proc = process_times(name, quick(frames, 240))
     t_hip = best_of(lambda: clean_many(hip[None], fps), 5)
     t_std = best_of(lambda: [standard(noisy[:, j], orders[j], fps) for j in range(joints)])
@@ -199,8 +209,11 @@ def main() -> None:
         f"{'met' if t_body <= 1.5 else 'NOT met'} |",
         f"| redo, same rotation settings (every bone from the cache) | {t_redo * 1e3:.0f} ms | "
         f"<= 0.5 s | {'met' if t_redo <= 0.5 else 'NOT met'} |",
-        f"| redo, new Min Pop (every bone cleaned again) + hip | {t_minpop:.2f} s | <= 0.5 s | "
+        f"| redo, new Min Pop 10 -> 12 (every bone cleaned again, the core's steps the change "
+        f"does not reach kept: RotationCache.memo) + hip | {t_minpop:.2f} s | <= 0.5 s | "
         f"{'met' if t_minpop <= 0.5 else 'NOT met'} |",
+        f"| the same redo with nothing kept (a fresh cache) | {t_minpop_fresh:.2f} s | - | "
+        f"the kept redo takes {t_minpop / t_minpop_fresh:.0%} of it |",
         f"| `python -m mocap_clean TAKE --bones all` (process, noisy BVH of the take) | "
         f"{t_cli:.2f} s | <= 1.5x the standard process | "
         f"{t_cli / t_std_proc:.1f}x: {'met' if t_cli <= 1.5 * t_std_proc else 'NOT met'} |",
