@@ -15,7 +15,6 @@ A weight of 0 is a missing frame, bridged by the model.
 
 from __future__ import annotations
 
-import hashlib
 import math
 from functools import lru_cache
 
@@ -58,8 +57,8 @@ def _model_products(order: int) -> tuple[np.ndarray, ...]:
 
 
 class LastSolve:
-    """The states of the last :func:`smooth` call of one clean, keyed by a digest of its
-    inputs' bytes, so a call that repeats it exactly costs no solve.
+    """The states of the last :func:`smooth` call of one clean, keyed by its inputs' bytes,
+    so a call that repeats it exactly costs no solve.
 
     Why: a clean's final precise solve (robust.robust_clean) often repeats its last
     detection round's precise solve on the same observations, weights and smoothing (31 of
@@ -75,12 +74,11 @@ class LastSolve:
 
     @staticmethod
     def key(*arrays: np.ndarray) -> bytes:
-        """A digest of the arrays' shapes and float64 bytes."""
-        h = hashlib.sha1(usedforsecurity=False)  # 1.8x blake2b's speed here (SHA-NI)
-        h.update(repr([a.shape for a in arrays]).encode())
-        for a in arrays:
-            h.update(np.ascontiguousarray(a, dtype=np.float64).tobytes())
-        return h.digest()
+        """The arrays' shapes and float64 bytes themselves (one key is kept: comparing them
+        costs a tenth of hashing them)."""
+        parts = [repr([a.shape for a in arrays]).encode()]
+        parts += [np.ascontiguousarray(a, dtype=np.float64).tobytes() for a in arrays]
+        return b"|".join(parts)
 
 
 #: Largest smoothing solved in one step; stiffer ones get a correction step (see smooth).
