@@ -68,6 +68,7 @@ class WholeBodyJob:
         self.smoothing = smoothing  # the strength (Params.smoothing), part of the cache key
         jobs, _ = bones.rotation_jobs(obj, source, names)
         self.todo = [(name, values, mode) for name, mode, _, values in jobs]
+        bones.ROTATION_CACHE.begin([(values, mode) for _, values, mode in self.todo], self.fps)
         self.total = len(self.todo)
         self.done = 0
         self.cancelled = False

@@ -28,7 +28,10 @@ import numpy as np
 
 
 class Memo:
-    """Step results by input digest, the least recently used dropped past ``max_bytes``.
+    """Step results by input digest, at most ``max_bytes`` of them: past that the least
+    recently used are dropped (``evict``), or nothing more is kept (``evict=False``: a redo
+    that cleans the bones in the same order finds the first ones instead of none - with
+    eviction each bone's steps would push out the next bone's before the redo reaches them).
 
     Attributes
     ----------
@@ -36,8 +39,9 @@ class Memo:
         Lookups that found a stored result / computed it (for tests and benchmarks).
     """
 
-    def __init__(self, max_bytes: int = 192 * 2**20) -> None:
+    def __init__(self, max_bytes: int = 192 * 2**20, evict: bool = True) -> None:
         self.max_bytes = max_bytes
+        self.evict = evict
         self._items: OrderedDict[bytes, tuple[Any, int]] = OrderedDict()
         self._bytes = 0
         self.hits = 0
@@ -68,7 +72,7 @@ class Memo:
         if key in self._items:
             return
         size = _nbytes(value)
-        if size > self.max_bytes:
+        if size > self.max_bytes or (not self.evict and self._bytes + size > self.max_bytes):
             return
         self._items[key] = (_copy(value), size)
         self._bytes += size

@@ -112,13 +112,29 @@ class RotationCache:
     ``memo`` (:class:`mocap_clean.core.memo.Memo`, ``memo_bytes`` at most) keeps the core's
     step results of the bones cleaned through this cache: a redo with another Min Pop cleans
     every bone again but reuses each step its new value does not reach (the noise estimates,
-    the first search rounds' solves), bit for bit."""
+    the first search rounds' solves), bit for bit. It holds one take's steps
+    (:meth:`begin`: another take's clean empties it); once full it keeps no more (a long
+    take's redo finds its first bones' steps rather than none)."""
 
     def __init__(self, max_bytes: int = 256 * 2**20, memo_bytes: int = 192 * 2**20) -> None:
         self.max_bytes = max_bytes
         self._items: OrderedDict[str, RotationResult] = OrderedDict()
         self._bytes = 0
-        self.memo = Memo(memo_bytes)
+        self.memo = Memo(memo_bytes, evict=False)
+        self._take = ""
+
+    def begin(self, tracks: Sequence[tuple[np.ndarray, str]], fps: float) -> None:
+        """A clean of ``tracks`` (``[(values, mode)]``) at ``fps`` starts: the memo is
+        emptied unless it holds this take's steps (the same values, modes and rate)."""
+        h = hashlib.sha1(repr((float(fps), len(tracks))).encode(), usedforsecurity=False)
+        for values, mode in tracks:
+            arr = np.ascontiguousarray(values, dtype=np.float64)
+            h.update(repr((arr.shape, mode)).encode())
+            h.update(arr.tobytes())
+        take = h.hexdigest()
+        if take != self._take:
+            self.memo.clear()
+            self._take = take
 
     def __len__(self) -> int:
         return len(self._items)
@@ -147,6 +163,7 @@ class RotationCache:
         self._items.clear()
         self._bytes = 0
         self.memo.clear()
+        self._take = ""
 
 
 def _copied(res: RotationResult) -> RotationResult:
@@ -181,6 +198,8 @@ def clean_rotation_tracks(
     only raise the peak memory.)
     """
     out = []
+    if cache is not None:
+        cache.begin(tracks, fps)
     for k, (values, mode) in enumerate(tracks):
         key = track_key(values, mode, fps, settings, smoothing) if cache is not None else ""
         res = cache.get(key) if cache is not None else None

@@ -109,3 +109,29 @@ def test_without_a_search_the_glitch_thresholds_are_never_read(rng):
         for key in ("position", "velocity", "acceleration", "repaired"):
             assert np.array_equal(getattr(res, key), getattr(out[0], key))
         assert res.report == out[0].report
+
+
+def test_a_full_memo_that_does_not_evict_keeps_its_first_steps():
+    m = memo.Memo(max_bytes=3 * 8000, evict=False)
+    with memo.using(m):
+        for k in range(10):
+            memo.cached("step", lambda: np.zeros(1000), k)
+        assert len(m) == 3 and m.nbytes <= m.max_bytes
+        memo.cached("step", lambda: np.ones(1000), 0)  # the first step is still there
+        assert m.hits == 1
+
+
+def test_the_rotation_cache_keeps_one_takes_steps(rng):
+    e = np.cumsum(rng.normal(0, 0.01, (300, 3)), axis=0)
+    cache = RotationCache()
+    clean_rotation_tracks([(e, "XYZ")], 120.0, cache=cache)
+    kept = len(cache.memo)
+    assert kept > 0
+    clean_rotation_tracks([(e, "XYZ")], 120.0, RotationSettings(pop_min_deg=20.0), cache=cache)
+    assert len(cache.memo) >= kept  # the same take: its steps stay
+    clean_rotation_tracks([(e + 0.1, "XYZ")], 120.0, cache=cache)  # another take
+    fresh = RotationCache()
+    clean_rotation_tracks([(e + 0.1, "XYZ")], 120.0, cache=fresh)
+    assert len(cache.memo) == len(fresh.memo)  # only the new take's steps
+    cache.clear()
+    assert len(cache.memo) == 0
