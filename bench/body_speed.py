@@ -10,8 +10,9 @@ rotation benchmark's corruption (1 degree noise, pops, wraps; bench/rotations.py
 noise on the hip. Whole body = the batch's BVH path: each joint's Euler rotation through
 ``take.body.clean_rotation_track`` and the hip location through ``clean_many`` (94 rotation
 channels + 3 location channels). Times are the minimum of 3 runs (this machine's timings
-vary by up to 1.5x from run to run). Memory: tracemalloc's peak of numpy allocations while
-cleaning 60 bones x 40,000 frames one bone at a time (the batch's way), measured on 4 bones
+vary by up to 1.5x from run to run), wall and CPU time apart (the CPU time waits for no
+core on a shared machine). Memory: tracemalloc's peak of numpy allocations while cleaning
+60 bones x 40,000 frames one bone at a time (the batch's way), measured on 4 bones
 and the 60 bones' input and output arrays added (the per-bone peak does not grow with the
 number of bones). Issue 17 §1: whole body <= 1.5 s (aim 1 s); a redo from the rotation
 cache (take.body.RotationCache: the redo panel's Lock Feet, a Whole Body started again) and a
@@ -27,6 +28,7 @@ from __future__ import annotations
 
 import os
 import re
+import resource
 import subprocess
 import sys
 import tempfile
@@ -103,9 +105,27 @@ def standard_process(take: str, out: str) -> None:
     write_bvh(b, columns, out)
 
 
-def process_times(name: str, frames: int) -> tuple[float, float]:
+def cpu_of(fn, repeat: int = 3) -> float:
+    """Shortest CPU time of ``fn()`` over ``repeat`` calls (one in quick mode), s: this
+    process's and its children's (on a machine shared with other work the wall time waits
+    for a core too; the CPU time does not, so old and new code compare better by it)."""
+
+    def now() -> float:
+        child = resource.getrusage(resource.RUSAGE_CHILDREN)
+        return time.process_time() + child.ru_utime + child.ru_stime
+
+    times = []
+    for _ in range(quick(repeat, 1)):
+        t0 = now()
+        fn()
+        times.append(now() - t0)
+    return min(times)
+
+
+def process_times(name: str, frames: int) -> tuple[float, float, float, float]:
     """(batch command --bones all, standard-method process) wall times on a noisy BVH file of
-    ``frames`` frames, s (best of 3; one in quick mode), Python's start included in both."""
+    ``frames`` frames, s (best of 3; one in quick mode), Python's start included in both;
+    then their CPU times (:func:`cpu_of`)."""
     with tempfile.TemporaryDirectory() as tmp:
         take = Path(tmp) / "noisy_take.bvh"
         noisy_file(take, name, frames)
@@ -122,7 +142,7 @@ def process_times(name: str, frames: int) -> tuple[float, float]:
             cmd = [sys.executable, str(Path(__file__)), "--standard-process", str(take), str(out)]
             subprocess.run(cmd, check=True, env=env, capture_output=True)
 
-        return best_of(cli), best_of(std)
+        return best_of(cli), best_of(std), cpu_of(cli), cpu_of(std)
 
 
 def main() -> None:
@@ -142,6 +162,7 @@ def main() -> None:
 
     load_start = os.getloadavg()[0]
     t_body = best_of(whole_body)
+    c_body = cpu_of(whole_body)
     # redo: every bone from the cache; a new Min Pop: every bone cleaned again
     tracks = [(noisy[:, j], orders[j]) for j in range(joints)]
     cache = RotationCache()
@@ -149,20 +170,22 @@ def main() -> None:
     t_redo = best_of(lambda: clean_rotation_tracks(tracks, fps, cache=cache), 5)
     other = RotationSettings(pop_min_deg=12.0)
 
-    def minpop_redo(kept: bool) -> float:
-        """The redo panel's Min Pop 10 -> 12 after a Whole Body at 10, s: through the cache
-        that Whole Body filled (its memo of the core's steps kept), or a fresh one."""
+    def minpop_redo(kept: bool) -> tuple[float, float]:
+        """The redo panel's Min Pop 10 -> 12 after a Whole Body at 10, (wall, CPU) s: through
+        the cache that Whole Body filled (its memo of the core's steps kept), or a fresh one."""
         cache = RotationCache()
         clean_rotation_tracks(tracks, fps, cache=cache)  # the Whole Body before (untimed)
         cache = cache if kept else RotationCache()
-        t0 = time.perf_counter()
+        t0, c0 = time.perf_counter(), time.process_time()
         clean_rotation_tracks(tracks, fps, other, cache=cache)
         clean_many(hip[None], fps)
-        return time.perf_counter() - t0
+        return time.perf_counter() - t0, time.process_time() - c0
 
-    t_minpop = min(minpop_redo(True) for _ in range(quick(3, 1)))
-    t_minpop_fresh = min(minpop_redo(False) for _ in range(quick(3, 1)))
-    t_cli, t_std_proc = process_times(name, quick(frames, 240))
+    # interleaved, each the minimum of its runs (wall and CPU apart)
+    runs = [(minpop_redo(True), minpop_redo(False)) for _ in range(quick(3, 1))]
+    t_minpop, c_minpop = (min(r[0][k] for r in runs) for k in (0, 1))
+    t_minpop_fresh, c_minpop_fresh = (min(r[1][k] for r in runs) for k in (0, 1))
+    t_cli, t_std_proc, c_cli, c_std_proc = process_times(name, quick(frames, 240))
     t_hip = best_of(lambda: clean_many(hip[None], fps), 5)
     t_std = best_of(lambda: [standard(noisy[:, j], orders[j], fps) for j in range(joints)])
     per_bone = (t_body - t_hip) / joints
@@ -203,22 +226,27 @@ def main() -> None:
         "",
         "Issue 17 §1 (interactive Whole Body):",
         "",
-        "| what | time | target | |",
-        "|---|---|---|---|",
-        f"| whole body | {t_body:.2f} s | <= 1.5 s (aim 1 s) | "
+        "| what | time | CPU time | target | |",
+        "|---|---|---|---|---|",
+        f"| whole body | {t_body:.2f} s | {c_body:.2f} s | <= 1.5 s (aim 1 s) | "
         f"{'met' if t_body <= 1.5 else 'NOT met'} |",
         f"| redo, same rotation settings (every bone from the cache) | {t_redo * 1e3:.0f} ms | "
-        f"<= 0.5 s | {'met' if t_redo <= 0.5 else 'NOT met'} |",
+        f"- | <= 0.5 s | {'met' if t_redo <= 0.5 else 'NOT met'} |",
         f"| redo, new Min Pop 10 -> 12 (every bone cleaned again, the core's steps the change "
-        f"does not reach kept: RotationCache.memo) + hip | {t_minpop:.2f} s | <= 0.5 s | "
-        f"{'met' if t_minpop <= 0.5 else 'NOT met'} |",
-        f"| the same redo with nothing kept (a fresh cache) | {t_minpop_fresh:.2f} s | - | "
-        f"the kept redo takes {t_minpop / t_minpop_fresh:.0%} of it |",
+        f"does not reach kept: RotationCache.memo) + hip | {t_minpop:.2f} s | "
+        f"{c_minpop:.2f} s | <= 0.5 s | {'met' if t_minpop <= 0.5 else 'NOT met'} |",
+        f"| the same redo with nothing kept (a fresh cache) | {t_minpop_fresh:.2f} s | "
+        f"{c_minpop_fresh:.2f} s | - | the kept redo: {c_minpop / c_minpop_fresh:.0%} of its "
+        "CPU time |",
         f"| `python -m mocap_clean TAKE --bones all` (process, noisy BVH of the take) | "
-        f"{t_cli:.2f} s | <= 1.5x the standard process | "
-        f"{t_cli / t_std_proc:.1f}x: {'met' if t_cli <= 1.5 * t_std_proc else 'NOT met'} |",
-        f"| standard method as a process (read, every joint, write) | {t_std_proc:.2f} s | - | "
-        "1x |",
+        f"{t_cli:.2f} s | {c_cli:.2f} s | <= 1.5x the standard process | "
+        f"{t_cli / t_std_proc:.1f}x ({c_cli / c_std_proc:.1f}x in CPU time): "
+        f"{'met' if t_cli <= 1.5 * t_std_proc else 'NOT met'} |",
+        f"| standard method as a process (read, every joint, write) | {t_std_proc:.2f} s | "
+        f"{c_std_proc:.2f} s | - | 1x |",
+        "",
+        "(Targets judged on the wall time; the CPU time is the process's own, which other "
+        "work on the machine inflates less.)",
         "",
         "In the panel Whole Body runs bone by bone from a timer (progress in the status bar "
         "and the cursor, Esc cancels with the take untouched), so the window stays usable "
