@@ -31,6 +31,7 @@ from dataclasses import dataclass, replace
 
 import numpy as np
 
+from . import memo as _memo
 from . import noise
 from .api import _validate_fps, clean_many, repair_runs, runs_of
 from .params import ParamInfo, Params, check_ranges, param_infos
@@ -418,6 +419,39 @@ def _quadratic_reference(q: np.ndarray, width: int) -> np.ndarray:
     return ref / np.linalg.norm(ref, axis=1, keepdims=True)
 
 
+def _smoothing_pass(dev: np.ndarray, fps: float, params: Params):
+    """``clean_many(dev[None], fps, params, compound_events=False)`` for the second pass (the
+    rotations never search for compounds), from the active memo
+    (:mod:`.memo`) when it holds it. Without a search (``outlier_max_segment_s`` 0) the
+    glitch thresholds are never read, so the key leaves them out: a redo with another Min
+    Pop whose first pass came out the same finds the whole second pass (the same bits:
+    tests/core/test_step_memo.py)."""
+    if _memo.active() is None:
+        return clean_many(dev[None], fps, params, compound_events=False)
+    keyed = params
+    if params.outlier_max_segment_s == 0.0:
+        plain = Params()
+        keyed = replace(
+            params,
+            pop_min_offset_m=plain.pop_min_offset_m,
+            swap_min_offset_m=plain.swap_min_offset_m,
+        )
+    return _memo.cached(
+        "smoothing_pass",
+        lambda: clean_many(dev[None], fps, params, compound_events=False),
+        dev,
+        float(fps),
+        repr(keyed),
+    )
+
+
+def _search_reference(raw_q: np.ndarray, span: int) -> np.ndarray:
+    """The first pass's glitch-blind reference: the local quadratic fit over ``span`` frames
+    of the running median over a glitch's length either side."""
+    median = _median_reference(raw_q, 2 * _LONGEST_GLITCH_FRAMES + 1)
+    return _reference(_quadratic_reference(median, span), raw_q)
+
+
 def _reference(ref: np.ndarray, raw_q: np.ndarray) -> np.ndarray:
     """A reference made continuous and put on ``raw_q``'s hemisphere."""
     ref = continuous(ref)
@@ -456,14 +490,21 @@ def _in_degrees(text: str) -> str:
     )
 
 
-def glitch_evidence(q: np.ndarray, a: int, b: int) -> bool:
+def frame_steps(q: np.ndarray) -> np.ndarray:
+    """Angle of each frame-to-frame step of unit quaternions (N, 4), (N-1,) radians."""
+    return np.linalg.norm(quat_log(quat_mul(quat_conj(q[:-1]), q[1:])), axis=1)
+
+
+def glitch_evidence(q: np.ndarray, a: int, b: int, step: np.ndarray | None = None) -> bool:
     """Whether frames [a, b) of continuous unit quaternions (N, 4) look like a glitch: the
     jumps into and out of them and their largest excursion off the slerp between their
     neighbours are each at least :data:`EVIDENCE_FACTOR` times the largest step of the
     motion on the two frames either side. At a take's end only the inner edge is tested.
+    ``step``: :func:`frame_steps` of ``q`` when the caller has it (one per take, not one
+    per repair).
     """
     n = len(q)
-    step = np.linalg.norm(quat_log(quat_mul(quat_conj(q[:-1]), q[1:])), axis=1)  # (N-1,)
+    step = frame_steps(q) if step is None else step  # (N-1,)
     around = np.concatenate([step[max(0, a - 3) : max(0, a - 1)], step[b : b + 2]])
     speed = float(around.max()) if len(around) else 0.0
     jumps = ([step[a - 1]] if a > 0 else []) + ([step[b - 1]] if b < n else [])
@@ -501,21 +542,20 @@ def held_frames(values: np.ndarray, fps: float) -> np.ndarray:
     return out
 
 
-def _weak_repairs(q: np.ndarray, repaired: np.ndarray) -> np.ndarray:
+def _weak_repairs(q: np.ndarray, repaired: np.ndarray, step: np.ndarray) -> np.ndarray:
     """(N,) bool: the repaired frames (runs of ``repaired``) whose data does not look like a
-    glitch (:func:`glitch_evidence`)."""
+    glitch (:func:`glitch_evidence`; ``step``: :func:`frame_steps` of ``q``)."""
     weak = np.zeros(len(q), bool)
     for a, b in runs_of(repaired):
-        if not glitch_evidence(q, a, b):
+        if not glitch_evidence(q, a, b, step):
             weak[a:b] = True
     return weak
 
 
-def _kept_jumps(q: np.ndarray, repaired: np.ndarray, pop: float) -> np.ndarray:
+def _kept_jumps(step: np.ndarray, repaired: np.ndarray, pop: float) -> np.ndarray:
     """(N,) bool: frames the rotation jumps into by more than ``pop`` (radians) and
     :data:`EVIDENCE_FACTOR` times its steps on the two frames either side, where neither
-    side was repaired."""
-    step = np.linalg.norm(quat_log(quat_mul(quat_conj(q[:-1]), q[1:])), axis=1)
+    side was repaired (``step``: :func:`frame_steps` of the rotation)."""
     n = len(step)
     pad = np.concatenate([np.zeros(2), step, np.zeros(2)])
     around = np.max(np.stack([pad[0:n], pad[1 : n + 1], pad[3 : n + 3], pad[4 : n + 4]]), axis=0)
@@ -616,10 +656,8 @@ def clean_rotations(
     near_span = min(max(3, int(round(_SMOOTH_REFERENCE_S * fps)) | 1), widest)
     # pass 1 (search): the default on the deviation from a glitch-blind reference of the raw
     # rotation (gaps: their interpolated values make the reference there)
-    ref = _reference(
-        _quadratic_reference(_median_reference(raw_q, 2 * _LONGEST_GLITCH_FRAMES + 1), search_span),
-        raw_q,
-    )
+    ref = _memo.cached("search_reference", lambda: _search_reference(raw_q, search_span),
+                       raw_q, search_span)  # fmt: skip
     dev = quat_log(quat_mul(quat_conj(ref), raw_q))
     dev[~valid] = np.nan
     # (the strength, params.smoothing, scales only the final solve of each pass: the repairs
@@ -630,7 +668,8 @@ def clean_rotations(
     repaired = first.repaired[0].copy()
     # a repair must look like a glitch in the data; where the motion around it is as fast, it
     # is fast real motion (or weak evidence) and stays as captured
-    weak = _weak_repairs(raw_q, repaired & valid)
+    raw_steps = frame_steps(raw_q)  # one per take: every repair's evidence reads it
+    weak = _weak_repairs(raw_q, repaired & valid, raw_steps)
     if weak.any():
         repaired &= ~weak
         sign = np.sign(np.sum(raw_q[weak] * q[weak], axis=1, keepdims=True) + 1e-300)
@@ -656,9 +695,9 @@ def clean_rotations(
         capped = _quiet_noise_cap(dev, gaps, raw_q, fps)
     if capped is not None:
         smooth_params = replace(smooth_params, noise_m=max(capped[1], 1e-7))
-    second = clean_many(dev[None], fps, smooth_params, compound_events=False)
+    second = _smoothing_pass(dev, fps, smooth_params)
     if long_segments:  # that pass searched again: its new repairs need the same evidence
-        weak_2 = _weak_repairs(raw_q, second.repaired[0] & ~gaps & valid)
+        weak_2 = _weak_repairs(raw_q, second.repaired[0] & ~gaps & valid, raw_steps)
         if weak_2.any():
             weak |= weak_2
             second = clean_many(dev[None], fps, replace(smooth_params, outlier_max_segment_s=0.0))
@@ -711,7 +750,7 @@ def clean_rotations(
     # evidence) is no part of the motion to smooth across: around it, frames the smoothing
     # moved further than the noise explains keep their captured rotation (a thumb's
     # 172-degree flip in one frame was rounded off by 63 degrees)
-    breaks = _kept_jumps(raw_q, repaired | ~valid, params.pop_min_offset_m) | weak
+    breaks = _kept_jumps(raw_steps, repaired | ~valid, params.pop_min_offset_m) | weak
     if breaks.any():
         near = np.zeros(len(q), bool)
         half = near_span // 2 + 1  # the neighbourhood of a jump, whatever the strength
