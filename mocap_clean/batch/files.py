@@ -5,6 +5,7 @@ parent's death removes it."""
 
 from __future__ import annotations
 
+import hashlib
 import os
 import re
 
@@ -14,15 +15,26 @@ from ..take.pipeline import TakeError
 #: parent's death, on Ctrl-C).
 CURRENT_TMP: dict[str, str] = {}
 
+#: The longest file name most file systems take, in bytes.
+NAME_MAX = 255
+
 _PARTIAL = re.compile(r"^\..+\.partial\d*(\.[^.]*)?$")
 
 
 def partial_name(dst: str, pid: int | None = None) -> str:
     """The hidden temporary name ``dst`` is written to first by process ``pid`` (None: this
-    one): ``.<name>.partial<pid><ext>``."""
+    one): ``.<name>.partial<pid><ext>``, a long name shortened with a hash of it so that the
+    temporary name is never longer than :data:`NAME_MAX` bytes."""
     root, ext = os.path.splitext(os.path.basename(dst))
     pid = os.getpid() if pid is None else pid
-    return os.path.join(os.path.dirname(dst), f".{root}.partial{pid}{ext}")
+    name = f".{root}.partial{pid}{ext}"
+    if len(os.fsencode(name)) > NAME_MAX:
+        # a long (legal) name: its start and a hash of the whole, so that it still fits
+        digest = hashlib.sha1(os.fsencode(os.path.basename(dst))).hexdigest()[:12]
+        tail = os.fsencode(f"~{digest}.partial{pid}{ext}")
+        head = os.fsencode(root)[: max(1, NAME_MAX - 1 - len(tail))]
+        name = "." + os.fsdecode(head) + os.fsdecode(tail)
+    return os.path.join(os.path.dirname(dst), name)
 
 
 def is_partial_name(path: str) -> bool:

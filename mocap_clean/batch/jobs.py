@@ -157,27 +157,44 @@ def process_take(job: dict) -> dict:
                 entry["warnings"] += plot_take(
                     tracks, job["plot"], job["plot_name"], job["overwrite"]
                 )
-            except (TakeError, OSError, ValueError) as exc:
+            except Exception as exc:  # any failed plot fails the take (its output stays)
                 raise _PlotFailed(exc) from exc
     except _PlotFailed as exc:
-        cause = exc.__cause__
-        why = os_error_text(cause) if isinstance(cause, OSError) else str(cause)
         entry["status"] = "failed"
-        entry["error"] = f"the output {dst} was written, but its plot failed: {why}"
+        entry["error"] = f"the output {dst} was written, but its plot failed: {_plot_why(exc)}"
     except OSError as exc:
+        entry["status"] = "failed"
         entry["error"] = os_error_text(exc, tmp, dst)
     except (TakeError, ValueError) as exc:
+        entry["status"] = "failed"
         entry["error"] = _without_take_name(str(exc), src)
     except Exception as exc:  # a bug must not stop the batch: report it with its trace
+        entry["status"] = "failed"
         entry["error"] = f"{type(exc).__name__}: {exc}"
         entry["warnings"].append(traceback.format_exc(limit=3))
     finally:
         CURRENT_TMP.pop("output", None)
         if tmp:
-            with contextlib.suppress(FileNotFoundError):
-                os.remove(tmp)
+            try:
+                if os.path.lexists(tmp):
+                    os.remove(tmp)
+            except OSError as exc:  # the take's failure, never the run's
+                entry["status"] = "failed"
+                entry["error"] = entry["error"] or os_error_text(exc, tmp, dst)
     entry["seconds"] = round(time.perf_counter() - t0, 4)
     return entry
+
+
+def _plot_why(exc: _PlotFailed) -> str:
+    """Why a plot failed, in one line: an OS error with its path, a message of ours as it is,
+    anything else (matplotlib's own errors) as its first line with its kind."""
+    cause = exc.__cause__
+    if isinstance(cause, OSError):
+        return os_error_text(cause)
+    if isinstance(cause, TakeError):
+        return str(cause)
+    first = (str(cause).strip().splitlines() or [""])[0]
+    return f"matplotlib could not draw it ({type(cause).__name__}: {first})"
 
 
 def _without_take_name(message: str, src: str) -> str:

@@ -8,6 +8,7 @@ import numpy as np
 
 from ..take.pipeline import TakeError
 from .files import CURRENT_TMP, make_folder, os_error_text, partial_name, publish
+from .names import shown
 
 
 def zoom_windows(correction_mm: np.ndarray, fps: float, count: int = 2) -> list[tuple]:
@@ -50,7 +51,12 @@ def plot_take(tracks, folder: str, name: str, overwrite: bool = False) -> list[s
         top.plot(np.arange(len(corr)) / fps, corr, color="k", lw=0.8)
         top.set_ylabel("|clean - raw| (mm)")
         top.set_xlabel("time (s)")
-        top.set_title(f"{name}: {bone}, correction per frame; below: raw dots, clean lines")
+        # the names as the messages show them (a non-UTF-8 file name's surrogate escapes
+        # cannot be drawn), literally: a '$' in a name is not mathtext
+        top.set_title(
+            f"{shown(name)}: {shown(bone)}, correction per frame; below: raw dots, clean lines",
+            parse_math=False,
+        )
         for i, (title, lo, hi) in enumerate(windows):
             ax = fig.add_subplot(2, len(windows), len(windows) + i + 1)
             frames = np.arange(lo, hi)

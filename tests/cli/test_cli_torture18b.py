@@ -1,0 +1,87 @@
+"""What the torture run 18b found on the batch side: a long file name's temporary name, plots
+of odd names (not UTF-8, dollar signs) and any failed plot, flags given without effect, a
+hard link as the output, messages quoting what the file says, Ctrl-C's report."""
+
+from __future__ import annotations
+
+import json
+import os
+from pathlib import Path
+
+import pytest
+
+from mocap_clean.batch import jobs as batch_jobs
+from mocap_clean.batch.files import NAME_MAX, is_partial_name, partial_name
+from tests.cli.test_cli import SAMPLES, run_cli
+
+TAKE = SAMPLES / "131_01.bvh"
+
+
+def test_a_long_file_name_is_cleaned_and_the_rest_too(tmp_path):
+    # a 250-byte name (legal) made '.<name>.partialNNN.bvh' too long: a traceback, the later
+    # takes never cleaned, no report
+    (tmp_path / "in").mkdir()
+    long_name = "a" * 250 + ".bvh"
+    (tmp_path / "in" / long_name).write_bytes(TAKE.read_bytes())
+    (tmp_path / "in" / "zz_second.bvh").write_bytes(TAKE.read_bytes())
+    report = tmp_path / "r.json"
+    res = run_cli(tmp_path / "in", "--out", tmp_path / "o", "--report", report, "--jobs", "1")
+    assert res.returncode == 0, res.stderr
+    assert "Traceback" not in res.stderr and "2 of 2 takes cleaned" in res.stderr
+    assert sorted(os.listdir(tmp_path / "o")) == sorted([long_name, "zz_second.bvh"])
+    assert [t["status"] for t in json.loads(report.read_text())["takes"]] == ["ok", "ok"]
+
+
+@pytest.mark.parametrize("name", ["a" * 251 + ".bvh", "é" * 125 + ".fbx", "x.blend"])
+def test_temporary_names_always_fit(tmp_path, name):
+    tmp = partial_name(str(tmp_path / name), 4194304)
+    assert len(os.fsencode(os.path.basename(tmp))) <= NAME_MAX
+    assert is_partial_name(tmp) and tmp.endswith(os.path.splitext(name)[1])
+    assert os.path.dirname(tmp) == str(tmp_path)
+    if len(name) < 100:
+        assert os.path.basename(tmp) == f".x.partial4194304{os.path.splitext(name)[1]}"
+    Path(tmp).write_bytes(b"")  # the file system takes it
+
+
+def test_a_plot_of_a_name_not_utf8_is_made(tmp_path):
+    pytest.importorskip("matplotlib")
+    folder = os.fsencode(tmp_path / "in")
+    os.mkdir(folder)
+    with open(os.path.join(folder, b"take_\xe9\xff.bvh"), "wb") as f:
+        f.write(TAKE.read_bytes())
+    report = tmp_path / "r.json"
+    res = run_cli(tmp_path / "in", "--out", tmp_path / "o", "--plot", tmp_path / "p",
+                  "--report", report, "--jobs", "1")  # fmt: skip
+    assert res.returncode == 0, res.stderr
+    pngs = os.listdir(os.fsencode(tmp_path / "p"))
+    assert pngs == [b"take_\xe9\xff_Hips.png"], res.stderr
+    entry = json.loads(report.read_text())["takes"][0]
+    assert entry["status"] == "ok" and entry["error"] is None and entry["warnings"] == []
+
+
+def test_a_dollar_sign_in_a_name_is_drawn_as_it_is(tmp_path):
+    pytest.importorskip("matplotlib")
+    src = tmp_path / "cost_$5_and_$6.bvh"
+    src.write_bytes(TAKE.read_bytes())
+    res = run_cli(src, "--out", tmp_path / "o", "--plot", tmp_path / "p", "--jobs", "1")
+    assert res.returncode == 0, res.stderr
+    assert os.listdir(tmp_path / "p") == ["cost_$5_and_$6_Hips.png"]
+
+
+def test_any_failed_plot_fails_the_take_in_one_plain_line(tmp_path, monkeypatch):
+    # matplotlib's own errors (a TypeError) left the take "ok" beside an error and a trace
+    def broken(*_args, **_kw):
+        raise TypeError("set_text(): incompatible function arguments.\n    1. (self, str)")
+
+    monkeypatch.setattr(batch_jobs, "plot_take", broken)
+    dst = tmp_path / "o" / "t.bvh"
+    job = {"input": str(TAKE), "output": str(dst), "overwrite": False, "params": {},
+           "unit": "auto", "bones": None, "format": "bvh", "plot": str(tmp_path / "p"),
+           "plot_name": "t"}  # fmt: skip
+    entry = batch_jobs.process_take(job)
+    assert entry["status"] == "failed" and dst.is_file()
+    assert entry["error"] == (
+        f"the output {dst} was written, but its plot failed: matplotlib could not draw it "
+        "(TypeError: set_text(): incompatible function arguments.)"
+    )
+    assert entry["warnings"] == []
