@@ -30,6 +30,7 @@ from .batch.args import (
     check_outputs,
     dash_names,
     frames_from_args,
+    ignored_flags,
     key_tolerance_from_args,
     params_from_args,
     rotation_settings_from_args,
@@ -99,6 +100,9 @@ def main(argv: list[str] | None = None, prog: str = "python -m mocap_clean") -> 
                 "--lock-feet cleans the whole take's legs and --frames only part of it: use "
                 "one of them (Lock Feet needs the whole take cleaned)"
             )
+        ignored = ignored_flags(parser, argv, args, params)
+        if ignored:
+            raise UsageError("; ".join(ignored))
         if args.lock_feet and not parse_bones(args.bones):
             raise UsageError(
                 "--lock-feet works on the cleaned legs: give --bones all (or names that "

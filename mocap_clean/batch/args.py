@@ -147,6 +147,56 @@ def params_from_args(args: argparse.Namespace) -> Params:
         raise UsageError(_with_flags(str(exc), Params, "")) from exc
 
 
+def given_flags(parser: argparse.ArgumentParser, argv: list[str]) -> dict[str, str]:
+    """The options ``argv`` gives (abbreviated or not, ``--flag=value`` too), as
+    ``{dest: the flag's name}``: what the user typed, not what a default filled in."""
+    saved = [(a, a.default) for a in parser._actions]
+    try:
+        for a in parser._actions:
+            a.default = argparse.SUPPRESS
+        ns, _ = parser.parse_known_args(argv)
+    finally:
+        for a, default in saved:
+            a.default = default
+    names = {a.dest: a.option_strings[-1] for a in parser._actions if a.option_strings}
+    return {dest: names[dest] for dest in vars(ns) if dest in names}
+
+
+def ignored_flags(parser: argparse.ArgumentParser, argv: list[str], args, params) -> list[str]:
+    """Flags given that would change nothing, each with what it needs: the rotation
+    settings without --bones, the key tolerances without --reduce-keys, a parameter of one
+    method while the other one cleans (``--preset paper2016 --swap-min-offset-m 0.5`` wrote
+    the same bytes as without it)."""
+    given = given_flags(parser, argv)
+    out = []
+    rotation = {f"rotation_{f.name}" for f in dataclasses.fields(RotationSettings)}
+    key = {f"key_{f.name}" for f in dataclasses.fields(KeyTolerance)}
+    infos = {f.name: info for f, info in param_infos()}
+    for dest, flag in given.items():
+        if dest in rotation and not args.bones:
+            out.append(
+                f"{flag} sets how rotations are cleaned and nothing else: give --bones all "
+                "(or bone names) to clean rotations, or leave it out"
+            )
+        elif dest in key and not args.reduce_keys:
+            out.append(
+                f"{flag} is a tolerance of --reduce-keys: give --reduce-keys, or leave it out"
+            )
+        elif dest in infos and infos[dest].method in ("robust", "wavelet_kalman"):
+            wanted = infos[dest].method
+            if wanted != params.method:
+                out.append(
+                    f"{flag} is a parameter of the {wanted} method, and this run cleans with "
+                    f"the {params.method} method ({_method_source(given, args)}): leave it "
+                    f"out, or give --method {wanted}"
+                )
+    return out
+
+
+def _method_source(given: dict, args) -> str:
+    return f"--method {args.method}" if "method" in given else f"--preset {args.preset}"
+
+
 def frames_from_args(args: argparse.Namespace) -> tuple[int, int] | None:
     """``--frames`` as (first, last), None without it; checked up front: the form, the
     order, at least MIN_FRAMES frames, and ``--blend``'s range (whether the range lies in a

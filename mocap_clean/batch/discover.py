@@ -104,11 +104,14 @@ def output_conflicts(jobs: list[dict]) -> list[str]:
     for job in jobs:
         if job["output"] is not None:
             inputs[os.path.realpath(job["input"])] = job["input"]
+    same_files = {_file_id(j["input"]): j["input"] for j in jobs if j["output"] is not None}
+    same_files.pop(None, None)
     seen: dict[str, str] = {}
     for job in jobs:
         if job["output"] is None:
             continue
         real = os.path.realpath(job["output"])
+        linked = same_files.get(_file_id(job["output"]))
         blocker = blocking_file(os.path.dirname(job["output"]))
         if blocker is not None:
             problems.append(
@@ -127,6 +130,12 @@ def output_conflicts(jobs: list[dict]) -> list[str]:
                 f"{inputs[real]} (through --out {os.path.dirname(job['output']) or '.'}): "
                 "choose an --out folder apart from the inputs"
             )
+        elif linked is not None:
+            problems.append(
+                f"{job['input']}: its output {job['output']} is a hard link of the input "
+                f"{linked} (one file under two names): writing it would replace the input's "
+                "data; remove that link or choose another --out"
+            )
         elif real in seen and os.path.realpath(job["input"]) == os.path.realpath(seen[real]):
             problems.append(f"{job['input']} is given twice: give each take once")
         elif real in seen:
@@ -140,6 +149,16 @@ def output_conflicts(jobs: list[dict]) -> list[str]:
     return problems
 
 
+def _file_id(path: str) -> tuple[int, int] | None:
+    """Which file ``path`` is (device and inode, after links), None if there is none: two
+    names of one file (a hard link) are the same file."""
+    try:
+        st = os.stat(path)
+    except (OSError, ValueError):
+        return None
+    return st.st_dev, st.st_ino
+
+
 def written_conflicts(
     jobs: list[dict], report: str | None, plot: str | None, overwrite: bool
 ) -> list[str]:
@@ -151,10 +170,12 @@ def written_conflicts(
         real = os.path.realpath(report)
         inputs = {os.path.realpath(j["input"]): j["input"] for j in jobs}
         outputs = {os.path.realpath(j["output"]): j["output"] for j in jobs if j["output"]}
-        if real in inputs:
+        linked = {_file_id(j["input"]): j["input"] for j in jobs}.get(_file_id(report) or 0)
+        if real in inputs or linked is not None:
             problems.append(
-                f"--report {report} is the input {inputs[real]}: give the report a file name "
-                "of its own (.json)"
+                f"--report {report} is the input {inputs.get(real, linked)}"
+                + ("" if real in inputs else " (a hard link of it)")
+                + ": give the report a file name of its own (.json)"
             )
         elif real in outputs:
             problems.append(

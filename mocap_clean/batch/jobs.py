@@ -109,7 +109,7 @@ def process_take(job: dict) -> dict:
         if os.path.realpath(dst) == os.path.realpath(src) or (
             os.path.exists(dst) and os.path.samefile(dst, src)
         ):
-            raise TakeError("the output would overwrite the input")
+            raise TakeError(f"the output {dst} is the input {src} (the same file): not written")
         make_folder(os.path.dirname(dst))
         tmp = partial_name(dst)
         CURRENT_TMP["output"] = tmp

@@ -85,3 +85,50 @@ def test_any_failed_plot_fails_the_take_in_one_plain_line(tmp_path, monkeypatch)
         "(TypeError: set_text(): incompatible function arguments.)"
     )
     assert entry["warnings"] == []
+
+
+@pytest.mark.parametrize(
+    ("flags", "said"),
+    [
+        (["--rotation-pop-min-deg", "45"], "--rotation-pop-min-deg sets how rotations are "
+         "cleaned and nothing else: give --bones all (or bone names)"),
+        (["--rotation-pop=45"], "--rotation-pop-min-deg sets how rotations"),  # abbreviated
+        (["--key-location-mm", "5"], "--key-location-mm is a tolerance of --reduce-keys: "
+         "give --reduce-keys"),
+        (["--preset", "paper2016", "--swap-min-offset-m", "0.5"], "--swap-min-offset-m is a "
+         "parameter of the robust method, and this run cleans with the wavelet_kalman method "
+         "(--preset paper2016): leave it out, or give --method robust"),
+        (["--velocity-limit-m-s", "3"], "--velocity-limit-m-s is a parameter of the "
+         "wavelet_kalman method, and this run cleans with the robust method (--preset default)"),
+    ],
+)  # fmt: skip
+def test_flags_without_effect_are_usage_errors(tmp_path, flags, said):
+    res = run_cli(TAKE, "--out", tmp_path / "o", *flags)
+    assert res.returncode == 2, res.stderr
+    assert f"error: {said}" in res.stderr, res.stderr
+    assert not (tmp_path / "o").exists()
+
+
+def test_flags_with_effect_are_still_taken(tmp_path):
+    for n, flags in enumerate(
+        [["--bones", "Hips", "--rotation-pop-min-deg", "45"],
+         ["--preset", "paper2016", "--velocity-limit-m-s", "3"],
+         ["--preset", "paper2016", "--method", "robust", "--swap-min-offset-m", "0.5"]]
+    ):  # fmt: skip
+        res = run_cli(TAKE, "--out", tmp_path / str(n), "--jobs", "1", *flags)
+        assert res.returncode == 0, res.stderr
+
+
+def test_an_output_that_is_a_hard_link_of_the_input_is_refused_up_front(tmp_path):
+    (tmp_path / "in").mkdir()
+    (tmp_path / "out").mkdir()
+    src, dst = tmp_path / "in" / "t.bvh", tmp_path / "out" / "t.bvh"
+    src.write_bytes(TAKE.read_bytes())
+    os.link(src, dst)
+    res = run_cli(src, "--out", tmp_path / "out", "--overwrite")
+    assert res.returncode == 2, res.stderr
+    assert f"error: {src}: its output {dst} is a hard link of the input {src}" in res.stderr
+    assert src.read_bytes() == TAKE.read_bytes()
+    res = run_cli(src, "--out", tmp_path / "o2", "--report", dst, "--overwrite")
+    assert res.returncode == 2 and f"--report {dst} is the input {src} (a hard link" in res.stderr
+    assert src.read_bytes() == TAKE.read_bytes()
