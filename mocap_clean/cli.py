@@ -152,12 +152,7 @@ def main(argv: list[str] | None = None, prog: str = "python -m mocap_clean") -> 
         else:
             _summary([e for e in entries if e["status"] != "ok"], failures_only=True)
         if args.report:
-            report = {
-                "version": __version__,
-                "params": dataclasses.asdict(params),
-                "takes": entries,
-            }
-            why = write_report(args.report, report, args.overwrite)
+            why = write_report(args.report, _report(params, entries), args.overwrite)
             if why:
                 print(f"cannot write the report {args.report}: {why}", file=sys.stderr)
                 return 1
@@ -174,6 +169,22 @@ def main(argv: list[str] | None = None, prog: str = "python -m mocap_clean") -> 
             f"({', '.join(written) or 'none'}); the rest were not (no partial files are left)" + by,
             file=sys.stderr,
         )
+        if args.report:  # what the finished takes' cleaning found is kept
+            finished = {e["input"] for e in entries}
+            stopped = {
+                "signal": signal.Signals(signum).name,
+                "takes_written": written,
+                "takes_not_cleaned": [j["input"] for j in jobs if j["input"] not in finished],
+            }
+            why = write_report(args.report, _report(params, entries, stopped), args.overwrite)
+            if why:
+                print(f"cannot write the report {args.report}: {why}", file=sys.stderr)
+            else:
+                print(
+                    f"the report {args.report} holds the {len(entries)} takes that finished "
+                    "and says the run was interrupted",
+                    file=sys.stderr,
+                )
         return 128 + signum
     finally:
         _restore_signals(handlers)
@@ -250,6 +261,15 @@ def _strict_json(value):
     if isinstance(value, (list, tuple)):
         return [_strict_json(v) for v in value]
     return value
+
+
+def _report(params, entries: list[dict], interrupted: dict | None = None) -> dict:
+    """The JSON report: the version, the parameters, every take finished; ``interrupted``
+    (the signal, the takes written and those never cleaned) when a signal stopped the run."""
+    report = {"version": __version__, "params": dataclasses.asdict(params), "takes": entries}
+    if interrupted is not None:
+        report["interrupted"] = interrupted
+    return report
 
 
 def write_report(path: str, report: dict, overwrite: bool) -> str | None:

@@ -159,6 +159,16 @@ def process_take(job: dict) -> dict:
                 )
             except Exception as exc:  # any failed plot fails the take (its output stays)
                 raise _PlotFailed(exc) from exc
+    except KeyboardInterrupt as stop:
+        # a signal held while Blender worked (signals_deferred) acted on once the take was
+        # published: it is written, and the report says so (the run stops after it)
+        if tmp is None and os.path.lexists(dst) and isinstance(stop, Interrupted):
+            entry["status"] = "ok"
+            if job.get("plot"):
+                entry["warnings"].append("--plot: the run was interrupted before the plot")
+            entry["seconds"] = round(time.perf_counter() - t0, 4)
+            stop.entry = entry
+        raise
     except _PlotFailed as exc:
         entry["status"] = "failed"
         entry["error"] = f"the output {dst} was written, but its plot failed: {_plot_why(exc)}"
@@ -285,7 +295,12 @@ def run_jobs(jobs: list[dict], n_jobs: int, quiet: bool, out: list[dict]) -> lis
     local = list(range(len(jobs))) if sequential else []
     pooled = [i for i in range(len(jobs)) if i not in set(local)]
     for i in local:
-        results[i] = process_take(jobs[i])
+        try:
+            results[i] = process_take(jobs[i])
+        except KeyboardInterrupt as stop:  # a take finished as the run stopped: reported
+            if getattr(stop, "entry", None) is not None:
+                out.append(stop.entry)
+            raise
         out.append(results[i])
         bar.step()
     if pooled:
@@ -302,6 +317,7 @@ class Interrupted(KeyboardInterrupt):
     def __init__(self, signum: int = signal.SIGINT):
         super().__init__(signum)
         self.signum = int(signum)
+        self.entry: dict | None = None  # the report's entry of a take finished as it stopped
 
 
 @contextlib.contextmanager

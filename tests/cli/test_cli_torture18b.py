@@ -6,6 +6,7 @@ from __future__ import annotations
 
 import json
 import os
+import signal
 from pathlib import Path
 
 import pytest
@@ -13,6 +14,7 @@ import pytest
 from mocap_clean.batch import jobs as batch_jobs
 from mocap_clean.batch.files import NAME_MAX, is_partial_name, partial_name
 from tests.cli.test_cli import SAMPLES, run_cli
+from tests.cli.test_cli_safety import _many_takes, _start, _wait_for_an_output
 
 TAKE = SAMPLES / "131_01.bvh"
 
@@ -132,3 +134,25 @@ def test_an_output_that_is_a_hard_link_of_the_input_is_refused_up_front(tmp_path
     res = run_cli(src, "--out", tmp_path / "o2", "--report", dst, "--overwrite")
     assert res.returncode == 2 and f"--report {dst} is the input {src} (a hard link" in res.stderr
     assert src.read_bytes() == TAKE.read_bytes()
+
+
+@pytest.mark.parametrize("jobs", ["1", "2"])
+def test_ctrl_c_writes_the_report_of_the_takes_that_finished(tmp_path, jobs):
+    # the finished takes were named on stderr, but their report data was lost
+    _many_takes(tmp_path / "in", 16)
+    out, report = tmp_path / "o", tmp_path / "r.json"
+    proc = _start(tmp_path / "in", "--out", out, "--report", report, "--jobs", jobs)
+    _wait_for_an_output(proc, out)
+    proc.send_signal(signal.SIGINT)
+    _, err = proc.communicate(timeout=120)
+    assert proc.returncode == 130, err
+    assert "Traceback" not in err and f"the report {report} holds the " in err, err
+    data = json.loads(report.read_text())  # a complete file
+    written = sorted(p.name for p in out.iterdir())
+    assert not [n for n in written if ".partial" in n]
+    takes = data["takes"]
+    assert sorted(os.path.basename(t["output"]) for t in takes if t["status"] == "ok") == written
+    assert all(t["noise_mm"] for t in takes if t["status"] == "ok")
+    stop = data["interrupted"]
+    assert stop["signal"] == "SIGINT" and len(stop["takes_written"]) == len(written)
+    assert len(stop["takes_not_cleaned"]) == 16 - len(takes) > 0
