@@ -236,97 +236,103 @@ def read_bvh(path: str | os.PathLike) -> BVH:
     in_end_site = 0
     motion_at = None
     channel_notes: list[str] = []
-    while i < len(lines):
-        tok = lines[i].split()
-        i += 1
-        if not tok:
-            continue
-        key = tok[0].upper()
-        if key == "MOTION":
-            motion_at = i
-            break
-        if key in ("ROOT", "JOINT"):
-            name = " ".join(tok[1:]) or f"joint{len(joints)}"
-            pending = Joint(name, stack[-1] if stack else -1, (0.0, 0.0, 0.0), [], column, i)
-            joints.append(pending)
-        elif key == "END":
-            after = next((k for k in range(i, len(lines)) if lines[k].strip()), None)
-            if after is None or lines[after].split()[0] != "{":
-                found = (
-                    f"{lines[after].strip()[:40]!r} on line {after + 1}"
-                    if after is not None
-                    else "the end of the file"
-                )
-                raise BVHError(
-                    f"line {i}: '{lines[i - 1].strip()}' must be followed by a '{{' line, "
-                    f"found {found}"
-                )
-            in_end_site += 1
-        elif key == "{":
-            opened.append(i)
-            if in_end_site:
-                stack.append(-2)
-            else:
-                if pending is None:
-                    raise BVHError(f"line {i}: '{{' without a joint")
-                stack.append(len(joints) - 1)
-                pending = None
-        elif key == "}":
-            if not stack:
-                raise BVHError(f"line {i}: unbalanced '}}': it closes no '{{'")
-            start = opened.pop()
-            if misplaced is None and _indent(lines[start - 1]) != _indent(lines[i - 1]):
-                misplaced = (start, i)
-            if stack.pop() == -2:
-                in_end_site -= 1
-        elif key == "OFFSET":
-            try:
-                off = tuple(float(v) for v in tok[1:4])
-            except ValueError as exc:
-                raise BVHError(f"line {i}: OFFSET needs 3 numbers, got {tok[1:4]}") from exc
-            if len(off) != 3:
-                raise BVHError(f"line {i}: OFFSET needs 3 numbers, got {tok[1:]}")
-            if not joints or not stack:
-                raise BVHError(
-                    f"line {i}: OFFSET outside every joint (before a joint's '{{' or after "
-                    "the last '}')"
-                )
-            if not all(math.isfinite(v) and abs(v) < _MAX_VALUE for v in off):
-                raise BVHError(f"line {i}: OFFSET {' '.join(tok[1:4])} is not a finite length")
-            if in_end_site:
-                owner = next((k for k in reversed(stack) if k >= 0), None)
-                if owner is None:
-                    raise BVHError(f"line {i}: an End Site outside every joint")
-                end_sites.append(EndSite(owner, off))  # type: ignore[arg-type]
+    try:
+        while i < len(lines):
+            tok = lines[i].split()
+            i += 1
+            if not tok:
                 continue
-            joints[stack[-1]].offset = off  # type: ignore[assignment]
-        elif key == "CHANNELS":
-            if not joints or not stack:
-                raise BVHError(f"line {i}: CHANNELS outside a joint")
-            try:
-                count = int(tok[1])
-            except (IndexError, ValueError) as exc:
-                got = tok[1] if len(tok) > 1 else "nothing"
-                raise BVHError(f"line {i}: CHANNELS needs a channel count, got {got!r}") from exc
-            if count < 0:
-                raise BVHError(f"line {i}: CHANNELS needs a count of 0 or more, got {count}")
-            names = tok[2:]
-            j = joints[stack[-1]]
-            if len(names) != count:
-                raise BVHError(
-                    f"line {i}: joint {j.name} (line {j.line}): CHANNELS says {count} "
-                    f"channels but names {len(names)} ({' '.join(names) or 'none'})"
-                )
-            j.channels = names
-            j.first_column = column
-            column += count
-            unknown = [c for c in names if c.lower() not in _CHANNEL_NAMES]
-            if unknown:
-                what = "is not a BVH channel" if len(unknown) == 1 else "are not BVH channels"
-                channel_notes.append(
-                    f"line {i}: joint {j.name}: {', '.join(map(repr, unknown))} {what} "
-                    "(Xposition ... Zrotation): their values are kept as they are"
-                )
+            key = tok[0].upper()
+            if key == "MOTION":
+                motion_at = i
+                break
+            if key in ("ROOT", "JOINT"):
+                name = " ".join(tok[1:]) or f"joint{len(joints)}"
+                pending = Joint(name, stack[-1] if stack else -1, (0.0, 0.0, 0.0), [], column, i)
+                joints.append(pending)
+            elif key == "END":
+                after = next((k for k in range(i, len(lines)) if lines[k].strip()), None)
+                if after is None or lines[after].split()[0] != "{":
+                    found = (
+                        f"{lines[after].strip()[:40]!r} on line {after + 1}"
+                        if after is not None
+                        else "the end of the file"
+                    )
+                    raise BVHError(
+                        f"line {i}: '{lines[i - 1].strip()}' must be followed by a '{{' line, "
+                        f"found {found}"
+                    )
+                in_end_site += 1
+            elif key == "{":
+                opened.append(i)
+                if in_end_site:
+                    stack.append(-2)
+                else:
+                    if pending is None:
+                        raise BVHError(f"line {i}: '{{' without a joint")
+                    stack.append(len(joints) - 1)
+                    pending = None
+            elif key == "}":
+                if not stack:
+                    raise BVHError(f"line {i}: unbalanced '}}': it closes no '{{'")
+                start = opened.pop()
+                if misplaced is None and _indent(lines[start - 1]) != _indent(lines[i - 1]):
+                    misplaced = (start, i)
+                if stack.pop() == -2:
+                    in_end_site -= 1
+            elif key == "OFFSET":
+                try:
+                    off = tuple(float(v) for v in tok[1:4])
+                except ValueError as exc:
+                    raise BVHError(f"line {i}: OFFSET needs 3 numbers, got {tok[1:4]}") from exc
+                if len(off) != 3:
+                    raise BVHError(f"line {i}: OFFSET needs 3 numbers, got {tok[1:]}")
+                if not joints or not stack:
+                    raise BVHError(
+                        f"line {i}: OFFSET outside every joint (before a joint's '{{' or after "
+                        "the last '}')"
+                    )
+                if not all(math.isfinite(v) and abs(v) < _MAX_VALUE for v in off):
+                    raise BVHError(f"line {i}: OFFSET {' '.join(tok[1:4])} is not a finite length")
+                if in_end_site:
+                    owner = next((k for k in reversed(stack) if k >= 0), None)
+                    if owner is None:
+                        raise BVHError(f"line {i}: an End Site outside every joint")
+                    end_sites.append(EndSite(owner, off))  # type: ignore[arg-type]
+                    continue
+                joints[stack[-1]].offset = off  # type: ignore[assignment]
+            elif key == "CHANNELS":
+                if not joints or not stack:
+                    raise BVHError(f"line {i}: CHANNELS outside a joint")
+                try:
+                    count = int(tok[1])
+                except (IndexError, ValueError) as exc:
+                    got = tok[1] if len(tok) > 1 else "nothing"
+                    raise BVHError(
+                        f"line {i}: CHANNELS needs a channel count, got {got!r}"
+                    ) from exc
+                if count < 0:
+                    raise BVHError(f"line {i}: CHANNELS needs a count of 0 or more, got {count}")
+                names = tok[2:]
+                j = joints[stack[-1]]
+                if len(names) != count:
+                    raise BVHError(
+                        f"line {i}: joint {j.name} (line {j.line}): CHANNELS says {count} "
+                        f"channels but names {len(names)} ({' '.join(names) or 'none'})"
+                    )
+                j.channels = names
+                j.first_column = column
+                column += count
+                unknown = [c for c in names if c.lower() not in _CHANNEL_NAMES]
+                if unknown:
+                    what = "is not a BVH channel" if len(unknown) == 1 else "are not BVH channels"
+                    channel_notes.append(
+                        f"line {i}: joint {j.name}: {', '.join(map(repr, unknown))} {what} "
+                        "(Xposition ... Zrotation): their values are kept as they are"
+                    )
+    except BVHError as exc:
+        _blame_a_cut(exc, lines, i)
+        raise
     if not joints:
         raise BVHError("no HIERARCHY with a ROOT joint")
     if motion_at is None:
@@ -344,6 +350,7 @@ def read_bvh(path: str | os.PathLike) -> BVH:
             f"on line {opened[-1]} ({owner}) is never closed{hint}"
         )
     frames_declared = None
+    frames_said = (0, "")  # the line of 'Frames:' and its value as written
     frame_time = None
     lenient: list[str] = []
     j = motion_at
@@ -359,7 +366,9 @@ def read_bvh(path: str | os.PathLike) -> BVH:
                 for name, have in (("Frames:", frames_declared), ("Frame Time:", frame_time))
                 if have is None
             )
-            raise BVHError(f"line {j}: expected {missing} after MOTION, found {s[:40]!r}")
+            exc = BVHError(f"line {j}: expected {missing} after MOTION, found {s[:40]!r}")
+            _blame_a_cut(exc, lines, j, f"the rest of {missing}, then the motion rows")
+            raise exc
         key, value = m.group(1).lower(), m.group(2)
         if _SPACED_COLON.match(s):  # "Frames : 305": read, but not in BVH's own form
             proper = " ".join(m.group(1).split()).title()
@@ -370,12 +379,23 @@ def read_bvh(path: str | os.PathLike) -> BVH:
         try:
             if key.startswith("frames"):
                 frames_declared = int(float(value))
+                frames_said = (j, value)
             else:
                 frame_time = float(value)
         except (ValueError, OverflowError) as exc:
-            raise BVHError(f"line {j}: {m.group(1)!r} needs a number, got {value!r}") from exc
+            err = BVHError(f"line {j}: {m.group(1)!r} needs a number, got {value!r}")
+            _blame_a_cut(err, lines, j, "its number, then the motion rows")
+            raise err from exc
     if frames_declared is None or frame_time is None:
-        raise BVHError("MOTION section without 'Frames:' and 'Frame Time:'")
+        missing = " and ".join(
+            f"'{name}'"
+            for name, have in (("Frames:", frames_declared), ("Frame Time:", frame_time))
+            if have is None
+        )
+        raise BVHError(
+            f"the file ends after line {j} (MOTION is line {motion_at}): it is cut short; "
+            f"expected {missing}, then the motion rows"
+        )
     if not math.isfinite(frame_time) or not _MIN_FRAME_TIME <= frame_time <= _MAX_FRAME_TIME:
         raise BVHError(
             f"'Frame Time: {frame_time:g}' is not a usable frame time: expected seconds per "
@@ -429,8 +449,13 @@ def read_bvh(path: str | os.PathLike) -> BVH:
     cut = _cut_in_last_number(rows, endings, tail)
     if cut:
         warnings.append(f"line {row_at[len(rows) - 1] + 1}: {cut}")
-    if frames_declared != count:
-        warnings.append(f"'Frames: {frames_declared}' but the file has {count} complete rows")
+    if not _is_count(frames_said[1]):  # "Frames: 1.5", quoted as the file says it
+        warnings.append(
+            f"line {frames_said[0]}: 'Frames: {frames_said[1]}' is not a whole number of frames: "
+            f"the file has {count} complete rows (the count is written as {count})"
+        )
+    elif frames_declared != count:
+        warnings.append(f"'Frames: {frames_said[1]}' but the file has {count} complete rows")
     for a in range(0, len(data), 4096):  # blocks: np.abs of all of it was the take again
         bad = ~(np.abs(data[a : a + 4096]) < _MAX_VALUE)  # NaN compares False
         if bad.any():
@@ -445,6 +470,24 @@ def read_bvh(path: str | os.PathLike) -> BVH:
             f"{data[r, c]:g}, not a usable value (finite, below {_MAX_VALUE:g})"
         )
     return BVH(joints, end_sites, frame_time, data, header, rows, endings, tail, warnings, encoding)
+
+
+def _blame_a_cut(
+    exc: BVHError,
+    lines: _Lines,
+    line: int,
+    expected: str = "the rest of the hierarchy, "
+    "MOTION, 'Frames:', 'Frame Time:' and the motion rows",
+) -> None:
+    """When the error is on the file's last line (``line``, 1-based) and no line break
+    follows it, the file ends inside that line: ``exc`` then says so (a cut, not the line's
+    content, is what is wrong)."""
+    if line != len(lines) or not len(lines) or lines.ending(line - 1):
+        return
+    exc.args = (
+        f"line {line}: the file ends inside this line ({lines[line - 1].strip()[:40]!r}, no "
+        f"line break after it): it is cut short there; expected {expected}",
+    )
 
 
 def _wide_text(head: bytes) -> str | None:
@@ -480,8 +523,9 @@ def _cut_in_last_number(rows: Sequence[str], endings: Sequence[str], tail: str) 
     Only a file that ends without a line break after its last row is suspected. Its last
     number is taken for cut when it ends in a sign, point or exponent mark, when it is an
     integer (other than 0) in a column written with a decimal point in every row before, or
-    when it has fewer decimals than 98 % of the numbers of the 50 rows before (fixed-decimal
-    exporters write the same count everywhere; ones that drop trailing zeros rarely write few).
+    when it has fewer decimals than 98 % of its own column's values in the 200 rows before, or
+    than 98 % of the numbers of the 50 rows before (fixed-decimal exporters write the same
+    count everywhere; ones that drop trailing zeros rarely write few).
     A cut that leaves a number as long as the file's usual ones cannot be told from a value.
     """
     if len(rows) < 2 or endings[-1] or tail:
@@ -496,18 +540,34 @@ def _cut_in_last_number(rows: Sequence[str], endings: Sequence[str], tail: str) 
     elif "e" in last.lower() or "." not in last:
         return None
     else:
+        # its own column: an exporter that drops trailing zeros writes a column of 4
+        # decimals with 3 one time in ten, 2 one in a hundred, 1 one in a thousand (131_01:
+        # 11 % of all numbers are short, so the whole rows' share says nothing there)
+        own = [r.split()[-1] for r in rows[-201:-1]]
+        own = [t for t in own if "." in t and "e" not in t.lower()]
+        short = sum(_decimals(t) <= _decimals(last) for t in own)
         dotted = [t for r in before for t in r.split() if "." in t and "e" not in t.lower()]
         few = sum(_decimals(t) <= _decimals(last) for t in dotted)
-        if not dotted or few >= 0.02 * len(dotted):
+        if len(own) >= 20 and short < 0.02 * len(own):
+            why = (
+                f"{_plural(_decimals(last), 'decimal')}, as {short} of the {len(own)} values "
+                "of its column in the rows before have"
+            )
+        elif not dotted or few >= 0.02 * len(dotted):
             return None
-        why = (
-            f"{_decimals(last)} decimals, as {few} of the {len(dotted)} numbers of the rows "
-            "before have"
-        )
+        else:
+            why = (
+                f"{_plural(_decimals(last), 'decimal')}, as {few} of the {len(dotted)} numbers "
+                "of the rows before have"
+            )
     return (
         f"the file ends inside its last number? {last!r}: {why}, and no line break follows: "
         "the file may be cut short (its last row is kept; check the take's end)"
     )
+
+
+def _plural(n: int, word: str) -> str:
+    return f"{n} {word}" if n == 1 else f"{n} {word}s"
 
 
 def _channel_layout(joints: list[Joint]) -> str:
@@ -516,6 +576,11 @@ def _channel_layout(joints: list[Joint]) -> str:
     if len(parts) > 8:
         parts = parts[:4] + [f"... {len(parts) - 8} more ..."] + parts[-4:]
     return ", ".join(parts)
+
+
+def _is_count(text: str) -> bool:
+    """Whether ``text`` is a whole number as a frame count is written ("200", "+200")."""
+    return text.lstrip("+").isdigit() and text.isascii()
 
 
 def _is_number(text: str) -> bool:

@@ -156,3 +156,54 @@ def test_ctrl_c_writes_the_report_of_the_takes_that_finished(tmp_path, jobs):
     stop = data["interrupted"]
     assert stop["signal"] == "SIGINT" and len(stop["takes_written"]) == len(written)
     assert len(stop["takes_not_cleaned"]) == 16 - len(takes) > 0
+
+
+@pytest.mark.parametrize("cut", [4, 3])  # -4.2019 -> -4.2, -4.20
+def test_a_number_cut_short_in_a_column_of_longer_ones_is_warned_about(tmp_path, cut):
+    # 131_01's last column drops trailing zeros (4 decimals, 3 one time in ten): 11 % of all
+    # its numbers are short, so the whole rows' share never fired
+    raw = b"".join((TAKE.read_bytes().splitlines(keepends=True))[:387])
+    assert raw.endswith(b"-4.2019\n")
+    src = tmp_path / "cut.bvh"
+    src.write_bytes(raw[:-cut])
+    res = run_cli(src, "--out", tmp_path / "o", "--jobs", "1")
+    assert res.returncode == 0, res.stderr
+    value = raw[:-cut].split()[-1].decode()
+    assert (
+        f"warning: line 387: the file ends inside its last number? '{value}': "
+        f"{len(value) - 3} decimal" in res.stderr
+    ), res.stderr
+    assert "of its column in the rows before have" in res.stderr
+
+
+def test_frames_not_a_whole_number_is_quoted_as_written(tmp_path):
+    src = tmp_path / "f.bvh"
+    src.write_text(TAKE.read_text().replace("Frames: 994", "Frames: 1.5"))
+    res = run_cli(src, "--out", tmp_path / "o", "--jobs", "1")
+    assert res.returncode == 0, res.stderr
+    assert (
+        "warning: line 186: 'Frames: 1.5' is not a whole number of frames: the file has 994 "
+        "complete rows (the count is written as 994)" in res.stderr
+    ), res.stderr
+    assert "'Frames: 1'" not in res.stderr
+    assert "Frames: 994\n" in (tmp_path / "o" / "f.bvh").read_text()
+
+
+@pytest.mark.parametrize(
+    ("upto", "said"),
+    [(b"OFFSET 0.00000 0.", "line 4: the file ends inside this line ('OFFSET 0.00000 0.'"),
+     (b"CHANNELS 3 Zrotation Yro", "line 9: the file ends inside this line ('CHANNELS 3 "
+      "Zrotation Yro'"),
+     (b"Frame T", "line 187: the file ends inside this line ('Frame T', no line break after "
+      "it): it is cut short there; expected the rest of 'Frame Time:', then the motion rows"),
+     (b"Frames: 994", "the file ends after line 186 (MOTION is line 185): it is cut short; "
+      "expected 'Frame Time:', then the motion rows")],
+)  # fmt: skip
+def test_a_file_cut_inside_a_header_line_is_said_to_be_cut(tmp_path, upto, said):
+    # it was blamed on the line's content ("CHANNELS says 3 channels but names 2")
+    raw = TAKE.read_bytes()
+    src = tmp_path / "cut.bvh"
+    src.write_bytes(raw[: raw.index(upto) + len(upto)])
+    res = run_cli(src, "--out", tmp_path / "o", "--jobs", "1")
+    assert res.returncode == 1
+    assert f"FAILED  {src}: {said}" in res.stderr, res.stderr
