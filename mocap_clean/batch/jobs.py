@@ -83,6 +83,7 @@ def _clean_blender(
     out = _blender_cleaner()(src, tmp, fmt, params, unit, bones, keys, rotation, lock_feet, **extra)
     if extra:
         entry["part"] = {"frames": f"frames {part[0][0]}-{part[0][1]}", "blend_s": part[1]}
+    entry["warnings"] += out.get("warnings", [])  # the file's own (a BVH read first)
     entry["unit"] = out["unit"]
     entry["timing"] = out["timing"]
     entry["first_frame"] = out.get("first_frame")

@@ -7,6 +7,7 @@ an empty scene.
 from __future__ import annotations
 
 import contextlib
+import ctypes
 import io
 import math
 import os
@@ -21,6 +22,7 @@ from ..core import Params
 from ..core.keys import KeyTolerance
 from ..core.rotations import RotationSettings
 from ..take.body import means_all_bones, reference_pose_frames, worst_first
+from ..take.bvh import blender_import_problem, read_bvh, write_bvh
 from ..take.ranges import BLEND_DEFAULT_S
 from . import cleaning, compat, feet
 from .bones import clean_bones, take_rotation_reports
@@ -36,7 +38,8 @@ def _ensure_registered() -> None:
 
 
 def _reset() -> None:
-    bpy.ops.wm.read_homefile(use_empty=True)
+    with _quiet_tracebacks():
+        bpy.ops.wm.read_homefile(use_empty=True)
     _ensure_registered()
 
 
@@ -51,6 +54,9 @@ def _blender_reason(exc: RuntimeError) -> str:
     ]
     text = lines[-1] if lines else type(exc).__name__
     text = re.sub(r"^(Error:\s*)+", "", text)
+    # a .blend that cannot be opened: its path is said once, by the take's message
+    text = re.sub(r"^Loading \".*\" failed: ", "", text)
+    text = re.sub(r"^Failed to read blend file '.*': ", "", text)
     # an OS error inside Blender's exporter: its reason, without the class and number
     text = re.sub(r"^\w*Error: \[Errno \d+\] ", "", text)
     return _PARTIAL_PATH.sub(lambda m: m.group(1) + m.group(2) + m.group(3), text)
@@ -59,64 +65,106 @@ def _blender_reason(exc: RuntimeError) -> str:
 _PARTIAL_PATH = re.compile(r"((?:[^\s'\"]*/)?)\.([^/\s'\"]+)\.partial\d+(\.\w+)")
 
 
+#: Set to 1 to see what Blender prints while it imports and exports (it is held back).
+LOG_ENV = "MOCAP_CLEAN_BLENDER_LOG"
+
+
 @contextlib.contextmanager
 def _quiet_tracebacks():
-    """Python's stderr and stdout held while Blender's importers and exporters run: the
-    traceback one prints on a damaged file is dropped (the error is said once, by the take's
-    message); what they print otherwise is passed on, with the output's own name for the
-    temporary file it is written to ("FBX export starting... 'o/take.fbx'")."""
+    """What Blender prints while its importers and exporters run, held back: its Python
+    tracebacks, its log lines ("bpy.rna | ERROR Python script error ...", "Error: Loading
+    ... Missing DNA block", "Info: Saved copy as" the temporary name) and the importers'
+    chatter ("zero length node found"), printed from Python and from C (file descriptors 1
+    and 2 are redirected too). The take's message says what went wrong, once.
+    ``MOCAP_CLEAN_BLENDER_LOG=1`` lets it all through as Blender prints it."""
+    if os.environ.get(LOG_ENV, "") not in ("", "0"):
+        yield
+        return
     err, out = io.StringIO(), io.StringIO()
-    with contextlib.redirect_stderr(err), contextlib.redirect_stdout(out):
-        yield  # an error leaves here, without what was held
-    for stream, text in ((sys.stdout, out.getvalue()), (sys.stderr, err.getvalue())):
-        stream.write(_PARTIAL_PATH.sub(lambda m: m.group(1) + m.group(2) + m.group(3), text))
+    _flush_all()
+    with tempfile.TemporaryFile() as held:
+        saved = [os.dup(1), os.dup(2)]
+        try:
+            os.dup2(held.fileno(), 1)
+            os.dup2(held.fileno(), 2)
+            with contextlib.redirect_stderr(err), contextlib.redirect_stdout(out):
+                yield  # an error leaves here, without what was held
+        finally:
+            _flush_all()
+            os.dup2(saved[0], 1)
+            os.dup2(saved[1], 2)
+            for fd in saved:
+                os.close(fd)
 
 
-def _import(path: str) -> None:
+def _flush_all() -> None:
+    """Python's and C's buffered output written out (before file descriptors change)."""
+    for stream in (sys.stdout, sys.stderr, sys.__stdout__, sys.__stderr__):
+        with contextlib.suppress(AttributeError, ValueError, OSError):
+            stream.flush()
+    with contextlib.suppress(OSError, AttributeError, TypeError):
+        ctypes.CDLL(None).fflush(None)
+
+
+def _import(path: str) -> list[str]:
+    """Import the take at ``path`` into the empty scene; returns the BVH reader's warnings
+    (a BVH file is checked first and Blender reads a mended UTF-8 copy of it)."""
     ext = os.path.splitext(path)[1].lower()
+    warnings: list[str] = []
     try:
         if ext == ".blend":
-            bpy.ops.wm.open_mainfile(filepath=path)
+            with _quiet_tracebacks():
+                bpy.ops.wm.open_mainfile(filepath=path)
             _ensure_registered()
         elif ext == ".fbx":
             with _quiet_tracebacks():
                 bpy.ops.import_scene.fbx(filepath=path)
         elif ext == ".bvh":
-            with _utf8_bvh(path) as readable, _quiet_tracebacks():
+            with _importable_bvh(path) as (readable, warnings), _quiet_tracebacks():
                 bpy.ops.import_anim.bvh(
                     filepath=readable, update_scene_fps=True, update_scene_duration=True
                 )
         else:
             raise RigError(f"cannot import {ext} files")
     except RuntimeError as exc:
-        kind = {".blend": ".blend", ".fbx": "FBX", ".bvh": "BVH"}[ext]
+        if ext == ".bvh":  # what the checks before it let through: one plain sentence
+            raise RigError(
+                f"Blender's BVH importer failed on this file ({_blender_reason(exc)}), "
+                "though it reads as a BVH file: write it as BVH (--format bvh)"
+            ) from None
+        kind = {".blend": ".blend", ".fbx": "FBX"}[ext]
         raise RigError(
             f"Blender cannot read this {kind} file (cut short or damaged?): {_blender_reason(exc)}"
         ) from None
+    return warnings
 
 
 @contextlib.contextmanager
-def _utf8_bvh(path: str):
-    """``path``, or a UTF-8 copy of it under the same name in a temporary folder when it is
-    not UTF-8 (joint names in Latin-1, which Blender's importer cannot decode)."""
-    with open(path, "rb") as f:
-        raw = f.read()
-    try:
-        raw.decode("utf-8")
-    except UnicodeDecodeError:
-        with tempfile.TemporaryDirectory(prefix="mocap_clean_") as folder:
-            copy = os.path.join(folder, os.path.basename(path))
-            with open(copy, "w", encoding="utf-8", newline="") as f:
-                f.write(raw.decode("latin-1"))
-            yield copy
-        return
-    yield path
+def _importable_bvh(path: str):
+    """``(a copy of path Blender's importer can read, the reader's warnings)``: the file is
+    read by :func:`take.bvh.read_bvh` first (what it refuses, or Blender's importer cannot
+    take, is refused with the line and what is expected), then written to a temporary
+    folder under the same name as UTF-8 (joint names in Latin-1, which the importer cannot
+    decode), without a byte order mark, with only its complete rows and their count."""
+    bvh = read_bvh(path)
+    problem = blender_import_problem(bvh)
+    if problem:
+        raise RigError(problem)
+    bvh.header = bvh.header.lstrip("\ufeff")
+    bvh.encoding = "utf-8"
+    with tempfile.TemporaryDirectory(prefix="mocap_clean_") as folder:
+        copy = os.path.join(folder, os.path.basename(path))
+        write_bvh(bvh, {}, copy)
+        warnings = list(bvh.warnings)
+        del bvh  # (a big take: not held while Blender imports it)
+        yield copy, warnings
 
 
 def _export(path: str, fmt: str, armatures) -> None:
     if fmt == "blend":
         try:
-            bpy.ops.wm.save_as_mainfile(filepath=path, copy=True, check_existing=False)
+            with _quiet_tracebacks():
+                bpy.ops.wm.save_as_mainfile(filepath=path, copy=True, check_existing=False)
         except RuntimeError as exc:
             raise RigError(
                 f"Blender could not write the .blend output: {_blender_reason(exc)}"
@@ -162,6 +210,11 @@ def _export(path: str, fmt: str, armatures) -> None:
         ) from None
 
 
+#: The BVH reader's warnings of the take :func:`clean_file` imported last ("last motion row
+#: is cut short", a wrong 'Frames:' count), for its report.
+READ_WARNINGS: list[str] = []
+
+
 def clean_file(
     src: str,
     dst: str,
@@ -187,7 +240,7 @@ def clean_file(
     :class:`.feet.FeetResult` or None).
     """
     _reset()
-    _import(src)
+    READ_WARNINGS[:] = _import(src)
     scene = bpy.context.scene
     armatures = [
         o
@@ -253,6 +306,7 @@ def clean_take(
         results = clean_file(src, tmp, fmt, params, unit, bones, keys, rotation, lock_feet, part)
     several = len(results) > 1
     out = {"bones": [], "reports": [], "rotations": [], "tracks": [], "keys": None, "feet": None}
+    out["warnings"] = list(READ_WARNINGS)
     units, timings, frames, fps = [], [], None, None
     # the scene frame of the take's first frame (the frames the report names are scene frames)
     actions = [compat.assigned_action(bpy.data.objects[name]) for name, *_ in results]

@@ -452,7 +452,8 @@ def read_bvh(path: str | os.PathLike) -> BVH:
     if not _is_count(frames_said[1]):  # "Frames: 1.5", quoted as the file says it
         warnings.append(
             f"line {frames_said[0]}: 'Frames: {frames_said[1]}' is not a whole number of frames: "
-            f"the file has {count} complete rows (the count is written as {count})"
+            f"the file has {count} complete rows, which are read (a BVH output says "
+            f"'Frames: {count}')"
         )
     elif frames_declared != count:
         warnings.append(f"'Frames: {frames_said[1]}' but the file has {count} complete rows")
@@ -488,6 +489,75 @@ def _blame_a_cut(
         f"line {line}: the file ends inside this line ({lines[line - 1].strip()[:40]!r}, no "
         f"line break after it): it is cut short there; expected {expected}",
     )
+
+
+def blender_import_problem(bvh: BVH) -> str | None:
+    """Why Blender's BVH importer cannot take ``bvh`` (it raises IndexError, KeyError or
+    "This is not a BVH file" on what this reader reads), as a message naming the line and
+    what is expected, or None. Its hierarchy must begin with HIERARCHY; each ROOT or JOINT
+    has a name and is followed by '{', OFFSET and CHANNELS lines; an End Site by '{' and
+    OFFSET; channels are Xposition ... Zrotation, each at most once, with all three
+    rotations or none. (A byte order mark, a 'Frames:' count that is wrong or not a whole
+    number and a last row cut short are mended in the copy Blender reads.)"""
+    lines = [
+        (k + 1, line.split())
+        for k, line in enumerate(re.split(r"\r\n|\r|\n", bvh.header.lstrip("\ufeff")))
+    ]
+    lines = [(n, tok) for n, tok in lines if tok]
+    if not lines or lines[0][1][0].upper() != "HIERARCHY":
+        found = " ".join(lines[0][1])[:40] if lines else "nothing"
+        return (
+            f"line {lines[0][0] if lines else 1}: expected 'HIERARCHY' first, found "
+            f"{found!r}: Blender's importer reads only files that begin so"
+        )
+    for at, (n, tok) in enumerate(lines):
+        key = tok[0].upper()
+        if key in ("ROOT", "JOINT"):
+            if len(tok) == 1:
+                return (
+                    f"line {n}: {tok[0]} without a name: expected '{tok[0]} <name>' (Blender's "
+                    "importer needs every joint named)"
+                )
+            name = " ".join(tok[1:])
+            follow = [t for _, t in lines[at + 1 : at + 4]]
+            heads = [t[0].upper() for t in follow]
+            if heads != ["{", "OFFSET", "CHANNELS"]:
+                return (
+                    f"line {n}: joint {name}: expected '{{', OFFSET and CHANNELS on the three "
+                    f"lines after it (as Blender's importer reads them), found "
+                    f"{' / '.join(' '.join(t)[:30] for t in follow) or 'nothing'}"
+                )
+            chan_line, channels = lines[at + 3][0], follow[2][2:]
+            lower = [c.lower() for c in channels]
+            unknown = [c for c in channels if c.lower() not in _CHANNEL_NAMES]
+            if unknown:
+                return (
+                    f"line {chan_line}: joint {name}: {unknown[0]!r} is not a BVH channel: "
+                    "expected Xposition, Yposition, Zposition, Xrotation, Yrotation or "
+                    "Zrotation (Blender's importer reads no other)"
+                )
+            twice = next((c for c in channels if lower.count(c.lower()) > 1), None)
+            if twice is not None:
+                return (
+                    f"line {chan_line}: joint {name} names {twice} twice: expected each "
+                    "channel at most once (Blender's importer cannot read it)"
+                )
+            rotations = [c for c in lower if c.endswith("rotation")]
+            if rotations and len(rotations) != 3:
+                missing = [f"{a.upper()}rotation" for a in "xyz" if f"{a}rotation" not in lower]
+                return (
+                    f"line {chan_line}: joint {name} has {len(rotations)} rotation channels, "
+                    f"no {' or '.join(missing)}: Blender's importer needs all three rotations "
+                    "or none"
+                )
+        elif key == "END":
+            follow = [t for _, t in lines[at + 1 : at + 3]]
+            if [t[0].upper() for t in follow] != ["{", "OFFSET"] or len(tok) < 2:
+                return (
+                    f"line {n}: {' '.join(tok)[:30]!r}: expected 'End Site', then '{{' and "
+                    "OFFSET on the two lines after it (as Blender's importer reads them)"
+                )
+    return None
 
 
 def _wide_text(head: bytes) -> str | None:

@@ -177,17 +177,71 @@ def test_blender_errors_are_said_without_traceback_or_temporary_name(registered)
     assert _blender_reason(exc) == "No space left on device: '/data/o/sub/take_01.fbx'"
 
 
-def test_blender_exporters_print_the_outputs_name_not_the_temporary_one(
-    registered, tmp_path, capfd
-):
+def test_blender_s_own_lines_are_held_back(registered, tmp_path, capfd):
+    # its importers' chatter ("zero length node found"), "Info: Saved copy as" with the
+    # temporary name, its log lines: printed from C too, so held at the file descriptors
     out = tmp_path / "out"
-    for fmt in ("fbx", "bvh"):
+    for fmt in ("fbx", "bvh", "blend"):
         code = registered([str(SAMPLES / "131_01.bvh"), "--out", str(out), "--format", fmt,
                            "--jobs", "1"])  # fmt: skip
         assert code == 0
+    code = registered([str(out / "131_01.blend"), "--out", str(out / "again"), "--jobs", "1"])
+    assert code == 0
     printed = capfd.readouterr()
-    assert ".partial" not in printed.out + printed.err
-    assert str(out / "131_01.fbx") in printed.out
+    text = printed.out + printed.err
+    assert ".partial" not in text and "zero length" not in text and "Info:" not in text, text
+    assert "export starting" not in text and "Read blend" not in text, text
+    assert [ln for ln in printed.err.splitlines() if ln.startswith("ok  ")], text
+
+
+def test_bvh_files_blender_s_importer_cannot_take_are_refused_or_mended(
+    registered, tmp_path, capfd
+):
+    # each was read for BVH outputs and failed in Blender's importer with its exception
+    # (KeyError: (2, 0, None), IndexError, "This is not a BVH file") and its log lines
+    text = (SAMPLES / "131_01.bvh").read_bytes()
+    rot = b"CHANNELS 3 Zrotation Yrotation Xrotation"
+    files = {
+        "bom.bvh": b"\xef\xbb\xbf" + text,
+        "misspelt.bvh": text.replace(rot, b"CHANNELS 3 Zrotation Yrotaton Xrotation", 1),
+        "twice.bvh": text.replace(rot, b"CHANNELS 3 Zrotation Zrotation Xrotation", 1),
+        "frames.bvh": text.replace(b"Frames: 994", b"Frames: 1.5"),
+        "lastrow.bvh": text[: text.rindex(b"\n", 0, len(text) - 1) + 40],
+        "noname.bvh": text.replace(b"JOINT LeftKnee", b"JOINT", 1),
+    }
+    for name, raw in files.items():
+        (tmp_path / name).write_bytes(raw)
+    for fmt in ("fbx", "blend"):
+        out = tmp_path / fmt
+        report = tmp_path / f"{fmt}.json"
+        code = registered([str(tmp_path / n) for n in files]
+                          + ["--out", str(out), "--format", fmt, "--jobs", "1",
+                             "--report", str(report)])  # fmt: skip
+        printed = capfd.readouterr()
+        err = printed.err
+        assert code == 1, err
+        for name, said in (
+            ("misspelt.bvh", "line 9: joint LHipJoint: 'Yrotaton' is not a BVH channel: "
+             "expected Xposition, Yposition, Zposition, Xrotation, Yrotation or Zrotation"),
+            ("twice.bvh", "line 9: joint LHipJoint names Zrotation twice: expected each "
+             "channel at most once"),
+            ("noname.bvh", "line 14: JOINT without a name: expected 'JOINT <name>'"),
+        ):  # fmt: skip
+            assert f"FAILED  {tmp_path / name}: {said}" in err, err
+        for bad in ("Error", "ERROR", "Exception", "KeyError", "IndexError", "Traceback",
+                    "bpy.rna", ".partial", "zero length"):  # fmt: skip
+            assert bad not in printed.out + err, printed.out + err
+        takes = {os.path.basename(t["input"]): t for t in json.loads(report.read_text())["takes"]}
+        assert {n for n, t in takes.items() if t["status"] == "ok"} == {
+            "bom.bvh",
+            "frames.bvh",
+            "lastrow.bvh",
+        }
+        assert any(
+            "'Frames: 1.5' is not a whole number" in w for w in takes["frames.bvh"]["warnings"]
+        )
+        assert any("cut short" in w for w in takes["lastrow.bvh"]["warnings"])
+        assert takes["lastrow.bvh"]["frames"] == 993
 
 
 def test_frames_on_an_fbx_take_leave_the_keys_outside_as_they_were(registered, tmp_path):

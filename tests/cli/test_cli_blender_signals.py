@@ -25,7 +25,8 @@ def test_sigterm_during_blender_work_stops_the_run_cleanly(tmp_path, moment):
     for name in ("a", "b", "c"):
         shutil.copy(SAMPLES / "131_01.bvh", tmp_path / f"{name}.bvh")
     out = tmp_path / "out"
-    env = dict(os.environ, PYTHONPATH=str(ROOT))
+    # Blender's own lines let through (they are held back otherwise): they mark the moments
+    env = dict(os.environ, PYTHONPATH=str(ROOT), MOCAP_CLEAN_BLENDER_LOG="1")
     cmd = [sys.executable, "-m", "mocap_clean", *(str(tmp_path / f"{n}.bvh") for n in "abc"),
            "--out", str(out), "--format", "fbx", "--jobs", "1"]  # fmt: skip
     p = subprocess.Popen(

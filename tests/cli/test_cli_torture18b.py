@@ -183,7 +183,7 @@ def test_frames_not_a_whole_number_is_quoted_as_written(tmp_path):
     assert res.returncode == 0, res.stderr
     assert (
         "warning: line 186: 'Frames: 1.5' is not a whole number of frames: the file has 994 "
-        "complete rows (the count is written as 994)" in res.stderr
+        "complete rows, which are read (a BVH output says 'Frames: 994')" in res.stderr
     ), res.stderr
     assert "'Frames: 1'" not in res.stderr
     assert "Frames: 994\n" in (tmp_path / "o" / "f.bvh").read_text()
