@@ -314,6 +314,13 @@ def clean_take(
     out["first_frame"] = round(float(first[0]), 3) if first else None
     totals = {"curves": 0, "keys_before": 0, "keys_after": 0, "worst_mm": 0.0, "worst_deg": 0.0}
     for name, hip, body, reduced, locked in results:
+        for warning in _object_warnings(name, hip, body):
+            if fmt != "blend":  # no raw copy nor Revert in an FBX or BVH output
+                warning = warning.replace(
+                    "(Revert brings them back)",
+                    f"(the input keeps them: a {fmt.upper()} output has no Revert)",
+                )
+            out["warnings"].append(warning)
         prefix = f"{name}:" if several else ""
         if locked is not None:
             summary = dict(locked.summary)
@@ -348,6 +355,21 @@ def clean_take(
     out["unit"] = "; ".join(dict.fromkeys(units)) or "not used (rotations only)"
     out["timing"] = "; ".join(dict.fromkeys(timings)) or None
     out["frames"], out["fps"] = frames, fps
+    return out
+
+
+def _object_warnings(name: str, hip, body) -> list[str]:
+    """What the clean of armature ``name`` warned about beyond its bones' own reports (which
+    the report gives per bone): hand edits it replaced ("Revert brings them back"), F-curve
+    modifiers left on, notes on the action, as the panel says them."""
+    out = []
+    rotations = body.rotations if body is not None else None
+    if hip is not None:
+        per_bone = {f"{name} {b.bone}: {w}" for b in hip.bones for w in b.report.warnings}
+        out += [w for w in hip.warnings if w not in per_bone]
+    if rotations is not None:
+        per_bone = {f"{name} {b} rotation: {w}" for b, _, r in rotations.bones for w in r.warnings}
+        out += [w for w in rotations.warnings if w not in per_bone and w not in out]
     return out
 
 

@@ -290,3 +290,33 @@ def test_frames_on_an_fbx_take_leave_the_keys_outside_as_they_were(registered, t
     assert code == 1
     error = json.loads(report.read_text())["takes"][0]["error"]
     assert "frames 5000-5100 reach outside the take" in error
+
+
+def test_a_clean_over_hand_edits_says_so(registered, tmp_path, capsys):
+    # the panel warns; the batch replaced the edit on the cleaned hip without a word
+    first = tmp_path / "first"
+    code = registered([str(SAMPLES / "131_01.bvh"), "--out", str(first), "--format", "blend",
+                       "--jobs", "1"])  # fmt: skip
+    assert code == 0, capsys.readouterr().err
+    bpy.ops.wm.open_mainfile(filepath=str(first / "131_01.blend"))
+    arm = next(o for o in bpy.data.objects if o.type == "ARMATURE")
+    from mocap_clean.blender import compat
+
+    curves = compat.fcurve_container(arm, arm.animation_data.action).fcurves
+    fc = curves.find('pose.bones["Hips"].location', index=0)
+    fc.keyframe_points[60].co.y += 5.0  # a hand edit of the cleaned hip
+    fc.update()
+    edited = tmp_path / "edited.blend"
+    bpy.ops.wm.save_as_mainfile(filepath=str(edited))
+    for fmt, tail in (("blend", "(Revert brings them back)"),
+                      ("fbx", "(the input keeps them: a FBX output has no Revert)")):  # fmt: skip
+        report = tmp_path / f"{fmt}.json"
+        capsys.readouterr()
+        code = registered([str(edited), "--out", str(tmp_path / fmt), "--format", fmt,
+                           "--jobs", "1", "--report", str(report)])  # fmt: skip
+        err = capsys.readouterr().err
+        assert code == 0, err
+        said = "this clean replaced hand edits made since the last clean on Hips location X"
+        assert f"warning: 131_01: {said} {tail}" in err, err
+        warnings = json.loads(report.read_text())["takes"][0]["warnings"]
+        assert f"131_01: {said} {tail}" in warnings
