@@ -380,8 +380,26 @@ def _run_pool(jobs, pooled, n_jobs, results, out, bar) -> None:
 
     pids: set[int] = set()
 
+    stopping: list[bool] = []
+
     def collect(fut, dead: set[int] | None = None) -> None:
         i = running.pop(fut)
+        held = fut.exception() if fut.done() else None
+        if isinstance(held, KeyboardInterrupt):
+            # a signal Blender's work held in the worker (signals_deferred): its take is
+            # written (its entry came with it) or not; the run stops with the parent's own
+            # signal when it is stopping already (the worker's may be the SIGTERM the
+            # parent stopped it with), else with the worker's
+            entry = getattr(held, "entry", None)
+            if entry is None:
+                entry = new_entry(jobs[i]["input"], jobs[i]["output"])
+                entry["error"] = "the run was stopped before this take was written"
+            results[i] = entry
+            out.append(entry)
+            bar.step()
+            if not stopping:
+                raise Interrupted(getattr(held, "signum", signal.SIGTERM))
+            return
         if fut.done() and fut.exception() is None:
             results[i] = fut.result()
         elif not fut.done() or isinstance(fut.exception(), BrokenProcessPool):
@@ -426,6 +444,7 @@ def _run_pool(jobs, pooled, n_jobs, results, out, bar) -> None:
                 running[ex.submit(_pooled_take, i, jobs[i])] = i
     except KeyboardInterrupt as exc:
         stop = exc if isinstance(exc, Interrupted) else Interrupted(signal.SIGINT)
+        stopping.append(True)
         try:
             if stop.signum == signal.SIGINT and running:
                 print(

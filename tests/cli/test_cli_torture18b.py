@@ -207,3 +207,19 @@ def test_a_file_cut_inside_a_header_line_is_said_to_be_cut(tmp_path, upto, said)
     res = run_cli(src, "--out", tmp_path / "o", "--jobs", "1")
     assert res.returncode == 1
     assert f"FAILED  {src}: {said}" in res.stderr, res.stderr
+
+
+@pytest.mark.parametrize("trial", range(3))
+def test_sighup_to_the_group_of_a_blender_run_with_two_workers_exits_129(tmp_path, trial):
+    # a worker that Blender held the signal for reported SIGTERM (the parent's own stop of
+    # it) and the parent took it for its own: exit 143, "stopped by SIGTERM"
+    pytest.importorskip("bpy")
+    _many_takes(tmp_path / "in", 4, TAKE)
+    out = tmp_path / "o"
+    proc = _start(tmp_path / "in", "--out", out, "--format", "fbx", "--jobs", "2", group=True)
+    _wait_for_an_output(proc, out)
+    os.killpg(proc.pid, signal.SIGHUP)
+    _, err = proc.communicate(timeout=120)
+    assert proc.returncode == 128 + signal.SIGHUP, err
+    assert "(stopped by SIGHUP)" in err and "Traceback" not in err, err
+    assert not [p for p in out.iterdir() if ".partial" in p.name]
