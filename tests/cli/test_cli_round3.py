@@ -11,7 +11,6 @@ import shutil
 import signal
 import subprocess
 import sys
-import tempfile
 import time
 from pathlib import Path
 
@@ -20,6 +19,7 @@ import pytest
 from mocap_clean.take.bvh import read_bvh
 from tests.cli.test_cli import ROOT, SAMPLES, run_cli
 from tests.cli.test_cli_safety import _children, _cmdline, _many_takes, _start
+from tests.scratch import user_resources
 
 REAL = sorted(
     {*map(str, SAMPLES.glob("*.bvh")), *glob.glob("/work/shared/mocap/**/*.bvh", recursive=True)}
@@ -147,7 +147,7 @@ def test_a_take_error_through_blender_names_the_take_once(tmp_path):
 
 def _run_bytes(*args: bytes, cwd: Path) -> tuple[int, str]:
     """The command with arguments as a Latin-1 terminal passes them; stderr as UTF-8."""
-    env = dict(os.environ, BLENDER_USER_RESOURCES=tempfile.mkdtemp(prefix="mocap_clean_bur_"))
+    env = dict(os.environ, BLENDER_USER_RESOURCES=user_resources())  # removed at exit
     env["PYTHONIOENCODING"] = "utf-8"
     env["PYTHONPATH"] = os.pathsep.join(filter(None, [str(ROOT), env.get("PYTHONPATH")]))
     res = subprocess.run(
