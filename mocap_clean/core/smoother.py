@@ -15,12 +15,12 @@ A weight of 0 is a missing frame, bridged by the model.
 
 from __future__ import annotations
 
-import hashlib
 import math
 from functools import lru_cache
 
 import numpy as np
 
+from . import memo as _memo
 from .blocktri import factor_block_tridiagonal, solve_factored
 
 #: Order of the motion model: the white noise drives the ORDER-th derivative of position
@@ -57,8 +57,8 @@ def _model_products(order: int) -> tuple[np.ndarray, ...]:
 
 
 class LastSolve:
-    """The states of the last :func:`smooth` call of one clean, keyed by a digest of its
-    inputs' bytes, so a call that repeats it exactly costs no solve.
+    """The states of the last :func:`smooth` call of one clean, keyed by its inputs' bytes,
+    so a call that repeats it exactly costs no solve.
 
     Why: a clean's final precise solve (robust.robust_clean) often repeats its last
     detection round's precise solve on the same observations, weights and smoothing (31 of
@@ -74,12 +74,11 @@ class LastSolve:
 
     @staticmethod
     def key(*arrays: np.ndarray) -> bytes:
-        """A digest of the arrays' shapes and float64 bytes."""
-        h = hashlib.blake2b(digest_size=20)
-        h.update(repr([a.shape for a in arrays]).encode())
-        for a in arrays:
-            h.update(np.ascontiguousarray(a, dtype=np.float64).tobytes())
-        return h.digest()
+        """The arrays' shapes and float64 bytes themselves (one key is kept: comparing them
+        costs a tenth of hashing them)."""
+        parts = [repr([a.shape for a in arrays]).encode()]
+        parts += [np.ascontiguousarray(a, dtype=np.float64).tobytes() for a in arrays]
+        return b"|".join(parts)
 
 
 #: Largest smoothing solved in one step; stiffer ones get a correction step (see smooth).
@@ -132,10 +131,20 @@ def smooth(
             memo.hits += 1
             return memo._last[1].copy()
         memo.misses += 1
-        states = _states(y, weights, lam, want, order)
+        states = _kept_states(y, weights, lam, want, order)
         memo._last = (key, states.copy())
         return states
-    return _states(y, weights, lam, want, order)
+    return _kept_states(y, weights, lam, want, order)
+
+
+def _kept_states(
+    y: np.ndarray, weights: np.ndarray, lam: np.ndarray, want: np.ndarray, order: int
+) -> np.ndarray:
+    """:func:`_states`, or its stored result for the same inputs in an active
+    :class:`.memo.Memo` (a redo with another Min Pop solves only what the change reaches)."""
+    return _memo.cached(
+        "smooth", lambda: _states(y, weights, lam, want, order), y, weights, lam, want, order
+    )
 
 
 def _states(
