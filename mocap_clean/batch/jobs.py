@@ -83,6 +83,7 @@ def _clean_blender(
     out = _blender_cleaner()(src, tmp, fmt, params, unit, bones, keys, rotation, lock_feet, **extra)
     if extra:
         entry["part"] = {"frames": f"frames {part[0][0]}-{part[0][1]}", "blend_s": part[1]}
+    entry["warnings"] += out.get("warnings", [])  # the file's own (a BVH read first)
     entry["unit"] = out["unit"]
     entry["timing"] = out["timing"]
     entry["first_frame"] = out.get("first_frame")
@@ -109,7 +110,7 @@ def process_take(job: dict) -> dict:
         if os.path.realpath(dst) == os.path.realpath(src) or (
             os.path.exists(dst) and os.path.samefile(dst, src)
         ):
-            raise TakeError("the output would overwrite the input")
+            raise TakeError(f"the output {dst} is the input {src} (the same file): not written")
         make_folder(os.path.dirname(dst))
         tmp = partial_name(dst)
         CURRENT_TMP["output"] = tmp
@@ -157,27 +158,54 @@ def process_take(job: dict) -> dict:
                 entry["warnings"] += plot_take(
                     tracks, job["plot"], job["plot_name"], job["overwrite"]
                 )
-            except (TakeError, OSError, ValueError) as exc:
+            except Exception as exc:  # any failed plot fails the take (its output stays)
                 raise _PlotFailed(exc) from exc
+    except KeyboardInterrupt as stop:
+        # a signal held while Blender worked (signals_deferred) acted on once the take was
+        # published: it is written, and the report says so (the run stops after it)
+        if tmp is None and os.path.lexists(dst) and isinstance(stop, Interrupted):
+            entry["status"] = "ok"
+            if job.get("plot"):
+                entry["warnings"].append("--plot: the run was interrupted before the plot")
+            entry["seconds"] = round(time.perf_counter() - t0, 4)
+            stop.entry = entry
+        raise
     except _PlotFailed as exc:
-        cause = exc.__cause__
-        why = os_error_text(cause) if isinstance(cause, OSError) else str(cause)
         entry["status"] = "failed"
-        entry["error"] = f"the output {dst} was written, but its plot failed: {why}"
+        entry["error"] = f"the output {dst} was written, but its plot failed: {_plot_why(exc)}"
     except OSError as exc:
+        entry["status"] = "failed"
         entry["error"] = os_error_text(exc, tmp, dst)
     except (TakeError, ValueError) as exc:
+        entry["status"] = "failed"
         entry["error"] = _without_take_name(str(exc), src)
     except Exception as exc:  # a bug must not stop the batch: report it with its trace
+        entry["status"] = "failed"
         entry["error"] = f"{type(exc).__name__}: {exc}"
         entry["warnings"].append(traceback.format_exc(limit=3))
     finally:
         CURRENT_TMP.pop("output", None)
         if tmp:
-            with contextlib.suppress(FileNotFoundError):
-                os.remove(tmp)
+            try:
+                if os.path.lexists(tmp):
+                    os.remove(tmp)
+            except OSError as exc:  # the take's failure, never the run's
+                entry["status"] = "failed"
+                entry["error"] = entry["error"] or os_error_text(exc, tmp, dst)
     entry["seconds"] = round(time.perf_counter() - t0, 4)
     return entry
+
+
+def _plot_why(exc: _PlotFailed) -> str:
+    """Why a plot failed, in one line: an OS error with its path, a message of ours as it is,
+    anything else (matplotlib's own errors) as its first line with its kind."""
+    cause = exc.__cause__
+    if isinstance(cause, OSError):
+        return os_error_text(cause)
+    if isinstance(cause, TakeError):
+        return str(cause)
+    first = (str(cause).strip().splitlines() or [""])[0]
+    return f"matplotlib could not draw it ({type(cause).__name__}: {first})"
 
 
 def _without_take_name(message: str, src: str) -> str:
@@ -268,7 +296,12 @@ def run_jobs(jobs: list[dict], n_jobs: int, quiet: bool, out: list[dict]) -> lis
     local = list(range(len(jobs))) if sequential else []
     pooled = [i for i in range(len(jobs)) if i not in set(local)]
     for i in local:
-        results[i] = process_take(jobs[i])
+        try:
+            results[i] = process_take(jobs[i])
+        except KeyboardInterrupt as stop:  # a take finished as the run stopped: reported
+            if getattr(stop, "entry", None) is not None:
+                out.append(stop.entry)
+            raise
         out.append(results[i])
         bar.step()
     if pooled:
@@ -285,6 +318,7 @@ class Interrupted(KeyboardInterrupt):
     def __init__(self, signum: int = signal.SIGINT):
         super().__init__(signum)
         self.signum = int(signum)
+        self.entry: dict | None = None  # the report's entry of a take finished as it stopped
 
 
 @contextlib.contextmanager
@@ -346,8 +380,26 @@ def _run_pool(jobs, pooled, n_jobs, results, out, bar) -> None:
 
     pids: set[int] = set()
 
+    stopping: list[bool] = []
+
     def collect(fut, dead: set[int] | None = None) -> None:
         i = running.pop(fut)
+        held = fut.exception() if fut.done() else None
+        if isinstance(held, KeyboardInterrupt):
+            # a signal Blender's work held in the worker (signals_deferred): its take is
+            # written (its entry came with it) or not; the run stops with the parent's own
+            # signal when it is stopping already (the worker's may be the SIGTERM the
+            # parent stopped it with), else with the worker's
+            entry = getattr(held, "entry", None)
+            if entry is None:
+                entry = new_entry(jobs[i]["input"], jobs[i]["output"])
+                entry["error"] = "the run was stopped before this take was written"
+            results[i] = entry
+            out.append(entry)
+            bar.step()
+            if not stopping:
+                raise Interrupted(getattr(held, "signum", signal.SIGTERM))
+            return
         if fut.done() and fut.exception() is None:
             results[i] = fut.result()
         elif not fut.done() or isinstance(fut.exception(), BrokenProcessPool):
@@ -392,6 +444,7 @@ def _run_pool(jobs, pooled, n_jobs, results, out, bar) -> None:
                 running[ex.submit(_pooled_take, i, jobs[i])] = i
     except KeyboardInterrupt as exc:
         stop = exc if isinstance(exc, Interrupted) else Interrupted(signal.SIGINT)
+        stopping.append(True)
         try:
             if stop.signum == signal.SIGINT and running:
                 print(
