@@ -94,6 +94,37 @@ def high_band_noise(z: np.ndarray) -> np.ndarray:
     return np.sqrt(np.median(per[..., band] / c[band], axis=-1))
 
 
+#: Windows of :func:`windowed_high_band_noise`, differences: shorter than the loop of a
+#: looped take (a take repeated exactly), whose spectrum over the whole take is a comb of
+#: lines, the top band between them empty (its median fell as 1 / sqrt(repeats): 0.09 mm of
+#: noise read 0.0014 mm at 40,000 frames, 18 repeats of 2,204), long enough for a stable median.
+HIGH_BAND_WINDOW = 1024
+
+
+def windowed_high_band_noise(z: np.ndarray, window: int = HIGH_BAND_WINDOW) -> np.ndarray:
+    """:func:`high_band_noise` of each window of ``window`` differences (not overlapping;
+    the last one ends at the take's end), their median, (C,) m.
+
+    A window holds no repeat of a loop longer than it, so exact repeats do not empty its
+    spectrum's top band as they do the whole take's.
+
+    Parameters
+    ----------
+    z : ndarray, shape (C, M, 3)
+        Differences of order ORDER, m, pops shrunk (:func:`clip_norm`).
+    window : int
+        Window length in differences; a take of at most one window is read whole.
+    """
+    m = z.shape[-2]
+    if m <= window:
+        return high_band_noise(z)
+    starts = np.arange(0, m - window + 1, window)
+    if starts[-1] != m - window:
+        starts = np.append(starts, m - window)
+    segs = z[:, starts[:, None] + np.arange(window)[None, :]]  # (C, W, window, 3)
+    return np.median(high_band_noise(segs), axis=-1)
+
+
 def quiet_noise(
     z: np.ndarray, usable: np.ndarray, window: int, quantile: float = 0.1, min_windows: int = 4
 ) -> float | None:

@@ -182,7 +182,11 @@ def robust_clean(y: np.ndarray, valid: np.ndarray, fps: float, params: Params) -
     r_axis0 = first[2]
     sigma0 = np.sqrt(r_axis0.max(axis=1))
     z = noise.clip_norm(noise.differences(_fill_linear(y, (valid & est).astype(float))))
+    # over the whole take, or (a looped take: its exact repeats empty the top band of the
+    # whole take's spectrum) in windows shorter than a loop
     measurable = noise.high_band_noise(z) > MEASURABLE_NOISE_M
+    if not measurable.all() and z.shape[1] > noise.HIGH_BAND_WINDOW:
+        measurable |= noise.windowed_high_band_noise(z) > MEASURABLE_NOISE_M
     if params.holds_are_dropouts:
         held = dropout_holds(y, valid, sigma0, measurable)
     else:
