@@ -105,12 +105,10 @@ def _rotation_columns(bvh, joint: int) -> tuple[list[int], str]:
     return cols, bvh_rotation_mode(j.channels)
 
 
-def _lock_feet(bvh, columns, m_per_unit, cleaned_joints, keep_first, entry) -> dict:
+def _lock_feet(bvh, m_per_unit, cleaned_joints, keep_first, entry) -> dict:
     """Lock Feet on the cleaned motion: the changed columns; the summary into ``entry``."""
-    data = bvh.data.copy()
-    for c, v in columns.items():
-        data[:, c] = v
-    changed, lock = lock_bvh(bvh, data, m_per_unit, bvh.position_columns, keep_first)
+    # the cleaned motion: bvh.data, the cleaned columns written into it (clean_bvh_take)
+    changed, lock = lock_bvh(bvh, bvh.data, m_per_unit, bvh.position_columns, keep_first)
     if not lock.legs:
         raise TakeError(
             "--lock-feet found no legs (a chain of hip, knee and ankle joints hanging from "
@@ -175,12 +173,24 @@ def clean_bvh_take(
         numbers = np.arange(1, len(bvh.data) + 1)  # BVH frames count from 1
         part = part_of_range(numbers, frames[0], frames[1], bvh.fps, blend_s, owner)
         entry["part"] = part.summary(bvh.fps)
-    rot_tracks = [(np.radians(bvh.data[:, cols]), order) for cols, order in rot_cols]
-    if part is None:
-        results = clean_rotation_tracks(rot_tracks, bvh.fps, rotation, smoothing=params.smoothing)
-    else:
-        results = clean_part_rotations(rot_tracks, bvh.fps, part, rotation, params.smoothing)
-    rotated = {bvh.joints[i].name: r.report for i, r in zip(rot_joints, results, strict=True)}
+    # one joint at a time, its cleaned angles written over the ones read (bvh.data) at once:
+    # a take is held as read, once as numbers, and one joint's clean (issue 18's memory
+    # budget: every joint's results and their copies in degrees held it four times over)
+    reports = []
+    for cols, order in rot_cols:
+        track = [(np.radians(bvh.data[:, cols]), order)]
+        if part is None:
+            (res,) = clean_rotation_tracks(track, bvh.fps, rotation, smoothing=params.smoothing)
+        else:
+            (res,) = clean_part_rotations(track, bvh.fps, part, rotation, params.smoothing)
+        for a, c in enumerate(cols):
+            # outside a part: the numbers as read (radians and back would round them)
+            deg = np.degrees(res.rotations[:, a])
+            bvh.data[:, c] = deg if part is None else np.where(part.inside, deg, bvh.data[:, c])
+            columns[c] = bvh.data[:, c]
+        reports.append(res.report)
+        del res, track
+    rotated = {bvh.joints[i].name: r for i, r in zip(rot_joints, reports, strict=True)}
     take_pose = reference_pose_frames(list(rotated.values()))
 
     def take_rotations() -> dict:
@@ -210,22 +220,22 @@ def clean_bvh_take(
         for k, cc in enumerate(cols):
             for a, c in enumerate(cc):
                 value = out.position[k, :, a] / m_per_unit
-                columns[c] = value if part is None else np.where(part.inside, value, bvh.data[:, c])
+                if part is not None:
+                    value = np.where(part.inside, value, bvh.data[:, c])
+                bvh.data[:, c] = value
+                columns[c] = bvh.data[:, c]
         fill_entry(entry, names, [scene.location_report(r) for r in out.report])
         tracks = [
             (bvh.joints[i].name, world[k], out.position[k], out.acceleration[k], bvh.fps)
             for k, i in enumerate(joints)
         ]
-    cleaned = []
-    for i, (cols, order), res in zip(rot_joints, rot_cols, results, strict=True):
-        for a, c in enumerate(cols):
-            # outside a part: the numbers as read (radians and back would round them)
-            deg = np.degrees(res.rotations[:, a])
-            columns[c] = deg if part is None else np.where(part.inside, deg, bvh.data[:, c])
-        cleaned.append((bvh.joints[i].name, order, scene.rotation_report(res.report)))
+    cleaned = [
+        (bvh.joints[i].name, order, scene.rotation_report(rep))
+        for i, (_, order), rep in zip(rot_joints, rot_cols, reports, strict=True)
+    ]
     if cleaned:
         fill_rotations(entry, worst_first(cleaned), len(bvh.data), bvh.fps)
     if lock:
-        columns.update(_lock_feet(bvh, columns, m_per_unit, rot_joints, take_pose, entry))
+        columns.update(_lock_feet(bvh, m_per_unit, rot_joints, take_pose, entry))
     write_bvh(bvh, columns, tmp, None if part is None else part.inside)
     return tracks

@@ -7,10 +7,11 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from .chunks import robust_clean_chunked
 from .duplicates import quintic_fill, repeat_pattern
 from .paper2016 import wavelet_kalman
 from .params import MIN_FRAMES, Params
-from .robust import MEASURABLE_NOISE_M, robust_clean
+from .robust import MEASURABLE_NOISE_M
 
 #: A take whose largest correction exceeds this, mm, gets a warning: check it.
 WARN_CORRECTION_MM = 50.0
@@ -264,7 +265,9 @@ def _run(arr: np.ndarray, fps: float, params: Params) -> tuple[dict, list[CleanR
 
 def _robust(y, valid, fps, params, warnings, notes, seg_lists):
     """The robust cleaner on every channel: the channels in one vectorised call, except those
-    whose frames repeat in a regular pattern, each cleaned at its true rate and filled in."""
+    whose frames repeat in a regular pattern, each cleaned at its true rate and filled in
+    (a long take in overlapping windows, a bounded number of channels at once:
+    :mod:`.chunks`)."""
     c_, n, _ = y.shape
     pos, vel, acc = np.empty_like(y), np.empty_like(y), np.empty_like(y)
     rep = np.zeros((c_, n), bool)
@@ -276,12 +279,12 @@ def _robust(y, valid, fps, params, warnings, notes, seg_lists):
     groups += [([c], patterns[c]) for c in range(c_) if patterns[c] is not None]
     for chans, pattern in groups:
         if pattern is None:
-            fit = robust_clean(y[chans], valid[chans], fps, params)
+            fit = robust_clean_chunked(y[chans], valid[chans], fps, params)
             f = fps
         else:
             f = fps / pattern.k
             sub = y[chans][:, pattern.source]
-            fit = robust_clean(sub, np.ones(sub.shape[:2], bool), f, params)
+            fit = robust_clean_chunked(sub, np.ones(sub.shape[:2], bool), f, params)
         for i, c in enumerate(chans):
             segs = [(s.start, s.stop, tuple(1e3 * v for v in s.offset)) for s in fit.segments[i]]
             _robust_notes(fit, i, f, params, warnings[c], notes[c])

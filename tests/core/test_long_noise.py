@@ -6,8 +6,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from mocap_clean.core import Params, clean_positions
-from mocap_clean.core import noise
+from mocap_clean.core import Params, clean_positions, noise
 
 from .test_field import real_hip
 
