@@ -14,12 +14,12 @@ import numpy as np
 from ..core import clean_many
 from ..core.api import missing_frames_warning, repair_runs
 from ..core.params import Params
+from ..core.rotation_chunks import clean_rotations_chunked
 from ..core.rotations import (
     ORDERS,
     RotationReport,
     RotationResult,
     RotationSettings,
-    clean_rotations,
     rotation_params,
 )
 from .pipeline import TakeError
@@ -62,7 +62,8 @@ def clean_rotation_track(
     """
     representation, order = rotation_representation(mode)
     params = rotation_params(fps, settings, smoothing)
-    return clean_rotations(values, fps, params, representation=representation, order=order)
+    # a long track in windows (memory bounded by one); a short one as clean_rotations gives it
+    return clean_rotations_chunked(values, fps, params, representation=representation, order=order)
 
 
 def rotation_representation(mode: str) -> tuple[str, str]:

@@ -135,26 +135,49 @@ def _report_seams():  # (run by hand: the worst differences, for docs/results.md
     print("worst mm: at seams", diff[:, near].max() / MM, "elsewhere", diff[:, ~near].max() / MM)
 
 
-def test_long_rotation_matches_the_whole_take_clean(monkeypatch):
-    from mocap_clean.core import api
-    from mocap_clean.take.body import clean_rotation_track
-
-    n = 40_000
+def _rotation_track(n: int, spin: bool = False) -> np.ndarray:
+    """Seeded Euler angles (N, 3) rad: slow sines (or a yaw spinning 3 turns), 0.3 degrees of
+    noise, a 2-frame solver glitch of 25 degrees."""
     rng = np.random.default_rng(5)
     t = np.arange(n) / FPS
     euler = np.stack([0.6 * np.sin(0.9 * t), 0.4 * np.cos(0.5 * t + 1), 0.5 * np.sin(1.7 * t)], 1)
+    if spin:
+        euler[:, 2] += 6 * np.pi * t / t[-1]
     euler += np.radians(0.3) * rng.normal(size=(n, 3))
-    euler[9000:9002] += np.radians(25)  # a solver glitch
-    cleaned = {}
-    for chunk in (10**9, 8192):  # one window; windows of 8,192 frames
-        monkeypatch.setattr(
-            api, "robust_clean_chunked", lambda *a, c=chunk, **k: robust_clean_chunked(*a, chunk=c)
-        )
-        cleaned[chunk] = clean_rotation_track(euler, "XYZ", FPS)
-    whole, got = cleaned[10**9], cleaned[8192]
+    euler[9000:9002] += np.radians(25)
+    return euler
+
+
+@pytest.mark.parametrize("spin", [False, True])
+def test_long_rotation_matches_the_whole_take_clean(spin):
+    from mocap_clean.core.rotation_chunks import clean_rotations_chunked
+    from mocap_clean.core.rotations import clean_rotations, rotation_params
+
+    euler = _rotation_track(40_000, spin)
+    params = rotation_params(FPS)
+    whole = clean_rotations(euler, FPS, params, representation="euler", order="XYZ")
+    got = clean_rotations_chunked(euler, FPS, params, "euler", "XYZ", chunk=8192)
     np.testing.assert_array_equal(got.repaired, whole.repaired)
     assert whole.repaired[9000:9002].all()
     deg = np.degrees(np.abs(got.rotations - whole.rotations)).max(axis=1)
-    # a fraction of the noise (0.3 degrees): 0.012 at the 99th percentile, 0.029 at most
+    # a fraction of the noise (0.3 degrees), on the same winding all through
     assert np.percentile(deg, 99) < 0.02
     assert deg.max() < 0.1
+    rep, ref = got.report, whole.report
+    assert rep.frames == 40_000 and rep.frames_repaired == ref.frames_repaired
+    assert [r[:2] for r in rep.repairs] == [r[:2] for r in ref.repairs]
+    assert [r[2] for r in rep.repairs] == pytest.approx([r[2] for r in ref.repairs], abs=0.1)
+    assert rep.largest_correction_frame == ref.largest_correction_frame
+    assert rep.noise_deg == pytest.approx(ref.noise_deg, rel=0.05)
+
+
+def test_short_rotation_is_bit_identical():
+    from mocap_clean.core.rotation_chunks import clean_rotations_chunked
+    from mocap_clean.core.rotations import clean_rotations, rotation_params
+
+    euler = _rotation_track(10_000)
+    params = rotation_params(FPS)
+    whole = clean_rotations(euler, FPS, params, representation="euler", order="XYZ")
+    got = clean_rotations_chunked(euler, FPS, params, "euler", "XYZ")
+    np.testing.assert_array_equal(got.rotations, whole.rotations)
+    assert got.report == whole.report
