@@ -45,7 +45,7 @@ from .batch.jobs import (
     register_host_blender,
     run_jobs,
 )
-from .batch.names import show_names_in_messages
+from .batch.names import report_names, show_names_in_messages, shown_all
 from .batch.openjd import bundle_problems, write_bundle
 from .batch.plan import plan_jobs
 from .take.bvh import count_frames
@@ -258,7 +258,10 @@ def write_report(path: str, report: dict, overwrite: bool) -> str | None:
             os.makedirs(folder, exist_ok=True)
         CURRENT_TMP["report"] = tmp
         with open(tmp, "w", encoding="utf-8") as f:
-            json.dump(_strict_json(report), f, indent=2, allow_nan=False)
+            # names that are not UTF-8 as letters, their bytes beside them (names.report_names)
+            text = shown_all({**report, "takes": []})
+            text["takes"] = [report_names(e) for e in report.get("takes", [])]
+            json.dump(_strict_json(text), f, indent=2, allow_nan=False)
         publish(tmp, path, overwrite)
     except OSError as exc:
         if exc.filename in (None, tmp, path):

@@ -7,6 +7,7 @@ names (the reader decodes such files as Latin-1)."""
 from __future__ import annotations
 
 import codecs
+import os
 import re
 import sys
 
@@ -63,3 +64,33 @@ def show_names_in_messages() -> None:
                 reconfigure(errors=ERRORS)
             except (ValueError, OSError, TypeError):  # a stream that cannot change it
                 pass
+
+
+#: The fields of a report entry that are paths (:func:`report_names`).
+PATH_FIELDS = ("input", "output")
+
+
+def report_names(entry: dict) -> dict:
+    """A JSON report entry whose every text is valid Unicode: a name that is not UTF-8 (its
+    bytes reached Python as surrogate escapes, which JSON writes as ``"\\udce9"``, a lone
+    surrogate most readers refuse or garble) is written as the letters its bytes stand for
+    (:func:`shown`: Windows-1252, else Latin-1, as the messages show it); each such path
+    field also gets ``<field>_bytes``, the path's exact bytes in hex, to open the file
+    (``bytes.fromhex``). Other fields' text (errors, warnings naming the file) is shown so."""
+    out = {}
+    for key, value in entry.items():
+        out[key] = shown_all(value)
+        if key in PATH_FIELDS and isinstance(value, str) and _ESCAPED.search(value):
+            out[f"{key}_bytes"] = os.fsencode(value).hex()
+    return out
+
+
+def shown_all(value):
+    """``value`` (JSON-ready: dicts, lists, text) with every text :func:`shown`."""
+    if isinstance(value, str):
+        return shown(value) if _ESCAPED.search(value) else value
+    if isinstance(value, dict):
+        return {shown_all(k): shown_all(v) for k, v in value.items()}
+    if isinstance(value, list | tuple):
+        return [shown_all(v) for v in value]
+    return value

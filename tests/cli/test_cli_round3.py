@@ -6,6 +6,7 @@ braces without a line, and a take's name said twice."""
 from __future__ import annotations
 
 import glob
+import json
 import os
 import shutil
 import signal
@@ -207,3 +208,28 @@ def test_a_killed_worker_fails_only_the_take_it_was_cleaning(tmp_path, reference
         f"take_{i:02d}.bvh" for i in range(12) if f"take_{i:02d}.bvh" != take
     )
     assert all(p.read_bytes() == reference_output for p in files)
+
+
+def test_report_writes_non_utf8_names_as_letters_and_bytes(tmp_path):
+    # issue 18: the report wrote '\udce9' (a lone surrogate: other readers refuse or garble
+    # it); now the letters the bytes stand for, and the exact bytes in hex to open the file
+    name = b"prise_\xe9t\xe9.bvh"
+    (tmp_path / os.fsdecode(name)).write_bytes((SAMPLES / "131_01.bvh").read_bytes())
+    code, err = _run_bytes(
+        name, b"\xe9.bvh", b"--out", b"o", b"--report", b"r.json", b"--jobs", b"1", cwd=tmp_path
+    )
+    assert code == 1, err  # the second take does not exist
+    raw = (tmp_path / "r.json").read_bytes()
+    assert b"\\udc" not in raw
+    ok, missing = json.loads(raw.decode("utf-8"))["takes"]
+    assert ok["input"] == "prise_été.bvh" and ok["output"] == os.path.join("o", "prise_été.bvh")
+    assert bytes.fromhex(ok["input_bytes"]) == name
+    assert bytes.fromhex(ok["output_bytes"]) == os.path.join(b"o", name)
+    assert (tmp_path / os.fsdecode(bytes.fromhex(ok["output_bytes"]))).is_file()
+    assert missing["input"] == "é.bvh" and bytes.fromhex(missing["input_bytes"]) == b"\xe9.bvh"
+    assert "é.bvh" in missing["error"] or "no such file" in missing["error"]
+    # a UTF-8 name is written as it is, without a bytes field
+    (tmp_path / "plain.bvh").write_bytes((SAMPLES / "131_01.bvh").read_bytes())
+    code, err = _run_bytes(b"plain.bvh", b"--out", b"o3", b"--report", b"r3.json", cwd=tmp_path)
+    (entry,) = json.loads((tmp_path / "r3.json").read_text("utf-8"))["takes"]
+    assert code == 0 and entry["input"] == "plain.bvh" and "input_bytes" not in entry
