@@ -15,6 +15,7 @@ while the performer stands and follow jumps and landings.
 
 from __future__ import annotations
 
+import functools
 import math
 
 import numpy as np
@@ -43,13 +44,29 @@ def _bspline_at_integers(degree: int) -> np.ndarray:
     return np.array([v for v in out if v > 1e-15])
 
 
+@functools.lru_cache(maxsize=32)  # the same lengths again and again: every bone of a take
 def _spectra(m: int, order: int = ORDER) -> tuple[np.ndarray, np.ndarray]:
-    """b(w) (motion) and c(w) (noise) for order-th differences, frequencies 1..m/2."""
+    """b(w) (motion) and c(w) (noise) for order-th differences, frequencies 1..m/2 (read-only:
+    cached)."""
     w = 2.0 * np.pi * np.arange(1, m // 2 + 1) / m
     beta = _bspline_at_integers(2 * order - 1)
     b = beta[0] + 2.0 * sum(beta[k] * np.cos(k * w) for k in range(1, len(beta)))
     c = (2.0 - 2.0 * np.cos(w)) ** order
+    b.setflags(write=False)
+    c.setflags(write=False)
     return b, c
+
+
+@functools.lru_cache(maxsize=32)
+def _bins(j: int) -> tuple[np.ndarray, np.ndarray]:
+    """(edges, count) of the ~1 % wide log-frequency bins of :func:`estimate_global` over
+    ``j`` frequencies (read-only: cached)."""
+    edges = np.unique(np.round(np.geomspace(1, j + 1, 1200)).astype(int)) - 1
+    edges[-1] = j
+    count = np.diff(edges).astype(float)
+    edges.setflags(write=False)
+    count.setflags(write=False)
+    return edges, count
 
 
 def _periodogram(z: np.ndarray, taper: np.ndarray | None) -> np.ndarray:
@@ -190,9 +207,7 @@ def estimate_global(
     b, c = _spectra(z.shape[-2])
     # the spectra are smooth in log frequency: bins of ~1 % width lose nothing and make the
     # likelihood search cheap on long takes
-    edges = np.unique(np.round(np.geomspace(1, len(b) + 1, 1200)).astype(int)) - 1
-    edges[-1] = len(b)
-    count = np.diff(edges).astype(float)
+    edges, count = _bins(len(b))
     b_bin = np.add.reduceat(b, edges[:-1]) / count
     c_bin = np.add.reduceat(c, edges[:-1]) / count
     i_bin = np.add.reduceat(i_sum, edges[:-1], axis=-1)

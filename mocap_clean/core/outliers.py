@@ -14,6 +14,7 @@ rate and |delta| exceeds the physical minimum.
 
 from __future__ import annotations
 
+import functools
 import math
 from dataclasses import dataclass
 
@@ -24,6 +25,7 @@ from .smoother import smooth
 _BATCH = 256  # windows per batched solve (memory)
 
 
+@functools.lru_cache(maxsize=64)  # (200 bisection steps: 3 ms, twice per channel clean)
 def chi2_3dof_quantile(p: float) -> float:
     """x with P(chi^2_3 > x) = p, by bisection on the closed-form survival function."""
 
