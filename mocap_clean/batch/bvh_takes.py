@@ -142,7 +142,7 @@ def clean_bvh_take(
     """Clean one BVH take into ``tmp`` (the report into ``entry``); ``frames`` (first,
     last), BVH frames counted from 1: only that part, blended in over ``blend_s`` s at each
     edge (:mod:`mocap_clean.take.ranges`), every other frame written as it was read."""
-    bvh = read_bvh(src)
+    bvh = read_bvh(src, keep_bytes=False)  # its rows' text read back when written
     entry["warnings"] += bvh.warnings
     if len(bvh.data) < MIN_FRAMES:
         raise TakeError(

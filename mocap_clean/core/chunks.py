@@ -33,7 +33,7 @@ from .robust import RobustFit, robust_clean
 
 #: Most channel-frames cleaned at once: 32,768 frames of one channel (4.5 min at 120 fps),
 #: about 40 MB of working memory. Frames, not seconds: the memory is per frame.
-CHUNK_FRAMES = 32_768
+CHUNK_FRAMES = 16_384
 #: Context on each side of a window's kept frames, s (at least; see :func:`margin_frames`).
 MARGIN_S = 5.0
 #: The search's context for a local solve, frames (robust._pad_frames' cap).

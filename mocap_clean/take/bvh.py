@@ -41,10 +41,12 @@ class EndSite:
 
 class _Lines:
     """A file's lines (split at CR LF, LF or CR), each decoded when asked for: a big take is
-    held once, as the bytes read."""
+    held once, as the bytes read - or, once :meth:`release` is called, not at all: its lines
+    are read back from the file a block at a time (a writer asks for them in order)."""
 
     def __init__(self, raw: bytes, encoding: str):
         self.raw, self.encoding = raw, encoding
+        self.size = len(raw)
         starts, ends = array.array("q", [0]), array.array("q")  # (no tuple per line)
         for m in _BREAK.finditer(raw):
             ends.append(m.start())
@@ -54,30 +56,64 @@ class _Lines:
         self.ends = np.frombuffer(ends, dtype=np.int64)
         if self.starts[-1] == len(raw) and len(self.starts) > 1:  # a break ends the file
             self.starts, self.ends = self.starts[:-1], self.ends[:-1]
+        self._path: str | None = None
+        self._identity: tuple | None = None
+        self._block: tuple[int, bytes] = (0, b"")
+
+    def release(self, path: str | os.PathLike, identity: tuple) -> None:
+        """Drop the bytes; lines asked for later are read from ``path``, which must still be
+        the file read (``identity``: :func:`_identity` when it was read), else BVHError."""
+        self._path, self._identity, self.raw = os.fspath(path), identity, None
+
+    def _bytes(self, a: int, b: int) -> bytes:
+        if self.raw is not None:
+            return self.raw[a:b]
+        lo, buf = self._block
+        if not (lo <= a and b <= lo + len(buf)):
+            with open(self._path, "rb") as f:
+                if _identity(f) != self._identity:
+                    raise BVHError(
+                        "the file changed while it was being cleaned (its size or time "
+                        "differs from when it was read): nothing was written; clean it again"
+                    )
+                f.seek(a)
+                buf, lo = f.read(max(b - a, _BLOCK_BYTES)), a
+            self._block = (lo, buf)
+        return buf[a - lo : b - lo]
 
     def __len__(self) -> int:
         return len(self.starts)
 
     def raw_line(self, k: int) -> bytes:
-        return self.raw[self.starts[k] : self.ends[k]]
+        return self._bytes(int(self.starts[k]), int(self.ends[k]))
 
     def __getitem__(self, k: int) -> str:
         return self.raw_line(k).decode(self.encoding)
 
     def ending(self, k: int) -> str:
-        after = self.starts[k + 1] if k + 1 < len(self.starts) else len(self.raw)
-        return self.raw[self.ends[k] : after].decode(self.encoding)
+        after = int(self.starts[k + 1]) if k + 1 < len(self.starts) else self.size
+        return self._bytes(int(self.ends[k]), after).decode(self.encoding)
 
     def text_before(self, k: int) -> str:
         """The text of the lines before line ``k`` (0-based), line breaks included."""
-        return self.raw[: self.starts[k] if k < len(self.starts) else len(self.raw)].decode(
+        return self._bytes(0, int(self.starts[k]) if k < len(self.starts) else self.size).decode(
             self.encoding
         )
 
     def text_after(self, k: int) -> str:
         """The text after line ``k``'s line break."""
-        after = self.starts[k + 1] if k + 1 < len(self.starts) else len(self.raw)
-        return self.raw[after:].decode(self.encoding)
+        after = int(self.starts[k + 1]) if k + 1 < len(self.starts) else self.size
+        return self._bytes(after, self.size).decode(self.encoding)
+
+
+#: The bytes read back at a time by a released :class:`_Lines` (a writer's block of rows).
+_BLOCK_BYTES = 4 * 2**20
+
+
+def _identity(f) -> tuple:
+    """What tells an open file from another or a changed one: device, inode, size, mtime."""
+    st = os.fstat(f.fileno())
+    return (st.st_dev, st.st_ino, st.st_size, st.st_mtime_ns)
 
 
 class _Rows(Sequence):
@@ -189,8 +225,12 @@ class BVH:
         return float(np.max(pts.max(axis=0) - pts.min(axis=0)))
 
 
-def read_bvh(path: str | os.PathLike) -> BVH:
+def read_bvh(path: str | os.PathLike, keep_bytes: bool = True) -> BVH:
     """Parse a BVH file.
+
+    ``keep_bytes=False``: the file's bytes are not kept once parsed (a big take is then held
+    once, as its numbers); its rows' text is read back from the file when written, which must
+    not change meanwhile (a :class:`BVHError` says so, and nothing is written).
 
     Raises
     ------
@@ -203,6 +243,7 @@ def read_bvh(path: str | os.PathLike) -> BVH:
     try:
         with open(path, "rb") as f:
             raw = f.read()
+            identity = _identity(f)
     except OSError as exc:
         raise BVHError(f"cannot read the file: {exc.strerror}") from exc
     wide = _wide_text(raw[:4096])
@@ -444,6 +485,9 @@ def read_bvh(path: str | os.PathLike) -> BVH:
             f"line {row_at[r] + 1} (motion row {r + 1}): {owner.name} {channel} is "
             f"{data[r, c]:g}, not a usable value (finite, below {_MAX_VALUE:g})"
         )
+    if not keep_bytes:
+        lines.release(path, identity)
+        del raw
     return BVH(joints, end_sites, frame_time, data, header, rows, endings, tail, warnings, encoding)
 
 
