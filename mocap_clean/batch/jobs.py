@@ -194,11 +194,18 @@ class _PlotFailed(Exception):
     """A take's plot could not be written (its output was)."""
 
 
-#: Peak memory of cleaning one take, in multiples of its file's size: what --jobs's default
-#: budgets per worker. Measured on 100,000 frames x 96 channels (a 72 MB file): 5.1 times
-#: for the hip, 8.5 times with --bones all (before the reader filled one array row by row:
-#: 12.6 times, and 8.7 GB for 1,000,000 frames).
-MEMORY_PER_FILE_BYTE = 10
+#: Peak memory of cleaning one BVH take, in multiples of its file's size, above the
+#: interpreter's (:data:`WORKER_BASE_BYTES`): what --jobs's default budgets per worker.
+#: Issue 18's budget; measured by bench/memory.py (bench/results/memory.md, 100,000 frames x
+#: 96 channels): 2.1x for the hip, 2.3x with --bones all (a long take is cleaned in windows,
+#: core.chunks; the file's bytes are not kept, take.bvh). Before: 4.2x and 7.4x.
+MEMORY_PER_FILE_BYTE = 3
+#: With --lock-feet: the lock holds every joint's rotation matrix and location for every
+#: frame (96 bytes a joint-frame, 4 times the file's text of it) and is not cleaned in
+#: windows: budgeted as every clean was before issue 18's windows.
+MEMORY_PER_FILE_BYTE_LOCK = 10
+#: A worker's interpreter, numpy and this package, bytes.
+WORKER_BASE_BYTES = 100 * 2**20
 
 
 def available_memory() -> int | None:
@@ -218,19 +225,23 @@ def available_memory() -> int | None:
 
 def default_jobs(jobs: list[dict], cpus: int | None = None, memory: int | None = None) -> int:
     """Worker processes when --jobs is not given: one per CPU, no more than there are takes,
-    and no more than the free memory holds at :data:`MEMORY_PER_FILE_BYTE` times the largest
-    take's size (two 1-GB takes at once needed 17 GB)."""
+    and no more than the free memory holds (``memory`` bytes, None: :func:`available_memory`)
+    at the largest take's peak, :data:`MEMORY_PER_FILE_BYTE` times its file's size
+    (:data:`MEMORY_PER_FILE_BYTE_LOCK` with --lock-feet) plus :data:`WORKER_BASE_BYTES`
+    (two 1-GB takes at once needed 17 GB before issue 18's budget)."""
     cpus = cpus if cpus is not None else (os.cpu_count() or 1)
     memory = memory if memory is not None else available_memory()
-    sizes = []
+    peaks = []
     for job in jobs:
         try:
-            sizes.append(os.path.getsize(job["input"]))
+            size = os.path.getsize(job["input"])
         except OSError:
-            pass
+            continue
+        per = MEMORY_PER_FILE_BYTE_LOCK if job.get("lock_feet") else MEMORY_PER_FILE_BYTE
+        peaks.append(per * size + WORKER_BASE_BYTES)
     n = min(cpus, max(1, len(jobs)))
-    if memory is not None and sizes and max(sizes) > 0:
-        n = min(n, memory // (MEMORY_PER_FILE_BYTE * max(sizes)))
+    if memory is not None and peaks:
+        n = min(n, memory // max(peaks))
     return max(1, int(n))
 
 

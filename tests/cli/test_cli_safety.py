@@ -496,18 +496,24 @@ def test_the_default_jobs_fit_the_free_memory(tmp_path, monkeypatch):
     big = []
     for name in ("a.bvh", "b.bvh", "c.bvh"):
         with open(tmp_path / name, "wb") as f:
-            f.truncate(10**9)  # 1 GB each (sparse): up to 10 GB to clean one
+            f.truncate(10**9)  # 1 GB each (sparse): up to 3 GB to clean one (issue 18's budget)
         big.append({"input": str(tmp_path / name)})
     gb = 10**9
-    assert default_jobs(big, cpus=8, memory=17 * gb) == 1  # two at once needed 17 GB
-    assert default_jobs(big, cpus=8, memory=25 * gb) == 2
-    assert default_jobs(big, cpus=8, memory=29 * gb) == 2
+    one = jobs.MEMORY_PER_FILE_BYTE * gb + jobs.WORKER_BASE_BYTES  # a worker's budget
+    assert jobs.MEMORY_PER_FILE_BYTE <= 3
+    assert default_jobs(big, cpus=8, memory=2 * one - 1) == 1
+    assert default_jobs(big, cpus=8, memory=2 * one) == 2
+    assert default_jobs(big, cpus=8, memory=3 * one - 1) == 2
     assert default_jobs(big, cpus=8, memory=64 * gb) == 3  # no more than there are takes
     assert default_jobs(big, cpus=2, memory=64 * gb) == 2
     assert default_jobs(big, cpus=8, memory=1 * gb) == 1  # always one
+    # --lock-feet's lock is not cleaned in windows: the old budget, 10 times the file
+    locked = [{**j, "lock_feet": True} for j in big]
+    assert default_jobs(locked, cpus=8, memory=17 * gb) == 1  # two at once needed 17 GB
+    assert default_jobs(locked, cpus=8, memory=21 * gb) == 2
     monkeypatch.setattr(jobs, "available_memory", lambda: None)
     assert default_jobs(big, cpus=4) == 3  # unknown memory: the CPUs
-    monkeypatch.setattr(jobs, "available_memory", lambda: 12 * gb)
+    monkeypatch.setattr(jobs, "available_memory", lambda: 2 * one - 1)
     assert default_jobs(big, cpus=4) == 1  # the system's free memory when none is given
     monkeypatch.undo()
     small = [{"input": str(SAMPLES / "131_01.bvh")}] * 6
