@@ -31,8 +31,10 @@ from .outliers import Segment
 from .params import MIN_FRAMES, Params
 from .robust import RobustFit, robust_clean
 
-#: Most channel-frames cleaned at once: 32,768 frames of one channel (4.5 min at 120 fps),
-#: about 40 MB of working memory. Frames, not seconds: the memory is per frame.
+#: Most channel-frames cleaned at once: 16,384 frames of one channel (2.3 min at 120 fps),
+#: about 20 MB of the cleaner's working memory (a rotation track's window about 15 MB more).
+#: Frames, not seconds: the memory is per frame. A take of up to this many frames (and a
+#: channel group within it) is cleaned whole, as before the windows.
 CHUNK_FRAMES = 16_384
 #: Context on each side of a window's kept frames, s (at least; see :func:`margin_frames`).
 MARGIN_S = 5.0
