@@ -63,11 +63,12 @@ class WholeBodyJob:
         source = compat.fcurve_container(obj, action)
         if source is None:
             raise cleaning.CleanError(f"{obj.name}: its action has no F-curves for this object")
-        self.fps = float(fps) if fps else scene.render.fps / scene.render.fps_base
+        self.fps = cleaning.take_fps(scene, fps)
         self.rotation = rotation
         self.smoothing = smoothing  # the strength (Params.smoothing), part of the cache key
         jobs, _ = bones.rotation_jobs(obj, source, names)
         self.todo = [(name, values, mode) for name, mode, _, values in jobs]
+        bones.ROTATION_CACHE.begin([(values, mode) for _, values, mode in self.todo], self.fps)
         self.total = len(self.todo)
         self.done = 0
         self.cancelled = False
@@ -95,7 +96,10 @@ class WholeBodyJob:
             _, values, mode = self.todo[self.done]
             key = track_key(values, mode, self.fps, self.rotation, self.smoothing)
             if key not in bones.ROTATION_CACHE:
-                res = clean_rotation_track(values, mode, self.fps, self.rotation, self.smoothing)
+                memo = bones.ROTATION_CACHE.memo  # a redo's steps kept (Min Pop changed)
+                res = clean_rotation_track(
+                    values, mode, self.fps, self.rotation, self.smoothing, memo
+                )
                 bones.ROTATION_CACHE.put(key, res)
             self.done += 1
             if time.perf_counter() - t0 >= budget_s:

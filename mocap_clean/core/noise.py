@@ -15,11 +15,12 @@ while the performer stands and follow jumps and landings.
 
 from __future__ import annotations
 
-import functools
 import math
+from functools import lru_cache
 
 import numpy as np
 
+from . import memo as _memo
 from .smoother import ORDER
 
 #: Bounds of the dimensionless smoothing lam = R / (q T^5).
@@ -44,29 +45,13 @@ def _bspline_at_integers(degree: int) -> np.ndarray:
     return np.array([v for v in out if v > 1e-15])
 
 
-@functools.lru_cache(maxsize=32)  # the same lengths again and again: every bone of a take
 def _spectra(m: int, order: int = ORDER) -> tuple[np.ndarray, np.ndarray]:
-    """b(w) (motion) and c(w) (noise) for order-th differences, frequencies 1..m/2 (read-only:
-    cached)."""
+    """b(w) (motion) and c(w) (noise) for order-th differences, frequencies 1..m/2."""
     w = 2.0 * np.pi * np.arange(1, m // 2 + 1) / m
     beta = _bspline_at_integers(2 * order - 1)
     b = beta[0] + 2.0 * sum(beta[k] * np.cos(k * w) for k in range(1, len(beta)))
     c = (2.0 - 2.0 * np.cos(w)) ** order
-    b.setflags(write=False)
-    c.setflags(write=False)
     return b, c
-
-
-@functools.lru_cache(maxsize=32)
-def _bins(j: int) -> tuple[np.ndarray, np.ndarray]:
-    """(edges, count) of the ~1 % wide log-frequency bins of :func:`estimate_global` over
-    ``j`` frequencies (read-only: cached)."""
-    edges = np.unique(np.round(np.geomspace(1, j + 1, 1200)).astype(int)) - 1
-    edges[-1] = j
-    count = np.diff(edges).astype(float)
-    edges.setflags(write=False)
-    count.setflags(write=False)
-    return edges, count
 
 
 def _periodogram(z: np.ndarray, taper: np.ndarray | None) -> np.ndarray:
@@ -103,6 +88,10 @@ def high_band_noise(z: np.ndarray) -> np.ndarray:
     number formatting (6 decimals, float32: about 1 micrometre or less). ``z`` should have its
     pops shrunk (:func:`clip_norm`).
     """
+    return _memo.cached("high_band_noise", lambda: _high_band_noise(z), z)
+
+
+def _high_band_noise(z: np.ndarray) -> np.ndarray:
     m = z.shape[-2]
     per = _periodogram(z - z.mean(axis=-2, keepdims=True), None).sum(axis=-1) / 3.0
     w = 2.0 * np.pi * np.arange(1, m // 2 + 1) / m
@@ -139,7 +128,7 @@ def windowed_high_band_noise(z: np.ndarray, window: int = HIGH_BAND_WINDOW) -> n
     if starts[-1] != m - window:
         starts = np.append(starts, m - window)
     segs = z[:, starts[:, None] + np.arange(window)[None, :]]  # (C, W, window, 3)
-    return np.median(high_band_noise(segs), axis=-1)
+    return np.median(_high_band_noise(segs), axis=-1)
 
 
 def quiet_noise(
@@ -202,19 +191,21 @@ def estimate_global(
     r_axis : ndarray, shape (C, 3)
         Noise variance of each axis at that smoothing, m^2.
     """
+    return _memo.cached("estimate_global", lambda: _estimate_global(z, noise_m), z, noise_m)
+
+
+def _estimate_global(
+    z: np.ndarray, noise_m: float | None
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     per_axis = _periodogram(z, None)  # (C, J, 3)
     i_sum = per_axis.sum(axis=-1)
-    b, c = _spectra(z.shape[-2])
-    # the spectra are smooth in log frequency: bins of ~1 % width lose nothing and make the
-    # likelihood search cheap on long takes
-    edges, count = _bins(len(b))
-    b_bin = np.add.reduceat(b, edges[:-1]) / count
-    c_bin = np.add.reduceat(c, edges[:-1]) / count
+    grid = _Grid.of(z.shape[-2])
+    b, c, edges = grid.b, grid.c, grid.edges
     i_bin = np.add.reduceat(i_sum, edges[:-1], axis=-1)
     lam = np.empty(z.shape[0])
     r = np.empty(z.shape[0])
     for ch in range(z.shape[0]):
-        lam[ch], r[ch] = _fit_one(i_bin[ch], b_bin, c_bin, count, noise_m)
+        lam[ch], r[ch] = _fit_one(i_bin[ch], grid, noise_m)
     denom = c[None, :] + b[None, :] / lam[:, None]
     r_axis = np.mean(per_axis / denom[:, :, None], axis=1)
     if noise_m is not None:
@@ -222,28 +213,69 @@ def estimate_global(
     return lam, r, r_axis
 
 
-def _fit_one(i_bin, b, c, count, noise_m):
+class _Grid:
+    """What the likelihood search of :func:`estimate_global` needs that depends only on the
+    number of differences m, not on the data: the spectra b, c (frequencies 1..m/2), the
+    log-frequency bins (``edges``, ``count``, binned ``b_bin``, ``c_bin``) and, per search
+    grid of log10 lam, S / R of every bin and its log-likelihood term. Computed once per m
+    (a whole-body clean fits ~5 per bone, every one the same length) with the same
+    expressions as before: the same bits."""
+
+    def __init__(self, m: int) -> None:
+        b, c = _spectra(m)
+        # the spectra are smooth in log frequency: bins of ~1 % width lose nothing and make
+        # the likelihood search cheap on long takes
+        edges = np.unique(np.round(np.geomspace(1, len(b) + 1, 1200)).astype(int)) - 1
+        edges[-1] = len(b)
+        count = np.diff(edges).astype(float)
+        self.b, self.c, self.edges, self.count = b, c, edges, count
+        self.b_bin = np.add.reduceat(b, edges[:-1]) / count
+        self.c_bin = np.add.reduceat(c, edges[:-1]) / count
+        self._terms: dict[int, tuple[np.ndarray, np.ndarray, np.ndarray]] = {}
+        for a in (b, c, edges, count, self.b_bin, self.c_bin):
+            a.setflags(write=False)
+
+    @staticmethod
+    @lru_cache(maxsize=4)
+    def of(m: int) -> _Grid:
+        return _Grid(m)
+
+    def terms(self, log_lam: np.ndarray, key: int) -> tuple[np.ndarray, np.ndarray]:
+        """(d = S / R (G, bins), 3 sum(count log d) (G,)) on the grid ``log_lam`` (G,), kept
+        under ``key`` (the grid is a function of it)."""
+        hit = self._terms.get(key)
+        if hit is None:
+            lam = 10.0 ** log_lam[:, None]
+            d = self.c_bin[None, :] + self.b_bin[None, :] / lam  # S / R
+            hit = (log_lam, d, 3.0 * np.sum(self.count * np.log(d), axis=1))
+            if len(self._terms) < 25:  # the coarse grid, the fine ones around its minima (a MB)
+                self._terms[key] = hit
+        return hit[1], hit[2]
+
+
+def _fit_one(i_bin, grid: _Grid, noise_m):
     """Profile Whittle likelihood of lam on binned periodogram sums (R profiled out)."""
     floor = _NOISE_FLOOR_M**2
+    count = grid.count
     j = count.sum()
 
-    def objective(log_lam: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        lam = 10.0 ** log_lam[:, None]
-        d = c[None, :] + b[None, :] / lam  # S / R
+    def objective(log_lam: np.ndarray, key: int) -> tuple[np.ndarray, np.ndarray]:
+        d, log_term = grid.terms(log_lam, key)
         if noise_m is None:
             r = np.maximum(np.sum(i_bin[None, :] / d, axis=1) / (3.0 * j), floor)
         else:
             r = np.full(len(log_lam), noise_m**2)
-        obj = 3.0 * np.sum(count * np.log(d), axis=1) + 3.0 * j * np.log(r)
+        obj = log_term + 3.0 * j * np.log(r)
         obj = obj + np.sum(i_bin[None, :] / d, axis=1) / r
         return obj, r
 
     lo, hi = np.log10(LAM_MIN), np.log10(LAM_MAX)
     coarse = np.arange(lo, hi + 1e-9, 0.25)
-    obj, _ = objective(coarse)
-    best = coarse[int(np.argmin(obj))]
+    obj, _ = objective(coarse, -1)
+    at = int(np.argmin(obj))
+    best = coarse[at]
     fine = np.arange(max(lo, best - 0.3), min(hi, best + 0.3) + 1e-9, _GRID_STEP)
-    obj, r = objective(fine)
+    obj, r = objective(fine, at)
     k = int(np.argmin(obj))
     return 10.0 ** fine[k], r[k]
 
@@ -271,6 +303,16 @@ def estimate_local(
     ndarray, shape (C, N - 1)
         Dimensionless smoothing lam of each interval.
     """
+    return _memo.cached(
+        "estimate_local",
+        lambda: _estimate_local(z, r, lam_global, window, n_intervals),
+        z, r, lam_global, int(window), int(n_intervals),
+    )  # fmt: skip
+
+
+def _estimate_local(
+    z: np.ndarray, r: np.ndarray, lam_global: np.ndarray, window: int, n_intervals: int
+) -> np.ndarray:
     c_, m, _ = z.shape
     if window >= m:
         return np.repeat(lam_global[:, None], n_intervals, axis=1)

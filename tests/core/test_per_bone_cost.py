@@ -24,9 +24,9 @@ def test_constants_are_not_recomputed_per_bone():
         for _ in range(40)
     ]
     clean_rotation_tracks(tracks[:2], 120.0)  # the constants of this take's length, once
-    before = (outliers.chi2_3dof_quantile.cache_info().misses, noise._spectra.cache_info().misses,
-              noise._bins.cache_info().misses)  # fmt: skip
+    before = (outliers.chi2_3dof_quantile.cache_info().misses,
+              noise._Grid.of.cache_info().misses)  # fmt: skip
     clean_rotation_tracks(tracks, 120.0)
-    after = (outliers.chi2_3dof_quantile.cache_info().misses, noise._spectra.cache_info().misses,
-             noise._bins.cache_info().misses)  # fmt: skip
+    after = (outliers.chi2_3dof_quantile.cache_info().misses,
+             noise._Grid.of.cache_info().misses)  # fmt: skip
     assert after == before
