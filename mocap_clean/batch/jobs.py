@@ -336,7 +336,9 @@ def _run_pool(jobs, pooled, n_jobs, results, out, bar) -> None:
     running: dict = {}
     # which worker cleans which take (its pid, 0 when none): a worker that dies fails its own
     # take; the others the broken pool stopped with it are cleaned again
-    cleaner = ctx.Array("q", len(jobs), lock=False)
+    # (its last slot: the first worker that a signal stopped - one sent to a worker alone
+    # fails its own take; the pool then stops the others with the same signal)
+    cleaner = ctx.Array("q", len(jobs) + 1, lock=False)
     procs: dict = {}
 
     def start_pool():
@@ -390,7 +392,9 @@ def _run_pool(jobs, pooled, n_jobs, results, out, bar) -> None:
             if broken:
                 cf.wait(running, timeout=10)  # the others fail with it
                 ex.shutdown(wait=True)
-                dead = _died_on_their_own(procs)
+                # killed outright or crashed; else the one a signal stopped first
+                dead = _died_on_their_own(procs) or ({cleaner[len(jobs)]} - {0})
+                cleaner[len(jobs)] = 0
                 for fut in list(running):  # those done among them too
                     collect(fut, dead)
                 procs.clear()
@@ -500,6 +504,9 @@ def _stop_workers(ex) -> None:
 
 
 def _worker_exit(signum, _frame) -> None:
+    if _CLEANER and _CLEANER[0][len(_CLEANER[0]) - 1] == 0:
+        # the first stopped: a signal to this worker alone (the pool stops the others after)
+        _CLEANER[0][len(_CLEANER[0]) - 1] = os.getpid()
     remove_current_tmp()
     os._exit(128 + signum)
 

@@ -180,8 +180,10 @@ def test_latin1_names_are_shown_as_letters_and_kept_as_bytes(tmp_path):
 
 
 @pytest.mark.skipif(not Path("/proc/self/stat").exists(), reason="needs /proc")
-def test_a_killed_worker_fails_only_the_take_it_was_cleaning(tmp_path, reference_output):
-    # both running takes were failed; the other worker's take is now cleaned again
+@pytest.mark.parametrize("sig", [signal.SIGKILL, signal.SIGTERM])
+def test_a_killed_worker_fails_only_the_take_it_was_cleaning(tmp_path, reference_output, sig):
+    # both running takes were failed; the other worker's take is now cleaned again. SIGTERM
+    # (issue 18): the worker exits as the pool then stops the other, and both takes failed
     _many_takes(tmp_path / "in", 12)
     out = tmp_path / "o"
     proc = _start(tmp_path / "in", "--out", out, "--jobs", "2", group=True)
@@ -197,7 +199,7 @@ def test_a_killed_worker_fails_only_the_take_it_was_cleaning(tmp_path, reference
     assert victim is not None, "no take seen being written"
     pid, partial = victim
     take = partial[1:].split(".partial")[0] + ".bvh"
-    os.kill(pid, signal.SIGKILL)
+    os.kill(pid, sig)
     _, err = proc.communicate(timeout=180)
     assert proc.returncode == 1, err
     failed = [ln for ln in err.splitlines() if ln.startswith("FAILED")]
