@@ -222,11 +222,18 @@ class _PlotFailed(Exception):
     """A take's plot could not be written (its output was)."""
 
 
-#: Peak memory of cleaning one take, in multiples of its file's size: what --jobs's default
-#: budgets per worker. Measured on 100,000 frames x 96 channels (a 72 MB file): 5.1 times
-#: for the hip, 8.5 times with --bones all (before the reader filled one array row by row:
-#: 12.6 times, and 8.7 GB for 1,000,000 frames).
-MEMORY_PER_FILE_BYTE = 10
+#: Peak memory of cleaning one BVH take, in multiples of its file's size, above the
+#: interpreter's (:data:`WORKER_BASE_BYTES`): what --jobs's default budgets per worker.
+#: Issue 18's budget; measured by bench/memory.py (bench/results/memory.md, 100,000 frames x
+#: 96 channels): 2.1x for the hip, 2.3x with --bones all (a long take is cleaned in windows,
+#: core.chunks; the file's bytes are not kept, take.bvh). Before: 4.2x and 7.4x.
+MEMORY_PER_FILE_BYTE = 3
+#: With --lock-feet: the lock holds every joint's rotation matrix and location for every
+#: frame (96 bytes a joint-frame, 4 times the file's text of it) and is not cleaned in
+#: windows: budgeted as every clean was before issue 18's windows.
+MEMORY_PER_FILE_BYTE_LOCK = 10
+#: A worker's interpreter, numpy and this package, bytes.
+WORKER_BASE_BYTES = 100 * 2**20
 
 
 def available_memory() -> int | None:
@@ -246,19 +253,23 @@ def available_memory() -> int | None:
 
 def default_jobs(jobs: list[dict], cpus: int | None = None, memory: int | None = None) -> int:
     """Worker processes when --jobs is not given: one per CPU, no more than there are takes,
-    and no more than the free memory holds at :data:`MEMORY_PER_FILE_BYTE` times the largest
-    take's size (two 1-GB takes at once needed 17 GB)."""
+    and no more than the free memory holds (``memory`` bytes, None: :func:`available_memory`)
+    at the largest take's peak, :data:`MEMORY_PER_FILE_BYTE` times its file's size
+    (:data:`MEMORY_PER_FILE_BYTE_LOCK` with --lock-feet) plus :data:`WORKER_BASE_BYTES`
+    (two 1-GB takes at once needed 17 GB before issue 18's budget)."""
     cpus = cpus if cpus is not None else (os.cpu_count() or 1)
     memory = memory if memory is not None else available_memory()
-    sizes = []
+    peaks = []
     for job in jobs:
         try:
-            sizes.append(os.path.getsize(job["input"]))
+            size = os.path.getsize(job["input"])
         except OSError:
-            pass
+            continue
+        per = MEMORY_PER_FILE_BYTE_LOCK if job.get("lock_feet") else MEMORY_PER_FILE_BYTE
+        peaks.append(per * size + WORKER_BASE_BYTES)
     n = min(cpus, max(1, len(jobs)))
-    if memory is not None and sizes and max(sizes) > 0:
-        n = min(n, memory // (MEMORY_PER_FILE_BYTE * max(sizes)))
+    if memory is not None and peaks:
+        n = min(n, memory // max(peaks))
     return max(1, int(n))
 
 
@@ -359,7 +370,9 @@ def _run_pool(jobs, pooled, n_jobs, results, out, bar) -> None:
     running: dict = {}
     # which worker cleans which take (its pid, 0 when none): a worker that dies fails its own
     # take; the others the broken pool stopped with it are cleaned again
-    cleaner = ctx.Array("q", len(jobs), lock=False)
+    # (its last slot: the first worker that a signal stopped - one sent to a worker alone
+    # fails its own take; the pool then stops the others with the same signal)
+    cleaner = ctx.Array("q", len(jobs) + 1, lock=False)
     procs: dict = {}
 
     def start_pool():
@@ -431,7 +444,9 @@ def _run_pool(jobs, pooled, n_jobs, results, out, bar) -> None:
             if broken:
                 cf.wait(running, timeout=10)  # the others fail with it
                 ex.shutdown(wait=True)
-                dead = _died_on_their_own(procs)
+                # killed outright or crashed; else the one a signal stopped first
+                dead = _died_on_their_own(procs) or ({cleaner[len(jobs)]} - {0})
+                cleaner[len(jobs)] = 0
                 for fut in list(running):  # those done among them too
                     collect(fut, dead)
                 procs.clear()
@@ -542,6 +557,9 @@ def _stop_workers(ex) -> None:
 
 
 def _worker_exit(signum, _frame) -> None:
+    if _CLEANER and _CLEANER[0][len(_CLEANER[0]) - 1] == 0:
+        # the first stopped: a signal to this worker alone (the pool stops the others after)
+        _CLEANER[0][len(_CLEANER[0]) - 1] = os.getpid()
     remove_current_tmp()
     os._exit(128 + signum)
 

@@ -15,12 +15,12 @@ from ..core import clean_many
 from ..core.api import missing_frames_warning, repair_runs
 from ..core.memo import Memo, using
 from ..core.params import Params
+from ..core.rotation_chunks import clean_rotations_chunked
 from ..core.rotations import (
     ORDERS,
     RotationReport,
     RotationResult,
     RotationSettings,
-    clean_rotations,
     rotation_params,
 )
 from .pipeline import TakeError
@@ -68,8 +68,11 @@ def clean_rotation_track(
     """
     representation, order = rotation_representation(mode)
     params = rotation_params(fps, settings, smoothing)
+    # a long track in windows (memory bounded by one); a short one as clean_rotations gives it
     with using(memo):
-        return clean_rotations(values, fps, params, representation=representation, order=order)
+        return clean_rotations_chunked(
+            values, fps, params, representation=representation, order=order
+        )
 
 
 def rotation_representation(mode: str) -> tuple[str, str]:
