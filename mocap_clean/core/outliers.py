@@ -426,7 +426,7 @@ def score_segments(
 
 #: Most large steps inside one compound event, and most compounds tested per round.
 _MAX_SPLITS = 8
-_MAX_COMPOUNDS = 2000
+_MAX_COMPOUNDS = 300
 #: A split must change the offset as significantly as a candidate edge is a step (3 dof).
 _SPLIT_CHI2 = chi2_3dof_quantile(1e-2)
 
