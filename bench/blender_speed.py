@@ -36,7 +36,7 @@ ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 sys.path.insert(0, str(ROOT / "bench"))
 
-from benchlib import QUICK, publish, quick, timed  # noqa: E402
+from benchlib import QUICK, publish, quick, take_path, timed  # noqa: E402
 from synth import corrupt, walk  # noqa: E402
 
 import mocap_clean  # noqa: E402
@@ -183,7 +183,7 @@ def main():
     lines += [
         "",
         f"Whole Body's Blender side: Clean Bones (every bone, Lock Feet) on {frames:,} frames "
-        f"of 31 bones ({n_curves} curves) with the rotations from the rotation cache, as after "
+        f"of a take ({n_curves} curves) with the rotations from the rotation cache, as after "
         "the window's modal job; medians of 3 (each after a Revert).",
         "",
         "| step | time | ratio to the bare bulk round trip |",
@@ -206,7 +206,8 @@ def whole_body_tail() -> tuple[float, float, float, int, int]:
 
     frames = quick(4500, 600)
     path = Path(tempfile.mkdtemp()) / "whole_body.bvh"
-    noisy_file(path, "01_01", frames)
+    name = take_path("01_01", stand_in="05_20-mb").stem  # a stand-in without ../shared
+    noisy_file(path, name, frames)
     bpy.ops.wm.read_factory_settings(use_empty=True)
     if not hasattr(bpy.types.Scene, "mocap_clean"):
         mocap_clean.register()
