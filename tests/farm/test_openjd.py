@@ -18,7 +18,8 @@ from tests.cli.test_cli import _broken_takes
 
 from .conftest import SAMPLES, comparable_report, env, run_cli, tree
 
-FLAGS = ["--recursive", "--velocity-limit-m-s", "9.5"]
+# a parameter flag of the default method (one of the other method is a usage error: W12)
+FLAGS = ["--recursive", "--swap-min-offset-m", "0.012"]
 
 
 def _run_args(bundle: Path, *more) -> list:
@@ -88,7 +89,7 @@ def test_the_bundle_is_written_and_nothing_is_cleaned(batch, openjd):
     assert template.startswith("specificationVersion: 'jobtemplate-2023-09'")
     values = (bundle / "parameter_values.yaml").read_text()
     assert values.startswith("parameterValues:")
-    for fragment in ("--velocity-limit-m-s 9.5", str(batch["base"] / "farm"), "farm.json"):
+    for fragment in ("--swap-min-offset-m 0.012", str(batch["base"] / "farm"), "farm.json"):
         assert fragment in values
     assert "--recursive" not in values  # which takes: in the manifest
     refs = (bundle / "asset_references.yaml").read_text()
