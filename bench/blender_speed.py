@@ -88,6 +88,16 @@ def _first_container(obj):
     return cont
 
 
+def round_trip(curves) -> None:
+    """The bare bulk round trip of ``curves``: every key's co read and written, updated."""
+    for fc in curves:
+        kp = fc.keyframe_points
+        co = np.empty(2 * len(kp), np.float32)
+        kp.foreach_get("co", co)
+        kp.foreach_set("co", co)
+        fc.update()
+
+
 def run(op) -> None:
     """Call an operator; a cancelled one would time nothing."""
     res = op()
@@ -99,15 +109,7 @@ def main():
     obj, y = build_take()
     curves = rig.location_curves(compat.fcurve_container(obj))["Hips"]
 
-    def round_trip():
-        for fc in curves:
-            kp = fc.keyframe_points
-            co = np.empty(2 * len(kp), np.float32)
-            kp.foreach_get("co", co)
-            kp.foreach_set("co", co)
-            fc.update()
-
-    t_rt = timed(round_trip, 5)
+    t_rt = timed(lambda: round_trip(curves), 5)
     t_core = timed(lambda: clean_many(y[None], FPS), 3)
     t0 = time.perf_counter()
     run(bpy.ops.mocap_clean.clean)
@@ -215,14 +217,6 @@ def whole_body_tail() -> tuple[float, float, float, int, int]:
     path.unlink()
     curves = list(compat.fcurve_container(bpy.context.active_object).fcurves)
 
-    def round_trip():
-        for fc in curves:
-            kp = fc.keyframe_points
-            co = np.empty(2 * len(kp), np.float32)
-            kp.foreach_get("co", co)
-            kp.foreach_set("co", co)
-            fc.update()
-
     def clean():
         run(lambda: bpy.ops.mocap_clean.clean_bones(scope="ALL", lock_feet=True))
 
@@ -232,7 +226,7 @@ def whole_body_tail() -> tuple[float, float, float, int, int]:
         clean()
         return time.perf_counter() - t0
 
-    t_rt = timed(round_trip, 5)
+    t_rt = timed(lambda: round_trip(curves), 5)
     clean()  # every bone's rotation into the cache
     t_tail = statistics.median(after_revert() for _ in range(quick(3, 1)))
     real = cleaning.one_clean
