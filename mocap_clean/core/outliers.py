@@ -315,6 +315,7 @@ def score_segments(
     data: tuple[np.ndarray, np.ndarray, float] | None = None,
     compounds: list | None = None,
     compound_min: float = 0.0,
+    part_min: tuple[float, float] = (0.0, 0.0),
 ) -> list[tuple[int, int, np.ndarray, float]]:
     """GLS offset and chi-square (3 dof) of every candidate segment that is step-shaped.
 
@@ -351,7 +352,11 @@ def score_segments(
     compound_min : float
         Candidates whose chi-square as one segment is below this are not tried as compounds
         (every part must be significant; a span that is not, as a whole, rarely has parts
-        that are - and the test is the costly part of a round).
+        that are - and the test is the costly part of a round). It is also the chi-square
+        every part's offset needs: compounds with a weaker part are not returned.
+    part_min : (float, float)
+        Smallest offset of a one-frame part and of a longer one, m: compounds with a smaller
+        part are not returned (:func:`select_segments` would not take them whole).
 
     Returns
     -------
@@ -416,11 +421,26 @@ def score_segments(
         # ranked as one segment over the span: more parts fit better, which is no evidence
         rank = np.sum(total * total, axis=1) / (np.where(g > 1e-9, g, 1.0) * r)
         order = sorted(splits, key=lambda i: -rank[i])
-        for i in order[:_MAX_COMPOUNDS]:
-            if len(splits[i]) <= _MAX_SPLITS and rank[i] >= compound_min:
-                found = _compound(int(a[i]), int(b[i]), splits[i], cw, resp, r, steps, data)
-                if found is not None:
-                    compounds.append((*found, float(rank[i])))
+        tries = [
+            i
+            for i in order[:_MAX_COMPOUNDS]
+            if len(splits[i]) <= _MAX_SPLITS and rank[i] >= compound_min
+        ]
+        found = _compounds(
+            a[tries],
+            b[tries],
+            [splits[i] for i in tries],
+            cw,
+            resp,
+            r,
+            steps,
+            data,
+            compound_min,
+            part_min,
+        )
+        for i, f in zip(tries, found, strict=True):
+            if f is not None:
+                compounds.append((*f, float(rank[i])))
     return out
 
 
@@ -445,7 +465,8 @@ def _compound(
 
     The splits are pruned, weakest first, until each changes the offset significantly
     (:data:`_SPLIT_CHI2`, from the joint covariance) and the data jump there too (as at a
-    segment's edge, :func:`_data_jumps`); none left: not a compound.
+    segment's edge, :func:`_data_jumps`); none left: not a compound. One candidate of
+    :func:`_compounds`, which tries many at once.
 
     Parameters
     ----------
@@ -467,73 +488,149 @@ def _compound(
         predict there, no large step at a split or next to the outer edges may go
         unexplained by half of the smaller edge jump, and the data must jump at both ends.
     """
+    return _compounds(np.array([a]), np.array([b]), [np.asarray(ks)], cw, resp, r, steps, data)[0]
+
+
+def _compounds(
+    a: np.ndarray,
+    b: np.ndarray,
+    ks: list[np.ndarray],
+    cw: np.ndarray,
+    resp: StepResponses,
+    r: float,
+    steps: np.ndarray,
+    data: tuple[np.ndarray, np.ndarray, float] | None,
+    chi2_min: float = 0.0,
+    part_min: tuple[float, float] = (0.0, 0.0),
+) -> list[tuple[int, int, list] | None]:
+    """:func:`_compound` of K candidates (a[i], b[i], ks[i]) at once, in their order; those
+    with a part whose offset's chi-square is below ``chi2_min`` or whose size is below
+    ``part_min`` (one frame, longer; m) come back as None before the checks (most
+    compounds of a round; :func:`select_segments` takes a compound only whole).
+
+    The pruning runs in lockstep: each pass fits every candidate still pruning with its
+    splits left, grouped by their number (one stacked pseudo-inverse per group), and drops
+    each one's weakest split; the checks of the converged ones are elementwise over
+    candidates. (One at a time, a try cost ~0.7 ms of small-array overhead and a round
+    tried hundreds.)
+    """
+    k_ = len(a)
+    out: list[tuple[int, int, list] | None] = [None] * k_
+    if k_ == 0:
+        return out
     n = len(steps)
-    ks = [int(k) for k in ks]
-    while True:
-        edges = np.array([a, *ks, b], dtype=np.int64)
-        parts = np.stack([edges[:-1], edges[1:]], axis=1)
-        gram = segment_gram(parts, resp)
-        rhs = cw[parts[:, 1]] - cw[parts[:, 0]]
-        inv = np.linalg.pinv(gram, rcond=1e-10)
-        delta = inv @ rhs  # (m, 3)
-        var = np.diag(inv) * r
-        if np.any(var <= 0):
-            return None
-        # every split must be a real change of offset: significant (3 dof, the compound's
-        # own false-alarm level: that of the candidate steps) and a jump in the data
-        dd = delta[1:] - delta[:-1]
-        dvar = r * (np.diag(inv)[1:] + np.diag(inv)[:-1] - 2.0 * np.diag(inv, 1))
-        dchi = np.sum(dd * dd, axis=1) / np.maximum(dvar, 1e-300)
-        dsize = np.linalg.norm(dd, axis=1)
-        if data is not None:
-            jump = _data_jumps(
-                data, edges[1:-1], np.full(len(ks), n), n, dd / dsize[:, None].clip(1e-300), dsize
+    a = np.asarray(a, dtype=np.int64)
+    b = np.asarray(b, dtype=np.int64)
+    m_ = max(len(k) for k in ks)
+    split = np.zeros((k_, max(m_, 1)), dtype=np.int64)
+    active = np.zeros(split.shape, bool)
+    for i, k in enumerate(ks):
+        split[i, : len(k)] = k
+        active[i, : len(k)] = True
+    live = active.any(axis=1)  # still pruning
+    # converged: (candidate indices, edges (G, m + 1), delta (G, m, 3), diag(inv) (G, m))
+    done: list[tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]] = []
+    count = active.sum(axis=1)
+    # a pass prunes one split: from the most splits down, each level takes the candidates
+    # that start there and those pruned down to it
+    for m in range(int(count.max()), 0, -1):
+        sel = np.flatnonzero(live & (count == m))
+        if len(sel):
+            # the splits left, in order (active ones first, stable)
+            order = np.argsort(~active[sel], axis=1, kind="stable")[:, :m]
+            col = np.take_along_axis(np.arange(split.shape[1])[None, :], order, axis=1)
+            inner = split[sel[:, None], col]
+            edges = np.concatenate([a[sel, None], inner, b[sel, None]], axis=1)
+            pa, pb = edges[:, :-1], edges[:, 1:]  # (G, m + 1) parts
+            ra, rb = resp.rows(pa), resp.rows(pb)
+            gram = resp.weighted_sum(ra[:, None, :], pa[:, :, None], pb[:, :, None])
+            gram -= resp.weighted_sum(rb[:, None, :], pa[:, :, None], pb[:, :, None])
+            gram = 0.5 * (gram + np.swapaxes(gram, 1, 2))
+            rhs = cw[pb] - cw[pa]  # (G, m + 1, 3)
+            inv = np.linalg.pinv(gram, rcond=1e-10)
+            delta = inv @ rhs
+            dg = np.diagonal(inv, axis1=1, axis2=2)
+            bad = np.any(dg * r <= 0, axis=1)
+            live[sel[bad]] = False
+            # every split must be a real change of offset: significant (3 dof, the
+            # compound's own false-alarm level: that of the candidate steps) and a jump in
+            # the data
+            dd = delta[:, 1:] - delta[:, :-1]
+            dvar = r * (dg[:, 1:] + dg[:, :-1] - 2.0 * np.diagonal(inv, 1, axis1=1, axis2=2))
+            dchi = np.sum(dd * dd, axis=2) / np.maximum(dvar, 1e-300)
+            dsize = np.linalg.norm(dd, axis=2)
+            if data is not None:
+                units = dd / dsize[:, :, None].clip(1e-300)
+                flat = inner.ravel()
+                jump = _data_jumps(
+                    data, flat, np.full(len(flat), n), n, units.reshape(-1, 3), dsize.ravel()
+                ).reshape(inner.shape)
+                dchi = np.where(jump, dchi, 0.0)
+            weakest = np.argmin(dchi, axis=1)
+            strong = dchi[np.arange(len(sel)), weakest] >= _SPLIT_CHI2
+            conv = strong & ~bad
+            if conv.any():
+                done.append((sel[conv], edges[conv], delta[conv], dg[conv]))
+            live[sel[conv]] = False
+            prune = ~strong & ~bad
+            active[sel[prune], col[prune, weakest[prune]]] = False
+            count[sel[prune]] -= 1
+            live[sel[prune]] &= m > 1  # none left: not a compound
+    for m in sorted({d[1].shape[1] for d in done}):  # checked by number of edges
+        group = [d for d in done if d[1].shape[1] == m]
+        sel, edges, delta, dg = (np.concatenate([d[i] for d in group]) for i in range(4))
+        chi2 = np.sum(delta * delta, axis=2) / (dg * r)
+        need = np.where(edges[:, 1:] - edges[:, :-1] == 1, part_min[0], part_min[1])
+        strong = np.all((chi2 >= chi2_min) & (np.sqrt(np.sum(delta * delta, axis=2)) >= need), 1)
+        if strong.any():
+            _compound_checks(
+                sel[strong], edges[strong], delta[strong], dg[strong], resp, r, steps, data, n, out
             )
-            dchi = np.where(jump, dchi, 0.0)
-        weakest = int(np.argmin(dchi))
-        if dchi[weakest] >= _SPLIT_CHI2:
-            break
-        del ks[weakest]
-        if not ks:
-            return None
-    ra, rb = resp.rows(parts[:, 0]), resp.rows(parts[:, 1])
+    return out
+
+
+def _compound_checks(sel, edges, delta, dg, resp, r, steps, data, n, out) -> None:
+    """The checks of :func:`_compound` on converged fits of G candidates with the same number
+    of parts; writes the accepted ones into ``out`` at ``sel``."""
+    g_ = len(sel)
+    a, b, ks = edges[:, 0], edges[:, -1], edges[:, 1:-1]
+    pa, pb = edges[:, :-1], edges[:, 1:]
+    ra, rb = resp.rows(pa), resp.rows(pb)
     # the residual step into each frame that matters, as the joint offsets predict it
-    frames = np.clip(np.array([a, b, a - 1, a + 1, b - 1, b + 1, *ks]), 1, n - 1)[:, None]
-    resp_k = resp.at(ra[None, :], frames) - resp.at(rb[None, :], frames)
-    resp_k1 = resp.at(ra[None, :], frames - 1) - resp.at(rb[None, :], frames - 1)
-    pred = (resp_k - resp_k1) @ delta  # (F, 3)
-    extra = steps[frames[:, 0]] - pred  # what the offsets leave unexplained
+    frames = np.concatenate(
+        [np.stack([a, b, a - 1, a + 1, b - 1, b + 1], axis=1), ks], axis=1
+    ).clip(1, n - 1)  # (G, F)
 
-    def unit(v: np.ndarray) -> np.ndarray:
-        return v / max(float(np.linalg.norm(v)), 1e-300)
+    def response(f: np.ndarray) -> np.ndarray:  # (G, F, parts)
+        return resp.at(ra[:, None, :], f[:, :, None]) - resp.at(rb[:, None, :], f[:, :, None])
 
-    jumps = []  # (row in frames for the neighbours, predicted step)
-    for row, e in ((0, a), (1, b)):
-        if 0 < e < n:
-            p = pred[row]
-            if float(steps[e] @ unit(p)) < 0.5 * float(np.linalg.norm(p)):
-                return None
-            jumps.append((2 + 2 * row, e, p))
-    if not jumps:
-        return None
-    limit = 0.5 * min(float(np.linalg.norm(p)) for _, _, p in jumps)
-    if np.any(np.linalg.norm(extra[6:], axis=1) >= limit):
-        return None
-    for row, e, p in jumps:  # next to an edge, nothing may undo half of its jump
-        u_e = unit(p)
-        for j, k in ((row, e - 1), (row + 1, e + 1)):
-            if 1 <= k < n and -float(extra[j] @ u_e) >= 0.5 * float(np.linalg.norm(p)):
-                return None
+    pred = (response(frames) - response(frames - 1)) @ delta  # (G, F, 3)
+    extra = steps[frames] - pred  # what the offsets leave unexplained
+    size = np.linalg.norm(pred[:, :2], axis=2)  # predicted jumps at a and b
+    unit = pred[:, :2] / np.maximum(size, 1e-300)[:, :, None]
+    inner = np.stack([(a > 0) & (a < n), (b > 0) & (b < n)], axis=1)
+    ends = np.stack([a, b], axis=1).clip(0, n - 1)
+    jumped = np.sum(steps[ends] * unit, axis=2) >= 0.5 * size
+    ok = np.all(~inner | jumped, axis=1) & inner.any(axis=1)
+    limit = 0.5 * np.min(np.where(inner, size, np.inf), axis=1)
+    ok &= np.all(np.linalg.norm(extra[:, 6:], axis=2) < limit[:, None], axis=1)
+    # next to an edge, nothing may undo half of its jump
+    for side, e in ((0, a), (1, b)):
+        for j, k in ((2 + 2 * side, e - 1), (3 + 2 * side, e + 1)):
+            undo = -np.sum(extra[:, j] * unit[:, side], axis=1) >= 0.5 * size[:, side]
+            ok &= ~(inner[:, side] & (k >= 1) & (k < n) & undo)
     if data is not None:
-        ends = np.array([delta[0], delta[-1]])
-        size = np.linalg.norm(ends, axis=1)
-        units = ends / np.maximum(size, 1e-300)[:, None]
         # out at a with the first part's offset, back at b with the last one's
-        if not _data_jumps(data, np.array([a, 0]), np.array([n, b]), n, units, size).all():
-            return None
-    chi2 = np.sum(delta * delta, axis=1) / var
-    out = [(int(s), int(t), d, float(c)) for (s, t), d, c in zip(parts, delta, chi2, strict=True)]
-    return a, b, out
+        for d, lo, hi in ((delta[:, 0], a, np.full(g_, n)), (delta[:, -1], np.zeros_like(b), b)):
+            s = np.linalg.norm(d, axis=1)
+            ok &= _data_jumps(data, lo, hi, n, d / np.maximum(s, 1e-300)[:, None], s)
+    chi2 = np.sum(delta * delta, axis=2) / (dg * r)
+    for i in np.flatnonzero(ok):
+        parts = [
+            (int(s), int(t), delta[i, j], float(chi2[i, j]))
+            for j, (s, t) in enumerate(zip(pa[i], pb[i], strict=True))
+        ]
+        out[sel[i]] = (int(a[i]), int(b[i]), parts)
 
 
 def _data_jumps(data, a, b, n, unit, size) -> np.ndarray:
@@ -578,10 +675,11 @@ def _step_inside(hits, a, b, n, ok, resp, ra, rb, steps, unit, size, half_out, h
     unexplained = extra >= edge
     np.logical_or.at(bad, cand, unexplained)
     splits: dict[int, np.ndarray] = {}
+    first = np.cumsum(count) - count  # each candidate's steps are k[first : first + count]
     for i in np.unique(cand[unexplained]):
         # split at every large step inside, not only the unexplained ones: the single
         # offset is a blend of the parts', so which steps it explains says little
-        splits[int(i)] = k[cand == i]
+        splits[int(i)] = k[first[i] : first[i] + count[i]]
     return bad, splits
 
 
@@ -621,23 +719,30 @@ def profile_neighbours(
         return tested
     kept = np.asarray(kept, dtype=np.int64).reshape(-1, 2)
     cw = np.concatenate([np.zeros((1, 3)), np.cumsum(weighted_resid, axis=0)])
-    out = []
-    for a, b, delta, chi2 in tested:
-        near = (kept[:, 0] < b + reach) & (a < kept[:, 1] + reach)
-        near &= ~((kept[:, 0] == a) & (kept[:, 1] == b))
-        if not near.any():
-            out.append((a, b, delta, chi2))
-            continue
-        spans = np.concatenate([[[a, b]], kept[near]])
-        gram = segment_gram(spans, resp)
-        rhs = cw[spans[:, 1]] - cw[spans[:, 0]]
-        g_ee = np.linalg.pinv(gram[1:, 1:], rcond=1e-10)
-        info = gram[0, 0] - gram[0, 1:] @ g_ee @ gram[1:, 0]
-        if not info > 1e-9:
-            out.append((a, b, delta, chi2))
-            continue
-        t = rhs[0] - gram[0, 1:] @ g_ee @ rhs[1:]
-        out.append((a, b, t / info, float(t @ t) / (info * r)))
+    out = list(tested)
+    a = np.array([t[0] for t in tested], dtype=np.int64)
+    b = np.array([t[1] for t in tested], dtype=np.int64)
+    near = (kept[None, :, 0] < b[:, None] + reach) & (a[:, None] < kept[None, :, 1] + reach)
+    near &= ~((kept[None, :, 0] == a[:, None]) & (kept[None, :, 1] == b[:, None]))
+    count = near.sum(axis=1)
+    # by number of neighbours: one stacked solve per group (the same algebra per candidate)
+    for q in np.unique(count[count > 0]):
+        sel = np.flatnonzero(count == q)
+        nb = np.argsort(~near[sel], axis=1, kind="stable")[:, :q]  # the neighbours, in order
+        sa = np.concatenate([a[sel, None], kept[nb, 0]], axis=1)  # (G, 1 + q) spans
+        sb = np.concatenate([b[sel, None], kept[nb, 1]], axis=1)
+        ra, rb = resp.rows(sa), resp.rows(sb)
+        gram = resp.weighted_sum(ra[:, None, :], sa[:, :, None], sb[:, :, None])
+        gram -= resp.weighted_sum(rb[:, None, :], sa[:, :, None], sb[:, :, None])
+        gram = 0.5 * (gram + np.swapaxes(gram, 1, 2))
+        rhs = cw[sb] - cw[sa]  # (G, 1 + q, 3)
+        g_ee = np.linalg.pinv(gram[:, 1:, 1:], rcond=1e-10)
+        g_ce = gram[:, :1, 1:] @ g_ee  # (G, 1, q)
+        info = gram[:, 0, 0] - (g_ce @ gram[:, 1:, :1])[:, 0, 0]
+        t = rhs[:, 0] - (g_ce @ rhs[:, 1:])[:, 0]
+        for j, i in enumerate(sel):
+            if info[j] > 1e-9:
+                out[i] = (int(a[i]), int(b[i]), t[j] / info[j], float(t[j] @ t[j]) / (info[j] * r))
     return out
 
 

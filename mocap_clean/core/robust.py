@@ -282,7 +282,7 @@ def robust_clean(
             data = (yw[c], usable, float(np.sqrt(r[c])))
             compounds: list | None = [] if compound_events else None
             tested = score_segments(
-                cands, wres, resp, float(r[c]), steps, hits, data, compounds, chi2_min
+                cands, wres, resp, float(r[c]), steps, hits, data, compounds, chi2_min, need
             )
             if compound_events:
                 # a candidate next to a kept repair is judged with that repair refit with it
@@ -300,7 +300,13 @@ def robust_clean(
             resid_now = resid
             if kept and adapted:
                 spans = np.array([(segments[c][i].start, segments[c][i].stop) for i in kept])
-                resp_kept = step_responses(spans.ravel(), w[c], lam[c], pad + 2, pad)
+                # (the round's responses hold the kept edges when compounds are searched:
+                # each edge's window solves to the same bits in any batch)
+                resp_kept = (
+                    resp
+                    if compound_events
+                    else step_responses(spans.ravel(), w[c], lam[c], pad + 2, pad)
+                )
                 gram = segment_gram(spans, resp_kept)
                 wr = np.concatenate([np.zeros((1, 3)), np.cumsum(w[c][:, None] * resid, 0)])
                 rhs = np.array([wr[b] - wr[a] for a, b in spans])
