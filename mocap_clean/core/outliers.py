@@ -246,49 +246,76 @@ def step_responses(
     start = np.clip(edges - reach - pad - 1, 0, n - length)
     h = np.zeros((len(edges), length))
     inner = np.flatnonzero((edges > 0) & (edges < n))  # u_0 = 1 and u_N = 0: h = 0 exactly
-    inner = _kept_responses(inner, edges, start, length, weights, lam, h)
-    for lo in range(0, len(inner), _BATCH):
-        sl = inner[lo : lo + _BATCH]
+    # a window's response depends only on its weights, its smoothing and where the edge
+    # lies in it: windows alike solve to the same bits (every operation of the solve is
+    # elementwise over windows), so each distinct one is solved once - with one smoothing
+    # over the take (the first rounds) nearly all windows are alike
+    frames = start[inner, None] + np.arange(length)[None, :]
+
+    def bits(v: np.ndarray) -> np.ndarray:
+        return np.ascontiguousarray(v, dtype=np.float64).view(np.int64)
+
+    alike = np.concatenate(
+        [(edges[inner] - start[inner])[:, None], bits(weights[frames]), bits(lam[frames[:, :-1]])],
+        axis=1,
+    )
+    # rows grouped by a hash (wrapping integer arithmetic), then checked bit for bit
+    mix = np.random.default_rng(0).integers(1, 2**62, alike.shape[1], dtype=np.int64)
+    _, first, twin = np.unique((alike * mix).sum(axis=1), return_index=True, return_inverse=True)
+    twin = first[twin.ravel()]
+    twin = np.where(np.all(alike == alike[twin], axis=1), twin, np.arange(len(inner)))
+    distinct = inner[np.unique(twin)]
+    same = inner[twin]  # each inner row's distinct twin
+    keys = {}
+    if _memo.active() is not None:
+        keys = {
+            int(i): _response_key(edges[i] - start[i], start[i], length, weights, lam)
+            for i in distinct
+        }
+    todo = _kept_responses(distinct, keys, h)
+    for lo in range(0, len(todo), _BATCH):
+        sl = todo[lo : lo + _BATCH]
         frames = start[sl, None] + np.arange(length)[None, :]
         u = (frames >= edges[sl, None]).astype(float)
         # steps are O(1): the one-step solve is accurate enough for a significance test
         su = smooth(u[:, :, None], weights[frames], lam[frames[:, :-1]], precise=False)
         h[sl] = u - su[:, :, 0, 0]
-        _keep_responses(sl, edges, start, length, weights, lam, h)
+        _keep_responses(sl, keys, h)
+    h[inner] = h[same]
     w = weights[start[:, None] + np.arange(length)[None, :]]
     cum = np.zeros((len(edges), length + 1))
     np.cumsum(w * h, axis=1, out=cum[:, 1:])
     return StepResponses(edges, start, h, cum)
 
 
-def _response_key(j: int, start: int, length: int, weights, lam) -> bytes:
-    """Digest of what edge j's windowed response depends on (each window solves to the same
-    bits alone or in a batch: every operation of the solve is elementwise over windows)."""
+def _response_key(rel: int, start: int, length: int, weights, lam) -> bytes:
+    """Digest of what a windowed step response depends on: the edge's place ``rel`` in the
+    window and the window's weights and smoothing."""
     w = weights[start : start + length]
-    return _memo.digest("step_response", int(j), int(start), w, lam[start : start + length - 1])
+    return _memo.digest("step_response", int(rel), w, lam[start : start + length - 1])
 
 
-def _kept_responses(inner, edges, start, length, weights, lam, h) -> np.ndarray:
-    """The rows of ``inner`` still to solve: those an active memo holds (a redo with another
-    Min Pop: the same windows around other candidates) are written into ``h``."""
+def _kept_responses(rows, key_of: dict, h) -> np.ndarray:
+    """The ``rows`` still to solve: those an active memo holds (a redo with another Min Pop:
+    the same windows around other candidates) are written into ``h``."""
     memo = _memo.active()
-    if memo is None or not len(inner):
-        return inner
+    if memo is None or not len(rows):
+        return rows
     todo = []
-    for i in inner:
-        hit = memo.lookup(_response_key(edges[i], start[i], length, weights, lam))
+    for i in rows:
+        hit = memo.lookup(key_of[int(i)])
         if hit is None:
             todo.append(i)
         else:
             h[i] = hit
-    return np.array(todo, dtype=inner.dtype)
+    return np.array(todo, dtype=rows.dtype)
 
 
-def _keep_responses(rows, edges, start, length, weights, lam, h) -> None:
+def _keep_responses(rows, key_of: dict, h) -> None:
     memo = _memo.active()
     if memo is not None:
         for i in rows:
-            memo.store(_response_key(edges[i], start[i], length, weights, lam), h[i])
+            memo.store(key_of[int(i)], h[i])
 
 
 def segment_gram(spans: np.ndarray, resp: StepResponses) -> np.ndarray:
