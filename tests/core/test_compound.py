@@ -11,7 +11,7 @@ import numpy as np
 import pytest
 
 from mocap_clean.core import clean_positions
-from mocap_clean.core.outliers import _compound, residual_steps, step_responses
+from mocap_clean.core.outliers import _compound, _compounds, residual_steps, step_responses
 from mocap_clean.core.smoother import smooth
 from tests.conftest import walk
 
@@ -118,3 +118,64 @@ def test_a_split_that_changes_nothing_is_not_a_compound():
     cw = np.concatenate([np.zeros((1, 3)), np.cumsum(resid, axis=0)])
     steps = residual_steps(resid, w > 0)
     assert _compound(30, 49, np.array([40]), cw, resp, 1e-6, steps, None) is None
+
+
+def test_compounds_tried_together_are_each_tried_alone():
+    """The stacked search (every candidate of a round at once, pruned in lockstep) gives each
+    candidate exactly what it gives alone: on a noisy walk with a chain of three swaps and a
+    pop, every span between large residual steps with steps inside it, some compounds, some
+    not, with the data checks on."""
+    rng = np.random.default_rng(5)
+    truth, _ = walk(FPS, 12)
+    y = truth + rng.normal(0.0, SIGMA, truth.shape)
+    for off, length, size, d in KINDS["two chained swaps and a pop on the shared edge"]:
+        y[150 + off : 150 + off + length] += size * _DIRS[d]
+    y[60:66] += 0.12 * _DIRS[2]
+    n, lam = len(y), 2.0e4
+    w = np.ones(n)
+    fit = smooth(y[None], w[None], np.full((1, n - 1), lam))[0, :, 0, :]
+    resid = y - fit
+    steps = residual_steps(resid, w > 0)
+    hits = np.flatnonzero(np.linalg.norm(steps, axis=1) > 0.03)
+    spans = [(a, b) for a in hits for b in hits if b - a >= 3 and b - a <= 40]
+    splits = [hits[(hits > a) & (hits < b)] for a, b in spans]
+    keep = [i for i, k in enumerate(splits) if 0 < len(k) <= 8]
+    assert len(keep) >= 10
+    a = np.array([spans[i][0] for i in keep])
+    b = np.array([spans[i][1] for i in keep])
+    ks = [splits[i] for i in keep]
+    resp = step_responses(np.concatenate([a, b]), w, np.full(n - 1, lam), 60, 60)
+    cw = np.concatenate([np.zeros((1, 3)), np.cumsum(resid, axis=0)])
+    data = (y, w > 0, SIGMA)
+    r = SIGMA**2
+    together = _compounds(a, b, ks, cw, resp, r, steps, data)
+    alone = [
+        _compound(int(s), int(t), k, cw, resp, r, steps, data)
+        for s, t, k in zip(a, b, ks, strict=True)
+    ]
+    assert any(x is not None for x in alone) and any(x is None for x in alone)
+    for x, z in zip(together, alone, strict=True):
+        assert (x is None) == (z is None)
+        if x is not None:
+            assert x[:2] == z[:2] and len(x[2]) == len(z[2])
+            for p, q in zip(x[2], z[2], strict=True):
+                assert p[:2] == q[:2]
+                np.testing.assert_allclose(p[2], q[2], rtol=1e-12, atol=1e-15)
+                np.testing.assert_allclose(p[3], q[3], rtol=1e-10)
+
+
+def test_step_responses_of_windows_alike_are_each_edges_own():
+    """Windows alike (the same weights, smoothing and place of the edge) are solved once: each
+    edge's response is still the one it gets alone (to the last bits: a batch of one window
+    takes other paths through the solver than a stack of several), with a constant smoothing
+    (nearly all alike), a varying one and a missing frame."""
+    n = 400
+    w = np.ones(n)
+    w[200] = 0.0
+    edges = np.array([40, 41, 90, 150, 199, 200, 201, 260, 330])
+    for lam in (np.full(n - 1, 50.0), 50.0 * np.exp(np.sin(np.arange(n - 1) / 30.0))):
+        resp = step_responses(edges, w, lam, 20, 20)
+        for i, j in enumerate(edges):
+            one = step_responses(np.array([j]), w, lam, 20, 20)
+            assert one.start[0] == resp.start[i]
+            np.testing.assert_allclose(one.h[0], resp.h[i], rtol=1e-13, atol=1e-18)
