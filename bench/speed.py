@@ -17,7 +17,9 @@ Writes bench/results/speed.md.
 from __future__ import annotations
 
 import math
+import os
 import sys
+import time
 from pathlib import Path
 
 import numpy as np
@@ -53,6 +55,17 @@ def glitchy_take(frames: int = 4511, glitches: int = 150, seed: int = 11) -> np.
     return y
 
 
+def cpu_time(fn, repeat: int = 5) -> float:
+    """Shortest CPU time of this process for ``fn()`` over ``repeat`` calls (one in quick
+    mode), s: on a shared machine it is far less disturbed by the other work than wall time."""
+    times = []
+    for _ in range(quick(repeat, 1)):
+        t0 = time.process_time()
+        fn()
+        times.append(time.process_time() - t0)
+    return min(times)
+
+
 def python_loop_paper(x, fps, p):
     """Per-sample loop of rejection, differences and the weak-tracking filter, one axis."""
     n = len(x)
@@ -79,6 +92,14 @@ def python_loop_paper(x, fps, p):
     return xs
 
 
+def load() -> str:
+    """The 1, 5 and 15 minute load averages (the machine is shared)."""
+    try:
+        return ", ".join(f"{v:.1f}" for v in os.getloadavg())
+    except OSError:
+        return "unknown"
+
+
 def main():
     fps = 100
     rng = np.random.default_rng(0)
@@ -101,11 +122,17 @@ def main():
     t_gp = timed(lambda: clean_positions(g, 120, Params.paper2016()), 7)
     t_gd = timed(lambda: clean_positions(g, 120), 5)
     t_g4 = timed(lambda: clean_positions(g4, 120), 3)
+    # CPU times beside them (the machine is shared: wall times wander with the others' work)
+    c_paper = cpu_time(lambda: clean_positions(y, fps, Params.paper2016()), 7)
+    c_default = cpu_time(lambda: clean_positions(y, fps), 3)
+    c_gp = cpu_time(lambda: clean_positions(g, 120, Params.paper2016()), 7)
+    c_gd = cpu_time(lambda: clean_positions(g, 120), 5)
+    c_g4 = cpu_time(lambda: clean_positions(g4, 120), 3)
     segs = len(clean_positions(g, 120).report.segments)
     glitchy = [
-        ("paper2016", f"3 x {len(g):,}", t_gp),
-        ("default", f"3 x {len(g):,}", t_gd),
-        ("default", f"3 x {len(g4):,}", t_g4),
+        ("paper2016", f"3 x {len(g):,}", t_gp, c_gp),
+        ("default", f"3 x {len(g):,}", t_gd, c_gd),
+        ("default", f"3 x {len(g4):,}", t_g4, c_g4),
     ]
 
     # full body: 140 three-axis channels (420 curves) x 40,000 frames, paper filter per curve
@@ -135,17 +162,28 @@ def main():
         f"default / paper2016 on 3 x {n:,}: {t_default / t_paper:.1f}x "
         "(the default estimates its noise, finds and repairs swaps, and smooths without lag)."
     )
+    lines.append(
+        f"CPU time (this process, shortest of several runs): paper2016 {c_paper * 1e3:.1f} ms, "
+        f"default {c_default * 1e3:.0f} ms = {c_default / c_paper:.1f}x."
+    )
     lines += [
         "",
         f"Real glitchy take (CMU {GLITCHY.stem}, 120 fps, {quick(150, 30)} injected glitches; {segs} segments repaired):",
         "",
-        "| method | channels x frames | time | / paper2016 on the same take |",
-        "|---|---|---|---|",
+        "| method | channels x frames | time | / paper2016 on the same take | CPU time | / paper2016 (CPU) |",
+        "|---|---|---|---|---|---|",
     ]
-    for name, size, t in glitchy:
-        lines.append(f"| {name} | {size} | {t * 1e3:.1f} ms | {t / t_gp:.1f}x |")
+    for name, size, t, c in glitchy:
+        lines.append(
+            f"| {name} | {size} | {t * 1e3:.1f} ms | {t / t_gp:.1f}x | {c * 1e3:.1f} ms | "
+            f"{c / c_gp:.1f}x |"
+        )
     lines.append("")
-    lines.append(f"4x the take: {t_g4 / t_gd:.2f}x the time (linear in length: 4x).")
+    lines.append(
+        f"4x the take: {t_g4 / t_gd:.2f}x the time, {c_g4 / c_gd:.2f}x the CPU time (linear in "
+        "length: 4x)."
+    )
+    lines.append(f"Load average at the end of the run: {load()}.")
     publish(lines, "speed.md")
 
 
