@@ -15,6 +15,11 @@ from __future__ import annotations
 
 import numpy as np
 
+try:  # einsum's C entry, without the Python wrapper's per-call parsing (numpy 2: in _core)
+    from numpy._core.multiarray import c_einsum as _c_einsum
+except ImportError:  # numpy 1.x
+    from numpy.core.multiarray import c_einsum as _c_einsum
+
 #: Below this many frames einsum's one call is faster than the broadcast products (the
 #: cyclic reduction's deeper levels and the short local systems are mostly call overhead);
 #: above it, the broadcast products are. Both sum k = 0, 1, ... in order: the same bits.
@@ -24,10 +29,12 @@ _EINSUM_BELOW = 1024
 def _mm(a: np.ndarray, b: np.ndarray) -> np.ndarray:
     """Batched matrix product of (..., p, q, n) and (..., q, r, n) stacks (frames last)."""
     if a.shape[-1] < _EINSUM_BELOW:
-        return np.einsum("...ikn,...kjn->...ijn", a, b)
+        return _c_einsum("...ikn,...kjn->...ijn", a, b)
     out = a[..., :, 0, None, :] * b[..., None, 0, :, :]
+    term = np.empty_like(out)  # one buffer for every further term (no temporary per k)
     for k in range(1, a.shape[-2]):
-        out += a[..., :, k, None, :] * b[..., None, k, :, :]
+        np.multiply(a[..., :, k, None, :], b[..., None, k, :, :], out=term)
+        out += term
     return out
 
 
@@ -38,10 +45,11 @@ def _t(a: np.ndarray) -> np.ndarray:
 
 #: Cofactor (r, c) of a 3x3 matrix, flattened 3 r + c, is a[_P] a[_Q] - a[_S] a[_T] (entries
 #: flattened alike): the products of :func:`_inv3`'s explicit formulas, in the same order.
-_P = [4, 2, 1, 5, 0, 2, 3, 1, 0]
-_Q = [8, 7, 5, 6, 8, 3, 7, 6, 4]
-_S = [5, 1, 2, 3, 2, 0, 4, 0, 1]
-_T = [7, 8, 4, 8, 6, 5, 6, 7, 3]
+#: (Index arrays, not lists: numpy converts a list on every call.)
+_P = np.array([4, 2, 1, 5, 0, 2, 3, 1, 0], dtype=np.intp)
+_Q = np.array([8, 7, 5, 6, 8, 3, 7, 6, 4], dtype=np.intp)
+_S = np.array([5, 1, 2, 3, 2, 0, 4, 0, 1], dtype=np.intp)
+_T = np.array([7, 8, 4, 8, 6, 5, 6, 7, 3], dtype=np.intp)
 #: Below this many frames the gathered form is faster (fewer numpy calls; the cyclic
 #: reduction's last levels are tiny); above it, the explicit one (no gathered copies).
 _GATHER_BELOW = 512
@@ -115,9 +123,11 @@ def factor_block_tridiagonal(diag: np.ndarray, lower: np.ndarray) -> list[tuple]
             return levels
         n_odd = n // 2
         n_right = n - n_odd - 1  # odd rows that have a right neighbour
-        inv_o = _inverse(diag[..., 1::2])
-        l_o = lower[..., 1::2]  # A[i, i-1], i odd
-        lj = lower[..., 2::2]  # A[j, j-1] for even j >= 2 (= A[i+1, i] for odd i)
+        # every-other-frame slices as contiguous copies first: the products below on
+        # stride-2 views cost ~3.7x the same on contiguous ones (the same bits either way)
+        inv_o = _inverse(np.ascontiguousarray(diag[..., 1::2]))
+        l_o = np.ascontiguousarray(lower[..., 1::2])  # A[i, i-1], i odd
+        lj = np.ascontiguousarray(lower[..., 2::2])  # A[j, j-1], even j >= 2 (A[i+1, i], i odd)
         xl = _mm(inv_o, l_o)  # D_i^-1 A[i, i-1]
         xu = _mm(inv_o[..., :n_right], _t(lj))  # D_i^-1 A[i, i+1]
         d_e = diag[..., 0::2].copy()
@@ -145,7 +155,7 @@ def solve_factored(levels: list[tuple], rhs: np.ndarray) -> np.ndarray:
     for n, inv_o, l_o, lj, _, _ in levels[:-1]:
         n_odd = n // 2
         n_right = n - n_odd - 1
-        xd = _mm(inv_o, r[..., 1::2])
+        xd = _mm(inv_o, np.ascontiguousarray(r[..., 1::2]))  # (contiguous: as above)
         r_e = r[..., 0::2].copy()
         r_e[..., 1:] -= _mm(lj, xd[..., :n_right])
         r_e[..., :n_odd] -= _mm(_t(l_o), xd)
