@@ -33,7 +33,7 @@ import numpy as np
 
 from . import memo as _memo
 from . import noise
-from .api import _validate_fps, clean_many, repair_runs, runs_of
+from .api import CleanResult, _validate_fps, clean_many, repair_runs, runs_of
 from .params import ParamInfo, Params, check_ranges, param_infos
 
 #: Blender's Euler orders (the first letter is the axis applied first).
@@ -420,14 +420,14 @@ def _quadratic_reference(q: np.ndarray, width: int) -> np.ndarray:
 
 
 def _smoothing_pass(dev: np.ndarray, fps: float, params: Params):
-    """``clean_many(dev[None], fps, params, compound_events=False)`` for the second pass (the
-    rotations never search for compounds), from the active memo
+    """``clean_many(dev, fps, params, compound_events=False)`` of deviation tracks (C, N, 3)
+    rad for the second pass (the rotations never search for compounds), from the active memo
     (:mod:`.memo`) when it holds it. Without a search (``outlier_max_segment_s`` 0) the
     glitch thresholds are never read, so the key leaves them out: a redo with another Min
     Pop whose first pass came out the same finds the whole second pass (the same bits:
     tests/core/test_step_memo.py)."""
     if _memo.active() is None:
-        return clean_many(dev[None], fps, params, compound_events=False)
+        return clean_many(dev, fps, params, compound_events=False)
     keyed = params
     if params.outlier_max_segment_s == 0.0:
         plain = Params()
@@ -438,7 +438,7 @@ def _smoothing_pass(dev: np.ndarray, fps: float, params: Params):
         )
     return _memo.cached(
         "smoothing_pass",
-        lambda: clean_many(dev[None], fps, params, compound_events=False),
+        lambda: clean_many(dev, fps, params, compound_events=False),
         dev,
         float(fps),
         repr(keyed),
@@ -619,228 +619,311 @@ def clean_rotations(
     -------
     RotationResult
     """
-    if representation not in REPRESENTATIONS:
-        raise ValueError(f"representation must be one of {REPRESENTATIONS}, got {representation!r}")
-    width = 3 if representation == "euler" else 4
-    arr = np.array(rotations, dtype=np.float64, copy=True)
-    if arr.ndim != 2 or arr.shape[1] != width:
-        raise ValueError(
-            f"{representation} rotations must have shape (N, {width}), got {arr.shape}"
-        )
+    return clean_rotations_many([(rotations, representation, order)], fps, params)[0]
+
+
+def clean_rotations_many(
+    tracks: list[tuple[np.ndarray, str, str]], fps: float, params: Params | None = None
+) -> list[RotationResult]:
+    """:func:`clean_rotations` of many bones at once: ``tracks`` is
+    ``[(rotations, representation, order)]``; one result each, in order, bit for bit what
+    :func:`clean_rotations` gives each alone.
+
+    Why: both passes' cleans (:func:`.api.clean_many`) take every bone of the same length
+    and parameters as channels of one call, each channel cleaned as it would be alone, so
+    the fixed cost of a clean (its rounds' Python work, the solves' calls) is paid once per
+    take instead of once per bone: what dominates on short tracks (issue 18: a 1,000-joint
+    chain of 60 frames). Memory: every track's work at once (for long tracks, clean one at
+    a time or through :mod:`.rotation_chunks`).
+    """
     fps = _validate_fps(fps)
     params = rotation_params(fps) if params is None else params
-    valid = np.isfinite(arr).all(axis=1)
-    if not valid.any():
-        raise ValueError("rotations are all NaN: nothing to clean")
-    filled = arr.copy()
-    idx = np.arange(len(arr))
-    for c in range(width):  # gaps: the nearest frames' values until the cleaner fills them
-        filled[:, c] = np.interp(idx, idx[valid], arr[valid, c])
-    if representation == "euler":
-        _check_order(order)
-    elif representation == "axis_angle":
-        if np.any(np.linalg.norm(filled[valid, 1:], axis=1) < 1e-12):
-            raise ValueError("an axis-angle rotation needs a non-zero axis")
-    elif np.any(np.linalg.norm(filled[valid], axis=1) < 1e-9):
-        raise ValueError("quaternions of zero length are not rotations")
-    raw_q = continuous(as_quaternions(filled, representation, order))
+    bones = [_Bone(r, rep, order, fps, params) for r, rep, order in tracks]
+    firsts = _grouped([(b.dev, params) for b in bones], fps, _first_pass)
+    for b, first in zip(bones, firsts, strict=True):
+        b.between(first)
+    seconds = _grouped([(b.dev, b.smooth_params) for b in bones], fps, _smoothing_pass)
+    return [b.finish(second) for b, second in zip(bones, seconds, strict=True)]
 
-    # the references are never wider than the take (20 frames at 120 fps; 2 kHz)
-    widest = len(arr) - 1 + len(arr) % 2
-    search_span = min(max(5, int(round(_SEARCH_REFERENCE_S * fps)) | 1), widest)
-    # the strength widens the smoothing reference too: the output keeps the reference's own
-    # fine ripple (a moving average passes some of the first pass's noise), which a
-    # stronger smoothing must also shed (at 1 the span is as it always was)
-    reach = _SMOOTH_REFERENCE_S * (1.0 if params.smoothing == 1.0 else params.smoothing)
-    smooth_span = min(max(3, int(round(reach * fps)) | 1), widest)
-    near_span = min(max(3, int(round(_SMOOTH_REFERENCE_S * fps)) | 1), widest)
-    # pass 1 (search): the default on the deviation from a glitch-blind reference of the raw
-    # rotation (gaps: their interpolated values make the reference there)
-    ref = _memo.cached("search_reference", lambda: _search_reference(raw_q, search_span),
-                       raw_q, search_span)  # fmt: skip
-    dev = quat_log(quat_mul(quat_conj(ref), raw_q))
-    dev[~valid] = np.nan
-    # (the strength, params.smoothing, scales only the final solve of each pass: the repairs
-    # found do not depend on it; this pass's result makes the next pass's reference, whose
-    # own jerk the output keeps, so both passes take it)
-    first = clean_many(dev[None], fps, params, compound_events=False)
-    q = continuous(quat_mul(ref, quat_exp(first.position[0])))
-    repaired = first.repaired[0].copy()
-    # a repair must look like a glitch in the data; where the motion around it is as fast, it
-    # is fast real motion (or weak evidence) and stays as captured
-    raw_steps = frame_steps(raw_q)  # one per take: every repair's evidence reads it
-    weak = _weak_repairs(raw_q, repaired & valid, raw_steps)
-    if weak.any():
-        repaired &= ~weak
-        sign = np.sign(np.sum(raw_q[weak] * q[weak], axis=1, keepdims=True) + 1e-300)
-        q[weak] = raw_q[weak] * sign
-    # pass 2: the same around the cleaned rotation (the first reference carries the repairs
-    # smeared over its width). Short repairs stay repaired (gaps now); only a long displaced
-    # segment needs a new search (the first reference followed it, so its offset was
-    # underestimated); otherwise the take is only smoothed again.
-    bridge = params.bridge_max_s * fps
-    found = [(a, b) for a, b, _ in first.report[0].segments if not weak[a:b].any()]
-    short = [(a, b) for a, b in found if b - a <= bridge]
-    long_segments = [(a, b) for a, b in found if b - a > bridge]
-    gaps = ~valid | repaired
-    for a, b in long_segments:
-        gaps[a:b] = False
-    ref = _reference(_box_reference(q, smooth_span, reflect=params.smoothing != 1.0), raw_q)
-    dev = quat_log(quat_mul(quat_conj(ref), raw_q))
-    dev[gaps] = np.nan
-    smooth_params = params if long_segments else replace(params, outlier_max_segment_s=0.0)
-    low_rate = 0.375 * fps < MOTION_BAND_HZ
-    capped = None
-    if params.noise_m is None and low_rate:
-        capped = _quiet_noise_cap(dev, gaps, raw_q, fps)
-    if capped is not None:
-        smooth_params = replace(smooth_params, noise_m=max(capped[1], 1e-7))
-    second = _smoothing_pass(dev, fps, smooth_params)
-    if long_segments:  # that pass searched again: its new repairs need the same evidence
-        weak_2 = _weak_repairs(raw_q, second.repaired[0] & ~gaps & valid, raw_steps)
-        if weak_2.any():
-            weak |= weak_2
-            second = clean_many(dev[None], fps, replace(smooth_params, outlier_max_segment_s=0.0))
-    q = continuous(quat_mul(ref, quat_exp(second.position[0])))
-    repaired |= second.repaired[0]
-    segments = sorted(set(short) | {(a, b) for a, b, _ in second.report[0].segments})
-    extra_notes: tuple[str, ...] = ()
-    # A first frame that is no part of the motion - the T-pose that MotionBuilder-ready takes
-    # carry for retargeting - is kept as it is: it was left out of the smoothing (a repair is
-    # a gap), and "repairing" it would turn the reference pose into motion. A glitch there
-    # stays too (one frame, at the edge: weak evidence), and the report says so.
-    lead = int(np.argmin(repaired & valid)) if not (repaired & valid).all() else 0
-    if lead:
-        off = np.degrees(
-            np.linalg.norm(quat_log(quat_mul(quat_conj(raw_q[:lead]), q[:lead])), axis=1)
-        )
-        q[:lead] = raw_q[:lead] * np.sign(
-            np.sum(raw_q[:lead] * q[:lead], axis=1, keepdims=True) + 1e-300
-        )
-        repaired[:lead] = False
-        segments = [(a, b) for a, b in segments if a >= lead]
-        frames = "frame 0" if lead == 1 else f"frames 0-{lead - 1}"
-        extra_notes = (
-            f"{frames} kept as captured, {off.max():.0f} degrees from the motion that follows "
-            "(a reference pose such as a T-pose, or a glitch): left out of the cleaning",
-        )
-    # The last frames likewise: a repair that runs to the take's end has no frame after it
-    # to show the motion coming back - a glitch cannot be told from a real movement there (a
-    # thumb turning at the end of a 2 kHz take was "repaired" by 176 degrees). Kept as
-    # captured, and said.
-    tail = _trailing(repaired & valid)
-    if tail:
-        end = len(q) - tail
-        off = np.degrees(
-            np.linalg.norm(quat_log(quat_mul(quat_conj(raw_q[end:]), q[end:])), axis=1)
-        )
-        q[end:] = raw_q[end:] * np.sign(
-            np.sum(raw_q[end:] * q[end:], axis=1, keepdims=True) + 1e-300
-        )
-        repaired[end:] = False
-        segments = [(a, b) for a, b in segments if a < end]
-        segments = [(a, min(b, end)) for a, b in segments]
-        frames = f"frame {end}" if tail == 1 else f"frames {end}-{len(q) - 1}"
-        extra_notes += (
-            f"{frames} at the take's end kept as captured, {off.max():.0f} degrees off the "
-            "motion before them: no frame after them shows the motion coming back (a "
-            "glitch, or a real movement: check the take there)",
-        )
-    # a jump kept as captured (a step the data never comes back from, or a repair with weak
-    # evidence) is no part of the motion to smooth across: around it, frames the smoothing
-    # moved further than the noise explains keep their captured rotation (a thumb's
-    # 172-degree flip in one frame was rounded off by 63 degrees)
-    breaks = _kept_jumps(raw_steps, repaired | ~valid, params.pop_min_offset_m) | weak
-    if breaks.any():
-        near = np.zeros(len(q), bool)
-        half = near_span // 2 + 1  # the neighbourhood of a jump, whatever the strength
-        for a, b in runs_of(breaks):
-            near[max(0, a - half) : b + half] = True
-        noise_rad = max(first.report[0].noise_mm) * 1e-3
-        limit = math.radians(_WEAK_SMOOTH_DEG) * min(
-            max(3.0 * noise_rad / math.radians(_WEAK_SMOOTH_DEG), 1.0), 5.0
-        )
-        # a stronger smoothing moves every frame further (the safety net's bound widens the
-        # same way): only what moved further than that strength explains keeps its capture
-        limit *= max(params.smoothing, 1.0)
-        moved = np.linalg.norm(quat_log(quat_mul(quat_conj(raw_q), q)), axis=1)
-        back = near & valid & ~repaired & (moved > limit)
-        if back.any():
-            sign = np.sign(np.sum(raw_q[back] * q[back], axis=1, keepdims=True) + 1e-300)
-            q[back] = raw_q[back] * sign
-            extra_notes += (
-                f"{int(back.sum())} frames beside a jump kept as captured: the jump is not "
-                "smoothed across",
+
+def _first_pass(dev: np.ndarray, fps: float, params: Params) -> CleanResult:
+    """The first pass's clean of deviation tracks (C, N, 3) rad (no compound search)."""
+    return clean_many(dev, fps, params, compound_events=False)
+
+
+def _grouped(items: list, fps: float, clean) -> list[CleanResult]:
+    """``clean(devs (C, N, 3), fps, params)`` on the tracks of ``items`` ``[(dev (N, 3),
+    params)]`` that share a length and parameters, as channels of one call; each track's
+    own result (one channel each), in order."""
+    groups: dict[tuple, list[int]] = {}
+    for k, (dev, params) in enumerate(items):
+        groups.setdefault((len(dev), repr(params)), []).append(k)
+    out: list = [None] * len(items)
+    for idx in groups.values():
+        params = items[idx[0]][1]
+        res = clean(np.stack([items[k][0] for k in idx]), fps, params)
+        for c, k in enumerate(idx):
+            out[k] = CleanResult(
+                position=res.position[c : c + 1],
+                velocity=res.velocity[c : c + 1],
+                acceleration=res.acceleration[c : c + 1],
+                repaired=res.repaired[c : c + 1],
+                report=[res.report[c]],
             )
-    # a pose held exactly (a clamped limit, a straight knee) stays exactly as captured
-    held = held_frames(arr, fps)
-    held_rows = held.all(axis=1)
-    if held_rows.any():
-        q[held_rows] = raw_q[held_rows] * np.sign(
-            np.sum(raw_q[held_rows] * q[held_rows], axis=1, keepdims=True) + 1e-300
-        )
-        repaired[held_rows] = False
-        extra_notes += (
-            f"{int(held_rows.sum())} frames held exactly kept as captured (a pose at a joint "
-            "limit or a clamped straight leg - or a frozen sensor: check the take there)",
-        )
-    if weak.any():
-        extra_notes += (
-            f"{int(weak.sum())} frames that stood off the motion kept as captured: the bone "
-            "moves as fast around them (fast real motion, or too weak evidence of a glitch)",
-        )
-    report_core = first.report[0]
-    # the messages of the take (missing frames, holds) are the first pass's; the safety net
-    # that shaped the output is the second's (its gaps are the first pass's repairs)
-    messages = [w for w in report_core.warnings if "kept raw" not in w]
-    messages += [w for w in second.report[0].warnings if "kept raw" in w]
-    # the output on the input's own hemisphere / winding
-    q = q * np.sign(np.sum(q[:1] * raw_q[:1]) + 1e-300)
-    if representation == "quaternion":
-        out = q.copy()  # q stays the unit rotation (omega, corrections) when out takes raw rows
-    elif representation == "axis_angle":
-        out = quat_to_axis_angle(q, near=filled)
-    else:
-        out = continuous_euler(q, order, start=filled[0])
-    out[:lead] = filled[:lead]  # kept as captured: the input's own numbers
-    if tail:
-        out[len(out) - tail :] = filled[len(out) - tail :]
-    if representation == "euler":
-        out = _within_capture(out, arr, held, order)
-        q = continuous(euler_to_quat(out, order))
+    return out
+
+
+class _Bone:
+    """One bone's clean between its steps (:func:`clean_rotations_many`): its input and
+    references, then the first pass's outcome, then the result."""
+
+    def __init__(self, rotations, representation: str, order: str, fps: float, params) -> None:
+        if representation not in REPRESENTATIONS:
+            raise ValueError(
+                f"representation must be one of {REPRESENTATIONS}, got {representation!r}"
+            )
+        width = 3 if representation == "euler" else 4
+        arr = np.array(rotations, dtype=np.float64, copy=True)
+        if arr.ndim != 2 or arr.shape[1] != width:
+            raise ValueError(
+                f"{representation} rotations must have shape (N, {width}), got {arr.shape}"
+            )
+        valid = np.isfinite(arr).all(axis=1)
+        if not valid.any():
+            raise ValueError("rotations are all NaN: nothing to clean")
+        filled = arr.copy()
+        idx = np.arange(len(arr))
+        for c in range(width):  # gaps: the nearest frames' values until the cleaner fills them
+            filled[:, c] = np.interp(idx, idx[valid], arr[valid, c])
+        if representation == "euler":
+            _check_order(order)
+        elif representation == "axis_angle":
+            if np.any(np.linalg.norm(filled[valid, 1:], axis=1) < 1e-12):
+                raise ValueError("an axis-angle rotation needs a non-zero axis")
+        elif np.any(np.linalg.norm(filled[valid], axis=1) < 1e-9):
+            raise ValueError("quaternions of zero length are not rotations")
+        raw_q = continuous(as_quaternions(filled, representation, order))
+
+        # the references are never wider than the take (20 frames at 120 fps; 2 kHz)
+        widest = len(arr) - 1 + len(arr) % 2
+        search_span = min(max(5, int(round(_SEARCH_REFERENCE_S * fps)) | 1), widest)
+        # the strength widens the smoothing reference too: the output keeps the reference's own
+        # fine ripple (a moving average passes some of the first pass's noise), which a
+        # stronger smoothing must also shed (at 1 the span is as it always was)
+        reach = _SMOOTH_REFERENCE_S * (1.0 if params.smoothing == 1.0 else params.smoothing)
+        smooth_span = min(max(3, int(round(reach * fps)) | 1), widest)
+        near_span = min(max(3, int(round(_SMOOTH_REFERENCE_S * fps)) | 1), widest)
+        # pass 1 (search): the default on the deviation from a glitch-blind reference of the raw
+        # rotation (gaps: their interpolated values make the reference there)
+        ref = _memo.cached("search_reference", lambda: _search_reference(raw_q, search_span),
+                           raw_q, search_span)  # fmt: skip
+        dev = quat_log(quat_mul(quat_conj(ref), raw_q))
+        dev[~valid] = np.nan
+        # (the strength, params.smoothing, scales only the final solve of each pass: the repairs
+        # found do not depend on it; this pass's result makes the next pass's reference, whose
+        # own jerk the output keeps, so both passes take it)
+        self.__dict__.update(
+            arr=arr, width=width, valid=valid, filled=filled, raw_q=raw_q, fps=fps,
+            params=params, representation=representation, order=order, ref=ref, dev=dev,
+            smooth_span=smooth_span, near_span=near_span,
+        )  # fmt: skip
+
+    def between(self, first: CleanResult) -> None:
+        """After the first pass (``first``: its clean of :attr:`dev`): the repairs kept, the
+        second pass's reference, deviation and parameters."""
+        raw_q, valid, params, fps = self.raw_q, self.valid, self.params, self.fps
+        ref, smooth_span = self.ref, self.smooth_span
+        q = continuous(quat_mul(ref, quat_exp(first.position[0])))
+        repaired = first.repaired[0].copy()
+        # a repair must look like a glitch in the data; where the motion around it is as fast, it
+        # is fast real motion (or weak evidence) and stays as captured
+        raw_steps = frame_steps(raw_q)  # one per take: every repair's evidence reads it
+        weak = _weak_repairs(raw_q, repaired & valid, raw_steps)
+        if weak.any():
+            repaired &= ~weak
+            sign = np.sign(np.sum(raw_q[weak] * q[weak], axis=1, keepdims=True) + 1e-300)
+            q[weak] = raw_q[weak] * sign
+        # pass 2: the same around the cleaned rotation (the first reference carries the repairs
+        # smeared over its width). Short repairs stay repaired (gaps now); only a long displaced
+        # segment needs a new search (the first reference followed it, so its offset was
+        # underestimated); otherwise the take is only smoothed again.
+        bridge = params.bridge_max_s * fps
+        found = [(a, b) for a, b, _ in first.report[0].segments if not weak[a:b].any()]
+        short = [(a, b) for a, b in found if b - a <= bridge]
+        long_segments = [(a, b) for a, b in found if b - a > bridge]
+        gaps = ~valid | repaired
+        for a, b in long_segments:
+            gaps[a:b] = False
+        ref = _reference(_box_reference(q, smooth_span, reflect=params.smoothing != 1.0), raw_q)
+        dev = quat_log(quat_mul(quat_conj(ref), raw_q))
+        dev[gaps] = np.nan
+        smooth_params = params if long_segments else replace(params, outlier_max_segment_s=0.0)
+        low_rate = 0.375 * fps < MOTION_BAND_HZ
+        capped = None
+        if params.noise_m is None and low_rate:
+            capped = _quiet_noise_cap(dev, gaps, raw_q, fps)
+        if capped is not None:
+            smooth_params = replace(smooth_params, noise_m=max(capped[1], 1e-7))
+        self.__dict__.update(
+            first=first, q=q, repaired=repaired, weak=weak, raw_steps=raw_steps, short=short,
+            long_segments=long_segments, gaps=gaps, ref=ref, dev=dev,
+            smooth_params=smooth_params, capped=capped,
+        )  # fmt: skip
+
+    def finish(self, second: CleanResult) -> RotationResult:
+        """The result, from the second pass's clean of :attr:`dev` (``second``)."""
+        raw_q, valid, params, fps, arr = self.raw_q, self.valid, self.params, self.fps, self.arr
+        first, repaired, weak, raw_steps = self.first, self.repaired, self.weak, self.raw_steps
+        short, gaps, ref, dev = self.short, self.gaps, self.ref, self.dev
+        smooth_params, capped, near_span = self.smooth_params, self.capped, self.near_span
+        long_segments, filled = self.long_segments, self.filled
+        representation, order = self.representation, self.order
+        if long_segments:  # that pass searched again: its new repairs need the same evidence
+            weak_2 = _weak_repairs(raw_q, second.repaired[0] & ~gaps & valid, raw_steps)
+            if weak_2.any():
+                weak |= weak_2
+                plain = replace(smooth_params, outlier_max_segment_s=0.0)
+                second = clean_many(dev[None], fps, plain)
+        q = continuous(quat_mul(ref, quat_exp(second.position[0])))
+        repaired |= second.repaired[0]
+        segments = sorted(set(short) | {(a, b) for a, b, _ in second.report[0].segments})
+        extra_notes: tuple[str, ...] = ()
+        # A first frame that is no part of the motion - the T-pose that MotionBuilder-ready takes
+        # carry for retargeting - is kept as it is: it was left out of the smoothing (a repair is
+        # a gap), and "repairing" it would turn the reference pose into motion. A glitch there
+        # stays too (one frame, at the edge: weak evidence), and the report says so.
+        lead = int(np.argmin(repaired & valid)) if not (repaired & valid).all() else 0
+        if lead:
+            off = np.degrees(
+                np.linalg.norm(quat_log(quat_mul(quat_conj(raw_q[:lead]), q[:lead])), axis=1)
+            )
+            q[:lead] = raw_q[:lead] * np.sign(
+                np.sum(raw_q[:lead] * q[:lead], axis=1, keepdims=True) + 1e-300
+            )
+            repaired[:lead] = False
+            segments = [(a, b) for a, b in segments if a >= lead]
+            frames = "frame 0" if lead == 1 else f"frames 0-{lead - 1}"
+            extra_notes = (
+                f"{frames} kept as captured, {off.max():.0f} degrees from the motion that follows "
+                "(a reference pose such as a T-pose, or a glitch): left out of the cleaning",
+            )
+        # The last frames likewise: a repair that runs to the take's end has no frame after it
+        # to show the motion coming back - a glitch cannot be told from a real movement there (a
+        # thumb turning at the end of a 2 kHz take was "repaired" by 176 degrees). Kept as
+        # captured, and said.
+        tail = _trailing(repaired & valid)
+        if tail:
+            end = len(q) - tail
+            off = np.degrees(
+                np.linalg.norm(quat_log(quat_mul(quat_conj(raw_q[end:]), q[end:])), axis=1)
+            )
+            q[end:] = raw_q[end:] * np.sign(
+                np.sum(raw_q[end:] * q[end:], axis=1, keepdims=True) + 1e-300
+            )
+            repaired[end:] = False
+            segments = [(a, b) for a, b in segments if a < end]
+            segments = [(a, min(b, end)) for a, b in segments]
+            frames = f"frame {end}" if tail == 1 else f"frames {end}-{len(q) - 1}"
+            extra_notes += (
+                f"{frames} at the take's end kept as captured, {off.max():.0f} degrees off the "
+                "motion before them: no frame after them shows the motion coming back (a "
+                "glitch, or a real movement: check the take there)",
+            )
+        # a jump kept as captured (a step the data never comes back from, or a repair with weak
+        # evidence) is no part of the motion to smooth across: around it, frames the smoothing
+        # moved further than the noise explains keep their captured rotation (a thumb's
+        # 172-degree flip in one frame was rounded off by 63 degrees)
+        breaks = _kept_jumps(raw_steps, repaired | ~valid, params.pop_min_offset_m) | weak
+        if breaks.any():
+            near = np.zeros(len(q), bool)
+            half = near_span // 2 + 1  # the neighbourhood of a jump, whatever the strength
+            for a, b in runs_of(breaks):
+                near[max(0, a - half) : b + half] = True
+            noise_rad = max(first.report[0].noise_mm) * 1e-3
+            limit = math.radians(_WEAK_SMOOTH_DEG) * min(
+                max(3.0 * noise_rad / math.radians(_WEAK_SMOOTH_DEG), 1.0), 5.0
+            )
+            # a stronger smoothing moves every frame further (the safety net's bound widens the
+            # same way): only what moved further than that strength explains keeps its capture
+            limit *= max(params.smoothing, 1.0)
+            moved = np.linalg.norm(quat_log(quat_mul(quat_conj(raw_q), q)), axis=1)
+            back = near & valid & ~repaired & (moved > limit)
+            if back.any():
+                sign = np.sign(np.sum(raw_q[back] * q[back], axis=1, keepdims=True) + 1e-300)
+                q[back] = raw_q[back] * sign
+                extra_notes += (
+                    f"{int(back.sum())} frames beside a jump kept as captured: the jump is not "
+                    "smoothed across",
+                )
+        # a pose held exactly (a clamped limit, a straight knee) stays exactly as captured
+        held = held_frames(arr, fps)
+        held_rows = held.all(axis=1)
+        if held_rows.any():
+            q[held_rows] = raw_q[held_rows] * np.sign(
+                np.sum(raw_q[held_rows] * q[held_rows], axis=1, keepdims=True) + 1e-300
+            )
+            repaired[held_rows] = False
+            extra_notes += (
+                f"{int(held_rows.sum())} frames held exactly kept as captured (a pose at a joint "
+                "limit or a clamped straight leg - or a frozen sensor: check the take there)",
+            )
+        if weak.any():
+            extra_notes += (
+                f"{int(weak.sum())} frames that stood off the motion kept as captured: the bone "
+                "moves as fast around them (fast real motion, or too weak evidence of a glitch)",
+            )
+        report_core = first.report[0]
+        # the messages of the take (missing frames, holds) are the first pass's; the safety net
+        # that shaped the output is the second's (its gaps are the first pass's repairs)
+        messages = [w for w in report_core.warnings if "kept raw" not in w]
+        messages += [w for w in second.report[0].warnings if "kept raw" in w]
+        # the output on the input's own hemisphere / winding
         q = q * np.sign(np.sum(q[:1] * raw_q[:1]) + 1e-300)
-    # angular velocity in the local frame: central differences of the cleaned rotation
-    step = quat_log(quat_mul(quat_conj(q[:-1]), q[1:])) * fps
-    omega = np.empty((len(q), 3))
-    omega[0], omega[-1] = step[0], step[-1]
-    omega[1:-1] = 0.5 * (step[1:] + step[:-1])
-    corr = np.degrees(np.linalg.norm(quat_log(quat_mul(quat_conj(raw_q), q)), axis=1))
-    warnings = [_in_degrees(w) for w in messages if "largest correction" not in w]
-    largest = float(np.where(valid, corr, 0.0).max())
-    frame = int(np.argmax(np.where(valid, corr, -1.0))) if valid.any() else -1
-    if largest > WARN_CORRECTION_DEG:
-        warnings.append(
-            f"largest correction {largest:.1f} degrees at frame {frame} (over "
-            f"{WARN_CORRECTION_DEG:g} degrees): check the take there"
+        if representation == "quaternion":
+            out = q.copy()  # q stays the unit rotation (omega, corrections) when out takes raw rows
+        elif representation == "axis_angle":
+            out = quat_to_axis_angle(q, near=filled)
+        else:
+            out = continuous_euler(q, order, start=filled[0])
+        out[:lead] = filled[:lead]  # kept as captured: the input's own numbers
+        if tail:
+            out[len(out) - tail :] = filled[len(out) - tail :]
+        if representation == "euler":
+            out = _within_capture(out, arr, held, order)
+            q = continuous(euler_to_quat(out, order))
+            q = q * np.sign(np.sum(q[:1] * raw_q[:1]) + 1e-300)
+        # angular velocity in the local frame: central differences of the cleaned rotation
+        step = quat_log(quat_mul(quat_conj(q[:-1]), q[1:])) * fps
+        omega = np.empty((len(q), 3))
+        omega[0], omega[-1] = step[0], step[-1]
+        omega[1:-1] = 0.5 * (step[1:] + step[:-1])
+        corr = np.degrees(np.linalg.norm(quat_log(quat_mul(quat_conj(raw_q), q)), axis=1))
+        warnings = [_in_degrees(w) for w in messages if "largest correction" not in w]
+        largest = float(np.where(valid, corr, 0.0).max())
+        frame = int(np.argmax(np.where(valid, corr, -1.0))) if valid.any() else -1
+        if largest > WARN_CORRECTION_DEG:
+            warnings.append(
+                f"largest correction {largest:.1f} degrees at frame {frame} (over "
+                f"{WARN_CORRECTION_DEG:g} degrees): check the take there"
+            )
+        noise_deg = float(np.degrees(max(report_core.noise_mm) * 1e-3))
+        if capped is not None:
+            noise_deg = min(noise_deg, math.degrees(capped[1]))
+            extra_notes += (
+                f"noise {math.degrees(capped[0]):.2f} degrees over the take, smoothed for "
+                f"{math.degrees(capped[1]):.2f} as its quietest stretches show (fast motion is "
+                "not noise)",
+            )
+        report = RotationReport(
+            frames=len(arr),
+            noise_deg=noise_deg,
+            frames_repaired=int(repaired.sum()),
+            largest_correction_deg=largest,
+            segments=tuple(segments),
+            first_frames_kept=lead,
+            largest_correction_frame=frame,
+            repairs=repair_runs(repaired, np.where(valid, corr, np.nan)),
+            notes=tuple(_in_degrees(t) for t in report_core.notes) + extra_notes,
+            warnings=tuple(warnings),
         )
-    noise_deg = float(np.degrees(max(report_core.noise_mm) * 1e-3))
-    if capped is not None:
-        noise_deg = min(noise_deg, math.degrees(capped[1]))
-        extra_notes += (
-            f"noise {math.degrees(capped[0]):.2f} degrees over the take, smoothed for "
-            f"{math.degrees(capped[1]):.2f} as its quietest stretches show (fast motion is "
-            "not noise)",
-        )
-    report = RotationReport(
-        frames=len(arr),
-        noise_deg=noise_deg,
-        frames_repaired=int(repaired.sum()),
-        largest_correction_deg=largest,
-        segments=tuple(segments),
-        first_frames_kept=lead,
-        largest_correction_frame=frame,
-        repairs=repair_runs(repaired, np.where(valid, corr, np.nan)),
-        notes=tuple(_in_degrees(t) for t in report_core.notes) + extra_notes,
-        warnings=tuple(warnings),
-    )
-    return RotationResult(out, omega, repaired, report)
+        return RotationResult(out, omega, repaired, report)

@@ -21,6 +21,7 @@ from ..core.rotations import (
     RotationReport,
     RotationResult,
     RotationSettings,
+    clean_rotations_many,
     rotation_params,
 )
 from .pipeline import TakeError
@@ -29,6 +30,10 @@ from .pipeline import TakeError
 ROTATION_MODES = ("QUATERNION", "AXIS_ANGLE", *ORDERS)
 #: What ``--bones`` (or the panel's Whole Body) says to mean every bone.
 ALL_BONES = "all"
+#: Tracks of at most this many frames are cleaned together by :func:`clean_rotation_tracks`
+#: (their fixed cost per bone dominates; longer ones gain little and would hold every
+#: bone's work at once).
+BATCH_MAX_FRAMES = 1000
 
 
 def means_all_bones(requested: Sequence[str]) -> bool:
@@ -196,22 +201,45 @@ def clean_rotation_tracks(
     whose values, mode, rate and settings were cleaned before is taken from it (the same
     bits), and each new result is kept there.
 
-    (One bone at a time: batching bones through one vectorised solve was measured and gave
-    no speed-up, the solves are bound by arithmetic, not by numpy's per-call cost; it would
-    only raise the peak memory.)
+    Tracks of at most :data:`BATCH_MAX_FRAMES` frames are cleaned together
+    (:func:`mocap_clean.core.rotations.clean_rotations_many`: on short tracks the per-bone
+    fixed cost dominates, 3x less CPU on a 1,000-joint chain of 60 frames); longer ones one
+    at a time (batching 31 bones of 4,500 frames gained little, and held every bone's work
+    at once).
     """
-    out = []
+    out: list[RotationResult | None] = []
     if cache is not None:
         cache.begin(tracks, fps)
-    for k, (values, mode) in enumerate(tracks):
-        key = track_key(values, mode, fps, settings, smoothing) if cache is not None else ""
-        res = cache.get(key) if cache is not None else None
-        if res is None:
-            memo = cache.memo if cache is not None else None
-            res = clean_rotation_track(values, mode, fps, settings, smoothing, memo)
+    memo = cache.memo if cache is not None else None
+    keys = [
+        track_key(values, mode, fps, settings, smoothing) if cache is not None else ""
+        for values, mode in tracks
+    ]
+    out = [cache.get(key) if cache is not None else None for key in keys]
+    # short tracks (issue 18: a 1,000-joint chain of 60 frames) at once, their cleans' fixed
+    # cost paid once (clean_rotations_many: the same bits as one at a time); long ones one at
+    # a time (memory bounded by a bone; the Min Pop redo's memo keeps each bone's steps)
+    batch = [
+        k for k, (values, _) in enumerate(tracks)
+        if out[k] is None and len(values) <= BATCH_MAX_FRAMES and len(tracks) > 1
+    ]  # fmt: skip
+    if batch:
+        params = rotation_params(fps, settings, smoothing)
+        with using(memo):
+            cleaned = clean_rotations_many(
+                [(tracks[k][0], *rotation_representation(tracks[k][1])) for k in batch],
+                fps,
+                params,
+            )
+        for k, res in zip(batch, cleaned, strict=True):
+            out[k] = res
             if cache is not None:
-                cache.put(key, res)
-        out.append(res)
+                cache.put(keys[k], res)
+    for k, (values, mode) in enumerate(tracks):
+        if out[k] is None:
+            out[k] = clean_rotation_track(values, mode, fps, settings, smoothing, memo)
+            if cache is not None:
+                cache.put(keys[k], out[k])
         if progress is not None:
             progress(k + 1, len(tracks))
     return out
