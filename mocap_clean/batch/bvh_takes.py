@@ -13,6 +13,7 @@ from ..core import Params
 from ..core.params import MIN_FRAMES
 from ..core.rotations import RotationSettings
 from ..take.body import (
+    BATCH_MAX_FRAMES,
     bvh_rotation_mode,
     choose_body_bones,
     clean_locations_first_frame,
@@ -177,9 +178,20 @@ def clean_bvh_take(
     # a take is held as read, once as numbers, and one joint's clean (issue 18's memory
     # budget: every joint's results and their copies in degrees held it four times over)
     reports = []
+    together = None
+    if part is None and len(bvh.data) <= BATCH_MAX_FRAMES:
+        # a short take: every joint at once (their cleans' fixed cost paid once, the same
+        # bits; issue 18's 1,000-joint chain), its few numbers held twice at most
+        tracks = [(np.radians(bvh.data[:, cols]), order) for cols, order in rot_cols]
+        together = iter(
+            clean_rotation_tracks(tracks, bvh.fps, rotation, smoothing=params.smoothing)
+        )
+        del tracks
     for cols, order in rot_cols:
         track = [(np.radians(bvh.data[:, cols]), order)]
-        if part is None:
+        if together is not None:
+            res = next(together)
+        elif part is None:
             (res,) = clean_rotation_tracks(track, bvh.fps, rotation, smoothing=params.smoothing)
         else:
             (res,) = clean_part_rotations(track, bvh.fps, part, rotation, params.smoothing)
