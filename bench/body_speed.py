@@ -145,6 +145,26 @@ def process_times(name: str, frames: int) -> tuple[float, float, float, float]:
         return best_of(cli), best_of(std), cpu_of(cli), cpu_of(std)
 
 
+def chain_times(fps: int) -> tuple[float, float]:
+    """CPU time, s, of issue 18's chain (1,000 joints of 60 frames; 50 in quick mode: noisy
+    sines) through ``clean_rotation_tracks`` (short tracks cleaned together) and bone by
+    bone (``clean_rotation_track``, as before), the same bits (asserted)."""
+    rng = np.random.default_rng(18)
+    t = np.arange(60) / fps
+    tracks = [
+        (np.radians(10 * np.sin(2 * t[:, None] + rng.uniform(0, 6, 3))
+                    + rng.normal(0, 0.2, (60, 3))), "ZXY")
+        for _ in range(quick(1000, 50))
+    ]  # fmt: skip
+    clean_rotation_tracks(tracks[:2], fps)  # the take length's constants, once
+    together = cpu_of(lambda: clean_rotation_tracks(tracks, fps), 2)
+    one = cpu_of(lambda: [clean_rotation_track(v, m, fps) for v, m in tracks], 2)
+    a = clean_rotation_tracks(tracks[:50], fps)
+    b = [clean_rotation_track(v, m, fps) for v, m in tracks[:50]]
+    assert all(np.array_equal(x.rotations, y.rotations) for x, y in zip(a, b, strict=True))
+    return together, one
+
+
 def main() -> None:
     name = take_path("01_01", stand_in="05_20-mb").stem  # a stand-in without ../shared
     _, _, _, euler, orders, root, fps = load(name)
@@ -189,6 +209,8 @@ def main() -> None:
     t_hip = best_of(lambda: clean_many(hip[None], fps), 5)
     t_std = best_of(lambda: [standard(noisy[:, j], orders[j], fps) for j in range(joints)])
     per_bone = (t_body - t_hip) / joints
+
+    t_chain, t_chain_one = chain_times(fps)
 
     # memory: 60 bones x 40,000 frames, cleaned one bone at a time
     long_frames, bones, measured = quick(40000, 2000), 60, quick(4, 2)
@@ -247,6 +269,12 @@ def main() -> None:
         "",
         "(Targets judged on the wall time; the CPU time is the process's own, which other "
         "work on the machine inflates less.)",
+        "",
+        f"Issue 18's chain, {quick(1000, 50):,} joints x 60 frames (`clean_rotation_tracks`, "
+        f"CPU time): {t_chain:.2f} s with short tracks cleaned together "
+        f"({t_chain / quick(1000, 50) * 1e3:.1f} ms per joint), {t_chain_one:.2f} s bone by "
+        f"bone ({t_chain_one / quick(1000, 50) * 1e3:.1f} ms per joint): "
+        f"{t_chain_one / t_chain:.1f}x less, the same bits.",
         "",
         "In the panel Whole Body runs bone by bone from a timer (progress in the status bar "
         "and the cursor, Esc cancels with the take untouched), so the window stays usable "
