@@ -223,12 +223,20 @@ def main() -> None:
     _, peak = tracemalloc.get_traced_memory()
     tracemalloc.stop()
     arrays = 2 * bones * long_frames * 3 * 8  # the 60 bones' input and output, float64
+    load_end = os.getloadavg()[0]
+    busy = max(load_start, load_end) > os.cpu_count()
+
+    def verdict(ok: bool) -> str:
+        # above one job per core every wall time waits for a core: a verdict on it is noise
+        text = "met" if ok else "NOT met"
+        return f"{text} (load {max(load_start, load_end):.0f}: not conclusive)" if busy else text
+
     lines = [
         "# Whole-body speed",
         "",
         f"`bench/body_speed.py` on this machine (2 cores); "
         f"{'quick mode: one run each, tiny takes' if QUICK else 'minimum of 3 runs'}; load "
-        f"average {load_start:.1f} at the start and {os.getloadavg()[0]:.1f} at the end (on 2 "
+        f"average {load_start:.1f} at the start and {load_end:.1f} at the end (on 2 "
         "cores: above 2, other work shared the machine and every time here is inflated).",
         "",
         f"CMU {name} extended to {frames:,} frames at {fps} fps: {joints} joints' rotations "
@@ -242,28 +250,28 @@ def main() -> None:
         f"| rotations, standard method (pops + slerp + Butterworth) | {t_std:.2f} s | "
         f"{t_std / joints * 1e3:.0f} ms | {t_std / t_hip:.1f}x |",
         "",
-        f"Targets: whole body <= 5 s ({'met' if t_body <= 5 else 'NOT met'}: {t_body:.2f} s); "
+        f"Targets: whole body <= 5 s ({verdict(t_body <= 5)}: {t_body:.2f} s); "
         f"per bone <= 30x the hip-only default "
-        f"({'met' if per_bone / t_hip <= 30 else 'NOT met'}: {per_bone / t_hip:.1f}x).",
+        f"({verdict(per_bone / t_hip <= 30)}: {per_bone / t_hip:.1f}x).",
         "",
         "Issue 17 §1 (interactive Whole Body):",
         "",
         "| what | time | CPU time | target | |",
         "|---|---|---|---|---|",
         f"| whole body | {t_body:.2f} s | {c_body:.2f} s | <= 1.5 s (aim 1 s) | "
-        f"{'met' if t_body <= 1.5 else 'NOT met'} |",
+        f"{verdict(t_body <= 1.5)} |",
         f"| redo, same rotation settings (every bone from the cache) | {t_redo * 1e3:.0f} ms | "
-        f"- | <= 0.5 s | {'met' if t_redo <= 0.5 else 'NOT met'} |",
+        f"- | <= 0.5 s | {verdict(t_redo <= 0.5)} |",
         f"| redo, new Min Pop 10 -> 12 (every bone cleaned again, the core's steps the change "
         f"does not reach kept: RotationCache.memo) + hip | {t_minpop:.2f} s | "
-        f"{c_minpop:.2f} s | <= 0.5 s | {'met' if t_minpop <= 0.5 else 'NOT met'} |",
+        f"{c_minpop:.2f} s | <= 0.5 s | {verdict(t_minpop <= 0.5)} |",
         f"| the same redo with nothing kept (a fresh cache) | {t_minpop_fresh:.2f} s | "
         f"{c_minpop_fresh:.2f} s | - | the kept redo: {c_minpop / c_minpop_fresh:.0%} of its "
         "CPU time |",
         f"| `python -m mocap_clean TAKE --bones all` (process, noisy BVH of the take) | "
         f"{t_cli:.2f} s | {c_cli:.2f} s | <= 1.5x the standard process | "
         f"{t_cli / t_std_proc:.1f}x ({c_cli / c_std_proc:.1f}x in CPU time): "
-        f"{'met' if t_cli <= 1.5 * t_std_proc else 'NOT met'} |",
+        f"{verdict(t_cli <= 1.5 * t_std_proc)} |",
         f"| standard method as a process (read, every joint, write) | {t_std_proc:.2f} s | "
         f"{c_std_proc:.2f} s | - | 1x |",
         "",

@@ -78,7 +78,14 @@ def counted(monkeypatch):
         calls.append(a[1])
         return real(*a, **kw)
 
+    real_many = body.clean_rotations_many
+
+    def counting_many(tracks, *a, **kw):  # short tracks are cleaned together (issue 18)
+        calls.extend(order for _, _, order in tracks)
+        return real_many(tracks, *a, **kw)
+
     monkeypatch.setattr(body, "clean_rotation_track", counting)
+    monkeypatch.setattr(body, "clean_rotations_many", counting_many)
     monkeypatch.setattr(bones_job, "clean_rotation_track", counting)
     bones.ROTATION_CACHE.clear()
     yield calls
