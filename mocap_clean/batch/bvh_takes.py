@@ -182,11 +182,9 @@ def clean_bvh_take(
     if part is None and len(bvh.data) <= BATCH_MAX_FRAMES:
         # a short take: every joint at once (their cleans' fixed cost paid once, the same
         # bits; issue 18's 1,000-joint chain), its few numbers held twice at most
-        tracks = [(np.radians(bvh.data[:, cols]), order) for cols, order in rot_cols]
-        together = iter(
-            clean_rotation_tracks(tracks, bvh.fps, rotation, smoothing=params.smoothing)
-        )
-        del tracks
+        every = [(np.radians(bvh.data[:, cols]), order) for cols, order in rot_cols]
+        together = iter(clean_rotation_tracks(every, bvh.fps, rotation, smoothing=params.smoothing))
+        del every
     for cols, order in rot_cols:
         track = [(np.radians(bvh.data[:, cols]), order)]
         if together is not None:
