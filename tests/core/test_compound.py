@@ -178,4 +178,7 @@ def test_step_responses_of_windows_alike_are_each_edges_own():
         for i, j in enumerate(edges):
             one = step_responses(np.array([j]), w, lam, 20, 20)
             assert one.start[0] == resp.start[i]
-            np.testing.assert_allclose(one.h[0], resp.h[i], rtol=1e-13, atol=1e-18)
+            # rounding is relative to the response's scale (its entries near zero differ in
+            # their last bits of the largest entry, not of their own)
+            scale = float(np.abs(one.h[0]).max())
+            np.testing.assert_allclose(one.h[0], resp.h[i], rtol=1e-13, atol=1e-13 * scale)
