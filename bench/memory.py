@@ -6,7 +6,7 @@
 
 Builds a long take from sample_bvh/05_20-mb.bvh (96 channels; 100,000 frames, a 72 MB file)
 and a 200-frame one from the same rows, and runs ``python -m mocap_clean TAKE --out OUT
---jobs 1`` on each, without and with ``--bones all``, each in a fresh process whose peak
+--jobs 1`` on each, without and with ``--bones all`` (and ``--lock-feet``), each in a fresh process whose peak
 resident memory is read from ``getrusage``. The ratio is (peak of the long take - peak of the
 short one) / the long take's file size: the interpreter and libraries, the same for both
 runs of one kind, cancel out. Writes bench/out/memory.md (bench/results/ with --publish).
@@ -60,7 +60,11 @@ def main():
         big = _take(rows, head, frames, Path(tmp) / "long.bvh")
         small = _take(rows, head, 200, Path(tmp) / "short.bvh")
         size = big.stat().st_size
-        for label, extra in (("hip (default)", []), ("--bones all", ["--bones", "all"])):
+        for label, extra in (
+            ("hip (default)", []),
+            ("--bones all", ["--bones", "all"]),
+            ("--bones all --lock-feet", ["--bones", "all", "--lock-feet"]),
+        ):
             base = peak_bytes(small, Path(tmp) / "o_small", extra)
             peak = peak_bytes(big, Path(tmp) / "o_big", extra)
             table.append((label, base, peak, (peak - base) / size))

@@ -129,10 +129,13 @@ class FootLock:
 
     Attributes
     ----------
-    rotation : ndarray, shape (N, J, 3, 3)
-        Local rotations, the leg joints' changed during contacts (every other the input's).
-    location : ndarray, shape (N, J, 3)
-        Local locations, m: the root's lowered where a target was out of reach.
+    rotation : ndarray, shape (N, J, 3, 3), or None
+        Local rotations, the leg joints' changed during contacts (every other the input's);
+        None from :func:`.feet_chunks.lock_feet_chunked` on a long take (given window by
+        window).
+    location : ndarray, shape (N, J, 3), or None
+        Local locations, m: the root's lowered where a target was out of reach (None as
+        ``rotation``).
     changed : ndarray of bool, shape (N, J)
         Frames and joints whose rotation changed.
     root_moved : ndarray of bool, shape (N,)
@@ -143,8 +146,8 @@ class FootLock:
         Largest lowering of the root, m.
     """
 
-    rotation: np.ndarray
-    location: np.ndarray
+    rotation: np.ndarray | None
+    location: np.ndarray | None
     changed: np.ndarray
     root_moved: np.ndarray
     legs: list[Leg]
@@ -451,18 +454,46 @@ def _corrections(point: np.ndarray, mask: np.ndarray, frames: int, up: np.ndarra
     return corr, weight
 
 
-def _hinge_axes(thigh: np.ndarray, shin: np.ndarray, w_hip: np.ndarray, foot: np.ndarray):
-    """The knee's hinge axis (N, 3) in world, positive rotation about it bending the knee:
-    each frame's own where the knee is clearly bent (more than :data:`_CLEAR_BEND_DEG`: a
-    captured bend, forwards or back, stays on its side), elsewhere the leg's usual one - the
-    mean axis of its clearly bent frames in the thigh's frame, or, for a leg never bent,
-    towards the toes. Noise on a straight knee never flips the bend from frame to frame."""
+def _bend_axes(thigh: np.ndarray, shin: np.ndarray):
+    """Each frame's own knee axis (N, 3) (unit where bent) and whether the knee is clearly
+    bent there (N,) bool (more than :data:`_CLEAR_BEND_DEG`)."""
     n = np.cross(thigh, shin)
     size = np.linalg.norm(n, axis=1)
     bend = np.arctan2(size, np.sum(thigh * shin, axis=1))
     clear = bend > math.radians(_CLEAR_BEND_DEG)
-    own = n / np.maximum(size, 1e-300)[:, None]
-    if clear.any():
+    return n / np.maximum(size, 1e-300)[:, None], clear
+
+
+def _usual_axis_sums(thigh, shin, w_hip, foot) -> tuple[np.ndarray, np.ndarray, bool]:
+    """What the leg's usual knee axis is the direction of, in the thigh's frame (3,) each:
+    the sum of its clearly bent frames' own axes, the sum of the directions towards the toes
+    (for a leg never bent), and whether any frame is clearly bent. Sums over frames, so a
+    long take adds them up window by window (:mod:`.feet_chunks`)."""
+    own, clear = _bend_axes(thigh, shin)
+    bent = np.einsum("nba,nb->na", w_hip[clear], own[clear]).sum(axis=0)
+    towards = np.cross(foot, thigh)
+    towards /= np.maximum(np.linalg.norm(towards, axis=1, keepdims=True), 1e-300)
+    return bent, np.einsum("nba,nb->na", w_hip, towards).sum(axis=0), bool(clear.any())
+
+
+def _hinge_axes(
+    thigh: np.ndarray,
+    shin: np.ndarray,
+    w_hip: np.ndarray,
+    foot: np.ndarray,
+    usual_local: np.ndarray | None = None,
+):
+    """The knee's hinge axis (N, 3) in world, positive rotation about it bending the knee:
+    each frame's own where the knee is clearly bent (more than :data:`_CLEAR_BEND_DEG`: a
+    captured bend, forwards or back, stays on its side), elsewhere the leg's usual one - the
+    mean axis of its clearly bent frames in the thigh's frame, or, for a leg never bent,
+    towards the toes. Noise on a straight knee never flips the bend from frame to frame.
+    ``usual_local`` (3,): that usual axis's direction in the thigh's frame, if known (summed
+    over the whole take by :func:`_usual_axis_sums`); None: from these frames."""
+    own, clear = _bend_axes(thigh, shin)
+    if usual_local is not None:
+        usual_local = np.array(usual_local, dtype=float)
+    elif clear.any():
         usual_local = np.einsum("nba,nb->na", w_hip[clear], own[clear]).sum(axis=0)
     else:
         towards = np.cross(foot, thigh)
@@ -718,15 +749,24 @@ def _scaled(r: np.ndarray, weight: np.ndarray) -> np.ndarray:
 
 
 def _report(skeleton, leg, con, before, after, up, fps) -> LegReport:
-    name = skeleton.names[leg.ankle]
-    a0, a1 = before.position[:, leg.ankle], after.position[:, leg.ankle]
+    points = [
+        (pose.position[:, leg.ankle], leg.toe_position(pose) if leg.toe >= 0 else None)
+        for pose in (before, after)
+    ]
+    return report_points(skeleton.names[leg.ankle], con, points, up, fps)
+
+
+def report_points(name: str, con: Contacts, points, up: np.ndarray, fps: float) -> LegReport:
+    """A leg's :class:`LegReport` from its ankle's and toe point's world positions (N, 3) m
+    before and after the lock: ``points`` ``[(ankle, toe), (ankle, toe)]`` (toe None: the
+    foot has none)."""
     slide = []
-    for pose in (before, after):
-        s = [sliding_cm_s(pose.position[:, leg.ankle], con.ankle, up, fps)]
-        if leg.toe >= 0:
-            s.append(sliding_cm_s(leg.toe_position(pose), con.toe, up, fps))
+    for ankle, toe in points:
+        s = [sliding_cm_s(ankle, con.ankle, up, fps)]
+        if toe is not None:
+            s.append(sliding_cm_s(toe, con.toe, up, fps))
         s = [x for x in s if np.isfinite(x)]
         slide.append(float(np.mean(s)) if s else float("nan"))
-    move = float(np.linalg.norm(a1 - a0, axis=1).max() * 1e3)
+    move = float(np.linalg.norm(points[1][0] - points[0][0], axis=1).max() * 1e3)
     spans = con.spans()
     return LegReport(name, spans["ankle"], spans["toe"], slide[0], slide[1], move)

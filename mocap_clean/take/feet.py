@@ -7,7 +7,8 @@ from __future__ import annotations
 
 import numpy as np
 
-from ..core.feet import FootLock, lock_feet
+from ..core.feet import FootLock
+from ..core.feet_chunks import CHUNK_JOINT_FRAMES, lock_feet_chunked
 from ..core.rotations import (
     as_quaternions,
     euler_to_quat,
@@ -66,49 +67,73 @@ def _rotation_columns(joint) -> list[int] | None:
 
 
 def lock_bvh(
-    bvh, data: np.ndarray, m_per_unit: float, position_columns, keep_first: int = 0
+    bvh,
+    data: np.ndarray,
+    m_per_unit: float,
+    position_columns,
+    keep_first: int = 0,
+    chunk: int = CHUNK_JOINT_FRAMES,
 ) -> tuple[dict, FootLock]:
     """Lock the feet of a BVH take's (cleaned) motion ``data`` (F, channels), file units and
     degrees. ``position_columns(j)`` gives joint j's X/Y/Z position columns or None;
-    ``keep_first`` leading frames are never changed (a reference pose).
+    ``keep_first`` leading frames are never changed (a reference pose). The motion is locked
+    ``chunk`` joint-frames at a time (:func:`.core.feet_chunks.lock_feet_chunked`: issue 18's
+    memory budget; a take of one window bit for bit as :func:`.core.feet.lock_feet`).
 
     Returns the changed columns ``{column: values}`` (only frames the lock changed differ from
-    ``data``) and the :class:`FootLock`.
+    ``data``) and the :class:`FootLock` (its ``rotation`` and ``location`` None for a take
+    longer than one window).
     """
     skel = bvh_skeleton(bvh, m_per_unit)
-    n, jn = len(data), len(bvh.joints)
-    rot = np.broadcast_to(np.eye(3), (n, jn, 3, 3)).copy()
-    loc = np.zeros((n, jn, 3))
+    jn = len(bvh.joints)
     modes: dict[int, tuple[list[int], str]] = {}
     for j, joint in enumerate(bvh.joints):
         cols = _rotation_columns(joint)
         if cols is not None:
-            mode = bvh_rotation_mode(joint.channels)
-            modes[j] = (cols, mode)
-            rot[:, j] = quat_to_matrix(euler_to_quat(np.radians(data[:, cols]), mode))
-        pcols = position_columns(j)
-        if pcols is not None:
-            loc[:, j] = data[:, pcols] * m_per_unit
-    lock = lock_feet(skel, rot, loc, bvh.fps, keep_first=keep_first)
+            modes[j] = (cols, bvh_rotation_mode(joint.channels))
+    pcols_of = [position_columns(j) for j in range(jn)]
+
+    def motion(frames):
+        rows = data[frames]
+        rot = np.broadcast_to(np.eye(3), (len(rows), jn, 3, 3)).copy()
+        loc = np.zeros((len(rows), jn, 3))
+        for j in range(jn):
+            if j in modes:
+                cols, mode = modes[j]
+                rot[:, j] = quat_to_matrix(euler_to_quat(np.radians(rows[:, cols]), mode))
+            if pcols_of[j] is not None:
+                loc[:, j] = rows[:, pcols_of[j]] * m_per_unit
+        return rot, loc
+
     columns: dict[int, np.ndarray] = {}
-    for j in np.flatnonzero(lock.changed.any(axis=0)):
-        if j not in modes:
-            raise TakeError(f"joint {bvh.joints[j].name} of a leg has no rotation channels")
-        cols, mode = modes[j]
-        rows = lock.changed[:, j]
-        old = np.radians(data[:, cols])
-        new = old.copy()
-        new[rows] = values_in_mode(lock.rotation[rows, j], mode, old[rows])
-        for a, c in enumerate(cols):
-            columns[c] = np.where(rows, np.degrees(new[:, a]), data[:, c])
+    root_rows: list[tuple[int, int, np.ndarray]] = []
+
+    def emit(lo, hi, rotation, location, changed):
+        for j in np.flatnonzero(changed.any(axis=0)):
+            if j not in modes:
+                raise TakeError(f"joint {bvh.joints[j].name} of a leg has no rotation channels")
+            cols, mode = modes[j]
+            rows = changed[:, j]
+            old = np.radians(data[lo:hi, cols])
+            new = old.copy()
+            new[rows] = values_in_mode(rotation[rows, j], mode, old[rows])
+            for a, c in enumerate(cols):
+                if c not in columns:
+                    columns[c] = data[:, c].copy()
+                columns[c][lo:hi] = np.where(rows, np.degrees(new[:, a]), data[lo:hi, c])
+        # the root's locations (a BVH file has one root, its first joint): lowered or not,
+        # known only at the end
+        root_rows.append((lo, hi, location[:, 0].copy()))
+
+    lock = lock_feet_chunked(skel, motion, len(data), bvh.fps, emit, keep_first, chunk=chunk)
     if lock.root_moved.any():
+        assert lock.root == 0, "a BVH take's root is its first joint"
         pcols = position_columns(lock.root)
         if pcols is None:
             raise TakeError(f"root {bvh.joints[lock.root].name} has no position channels")
+        root_loc = np.concatenate([r[2] for r in root_rows])
         for a, c in enumerate(pcols):
-            columns[c] = np.where(
-                lock.root_moved, lock.location[:, lock.root, a] / m_per_unit, data[:, c]
-            )
+            columns[c] = np.where(lock.root_moved, root_loc[:, a] / m_per_unit, data[:, c])
     return columns, lock
 
 
