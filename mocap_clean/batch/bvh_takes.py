@@ -4,6 +4,7 @@ channels)."""
 
 from __future__ import annotations
 
+import contextlib
 import os
 from collections.abc import Sequence
 
@@ -138,10 +139,13 @@ def clean_bvh_take(
     lock: bool = False,
     frames: Sequence[int] | None = None,
     blend_s: float = BLEND_DEFAULT_S,
+    finish=None,
 ):
     """Clean one BVH take into ``tmp`` (the report into ``entry``); ``frames`` (first,
     last), BVH frames counted from 1: only that part, blended in over ``blend_s`` s at each
-    edge (:mod:`mocap_clean.take.ranges`), every other frame written as it was read."""
+    edge (:mod:`mocap_clean.take.ranges`), every other frame written as it was read.
+    ``finish``, if given, is a context manager ``tmp`` is written inside (the caller
+    publishes it there: a Dask run stopping meanwhile writes nothing, batch.dask)."""
     bvh = read_bvh(src, keep_bytes=False)  # its rows' text read back when written
     entry["warnings"] += bvh.warnings
     if len(bvh.data) < MIN_FRAMES:
@@ -237,5 +241,6 @@ def clean_bvh_take(
         fill_rotations(entry, worst_first(cleaned), len(bvh.data), bvh.fps)
     if lock:
         columns.update(_lock_feet(bvh, m_per_unit, rot_joints, take_pose, entry))
-    write_bvh(bvh, columns, tmp, None if part is None else part.inside)
+    with finish if finish is not None else contextlib.nullcontext():
+        write_bvh(bvh, columns, tmp, None if part is None else part.inside)
     return tracks

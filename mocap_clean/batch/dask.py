@@ -9,19 +9,75 @@ that idempotent, a task claims its output before cleaning it (a hidden
 the output its first attempt may have written, and removes the temporary files it left. The
 claims are removed when the batch ends. Outputs and claims must be on storage the workers and
 this command share.
+
+Stopping (Ctrl-C, SIGTERM, SIGHUP), as a local run does: the batch's state is a Dask
+``Variable`` on the scheduler ("run", "finish", "stop"; gone when the batch has ended). Ctrl-C
+sets "finish": no take starts any more, the takes being cleaned are finished and counted. A
+second Ctrl-C, SIGTERM or SIGHUP sets "stop" and the command exits: a worker cannot be
+interrupted in the middle of a take, so a take still running there publishes nothing when it
+gets to it (its temporary file removed). An output is published under a Dask ``Lock`` that the
+command holds while it sets "stop", so every output is either published before the command
+counts what was written, or never.
 """
 
 from __future__ import annotations
 
+import contextlib
 import glob
 import json
 import os
+import signal
 import socket
 import sys
 import uuid
 
-from .jobs import blender_loader, process_take, register_blender_loader
+from ..take.pipeline import TakeError
+from .jobs import Interrupted, blender_loader, process_take, register_blender_loader
 from .report import new_entry
+
+#: The batch's states (:func:`_state`).
+RUN, FINISH, STOP = "run", "finish", "stop"
+#: How long a worker waits for the batch's state or the publishing lock, s: the state is set
+#: before any take is sent, so a wait this long means the batch is over (its state deleted)
+#: or the scheduler is unreachable - the take is not published either way.
+STATE_TIMEOUT_S = 10
+#: How long the command waits for the publishing lock when it stops, s.
+LOCK_TIMEOUT_S = 60
+
+
+def _names(batch: str) -> tuple[str, str]:
+    """The batch's state Variable and publishing Lock, by name."""
+    return f"mocap_clean-{batch}-state", f"mocap_clean-{batch}-publish"
+
+
+def _state(batch: str) -> str:
+    """The batch's state, read on a worker: STOP when it cannot be read."""
+    from distributed import Variable
+
+    try:
+        return str(Variable(_names(batch)[0]).get(timeout=f"{STATE_TIMEOUT_S}s"))
+    except Exception:  # gone (the batch has ended), or no scheduler: publish nothing
+        return STOP
+
+
+@contextlib.contextmanager
+def _publish_guard(batch: str):
+    """On a worker, around an output's publication: raises TakeError if the batch was
+    stopped (the command holds the lock while it says so)."""
+    from distributed import Lock
+
+    lock = Lock(_names(batch)[1])
+    try:
+        held = lock.acquire(timeout=f"{STATE_TIMEOUT_S}s")
+    except Exception:
+        held = False
+    try:
+        if not held or _state(batch) == STOP:
+            raise TakeError("the run was stopped before this take was written")
+        yield
+    finally:
+        if held:
+            lock.release()
 
 
 def _claim_path(dst: str, batch: str) -> str:
@@ -29,12 +85,14 @@ def _claim_path(dst: str, batch: str) -> str:
     return os.path.join(os.path.dirname(dst), f".{root}.mocap_clean-{batch}.claim")
 
 
-def clean_on_worker(job: dict, batch: str, loader=None) -> tuple[dict, str]:
-    """One take on a Dask worker: ``(its report entry, where it ran)``; ``loader``: the
-    entry point's loader of the Blender side (:func:`.jobs.register_blender_loader`)."""
+def clean_on_worker(job: dict, batch: str, loader=None) -> tuple[dict | None, str]:
+    """One take on a Dask worker: ``(its report entry, where it ran)``, the entry None when
+    the batch was stopping and the take was not started; ``loader``: the entry point's loader
+    of the Blender side (:func:`.jobs.register_blender_loader`)."""
     if loader is not None:
         register_blender_loader(loader)
     dst = job["output"]
+    claimed = None
     if dst and not job.get("error"):
         claim = _claim_path(dst, batch)
         if os.path.exists(claim):  # an attempt on a worker that died: this take's own output
@@ -47,6 +105,7 @@ def clean_on_worker(job: dict, batch: str, loader=None) -> tuple[dict, str]:
             os.makedirs(os.path.dirname(dst) or ".", exist_ok=True)
             with open(claim, "x", encoding="utf-8") as f:
                 f.write(f"{socket.gethostname()} {os.getpid()}\n")
+            claimed = claim
     where = f"{socket.gethostname()}:{os.getpid()}"
     try:
         from distributed import get_worker
@@ -54,7 +113,13 @@ def clean_on_worker(job: dict, batch: str, loader=None) -> tuple[dict, str]:
         where = get_worker().address
     except (ImportError, ValueError):
         pass
-    return process_take(job), where
+    # read after the claim: a batch stopping removes the claims after it says so
+    if batch and _state(batch) != RUN:  # stopping: no take starts
+        if claimed:
+            with contextlib.suppress(OSError):
+                os.remove(claimed)
+        return None, where
+    return process_take(job, guard=(lambda: _publish_guard(batch)) if batch else None), where
 
 
 def _client(address: str):
@@ -88,14 +153,40 @@ def _client(address: str):
 
 def run_dask(jobs: list[dict], address: str, quiet: bool, out: list[dict]) -> list[dict]:
     """Clean every job on the cluster at ``address``; ``out`` receives each entry as it
-    finishes, then all of them in the jobs' order (as :func:`.jobs.run_jobs`)."""
-    from distributed import as_completed
+    finishes, then all of them in the jobs' order (as :func:`.jobs.run_jobs`). Ctrl-C: no
+    new take starts, the takes being cleaned are finished; a second Ctrl-C, SIGTERM or SIGHUP:
+    nothing more is published (see the module's notes); then :class:`.jobs.Interrupted`."""
+    from distributed import Lock, Variable, as_completed
 
     batch = uuid.uuid4().hex[:12]
     results: list[dict | None] = [None] * len(jobs)
     client = _client(address)
     futures: dict = {}
+    state = Variable(_names(batch)[0], client=client)
+    finished = [0]
+
+    def record(fut) -> None:
+        job = jobs[futures[fut]]
+        try:
+            entry, where = fut.result()
+        except Exception as exc:  # KilledWorker: this take's workers died every time
+            entry, where = new_entry(job["input"], job["output"]), "no worker"
+            entry["error"] = f"the cluster could not clean it ({type(exc).__name__}: {exc})"
+        if entry is None:  # not started: the batch was stopping
+            return
+        finished[0] += 1
+        results[futures[fut]] = entry
+        out.append(entry)
+        if not quiet:
+            state_ = "ok    " if entry["status"] == "ok" else "FAILED"
+            print(
+                f"[{finished[0]}/{len(jobs)}] {state_} {entry['input']} (on {where})",
+                file=sys.stderr,
+                flush=True,
+            )
+
     try:
+        state.set(RUN)  # before any take is sent: a worker that cannot read it publishes nothing
         futures = {
             client.submit(
                 clean_on_worker,
@@ -113,31 +204,72 @@ def run_dask(jobs: list[dict], address: str, quiet: bool, out: list[dict]) -> li
                 f"{len(jobs)} takes sent to the Dask cluster at {address} ({n} workers)",
                 file=sys.stderr,
             )
-        for done, fut in enumerate(as_completed(futures), 1):
-            job = jobs[futures[fut]]
+        for fut in as_completed(futures):
+            record(fut)
+    except KeyboardInterrupt as exc:
+        stop = exc if isinstance(exc, Interrupted) else Interrupted(signal.SIGINT)
+        left = [f for f in futures if results[futures[f]] is None]
+        if stop.signum == signal.SIGINT and left:
             try:
-                entry, where = fut.result()
-            except Exception as exc:  # KilledWorker: this take's workers died every time
-                entry, where = new_entry(job["input"], job["output"]), "no worker"
-                entry["error"] = f"the cluster could not clean it ({type(exc).__name__}: {exc})"
-            results[futures[fut]] = entry
-            out.append(entry)
-            if not quiet:
-                state = "ok    " if entry["status"] == "ok" else "FAILED"
+                state.set(FINISH)  # no take starts; the ones being cleaned go on
                 print(
-                    f"[{done}/{len(jobs)}] {state} {entry['input']} (on {where})",
+                    "\nstopping: finishing the takes being cleaned on the cluster (Ctrl-C "
+                    "again to stop them now)",
                     file=sys.stderr,
                     flush=True,
                 )
-    except KeyboardInterrupt:
-        client.cancel(list(futures))
-        raise
+                for fut in as_completed(left):
+                    record(fut)
+            except KeyboardInterrupt as again:  # stop now (a second Ctrl-C, SIGTERM, SIGHUP)
+                if isinstance(again, Interrupted):
+                    stop = again
+        with _signals_ignored():  # stopping: a further signal changes nothing
+            _stop_now(client, state, Lock(_names(batch)[1]), list(futures))
+        raise stop from None
     finally:
-        client.close()
-        for job in jobs:
-            if job["output"]:
-                claim = _claim_path(job["output"], batch)
-                if os.path.exists(claim):
-                    os.remove(claim)
+        with _signals_ignored():
+            with contextlib.suppress(Exception):
+                state.delete()
+            client.close(timeout=30)
+            for job in jobs:
+                if job["output"]:
+                    claim = _claim_path(job["output"], batch)
+                    if os.path.exists(claim):
+                        os.remove(claim)
     out[:] = [r for r in results if r is not None]
     return out
+
+
+def _stop_now(client, state, lock, futures: list) -> None:
+    """Nothing more is published: the state set to STOP while the publishing lock is held (a
+    worker publishing now finishes first), the takes not started cancelled."""
+    try:
+        held = lock.acquire(timeout=f"{LOCK_TIMEOUT_S}s")
+    except Exception:
+        held = False
+    try:
+        state.set(STOP)
+    except Exception:  # no scheduler: nothing can be published without its lock either
+        pass
+    finally:
+        if held:
+            lock.release()
+    with contextlib.suppress(Exception):
+        client.cancel(futures)
+
+
+@contextlib.contextmanager
+def _signals_ignored():
+    """Ctrl-C, SIGTERM and SIGHUP ignored (main thread only), the handlers restored after."""
+    old = {}
+    for name in ("SIGINT", "SIGTERM", "SIGHUP"):
+        if hasattr(signal, name):
+            try:
+                old[name] = signal.signal(getattr(signal, name), signal.SIG_IGN)
+            except ValueError:  # not the main thread
+                pass
+    try:
+        yield
+    finally:
+        for name, handler in old.items():
+            signal.signal(getattr(signal, name), handler)

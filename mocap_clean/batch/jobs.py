@@ -96,8 +96,10 @@ def _clean_blender(
     return out["tracks"]
 
 
-def process_take(job: dict) -> dict:
-    """Clean one take (runs in a worker process with ``--jobs`` > 1)."""
+def process_take(job: dict, guard=None) -> dict:
+    """Clean one take (runs in a worker process with ``--jobs`` > 1). ``guard()``, if given,
+    is a context manager the output is written (BVH) and published inside; it raises
+    :class:`TakeError` when it must not be (a Dask run that stopped meanwhile: batch.dask)."""
     t0 = time.perf_counter()
     src, dst = job["input"], job["output"]
     entry = new_entry(src, dst)
@@ -119,6 +121,7 @@ def process_take(job: dict) -> dict:
         in_ext = os.path.splitext(src)[1].lower()
         check_take_file(src)
         if in_ext == ".bvh" and job["format"] == "bvh":
+            finish = _published(guard, tmp, dst, job["overwrite"]) if guard else None
             tracks = clean_bvh_take(
                 src,
                 tmp,
@@ -130,7 +133,10 @@ def process_take(job: dict) -> dict:
                 job.get("lock_feet"),
                 frames=job.get("frames"),
                 blend_s=job.get("blend_s", BLEND_DEFAULT_S),
+                finish=finish,
             )
+            if finish is not None:  # written and published inside the guard
+                tmp = None
         else:
             keys = KeyTolerance(**job["keys"]) if job.get("keys") else None
             with signals_deferred():  # Blender loading or working: a signal waits for the take
@@ -147,10 +153,12 @@ def process_take(job: dict) -> dict:
                     job.get("lock_feet", False),
                     (job.get("frames"), job.get("blend_s", BLEND_DEFAULT_S)),
                 )
-                publish(tmp, dst, job["overwrite"])
+                with guard() if guard else contextlib.nullcontext():
+                    publish(tmp, dst, job["overwrite"])
                 tmp = None
         if tmp is not None:
-            publish(tmp, dst, job["overwrite"])  # complete outputs only
+            with guard() if guard else contextlib.nullcontext():
+                publish(tmp, dst, job["overwrite"])  # complete outputs only
             tmp = None
         entry["status"] = "ok"
         if job.get("plot"):
@@ -194,6 +202,14 @@ def process_take(job: dict) -> dict:
                 entry["error"] = entry["error"] or os_error_text(exc, tmp, dst)
     entry["seconds"] = round(time.perf_counter() - t0, 4)
     return entry
+
+
+@contextlib.contextmanager
+def _published(guard, tmp: str, dst: str, overwrite: bool):
+    """Inside ``guard()``: the temporary file written (the body), then published."""
+    with guard():
+        yield
+        publish(tmp, dst, overwrite)
 
 
 def _plot_why(exc: _PlotFailed) -> str:

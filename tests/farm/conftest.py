@@ -6,9 +6,11 @@ from __future__ import annotations
 import json
 import os
 import shutil
+import signal
 import subprocess
 import sys
 import tempfile
+import time
 from pathlib import Path
 
 import pytest
@@ -80,3 +82,86 @@ def tree(folder: Path) -> dict[str, bytes]:
     return {
         str(p.relative_to(folder)): p.read_bytes() for p in sorted(folder.rglob("*")) if p.is_file()
     }
+
+
+def _start(args, log):
+    return subprocess.Popen(
+        [sys.executable, "-m", *args],
+        stdout=log,
+        stderr=subprocess.STDOUT,
+        env=env(),
+        start_new_session=True,
+    )
+
+
+def _stop(proc) -> None:
+    if proc.poll() is None:
+        proc.send_signal(signal.SIGTERM)
+        try:
+            proc.wait(timeout=30)
+        except subprocess.TimeoutExpired:
+            proc.kill()
+            proc.wait(timeout=30)
+
+
+@pytest.fixture
+def cluster(tmp_path):
+    """A scheduler file; the scheduler and its two workers (each stops by itself when the
+    other side has been gone for a while)."""
+    sched_file = tmp_path / "scheduler.json"
+    logs = tmp_path / "logs"
+    logs.mkdir()
+    procs = {}
+    try:
+        with open(logs / "scheduler.log", "w") as log:
+            procs["scheduler"] = _start(
+                [
+                    "distributed.cli.dask_scheduler",
+                    "--host",
+                    "127.0.0.1",
+                    "--port",
+                    "0",
+                    "--no-dashboard",
+                    "--scheduler-file",
+                    str(sched_file),
+                    "--idle-timeout",
+                    "600",
+                ],
+                log,
+            )
+        deadline = time.monotonic() + 60
+        while not sched_file.exists() and time.monotonic() < deadline:
+            time.sleep(0.1)
+        assert sched_file.exists(), (logs / "scheduler.log").read_text()
+        for name in ("w0", "w1"):
+            with open(logs / f"{name}.log", "w") as log:
+                procs[name] = _start(
+                    [
+                        "distributed.cli.dask_worker",
+                        "--scheduler-file",
+                        str(sched_file),
+                        "--host",
+                        "127.0.0.1",
+                        "--nthreads",
+                        "1",
+                        "--no-nanny",
+                        "--no-dashboard",
+                        "--death-timeout",
+                        "60",
+                        "--name",
+                        name,
+                    ],
+                    log,
+                )
+        deadline = time.monotonic() + 60
+        while time.monotonic() < deadline:
+            text = (logs / "scheduler.log").read_text()
+            if text.count("Register worker") >= 2:
+                break
+            time.sleep(0.1)
+        else:
+            pytest.fail("the workers did not register: " + (logs / "scheduler.log").read_text())
+        yield {"file": sched_file, "procs": procs, "logs": logs}
+    finally:
+        for proc in procs.values():
+            _stop(proc)
