@@ -55,6 +55,7 @@ def main():
     head, motion = (SAMPLES / "05_20-mb.bvh").read_text().split("MOTION", 1)
     rows = motion.strip().splitlines()[2:]
     frames = quick(100_000, 3_000)
+    load = [os.getloadavg()]
     table = []
     with tempfile.TemporaryDirectory() as tmp:
         big = _take(rows, head, frames, Path(tmp) / "long.bvh")
@@ -71,6 +72,7 @@ def main():
             for d in ("o_small", "o_big"):
                 for p in (Path(tmp) / d).iterdir():
                     p.unlink()
+    load.append(os.getloadavg())
     lines = [
         "# Batch memory",
         "",
@@ -85,6 +87,14 @@ def main():
     lines += [
         f"| {label} | {base / 2**20:.0f} MiB | {peak / 2**20:.0f} MiB | {ratio:.2f}x |"
         for label, base, peak, ratio in table
+    ]
+    lines += [
+        "",
+        "Load average (1, 5, 15 min) at the start "
+        + ", ".join(f"{x:.2f}" for x in load[0])
+        + " and the end "
+        + ", ".join(f"{x:.2f}" for x in load[1])
+        + f" on {os.cpu_count()} CPUs (peak memory hardly depends on it).",
     ]
     publish(lines, "memory.md")
 

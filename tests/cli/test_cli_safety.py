@@ -507,10 +507,12 @@ def test_the_default_jobs_fit_the_free_memory(tmp_path, monkeypatch):
     assert default_jobs(big, cpus=8, memory=64 * gb) == 3  # no more than there are takes
     assert default_jobs(big, cpus=2, memory=64 * gb) == 2
     assert default_jobs(big, cpus=8, memory=1 * gb) == 1  # always one
-    # --lock-feet's lock is not cleaned in windows: the old budget, 10 times the file
+    # --lock-feet's lock works in windows too (core.feet_chunks): the same 3x budget
     locked = [{**j, "lock_feet": True} for j in big]
-    assert default_jobs(locked, cpus=8, memory=17 * gb) == 1  # two at once needed 17 GB
-    assert default_jobs(locked, cpus=8, memory=21 * gb) == 2
+    lock_one = jobs.MEMORY_PER_FILE_BYTE_LOCK * gb + jobs.WORKER_BASE_BYTES
+    assert jobs.MEMORY_PER_FILE_BYTE_LOCK <= 3
+    assert default_jobs(locked, cpus=8, memory=2 * lock_one - 1) == 1
+    assert default_jobs(locked, cpus=8, memory=2 * lock_one) == 2
     monkeypatch.setattr(jobs, "available_memory", lambda: None)
     assert default_jobs(big, cpus=4) == 3  # unknown memory: the CPUs
     monkeypatch.setattr(jobs, "available_memory", lambda: 2 * one - 1)
