@@ -241,8 +241,8 @@ class _PlotFailed(Exception):
 #: Peak memory of cleaning one BVH take, in multiples of its file's size, above the
 #: interpreter's (:data:`WORKER_BASE_BYTES`): what --jobs's default budgets per worker.
 #: Issue 18's budget; measured by bench/memory.py (bench/results/memory.md, 100,000 frames x
-#: 96 channels): 2.1x for the hip, 2.6x with --bones all (a long take is cleaned in windows,
-#: core.chunks; the file's bytes are not kept, take.bvh). Before: 4.2x and 7.4x.
+#: 96 channels): 2.1x for the hip, 2.6x with --bones all (a long take is cleaned in
+#: windows, core.chunks; the file's bytes are not kept, take.bvh). Before: 4.2x and 7.4x.
 MEMORY_PER_FILE_BYTE = 3
 #: With --lock-feet: the lock works window by window (core.feet_chunks; the whole take's
 #: matrices at once were 27.5x the file with --bones all): measured 2.7x, bench/memory.py.
