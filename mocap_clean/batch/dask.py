@@ -11,13 +11,15 @@ claims are removed when the batch ends. Outputs and claims must be on storage th
 this command share.
 
 Stopping (Ctrl-C, SIGTERM, SIGHUP), as a local run does: the batch's state is a Dask
-``Variable`` on the scheduler ("run", "finish", "stop"; gone when the batch has ended). Ctrl-C
+``Variable`` on the scheduler ("run", "finish", "stop"; deleted when a batch ends unstopped). Ctrl-C
 sets "finish": no take starts any more, the takes being cleaned are finished and counted. A
-second Ctrl-C, SIGTERM or SIGHUP sets "stop" and the command exits: a worker cannot be
-interrupted in the middle of a take, so a take still running there publishes nothing when it
-gets to it (its temporary file removed). An output is published under a Dask ``Lock`` that the
-command holds while it sets "stop", so every output is either published before the command
-counts what was written, or never.
+second Ctrl-C, SIGTERM or SIGHUP sets "stop" (left so on the scheduler: a few bytes) and the
+command exits: a worker cannot be interrupted in the middle of a take, so a take still running
+there publishes nothing when it gets to it (its temporary file removed). A take claims its
+output, and a BVH output is written and published, under a Dask ``Lock`` that the command
+holds while it sets "stop" (it removes the claims after): every output is published before
+the command counts what was written, or never, and no claim or temporary file of a BVH take
+is left. (Blender writes an FBX/.blend take's temporary file before it gets to the lock.)
 """
 
 from __future__ import annotations
@@ -61,9 +63,9 @@ def _state(batch: str) -> str:
 
 
 @contextlib.contextmanager
-def _publish_guard(batch: str):
-    """On a worker, around an output's publication: raises TakeError if the batch was
-    stopped (the command holds the lock while it says so)."""
+def _batch_locked(batch: str):
+    """On a worker: the batch's lock held (the command holds it while it says stop), and the
+    batch's state (STOP too when the lock or the state cannot be had)."""
     from distributed import Lock
 
     lock = Lock(_names(batch)[1])
@@ -72,12 +74,20 @@ def _publish_guard(batch: str):
     except Exception:
         held = False
     try:
-        if not held or _state(batch) == STOP:
-            raise TakeError("the run was stopped before this take was written")
-        yield
+        yield _state(batch) if held else STOP
     finally:
         if held:
             lock.release()
+
+
+@contextlib.contextmanager
+def _publish_guard(batch: str):
+    """On a worker, around an output's writing and publication: raises TakeError if the
+    batch was stopped."""
+    with _batch_locked(batch) as state:
+        if state == STOP:
+            raise TakeError("the run was stopped before this take was written")
+        yield
 
 
 def _claim_path(dst: str, batch: str) -> str:
@@ -91,21 +101,6 @@ def clean_on_worker(job: dict, batch: str, loader=None) -> tuple[dict | None, st
     of the Blender side (:func:`.jobs.register_blender_loader`)."""
     if loader is not None:
         register_blender_loader(loader)
-    dst = job["output"]
-    claimed = None
-    if dst and not job.get("error"):
-        claim = _claim_path(dst, batch)
-        if os.path.exists(claim):  # an attempt on a worker that died: this take's own output
-            root, ext = os.path.splitext(os.path.basename(dst))
-            pattern = os.path.join(glob.escape(os.path.dirname(dst)), f".{root}.partial*{ext}")
-            for p in glob.glob(pattern):
-                os.remove(p)
-            job = {**job, "overwrite": True}
-        elif job["overwrite"] or not os.path.lexists(dst):
-            os.makedirs(os.path.dirname(dst) or ".", exist_ok=True)
-            with open(claim, "x", encoding="utf-8") as f:
-                f.write(f"{socket.gethostname()} {os.getpid()}\n")
-            claimed = claim
     where = f"{socket.gethostname()}:{os.getpid()}"
     try:
         from distributed import get_worker
@@ -113,13 +108,25 @@ def clean_on_worker(job: dict, batch: str, loader=None) -> tuple[dict | None, st
         where = get_worker().address
     except (ImportError, ValueError):
         pass
-    # read after the claim: a batch stopping removes the claims after it says so
-    if batch and _state(batch) != RUN:  # stopping: no take starts
-        if claimed:
-            with contextlib.suppress(OSError):
-                os.remove(claimed)
-        return None, where
-    return process_take(job, guard=(lambda: _publish_guard(batch)) if batch else None), where
+    dst = job["output"]
+    # under the batch's lock: a batch stopping sets STOP under it, then removes the claims,
+    # so a claim is made before that (and removed) or never
+    with _batch_locked(batch) as state:
+        if state != RUN:  # stopping: no take starts
+            return None, where
+        if dst and not job.get("error"):
+            claim = _claim_path(dst, batch)
+            if os.path.exists(claim):  # an attempt on a worker that died: its own output
+                root, ext = os.path.splitext(os.path.basename(dst))
+                folder = glob.escape(os.path.dirname(dst))
+                for p in glob.glob(os.path.join(folder, f".{root}.partial*{ext}")):
+                    os.remove(p)
+                job = {**job, "overwrite": True}
+            elif job["overwrite"] or not os.path.lexists(dst):
+                os.makedirs(os.path.dirname(dst) or ".", exist_ok=True)
+                with open(claim, "x", encoding="utf-8") as f:
+                    f.write(f"{socket.gethostname()} {os.getpid()}\n")
+    return process_take(job, guard=lambda: _publish_guard(batch)), where
 
 
 def _client(address: str):
@@ -164,6 +171,7 @@ def run_dask(jobs: list[dict], address: str, quiet: bool, out: list[dict]) -> li
     futures: dict = {}
     state = Variable(_names(batch)[0], client=client)
     finished = [0]
+    stopped: list[bool] = []
 
     def record(fut) -> None:
         job = jobs[futures[fut]]
@@ -223,13 +231,15 @@ def run_dask(jobs: list[dict], address: str, quiet: bool, out: list[dict]) -> li
             except KeyboardInterrupt as again:  # stop now (a second Ctrl-C, SIGTERM, SIGHUP)
                 if isinstance(again, Interrupted):
                     stop = again
+        stopped.append(True)
         with _signals_ignored():  # stopping: a further signal changes nothing
             _stop_now(client, state, Lock(_names(batch)[1]), list(futures))
         raise stop from None
     finally:
         with _signals_ignored():
-            with contextlib.suppress(Exception):
-                state.delete()
+            if not stopped:  # else left at STOP: a take still running sees it at once
+                with contextlib.suppress(Exception):
+                    state.delete()
             client.close(timeout=30)
             for job in jobs:
                 if job["output"]:
