@@ -39,10 +39,14 @@ from .report import new_entry
 
 #: The batch's states (:func:`_state`).
 RUN, FINISH, STOP = "run", "finish", "stop"
-#: How long a worker waits for the batch's state or the publishing lock, s: the state is set
-#: before any take is sent, so a wait this long means the batch is over (its state deleted)
-#: or the scheduler is unreachable - the take is not published either way.
+#: How long a worker waits for the batch's state, s: the state is set before any take is
+#: sent, so a wait this long means the batch is over (its state deleted) or the scheduler is
+#: unreachable - the take is not published either way.
 STATE_TIMEOUT_S = 10
+#: How long a worker waits for the batch's lock, s: longer than the scheduler keeps the lease
+#: of a worker that died holding it (distributed.scheduler.locks.lease-timeout, 30 s); after
+#: that the state is read without it.
+WORKER_LOCK_TIMEOUT_S = 120
 #: How long the command waits for the publishing lock when it stops, s.
 LOCK_TIMEOUT_S = 60
 
@@ -65,16 +69,17 @@ def _state(batch: str) -> str:
 @contextlib.contextmanager
 def _batch_locked(batch: str):
     """On a worker: the batch's lock held (the command holds it while it says stop), and the
-    batch's state (STOP too when the lock or the state cannot be had)."""
+    batch's state (STOP when it cannot be read; read without the lock if that cannot be had:
+    a take is never dropped for it)."""
     from distributed import Lock
 
     lock = Lock(_names(batch)[1])
     try:
-        held = lock.acquire(timeout=f"{STATE_TIMEOUT_S}s")
+        held = lock.acquire(timeout=f"{WORKER_LOCK_TIMEOUT_S}s")
     except Exception:
         held = False
     try:
-        yield _state(batch) if held else STOP
+        yield _state(batch)
     finally:
         if held:
             lock.release()
@@ -172,6 +177,7 @@ def run_dask(jobs: list[dict], address: str, quiet: bool, out: list[dict]) -> li
     state = Variable(_names(batch)[0], client=client)
     finished = [0]
     stopped: list[bool] = []
+    stopping: list[bool] = []  # Ctrl-C: takes not started come back as None
 
     def record(fut) -> None:
         job = jobs[futures[fut]]
@@ -180,8 +186,13 @@ def run_dask(jobs: list[dict], address: str, quiet: bool, out: list[dict]) -> li
         except Exception as exc:  # KilledWorker: this take's workers died every time
             entry, where = new_entry(job["input"], job["output"]), "no worker"
             entry["error"] = f"the cluster could not clean it ({type(exc).__name__}: {exc})"
-        if entry is None:  # not started: the batch was stopping
+        if entry is None and stopping:  # not started: the batch was stopping
             return
+        if entry is None:  # its worker could not read the batch's state
+            entry, where = new_entry(job["input"], job["output"]), where
+            entry["error"] = (
+                "the cluster did not start it (its worker could not reach the scheduler)"
+            )
         finished[0] += 1
         results[futures[fut]] = entry
         out.append(entry)
@@ -219,6 +230,7 @@ def run_dask(jobs: list[dict], address: str, quiet: bool, out: list[dict]) -> li
         left = [f for f in futures if results[futures[f]] is None]
         if stop.signum == signal.SIGINT and left:
             try:
+                stopping.append(True)
                 state.set(FINISH)  # no take starts; the ones being cleaned go on
                 print(
                     "\nstopping: finishing the takes being cleaned on the cluster (Ctrl-C "
@@ -232,6 +244,7 @@ def run_dask(jobs: list[dict], address: str, quiet: bool, out: list[dict]) -> li
                 if isinstance(again, Interrupted):
                     stop = again
         stopped.append(True)
+        stopping.append(True)
         with _signals_ignored():  # stopping: a further signal changes nothing
             _stop_now(client, state, Lock(_names(batch)[1]), list(futures))
         raise stop from None
