@@ -18,6 +18,7 @@ first clean, so their take and the raw copy stay as they were.
 from __future__ import annotations
 
 import contextlib
+import json
 import math
 from collections.abc import Iterator
 from dataclasses import dataclass, field
@@ -231,6 +232,7 @@ def _forget_other_take(obj) -> str | None:
         # the earlier take's curves kept for Revert stay in the file (<take>.before)
         st.changed.clear()
         st.before_action = None
+        st.before_state = ""
         st.reports.clear()
         st.rotation_reports.clear()
         st.repairs.clear()
@@ -641,25 +643,50 @@ class Changes:
         self.index = {(c.data_path, c.index): i for i, c in enumerate(self.st.changed)}
         raw = self.st.raw_action
         self.raw = compat.fcurve_container(obj, raw) if raw is not None else None
+        if not self.index:  # the first clean since the last Revert: the state before it
+            self._keep_state({})
         current = {key: target.fcurves.find(key[0], index=key[1]) for key in self.index}
         digests = {key: self._digest_now(key, fc) for key, fc in current.items()}
         if any(digests[key] != self.st.changed[i].digest for key, i in self.index.items()):
             # the animator edited what a clean wrote: Revert now goes back to the take as it
-            # is, hand edits and all (the raw take stays in its copy)
+            # is, hand edits and all (the raw take stays in its copy), its custom properties
+            # and contact fingerprints too (issue 18 W11: the contact curves were lost)
             for key, i in self.index.items():
                 item = self.st.changed[i]
                 item.edited = item.edited or digests[key] != item.digest
                 self._keep(item, current[key])
                 item.digest = digests[key]
+            self._keep_state(_before_state(self.st)["props"])
 
-    def write(self, path: str, index: int, group: str, fn, *args) -> bool:
+    def _keep_state(self, props: dict) -> None:
+        """Keep, for Revert, the contact fingerprints and the custom properties ``props``
+        (names) as they are now."""
+        obj = self.obj
+        now = {name: _property_now(obj, name) for name in props}
+        state = {"contacts_written": self.st.contacts_written, "props": now}
+        self.st.before_state = json.dumps(state)
+
+    def keep_property(self, name: str) -> None:
+        """Before a clean sets the object's custom property ``name``: its value kept (or
+        that it did not exist) the first time since the last Revert, for Revert."""
+        state = _before_state(self.st)
+        if name not in state["props"]:
+            state["props"][name] = _property_now(self.obj, name)
+            self.st.before_state = json.dumps(state)
+
+    def write(
+        self, path: str, index: int, group: str, fn, *args, keep_edited: bool = False
+    ) -> bool:
         """``fn(fcurve, *args)`` on the curve ``path[index]`` (created, in ``group``, if
-        missing), its state before kept. True: it replaced hand edits."""
+        missing), its state before kept. True: it replaced hand edits. ``keep_edited``: a
+        hand edit of it made after this clean is kept by Revert (the contact keys: the
+        animator's work, which the next clean reads)."""
         fc = self.target.fcurves.find(path, index=index)
         i = self.index.get((path, index))
         if i is None:
             item = self.st.changed.add()
             item.data_path, item.index, item.group = path, index, group
+            item.keep_edited = keep_edited
             i = self.index[path, index] = len(self.st.changed) - 1
             snap = fcurve_io.snapshot(fc) if fc is not None else None  # read once for both
             edited = self._differs_from_raw(path, index, snap)
@@ -702,6 +729,25 @@ class Changes:
         _put_curve(_before_container(self.obj), item, fc, snap)
 
 
+def _before_state(st) -> dict:
+    """The object's state before the cleans since the last Revert (:class:`Changes`)."""
+    try:
+        state = json.loads(st.before_state or "{}")
+    except ValueError:
+        state = {}
+    state.setdefault("contacts_written", st.contacts_written)
+    state.setdefault("props", {})
+    return state
+
+
+def _property_now(obj, name: str) -> list:
+    """[existed, value] of the object's custom property ``name`` (a float, as the contact
+    properties are)."""
+    if name not in obj.keys():
+        return [False, 0.0]
+    return [True, float(obj[name])]
+
+
 def _put_curve(container, item, src, snap: fcurve_io.KeySnapshot | None = None) -> None:
     """Make ``container``'s curve ``item.data_path[item.index]`` a copy of the F-curve ``src``
     (keys, handles, interpolation; ``snap``: its snapshot, when already read), made if
@@ -736,7 +782,9 @@ def describe_curves(paths) -> str:
     kinds: dict[str, set[str]] = {}
     for path in paths:
         bone = rig.bone_of_path(path)
-        if path.endswith(".location"):
+        if path.startswith('["') and path.endswith('"]'):  # a custom property's curve
+            kind = bpy.utils.unescape_identifier(path[2:-2])
+        elif path.endswith(".location"):
             kind = "location"
         elif rig.is_rotation_path(path):
             kind = "rotation"
@@ -835,18 +883,42 @@ def revert(obj) -> str:
                 f"{item.data_path}[{item.index}]: nothing was changed"
             )
         kept[item.data_path, item.index] = src
-    edited = 0
+    state = _before_state(st)
+    edited, kept_edits, paths, made = 0, [], [], []
     for item in st.changed:
         fc = target.fcurves.find(item.data_path, index=item.index)
         if fc is not None and fcurve_io.digest(fc) != item.digest:
+            if item.keep_edited:  # the animator's contact keys stay (the next clean reads them)
+                kept_edits.append(item.data_path)
+                continue
             edited += 1
         # None: a curve the cleans created, removed
         _put_curve(target, item, kept[item.data_path, item.index])
-    message = f"{obj.name}: restored {describe_curves(c.data_path for c in st.changed)}"
-    message += " as they were before the cleans"
+        (paths if item.existed else made).append(item.data_path)
+    # the custom properties the cleans set (the contacts'), as they were: removed when a
+    # clean made them, unless a kept curve animates them
+    removed = []
+    for name, (existed, value) in state["props"].items():
+        if f'["{bpy.utils.escape_identifier(name)}"]' in kept_edits:
+            continue
+        if existed:
+            obj[name] = value
+        elif name in obj.keys():
+            del obj[name]
+            removed.append(name)
+    st.contacts_written = state["contacts_written"]
+    said = [f"restored {describe_curves(paths)} as they were before the cleans"] if paths else []
+    if made or removed:
+        what = [describe_curves(made)] if made else []
+        what += [f"the properties {', '.join(removed)}"] if removed else []
+        said.append(f"removed {' and '.join(what)}, which the cleans added")
+    message = f"{obj.name}: " + "; ".join(said or ["nothing to restore"])
     if edited:
         message += f" (replacing hand edits made since on {edited} curves; Undo brings them back)"
+    if kept_edits:
+        message += f"; the contact keys edited since are kept ({describe_curves(kept_edits)})"
     st.changed.clear()
+    st.before_state = ""
     if st.before_action is not None:
         bpy.data.actions.remove(st.before_action)
         st.before_action = None
@@ -870,6 +942,7 @@ def drop_kept_actions(obj) -> None:
         if action is not None and action != current:
             bpy.data.actions.remove(action)
     st.changed.clear()
+    st.before_state = ""
     st.showing_raw = False
     st.raw_digest = ""
 

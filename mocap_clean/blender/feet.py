@@ -197,12 +197,16 @@ def read_contacts(obj, container, take: ArmatureTake, legs, auto: list[Contacts]
     return out, keyed
 
 
-def write_contacts(obj, container, take: ArmatureTake, legs, contacts) -> None:
-    """Key each foot's 0/1 contact property (constant keys where it changes)."""
+def write_contacts(obj, container, take: ArmatureTake, legs, contacts, changes=None) -> None:
+    """Key each foot's 0/1 contact property (constant keys where it changes). ``changes``:
+    the clean's :class:`cleaning.Changes`, which keeps the curves and properties as they
+    were for Revert (None: Detect Contacts, which is no clean)."""
     for leg, con in zip(legs, contacts, strict=True):
         foot = take.bones[leg.ankle]
         prop = contact_property(foot)
         if prop not in obj.keys():
+            if changes is not None:
+                changes.keep_property(prop)  # Revert removes it again
             obj[prop] = 0.0
             try:
                 obj.id_properties_ui(prop).update(
@@ -217,44 +221,35 @@ def write_contacts(obj, container, take: ArmatureTake, legs, contacts) -> None:
         value = (con.ankle | con.toe).astype(np.float64)
         keep = np.ones(len(value), bool)
         keep[1:] = value[1:] != value[:-1]
-        fc = _contact_curve(container, foot) or compat.new_fcurve(
-            container, contact_path(foot), 0, CONTACT_GROUP
-        )
-        kp = fc.keyframe_points
-        k = int(keep.sum())
-        kp.clear()
-        kp.add(k)
-        co = np.empty(2 * k, np.float32)
-        co[0::2] = take.frames[keep]
-        co[1::2] = value[keep]
-        kp.foreach_set("co", co)
-        kp.foreach_set("interpolation", np.full(k, _CONSTANT, np.int32))
-        fc.update()
+        frames, value = take.frames[keep], value[keep]
+        if changes is None:
+            fc = _contact_curve(container, foot) or compat.new_fcurve(
+                container, contact_path(foot), 0, CONTACT_GROUP
+            )
+            _key_contact(fc, frames, value)
+        else:  # (its return value: the lock rewrites only contacts nobody keyed by hand)
+            changes.write(
+                contact_path(foot), 0, CONTACT_GROUP, _key_contact, frames, value,
+                keep_edited=True,
+            )  # fmt: skip
+            fc = _contact_curve(container, foot)
         written = _written(obj)
         written[foot] = _fingerprint(fc)
         obj.mocap_clean.contacts_written = json.dumps(written)
 
 
-def forget_contacts(obj) -> tuple[list[str], list[str]]:
-    """After Revert: the contact curves the add-on keyed and nobody edited are removed (with
-    their properties), edited ones kept (the animator's work); the Lock Feet note cleared.
-    Returns (feet removed, feet kept)."""
-    container = compat.fcurve_container(obj)
-    removed, kept = [], []
-    if container is not None:
-        for foot in contact_feet(container):
-            fc = _contact_curve(container, foot)
-            if _is_own(obj, fc, foot):
-                container.fcurves.remove(fc)
-                if contact_property(foot) in obj.keys():
-                    del obj[contact_property(foot)]
-                removed.append(foot)
-            else:
-                kept.append(foot)
-    written = {k: v for k, v in _written(obj).items() if k not in removed}
-    obj.mocap_clean.contacts_written = json.dumps(written)
-    obj.mocap_clean.feet_note = ""
-    return removed, kept
+def _key_contact(fc, frames: np.ndarray, value: np.ndarray) -> None:
+    """Replace a contact curve's keys by constant keys ``value`` at ``frames``."""
+    kp = fc.keyframe_points
+    k = len(frames)
+    kp.clear()
+    kp.add(k)
+    co = np.empty(2 * k, np.float32)
+    co[0::2] = frames
+    co[1::2] = value
+    kp.foreach_set("co", co)
+    kp.foreach_set("interpolation", np.full(k, _CONSTANT, np.int32))
+    fc.update()
 
 
 def contact_feet(container) -> list[str]:
@@ -352,9 +347,10 @@ def lock(obj, scene, unit: str, fps: float, keep_first: int = 0, bones=None) -> 
         keep_first=keep_first, lower_hip=lower,
     )  # fmt: skip
     _check_writable(obj, target, take, result)
-    _write(obj, target, take, result)
+    changes = cleaning.Changes(obj, target)  # Revert puts back what the lock changed too
+    _write(changes, take, result)
     if not keyed:
-        write_contacts(obj, target, take, legs, contacts)
+        write_contacts(obj, target, take, legs, contacts, changes)
     summary = feet_summary(result, fps, _first_frame(take))
     if keyed:
         summary["notes"].append("contacts as keyed on the armature's contact properties")
@@ -426,8 +422,7 @@ def _check_writable(obj, target, take: ArmatureTake, result: FootLock) -> None:
             )
 
 
-def _write(obj, target, take: ArmatureTake, result: FootLock) -> None:
-    changes = cleaning.Changes(obj, target)  # Revert puts back what the lock changed too
+def _write(changes, take: ArmatureTake, result: FootLock) -> None:
     for j in np.flatnonzero(result.changed.any(axis=0)):
         name, mode = take.bones[j], take.modes[j]
         rows = result.changed[:, j]

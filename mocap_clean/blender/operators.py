@@ -428,9 +428,6 @@ class MOCAP_CLEAN_OT_revert(bpy.types.Operator):
             except rig.RigError as exc:
                 self.report({"ERROR"}, str(exc))
                 return {"CANCELLED"}
-            _removed, kept = feet.forget_contacts(obj)
-            if kept:
-                self.report({"INFO"}, f"{obj.name}: edited contact keys kept ({', '.join(kept)})")
         if not restored and not nothing:
             self.report({"ERROR"}, "select an armature that was cleaned")
             return {"CANCELLED"}

@@ -533,6 +533,10 @@ class MOCAP_CLEAN_PG_changed_curve(bpy.types.PropertyGroup):
     )
     digest: StringProperty(name="Digest", description="Of the keys the last clean wrote")
     edited: BoolProperty(name="Edited", description="Hand edits since a clean wrote it")
+    keep_edited: BoolProperty(
+        name="Keep Edited",
+        description="Revert keeps it when edited since (the animator's contact keys)",
+    )
 
 
 class MOCAP_CLEAN_PG_object(bpy.types.PropertyGroup):
@@ -556,6 +560,11 @@ class MOCAP_CLEAN_PG_object(bpy.types.PropertyGroup):
         name="Before the Cleans",
         type=bpy.types.Action,
         description="The curves the cleans since the last Revert changed, as they were",
+    )
+    before_state: StringProperty(
+        name="State Before the Cleans",
+        description="JSON: the custom properties and contact fingerprints the cleans since "
+        "the last Revert changed, as they were (Revert puts them back)",
     )
     reports: CollectionProperty(type=MOCAP_CLEAN_PG_bone_report)
     rotation_reports: CollectionProperty(type=MOCAP_CLEAN_PG_rotation_report)

@@ -153,3 +153,58 @@ def test_a_rig_the_lock_cannot_model_is_told_and_the_clean_stays(blank):
     assert note.startswith("feet not locked") and "LeftKnee has constraints" in note
     assert not feet.contact_feet(compat.fcurve_container(obj))
     assert len(obj.mocap_clean.rotation_reports) > 20  # the bones are cleaned all the same
+
+
+def test_revert_after_a_reclean_over_hand_edits_gives_back_the_contacts(blank):
+    """Whole Body (keys the contact curves), a hand edit of a knee key, Whole Body again (it
+    warns, Revert brings the edit back), Revert: the edit came back but the contact curves
+    and properties that existed before the second clean were gone (torture 18, W11)."""
+    obj = import_bvh("131_01.bvh")
+    assert whole_body(True) == {"FINISHED"}
+    cont = compat.fcurve_container(obj)
+    knee = cont.fcurves.find('pose.bones["LeftKnee"].rotation_euler', index=0)
+    k = knee.keyframe_points[60]
+    k.co.y += 0.5
+    k.handle_left.y += 0.5
+    k.handle_right.y += 0.5
+    knee.update()
+    edited = all_snapshots(obj)
+    props = {k: obj[k] for k in obj.keys() if k.startswith(feet.CONTACT_PREFIX)}
+    assert sorted(props) == ["mocap_contact LeftAnkle", "mocap_contact RightAnkle"]
+    written = obj.mocap_clean.contacts_written
+    assert whole_body(True) == {"FINISHED"}
+    assert bpy.ops.mocap_clean.revert() == {"FINISHED"}
+    now = all_snapshots(obj)
+    assert sorted(now) == sorted(edited)  # the contact curves too (they were gone)
+    assert [key for key in edited if not same(edited[key], now[key])] == []
+    assert {k: obj[k] for k in obj.keys() if k.startswith(feet.CONTACT_PREFIX)} == props
+    # the contacts are the lock's own again: the next Whole Body detects them anew
+    assert obj.mocap_clean.contacts_written == written
+    assert whole_body(True) == {"FINISHED"}
+    assert "as keyed" not in obj.mocap_clean.feet_note
+    # and a Revert of that clean goes back to the same state, then to nothing to revert
+    assert bpy.ops.mocap_clean.revert() == {"FINISHED"}
+    again = all_snapshots(obj)
+    assert sorted(again) == sorted(edited)
+    assert [key for key in edited if not same(edited[key], again[key])] == []
+
+
+def test_revert_says_what_it_restored_and_removed(blank):
+    obj = import_bvh("131_01.bvh")
+    raw = all_snapshots(obj)
+    assert whole_body(True) == {"FINISHED"}
+    message = cleaning_revert(obj)
+    assert message.startswith("131_01: restored the rotation and location curves of Hips and ")
+    assert message.endswith(
+        "; removed the mocap_contact LeftAnkle and mocap_contact RightAnkle curves of the "
+        "armature and the properties mocap_contact LeftAnkle, mocap_contact RightAnkle, which "
+        "the cleans added"
+    )
+    assert sorted(all_snapshots(obj)) == sorted(raw)
+    assert not [k for k in obj.keys() if k.startswith(feet.CONTACT_PREFIX)]
+
+
+def cleaning_revert(obj) -> str:
+    from mocap_clean.blender import cleaning
+
+    return cleaning.revert(obj)

@@ -169,8 +169,11 @@ def test_revert_after_whole_body_with_lock_feet_says_what_it_restored(blank):
     message = cleaning.revert(obj)
     assert message == (
         f"131_01: restored the rotation and location curves of Hips and the rotation curves "
-        f"of {rotated - 1} bones as they were before the cleans"
+        f"of {rotated - 1} bones as they were before the cleans; removed the mocap_contact "
+        "LeftAnkle and mocap_contact RightAnkle curves of the armature and the properties "
+        "mocap_contact LeftAnkle, mocap_contact RightAnkle, which the cleans added"
     )
+    assert sorted((fc.data_path, fc.array_index) for fc in cont.fcurves) == sorted(raw)
     for key, snap in raw.items():  # every curve the clean and the lock changed, bit for bit
         fc = cont.fcurves.find(key[0], index=key[1])
         assert same_snapshots([fcurve_io.snapshot(fc)], [snap]), key
