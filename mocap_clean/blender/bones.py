@@ -236,13 +236,14 @@ def rotation_jobs(obj, source, names) -> tuple[list[tuple], list[str]]:
                     "mode to match its curves)"
                 )
             continue
-        keys = [fcurve_io.key_frames_values(fc) for fc in curves]
-        frames, _, _ = cleaning.sample_grid([k[0] for k in keys])
+        read = [cleaning.source_keys(obj, source, fc) for fc in curves]
+        frames, _, _ = cleaning.sample_grid([k[0] for k, _ in read])
         if len(frames) < MIN_FRAMES:
             skipped.append(f"{name}: {len(frames)} frames, at least {MIN_FRAMES} needed")
             continue
         values = np.stack(
-            [fcurve_io.sample(fc, frames, k) for fc, k in zip(curves, keys, strict=True)], axis=1
+            [fcurve_io.sample(fc, frames, k, s) for fc, (k, s) in zip(curves, read, strict=True)],
+            axis=1,
         )
         if not np.isfinite(values).all():
             raise CleanError(f"{obj.name}: bone {name} has NaN or infinite rotation keys")

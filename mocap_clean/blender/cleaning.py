@@ -294,17 +294,19 @@ def sample_grid(keyed: list[np.ndarray]) -> tuple[np.ndarray, float, str]:
     return frames, 1.0, f"resampled at every frame {start}-{stop} (keys per axis {counts})"
 
 
-def _read_bone(obj, curves: list, keys: list, frames: np.ndarray, bone: str) -> np.ndarray:
+def _read_bone(
+    obj, curves: list, keys: list, frames: np.ndarray, bone: str, snaps: list
+) -> np.ndarray:
     """(N, 3) location values; an axis without a curve keeps the pose bone's value."""
     loc = np.empty((len(frames), 3))
     pose = obj.pose.bones[bone]
-    for i, (fc, k) in enumerate(zip(curves, keys, strict=True)):
+    for i, (fc, k, snap) in enumerate(zip(curves, keys, snaps, strict=True)):
         if fc is None:
             loc[:, i] = pose.location[i]
             continue
         if fc.lock:
             raise CleanError(f"{fc.data_path}[{i}] is locked: unlock it to clean")
-        loc[:, i] = fcurve_io.sample(fc, frames, k)
+        loc[:, i] = fcurve_io.sample(fc, frames, k, snap)
     if not np.isfinite(loc).all():
         raise CleanError(f"{obj.name}: bone {bone} has NaN or infinite location keys")
     return loc
@@ -412,13 +414,15 @@ def clean_armature(
             raise CleanError(
                 f"{obj.name}: bone {bone}'s location curves have no keys: nothing to clean"
             )
-        keys = [fcurve_io.key_frames_values(fc) if fc else None for fc in keyed]
+        # the raw copy's curves read once, for the clean and for the raw copy's check
+        read = [source_keys(obj, source, fc) if fc else (None, None) for fc in keyed]
+        keys, snaps = [r[0] for r in read], [r[1] for r in read]
         frames, step, timing = sample_grid([k[0] for k in keys if k is not None])
         if len(frames) < MIN_FRAMES:
             raise CleanError(
                 f"{obj.name}: bone {bone} has {len(frames)} frames; at least {MIN_FRAMES} needed"
             )
-        loc = _read_bone(obj, keyed, keys, frames, bone)
+        loc = _read_bone(obj, keyed, keys, frames, bone, snaps)
         space = rig.bone_space(obj, bone, m_per_bu)
         cut, now = None, None
         if part is not None:
@@ -517,8 +521,11 @@ class _OneClean:
 
     #: the raw copy's {(path, index): digest}, by its F-curve container (nothing writes it)
     raw: dict[int, dict[tuple[str, int], str]] = field(default_factory=dict)
-    #: {(container, path, index): digest} of the curves written in this call, as written
-    written: dict[tuple[int, str, int], str] = field(default_factory=dict)
+    #: digests of curves read in this call from a container that may be the raw copy
+    raw_read: dict[int, dict[tuple[str, int], str]] = field(default_factory=dict)
+    #: {(container, path, index): (digest, KeySnapshot)} of the curves written in this call,
+    #: as written
+    written: dict[tuple[int, str, int], tuple] = field(default_factory=dict)
 
 
 _one_clean: _OneClean | None = None
@@ -539,13 +546,53 @@ def one_clean() -> Iterator[None]:
 
 
 def _raw_digests(raw) -> dict[tuple[str, int], str]:
-    """The raw copy's per-curve digests (read once per :func:`one_clean`)."""
+    """The raw copy's per-curve digests (read once per :func:`one_clean`; the curves a clean
+    read already from :func:`_source_snapshot`)."""
     if _one_clean is None:
         return fcurve_io.curve_digests(raw)
     key = raw.as_pointer()
     if key not in _one_clean.raw:
-        _one_clean.raw[key] = fcurve_io.curve_digests(raw)
+        known = _one_clean.raw_read.get(key, {})
+        _one_clean.raw[key] = {
+            (fc.data_path, fc.array_index): known.get((fc.data_path, fc.array_index))
+            or fcurve_io.digest(fc)
+            for fc in raw.fcurves
+        }
     return _one_clean.raw[key]
+
+
+def source_keys(obj, source, fc) -> tuple[tuple, fcurve_io.KeySnapshot | None]:
+    """The keys (:func:`fcurve_io.key_frames_values`) of a curve a clean reads from the
+    F-curve container ``source``, and its snapshot when that was read with them: within
+    :func:`one_clean`, a raw copy's curve is read once for the clean and for the raw copy's
+    check (the first clean reads its target: only the keys, :class:`Changes` the rest)."""
+    st = _state(obj)
+    if _one_clean is not None and st.raw_action is not None:
+        raw = compat.fcurve_container(obj, st.raw_action)
+        if raw is not None and raw.as_pointer() == source.as_pointer():
+            snap = _source_snapshot(source, fc)
+            return fcurve_io.snapshot_keys(snap), snap
+    return fcurve_io.key_frames_values(fc), None
+
+
+def written_snapshot(container, fc) -> fcurve_io.KeySnapshot | None:
+    """The snapshot of ``container``'s curve ``fc`` as :class:`Changes` wrote it in this
+    :func:`one_clean` call (None: not written in it): its keys without reading them again."""
+    if _one_clean is None:
+        return None
+    known = _one_clean.written.get((container.as_pointer(), fc.data_path, fc.array_index))
+    return known[1] if known is not None else None
+
+
+def _source_snapshot(container, fc) -> fcurve_io.KeySnapshot:
+    """The snapshot of a raw copy's curve a clean reads its keys from; its digest is kept for
+    the call's raw-copy check (nothing writes the raw copy), so that the curve is read once
+    for both."""
+    snap = fcurve_io.snapshot(fc)
+    if _one_clean is not None and container.as_pointer() not in _one_clean.raw:
+        known = _one_clean.raw_read.setdefault(container.as_pointer(), {})
+        known[fc.data_path, fc.array_index] = fcurve_io.snapshot_digest(snap)
+    return snap
 
 
 def prepare_write(obj) -> tuple[object, list[str]]:
@@ -646,7 +693,13 @@ class Changes:
         if not self.index:  # the first clean since the last Revert: the state before it
             self._keep_state({})
         current = {key: target.fcurves.find(key[0], index=key[1]) for key in self.index}
-        digests = {key: self._digest_now(key, fc) for key, fc in current.items()}
+        #: {(path, index): KeySnapshot} of tracked curves as they are now, each read once: for
+        #: the hand-edit check, for Revert's copy and for the snapshot after a write
+        self.now = {key: self._snapshot_now(key, fc) for key, fc in current.items()}
+        digests = {
+            key: fcurve_io.snapshot_digest(snap) if snap is not None else ""
+            for key, snap in self.now.items()
+        }
         if any(digests[key] != self.st.changed[i].digest for key, i in self.index.items()):
             # the animator edited what a clean wrote: Revert now goes back to the take as it
             # is, hand edits and all (the raw take stays in its copy), its custom properties
@@ -654,7 +707,7 @@ class Changes:
             for key, i in self.index.items():
                 item = self.st.changed[i]
                 item.edited = item.edited or digests[key] != item.digest
-                self._keep(item, current[key])
+                self._keep(item, current[key], self.now[key])
                 item.digest = digests[key]
             self._keep_state(_before_state(self.st)["props"])
 
@@ -688,30 +741,38 @@ class Changes:
             item.data_path, item.index, item.group = path, index, group
             item.keep_edited = keep_edited
             i = self.index[path, index] = len(self.st.changed) - 1
-            snap = fcurve_io.snapshot(fc) if fc is not None else None  # read once for both
+            snap = fcurve_io.snapshot(fc) if fc is not None else None  # read once for all
             edited = self._differs_from_raw(path, index, snap)
             self._keep(item, fc, snap)
         else:
             item = self.st.changed[i]
             edited, item.edited = item.edited, False
+            snap = self.now.get((path, index))
         if fc is None:
             fc = compat.new_fcurve(self.target, path, index, group)
-        fn(fc, *args)
-        written = self.st.changed[i].digest = fcurve_io.digest(fc)
+        after = None
+        if fn is fcurve_io.write_baked:  # the keys after it, read only where it changed them
+            after = fn(fc, *args, before=snap)
+        else:
+            fn(fc, *args)
+        if after is None:
+            after = fcurve_io.snapshot(fc)
+        self.now[path, index] = after
+        written = self.st.changed[i].digest = fcurve_io.snapshot_digest(after)
         if _one_clean is not None:
-            _one_clean.written[self.target.as_pointer(), path, index] = written
+            _one_clean.written[self.target.as_pointer(), path, index] = (written, after)
         return edited
 
-    def _digest_now(self, key: tuple[str, int], fc) -> str:
-        """The digest of the tracked curve ``fc`` as it is now: known without reading it when
-        this operator call wrote it (nothing else writes it within the call)."""
+    def _snapshot_now(self, key: tuple[str, int], fc) -> fcurve_io.KeySnapshot | None:
+        """The tracked curve ``fc`` as it is now (None: missing): known without reading it
+        when this operator call wrote it (nothing else writes it within the call)."""
         if fc is None:
-            return ""
+            return None
         if _one_clean is not None:
             known = _one_clean.written.get((self.target.as_pointer(), *key))
-            if known is not None and known == self.st.changed[self.index[key]].digest:
-                return known
-        return fcurve_io.digest(fc)
+            if known is not None and known[0] == self.st.changed[self.index[key]].digest:
+                return known[1]
+        return fcurve_io.snapshot(fc)
 
     def _differs_from_raw(self, path: str, index: int, snap) -> bool:
         """Whether the curve (its snapshot, None: missing) differs from the raw take's."""

@@ -28,6 +28,12 @@ def key_frames_values(fc) -> tuple[np.ndarray, np.ndarray]:
     return co[0::2].astype(np.float64), co[1::2].astype(np.float64)
 
 
+def snapshot_keys(snap) -> tuple[np.ndarray, np.ndarray]:
+    """:func:`key_frames_values` of a curve whose :func:`snapshot` is already read."""
+    co = snap.arrays["co"]
+    return co[0::2].astype(np.float64), co[1::2].astype(np.float64)
+
+
 def is_linear(fc) -> bool:
     """True if every segment of the keys is linear (F-curve modifiers aside: the cleans read
     and write keys, see :func:`sample`)."""
@@ -43,19 +49,25 @@ def active_modifiers(fc) -> list[str]:
     return [getattr(m, "name", "") or m.type.title() for m in fc.modifiers if not m.mute]
 
 
-def sample(fc, frames: np.ndarray, keys: tuple | None = None) -> np.ndarray:
+def sample(
+    fc, frames: np.ndarray, keys: tuple | None = None, snap: KeySnapshot | None = None
+) -> np.ndarray:
     """Values of ``fc``'s keys at ``frames`` (inside its key range), exactly as Blender
     evaluates them, **without its F-curve modifiers**: a clean bakes keys and leaves the
     modifiers on, so a modifier read into the keys would apply twice.
 
     Linear curves are interpolated in bulk from their keys (exact: at a key frame, its value);
     other curves are evaluated frame by frame with ``FCurve.evaluate``, their modifiers muted
-    meanwhile. ``keys``: the curve's :func:`key_frames_values`, if already read.
+    meanwhile. ``keys``: the curve's :func:`key_frames_values`, ``snap``: its
+    :func:`snapshot`, if already read.
     """
+    if snap is not None:
+        keys = keys if keys is not None else snapshot_keys(snap)
+        linear = bool(np.all(snap.arrays["interpolation"][:-1] == LINEAR))
     kf, kv = keys if keys is not None else key_frames_values(fc)
     if len(kf) == 1:
         return np.full(len(frames), kv[0])
-    if is_linear(fc):
+    if snap is not None and linear or snap is None and is_linear(fc):
         return np.interp(frames, kf, kv)
     on = [m for m in fc.modifiers if not m.mute]
     for m in on:
@@ -68,22 +80,37 @@ def sample(fc, frames: np.ndarray, keys: tuple | None = None) -> np.ndarray:
             m.mute = False
 
 
-def write_baked(fc, frames: np.ndarray, values: np.ndarray) -> None:
+def write_baked(fc, frames: np.ndarray, values: np.ndarray, before=None):
     """Replace the curve's keys by one LINEAR key per frame (bulk), then ``update()``.
 
     Handles are left to ``update()``, which recomputes them (linear segments ignore them).
+    ``before``: the curve's :class:`KeySnapshot` as it is now, when already read; then the
+    snapshot after the write is returned, read only where the write changed what it does
+    not set itself (the handles ``update()`` recomputes; the other attributes of keys kept
+    in place are as before) - None when the key count changed (new keys: read them).
     """
     n = len(frames)
     kp = fc.keyframe_points
-    if len(kp) != n:
+    kept = len(kp) == n
+    if not kept:
         kp.clear()
         kp.add(n)
     co = np.empty(2 * n, np.float32)
     co[0::2] = frames
     co[1::2] = values
+    interp = np.full(n, LINEAR, np.int32)
     kp.foreach_set("co", co)
-    kp.foreach_set("interpolation", np.full(n, LINEAR, np.int32))
+    kp.foreach_set("interpolation", interp)
     fc.update()
+    if before is None or not kept or before.count != n:
+        return None
+    arrays = dict(before.arrays)
+    arrays["co"], arrays["interpolation"] = co, interp
+    for name in ("handle_left", "handle_right"):
+        a = np.empty(2 * n, np.float32)
+        kp.foreach_get(name, a)
+        arrays[name] = a
+    return KeySnapshot(arrays, n)
 
 
 def write_part(fc, frames: np.ndarray, values: np.ndarray, inside: np.ndarray) -> None:
@@ -175,31 +202,39 @@ def selected_frames(curves, frames: np.ndarray) -> np.ndarray:
     return out
 
 
+#: the attributes of a snapshot in the digest's order (sorted names)
+_ORDER = tuple(sorted(_PAIRS + _ENUMS + _SCALARS))
+#: float32 words per key of a snapshot's buffer
+_WORDS = sum(2 if name in _PAIRS else 1 for name in _ORDER)
+
+
 @dataclass
 class KeySnapshot:
-    """Every stored attribute of a curve's keys, for a bit-exact restore."""
+    """Every stored attribute of a curve's keys, for a bit-exact restore. ``buffer``: the
+    one array they were read into, in the digest's order (None: assembled otherwise)."""
 
     arrays: dict[str, np.ndarray]
     count: int
+    buffer: np.ndarray | None = None
 
 
 def snapshot(fc) -> KeySnapshot:
+    """Every stored attribute of ``fc``'s keys, each read once (``foreach_get``) into a view
+    of one buffer laid out as :func:`snapshot_digest` hashes it."""
     kp = fc.keyframe_points
     n = len(kp)
+    buffer = np.empty(_WORDS * n, np.float32)
     arrays = {}
-    for name in _PAIRS:
-        a = np.empty(2 * n, np.float32)
-        kp.foreach_get(name, a)
-        arrays[name] = a
-    for name in _ENUMS:
-        a = np.empty(n, np.int32)
-        kp.foreach_get(name, a)
-        arrays[name] = a
-    for name in _SCALARS:
-        a = np.empty(n, np.float32)
-        kp.foreach_get(name, a)
-        arrays[name] = a
-    return KeySnapshot(arrays, n)
+    start = 0
+    for name in _ORDER:
+        stop = start + (2 * n if name in _PAIRS else n)
+        view = buffer[start:stop]
+        if name in _ENUMS:
+            view = view.view(np.int32)
+        kp.foreach_get(name, view)
+        arrays[name] = view
+        start = stop
+    return KeySnapshot(arrays, n, buffer)
 
 
 def restore(fc, snap: KeySnapshot) -> None:
@@ -225,8 +260,11 @@ def digest(fc) -> str:
 def snapshot_digest(snap: KeySnapshot) -> str:
     """:func:`digest` of a curve whose :func:`snapshot` is already read."""
     h = hashlib.blake2b(str(snap.count).encode(), digest_size=16)
-    for name in sorted(snap.arrays):
-        h.update(snap.arrays[name].tobytes())
+    if snap.buffer is not None:  # the arrays in this order, hashed at once
+        h.update(snap.buffer)
+    else:
+        for name in _ORDER:
+            h.update(np.ascontiguousarray(snap.arrays[name]))
     return h.hexdigest()
 
 

@@ -105,9 +105,21 @@ def read_take(obj, scene, container, unit: str, frames: np.ndarray | None = None
             tips[i] = (0.0, b.length * s, 0.0)
     parents = tuple(index[b.parent.name] if b.parent is not None else -1 for b in bones)
     skeleton = Skeleton(tuple(names), parents, offsets, rest, tips)
+    # the curves the clean just wrote: their keys known without reading them again
+    known = {
+        (fc.data_path, fc.array_index): snap
+        for fc in container.fcurves
+        if (snap := cleaning.written_snapshot(container, fc)) is not None
+    }
+
+    def sample(fc, at):
+        return fcurve_io.sample(fc, at, None, known.get((fc.data_path, fc.array_index)))
+
     if frames is None:
         keyed = [
-            fcurve_io.key_frames_values(fc)[0]
+            fcurve_io.snapshot_keys(known[fc.data_path, fc.array_index])[0]
+            if (fc.data_path, fc.array_index) in known
+            else fcurve_io.key_frames_values(fc)[0]
             for fc in container.fcurves
             if rig.bone_of_path(fc.data_path) in index and len(fc.keyframe_points)
         ]
@@ -128,14 +140,14 @@ def read_take(obj, scene, container, unit: str, frames: np.ndarray | None = None
         values = np.tile(still, (n, 1))
         for c, fc in enumerate(curves):
             if fc is not None and len(fc.keyframe_points):  # a curve without keys: no motion
-                values[:, c] = fcurve_io.sample(fc, frames)
+                values[:, c] = sample(fc, frames)
         rot_values.append(values)
         modes.append(mode)
         rotation[:, i] = matrices_in_mode(values, mode)
         loc = np.tile(np.array(pb.location, dtype=np.float64), (n, 1))
         for c, fc in enumerate(loc_curves.get(name, [None, None, None])):
             if fc is not None and len(fc.keyframe_points):
-                loc[:, c] = fcurve_io.sample(fc, frames)
+                loc[:, c] = sample(fc, frames)
         location[:, i] = loc
     if not (np.isfinite(rotation).all() and np.isfinite(location).all()):
         raise CleanError(f"{obj.name}: NaN or infinite keys: the feet cannot be locked")
