@@ -106,6 +106,7 @@ def run(op) -> None:
 
 
 def main():
+    load_before = os.getloadavg()
     obj, y = build_take()
     curves = rig.location_curves(compat.fcurve_container(obj))["Hips"]
 
@@ -170,6 +171,10 @@ def main():
         f"`bench/blender_speed.py`, bpy {bpy.app.version_string}, hip-only clean of "
         f"{N:,} frames at {FPS} fps (3 curves); medians{' (quick mode: one run each)' if QUICK else ''}.",
         "",
+        f"Load average (1/5/15 min) {_load(load_before)} at the start, {_load(os.getloadavg())} at "
+        f"the end, on {os.cpu_count()} CPUs: the times move with it, the ratios (each against "
+        "the bare round trip of the same run) much less.",
+        "",
         "| step | time | ratio to the bare bulk round trip |",
         "|---|---|---|",
         f"| bare bulk round trip (foreach_get + foreach_set + update, 3 curves) | {t_rt * 1e3:.1f} ms | 1.0x |",
@@ -195,6 +200,10 @@ def main():
         f"| the same, each curve's keys read for every digest (before `one_clean`) | {plain * 1e3:.0f} ms | {plain / rt:.1f}x |",
     ]
     publish(lines, "blender_speed.md")
+
+
+def _load(avg) -> str:
+    return "/".join(f"{a:.1f}" for a in avg)
 
 
 def whole_body_tail() -> tuple[float, float, float, int, int]:
