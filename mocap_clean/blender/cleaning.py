@@ -18,6 +18,7 @@ first clean, so their take and the raw copy stay as they were.
 from __future__ import annotations
 
 import contextlib
+import json
 import math
 from collections.abc import Iterator
 from dataclasses import dataclass, field
@@ -231,6 +232,7 @@ def _forget_other_take(obj) -> str | None:
         # the earlier take's curves kept for Revert stay in the file (<take>.before)
         st.changed.clear()
         st.before_action = None
+        st.before_state = ""
         st.reports.clear()
         st.rotation_reports.clear()
         st.repairs.clear()
@@ -292,17 +294,19 @@ def sample_grid(keyed: list[np.ndarray]) -> tuple[np.ndarray, float, str]:
     return frames, 1.0, f"resampled at every frame {start}-{stop} (keys per axis {counts})"
 
 
-def _read_bone(obj, curves: list, keys: list, frames: np.ndarray, bone: str) -> np.ndarray:
+def _read_bone(
+    obj, curves: list, keys: list, frames: np.ndarray, bone: str, snaps: list
+) -> np.ndarray:
     """(N, 3) location values; an axis without a curve keeps the pose bone's value."""
     loc = np.empty((len(frames), 3))
     pose = obj.pose.bones[bone]
-    for i, (fc, k) in enumerate(zip(curves, keys, strict=True)):
+    for i, (fc, k, snap) in enumerate(zip(curves, keys, snaps, strict=True)):
         if fc is None:
             loc[:, i] = pose.location[i]
             continue
         if fc.lock:
             raise CleanError(f"{fc.data_path}[{i}] is locked: unlock it to clean")
-        loc[:, i] = fcurve_io.sample(fc, frames, k)
+        loc[:, i] = fcurve_io.sample(fc, frames, k, snap)
     if not np.isfinite(loc).all():
         raise CleanError(f"{obj.name}: bone {bone} has NaN or infinite location keys")
     return loc
@@ -410,13 +414,15 @@ def clean_armature(
             raise CleanError(
                 f"{obj.name}: bone {bone}'s location curves have no keys: nothing to clean"
             )
-        keys = [fcurve_io.key_frames_values(fc) if fc else None for fc in keyed]
+        # the raw copy's curves read once, for the clean and for the raw copy's check
+        read = [source_keys(obj, source, fc) if fc else (None, None) for fc in keyed]
+        keys, snaps = [r[0] for r in read], [r[1] for r in read]
         frames, step, timing = sample_grid([k[0] for k in keys if k is not None])
         if len(frames) < MIN_FRAMES:
             raise CleanError(
                 f"{obj.name}: bone {bone} has {len(frames)} frames; at least {MIN_FRAMES} needed"
             )
-        loc = _read_bone(obj, keyed, keys, frames, bone)
+        loc = _read_bone(obj, keyed, keys, frames, bone, snaps)
         space = rig.bone_space(obj, bone, m_per_bu)
         cut, now = None, None
         if part is not None:
@@ -515,8 +521,11 @@ class _OneClean:
 
     #: the raw copy's {(path, index): digest}, by its F-curve container (nothing writes it)
     raw: dict[int, dict[tuple[str, int], str]] = field(default_factory=dict)
-    #: {(container, path, index): digest} of the curves written in this call, as written
-    written: dict[tuple[int, str, int], str] = field(default_factory=dict)
+    #: digests of curves read in this call from a container that may be the raw copy
+    raw_read: dict[int, dict[tuple[str, int], str]] = field(default_factory=dict)
+    #: {(container, path, index): (digest, KeySnapshot)} of the curves written in this call,
+    #: as written
+    written: dict[tuple[int, str, int], tuple] = field(default_factory=dict)
 
 
 _one_clean: _OneClean | None = None
@@ -537,13 +546,53 @@ def one_clean() -> Iterator[None]:
 
 
 def _raw_digests(raw) -> dict[tuple[str, int], str]:
-    """The raw copy's per-curve digests (read once per :func:`one_clean`)."""
+    """The raw copy's per-curve digests (read once per :func:`one_clean`; the curves a clean
+    read already from :func:`_source_snapshot`)."""
     if _one_clean is None:
         return fcurve_io.curve_digests(raw)
     key = raw.as_pointer()
     if key not in _one_clean.raw:
-        _one_clean.raw[key] = fcurve_io.curve_digests(raw)
+        known = _one_clean.raw_read.get(key, {})
+        _one_clean.raw[key] = {
+            (fc.data_path, fc.array_index): known.get((fc.data_path, fc.array_index))
+            or fcurve_io.digest(fc)
+            for fc in raw.fcurves
+        }
     return _one_clean.raw[key]
+
+
+def source_keys(obj, source, fc) -> tuple[tuple, fcurve_io.KeySnapshot | None]:
+    """The keys (:func:`fcurve_io.key_frames_values`) of a curve a clean reads from the
+    F-curve container ``source``, and its snapshot when that was read with them: within
+    :func:`one_clean`, a raw copy's curve is read once for the clean and for the raw copy's
+    check (the first clean reads its target: only the keys, :class:`Changes` the rest)."""
+    st = _state(obj)
+    if _one_clean is not None and st.raw_action is not None:
+        raw = compat.fcurve_container(obj, st.raw_action)
+        if raw is not None and raw.as_pointer() == source.as_pointer():
+            snap = _source_snapshot(source, fc)
+            return fcurve_io.snapshot_keys(snap), snap
+    return fcurve_io.key_frames_values(fc), None
+
+
+def written_snapshot(container, fc) -> fcurve_io.KeySnapshot | None:
+    """The snapshot of ``container``'s curve ``fc`` as :class:`Changes` wrote it in this
+    :func:`one_clean` call (None: not written in it): its keys without reading them again."""
+    if _one_clean is None:
+        return None
+    known = _one_clean.written.get((container.as_pointer(), fc.data_path, fc.array_index))
+    return known[1] if known is not None else None
+
+
+def _source_snapshot(container, fc) -> fcurve_io.KeySnapshot:
+    """The snapshot of a raw copy's curve a clean reads its keys from; its digest is kept for
+    the call's raw-copy check (nothing writes the raw copy), so that the curve is read once
+    for both."""
+    snap = fcurve_io.snapshot(fc)
+    if _one_clean is not None and container.as_pointer() not in _one_clean.raw:
+        known = _one_clean.raw_read.setdefault(container.as_pointer(), {})
+        known[fc.data_path, fc.array_index] = fcurve_io.snapshot_digest(snap)
+    return snap
 
 
 def prepare_write(obj) -> tuple[object, list[str]]:
@@ -641,50 +690,89 @@ class Changes:
         self.index = {(c.data_path, c.index): i for i, c in enumerate(self.st.changed)}
         raw = self.st.raw_action
         self.raw = compat.fcurve_container(obj, raw) if raw is not None else None
+        if not self.index:  # the first clean since the last Revert: the state before it
+            self._keep_state({})
         current = {key: target.fcurves.find(key[0], index=key[1]) for key in self.index}
-        digests = {key: self._digest_now(key, fc) for key, fc in current.items()}
+        #: {(path, index): KeySnapshot} of tracked curves as they are now, each read once: for
+        #: the hand-edit check, for Revert's copy and for the snapshot after a write
+        self.now = {key: self._snapshot_now(key, fc) for key, fc in current.items()}
+        digests = {
+            key: fcurve_io.snapshot_digest(snap) if snap is not None else ""
+            for key, snap in self.now.items()
+        }
         if any(digests[key] != self.st.changed[i].digest for key, i in self.index.items()):
             # the animator edited what a clean wrote: Revert now goes back to the take as it
-            # is, hand edits and all (the raw take stays in its copy)
+            # is, hand edits and all (the raw take stays in its copy), its custom properties
+            # and contact fingerprints too (issue 18 W11: the contact curves were lost)
             for key, i in self.index.items():
                 item = self.st.changed[i]
                 item.edited = item.edited or digests[key] != item.digest
-                self._keep(item, current[key])
+                self._keep(item, current[key], self.now[key])
                 item.digest = digests[key]
+            self._keep_state(_before_state(self.st)["props"])
 
-    def write(self, path: str, index: int, group: str, fn, *args) -> bool:
+    def _keep_state(self, props: dict) -> None:
+        """Keep, for Revert, the contact fingerprints and the custom properties ``props``
+        (names) as they are now."""
+        obj = self.obj
+        now = {name: _property_now(obj, name) for name in props}
+        state = {"contacts_written": self.st.contacts_written, "props": now}
+        self.st.before_state = json.dumps(state)
+
+    def keep_property(self, name: str) -> None:
+        """Before a clean sets the object's custom property ``name``: its value kept (or
+        that it did not exist) the first time since the last Revert, for Revert."""
+        state = _before_state(self.st)
+        if name not in state["props"]:
+            state["props"][name] = _property_now(self.obj, name)
+            self.st.before_state = json.dumps(state)
+
+    def write(
+        self, path: str, index: int, group: str, fn, *args, keep_edited: bool = False
+    ) -> bool:
         """``fn(fcurve, *args)`` on the curve ``path[index]`` (created, in ``group``, if
-        missing), its state before kept. True: it replaced hand edits."""
+        missing), its state before kept. True: it replaced hand edits. ``keep_edited``: a
+        hand edit of it made after this clean is kept by Revert (the contact keys: the
+        animator's work, which the next clean reads)."""
         fc = self.target.fcurves.find(path, index=index)
         i = self.index.get((path, index))
         if i is None:
             item = self.st.changed.add()
             item.data_path, item.index, item.group = path, index, group
+            item.keep_edited = keep_edited
             i = self.index[path, index] = len(self.st.changed) - 1
-            snap = fcurve_io.snapshot(fc) if fc is not None else None  # read once for both
+            snap = fcurve_io.snapshot(fc) if fc is not None else None  # read once for all
             edited = self._differs_from_raw(path, index, snap)
             self._keep(item, fc, snap)
         else:
             item = self.st.changed[i]
             edited, item.edited = item.edited, False
+            snap = self.now.get((path, index))
         if fc is None:
             fc = compat.new_fcurve(self.target, path, index, group)
-        fn(fc, *args)
-        written = self.st.changed[i].digest = fcurve_io.digest(fc)
+        after = None
+        if fn is fcurve_io.write_baked:  # the keys after it, read only where it changed them
+            after = fn(fc, *args, before=snap)
+        else:
+            fn(fc, *args)
+        if after is None:
+            after = fcurve_io.snapshot(fc)
+        self.now[path, index] = after
+        written = self.st.changed[i].digest = fcurve_io.snapshot_digest(after)
         if _one_clean is not None:
-            _one_clean.written[self.target.as_pointer(), path, index] = written
+            _one_clean.written[self.target.as_pointer(), path, index] = (written, after)
         return edited
 
-    def _digest_now(self, key: tuple[str, int], fc) -> str:
-        """The digest of the tracked curve ``fc`` as it is now: known without reading it when
-        this operator call wrote it (nothing else writes it within the call)."""
+    def _snapshot_now(self, key: tuple[str, int], fc) -> fcurve_io.KeySnapshot | None:
+        """The tracked curve ``fc`` as it is now (None: missing): known without reading it
+        when this operator call wrote it (nothing else writes it within the call)."""
         if fc is None:
-            return ""
+            return None
         if _one_clean is not None:
             known = _one_clean.written.get((self.target.as_pointer(), *key))
-            if known is not None and known == self.st.changed[self.index[key]].digest:
-                return known
-        return fcurve_io.digest(fc)
+            if known is not None and known[0] == self.st.changed[self.index[key]].digest:
+                return known[1]
+        return fcurve_io.snapshot(fc)
 
     def _differs_from_raw(self, path: str, index: int, snap) -> bool:
         """Whether the curve (its snapshot, None: missing) differs from the raw take's."""
@@ -700,6 +788,25 @@ class Changes:
     def _keep(self, item, fc, snap=None) -> None:
         item.existed = fc is not None
         _put_curve(_before_container(self.obj), item, fc, snap)
+
+
+def _before_state(st) -> dict:
+    """The object's state before the cleans since the last Revert (:class:`Changes`)."""
+    try:
+        state = json.loads(st.before_state or "{}")
+    except ValueError:
+        state = {}
+    state.setdefault("contacts_written", st.contacts_written)
+    state.setdefault("props", {})
+    return state
+
+
+def _property_now(obj, name: str) -> list:
+    """[existed, value] of the object's custom property ``name`` (a float, as the contact
+    properties are)."""
+    if name not in obj.keys():
+        return [False, 0.0]
+    return [True, float(obj[name])]
 
 
 def _put_curve(container, item, src, snap: fcurve_io.KeySnapshot | None = None) -> None:
@@ -736,7 +843,9 @@ def describe_curves(paths) -> str:
     kinds: dict[str, set[str]] = {}
     for path in paths:
         bone = rig.bone_of_path(path)
-        if path.endswith(".location"):
+        if path.startswith('["') and path.endswith('"]'):  # a custom property's curve
+            kind = bpy.utils.unescape_identifier(path[2:-2])
+        elif path.endswith(".location"):
             kind = "location"
         elif rig.is_rotation_path(path):
             kind = "rotation"
@@ -835,18 +944,42 @@ def revert(obj) -> str:
                 f"{item.data_path}[{item.index}]: nothing was changed"
             )
         kept[item.data_path, item.index] = src
-    edited = 0
+    state = _before_state(st)
+    edited, kept_edits, paths, made = 0, [], [], []
     for item in st.changed:
         fc = target.fcurves.find(item.data_path, index=item.index)
         if fc is not None and fcurve_io.digest(fc) != item.digest:
+            if item.keep_edited:  # the animator's contact keys stay (the next clean reads them)
+                kept_edits.append(item.data_path)
+                continue
             edited += 1
         # None: a curve the cleans created, removed
         _put_curve(target, item, kept[item.data_path, item.index])
-    message = f"{obj.name}: restored {describe_curves(c.data_path for c in st.changed)}"
-    message += " as they were before the cleans"
+        (paths if item.existed else made).append(item.data_path)
+    # the custom properties the cleans set (the contacts'), as they were: removed when a
+    # clean made them, unless a kept curve animates them
+    removed = []
+    for name, (existed, value) in state["props"].items():
+        if f'["{bpy.utils.escape_identifier(name)}"]' in kept_edits:
+            continue
+        if existed:
+            obj[name] = value
+        elif name in obj.keys():
+            del obj[name]
+            removed.append(name)
+    st.contacts_written = state["contacts_written"]
+    said = [f"restored {describe_curves(paths)} as they were before the cleans"] if paths else []
+    if made or removed:
+        what = [describe_curves(made)] if made else []
+        what += [f"the properties {', '.join(removed)}"] if removed else []
+        said.append(f"removed {' and '.join(what)}, which the cleans added")
+    message = f"{obj.name}: " + "; ".join(said or ["nothing to restore"])
     if edited:
         message += f" (replacing hand edits made since on {edited} curves; Undo brings them back)"
+    if kept_edits:
+        message += f"; the contact keys edited since are kept ({describe_curves(kept_edits)})"
     st.changed.clear()
+    st.before_state = ""
     if st.before_action is not None:
         bpy.data.actions.remove(st.before_action)
         st.before_action = None
@@ -870,6 +1003,7 @@ def drop_kept_actions(obj) -> None:
         if action is not None and action != current:
             bpy.data.actions.remove(action)
     st.changed.clear()
+    st.before_state = ""
     st.showing_raw = False
     st.raw_digest = ""
 
