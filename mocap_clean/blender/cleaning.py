@@ -304,9 +304,7 @@ def _read_bone(
         if fc is None:
             loc[:, i] = pose.location[i]
             continue
-        if fc.lock:
-            raise CleanError(f"{fc.data_path}[{i}] is locked: unlock it to clean")
-        loc[:, i] = fcurve_io.sample(fc, frames, k, snap)
+        loc[:, i] = fcurve_io.sample(fc, frames, k, snap)  # (a locked curve is only read)
     if not np.isfinite(loc).all():
         raise CleanError(f"{obj.name}: bone {bone} has NaN or infinite location keys")
     return loc
@@ -384,19 +382,20 @@ def clean_armature(
     curves = rig.location_curves(source)
     names = rig.choose_bones(obj, curves, [b.strip() for b in bones if b.strip()])
     target_curves = rig.location_curves(target)
-    for bone in names:
-        for fc in target_curves.get(bone, []):
-            if fc is not None and fc.lock:
-                raise CleanError(f"{fc.data_path}[{fc.array_index}] is locked: unlock it to clean")
     fps_note = "the scene's" if not fps else "set for the clean"
     fps = take_fps(scene, fps)
     m_per_bu, unit_note = rig.metres_per_unit(obj, scene, unit)
     skipped: dict[str, list[str]] = {}
     for bone in names:
         pb = obj.pose.bones[bone]
+        written = target_curves.get(bone, [None] * 3)
         for i, fc in enumerate(curves[bone]):
             if pb.lock_location[i]:
                 skipped.setdefault(bone, []).append(f"{'XYZ'[i]} (locked)")
+            elif written[i] is not None and written[i].lock:
+                # a locked F-curve is one the animator froze: left as it is, like a locked
+                # axis (torture run 19, W8: the whole clean was refused)
+                skipped.setdefault(bone, []).append(f"{'XYZ'[i]} (locked curve)")
             elif fc is not None and fc.mute:
                 skipped.setdefault(bone, []).append(f"{'XYZ'[i]} (muted curve)")
     names = [b for b in names if len(skipped.get(b, ())) < 3]
@@ -700,16 +699,30 @@ class Changes:
             key: fcurve_io.snapshot_digest(snap) if snap is not None else ""
             for key, snap in self.now.items()
         }
-        if any(digests[key] != self.st.changed[i].digest for key, i in self.index.items()):
-            # the animator edited what a clean wrote: Revert now goes back to the take as it
-            # is, hand edits and all (the raw take stays in its copy), its custom properties
-            # and contact fingerprints too (issue 18 W11: the contact curves were lost)
-            for key, i in self.index.items():
-                item = self.st.changed[i]
-                item.edited = item.edited or digests[key] != item.digest
-                self._keep(item, current[key], self.now[key])
-                item.digest = digests[key]
-            self._keep_state(_before_state(self.st)["props"])
+        #: the tracked curves the animator edited since the clean that wrote them, kept for
+        #: Revert at this clean's first write (:meth:`_settle`): a clean that writes nothing
+        #: (a refused Reduce Keys) leaves Revert's copy as it was (torture run 19, D3)
+        self._edited_since = [
+            key for key, i in self.index.items() if digests[key] != self.st.changed[i].digest
+        ]
+        self._digests_now = digests
+        self._current = current
+
+    def _settle(self) -> None:
+        """Before this clean's first change: if the animator edited what an earlier clean
+        wrote, Revert now goes back to the take as it is, hand edits and all (the raw take
+        stays in its copy), its custom properties and contact fingerprints too (issue 18
+        W11: the contact curves were lost)."""
+        if not self._edited_since:
+            return
+        self._edited_since = []
+        for key, i in self.index.items():
+            item = self.st.changed[i]
+            digest = self._digests_now[key]
+            item.edited = item.edited or digest != item.digest
+            self._keep(item, self._current[key], self.now[key])
+            item.digest = digest
+        self._keep_state(_before_state(self.st)["props"])
 
     def _keep_state(self, props: dict) -> None:
         """Keep, for Revert, the contact fingerprints and the custom properties ``props``
@@ -722,6 +735,7 @@ class Changes:
     def keep_property(self, name: str) -> None:
         """Before a clean sets the object's custom property ``name``: its value kept (or
         that it did not exist) the first time since the last Revert, for Revert."""
+        self._settle()
         state = _before_state(self.st)
         if name not in state["props"]:
             state["props"][name] = _property_now(self.obj, name)
@@ -734,6 +748,7 @@ class Changes:
         missing), its state before kept. True: it replaced hand edits. ``keep_edited``: a
         hand edit of it made after this clean is kept by Revert (the contact keys: the
         animator's work, which the next clean reads)."""
+        self._settle()
         fc = self.target.fcurves.find(path, index=index)
         i = self.index.get((path, index))
         if i is None:

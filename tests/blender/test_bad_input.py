@@ -79,13 +79,21 @@ def test_nan_keys(blank):
         assert a.arrays["co"].tobytes() == b.arrays["co"].tobytes()
 
 
-def test_locked_curve(blank):
+def test_locked_curve_is_left_as_it_is_and_reported(blank):
+    """A locked F-curve (the animator froze it) is left bit for bit as it is, like a locked
+    axis, the other axes cleaned, and the report says so (torture run 19, W8: Clean Hip
+    refused the whole clean while the README says locked curves are left alone)."""
+    from mocap_clean.blender import cleaning
+    from mocap_clean.core import Params
+
     obj = import_bvh()
     hip_curves(obj)[0].lock = True
     before = snapshots(obj)
-    with pytest.raises(RuntimeError, match="locked"):
-        bpy.ops.mocap_clean.clean()
-    _unchanged(obj, before)
+    res = cleaning.clean_armature(obj, bpy.context.scene, Params())
+    after = snapshots(obj)
+    assert same_snapshots([after[0]], [before[0]])
+    assert not same_snapshots(after[1:], before[1:])  # Y and Z were cleaned
+    assert any("location X (locked curve) left as it was" in w for w in res.warnings)
 
 
 def test_zero_scale(blank):

@@ -159,6 +159,27 @@ def test_a_reclean_over_hand_edits_warns_and_revert_brings_them_back(blank):
     assert same_snapshots(snapshots(obj), body)
 
 
+def test_a_clean_that_changes_nothing_leaves_revert_as_it_was(blank):
+    """Clean Hip, Reduce Keys, a hand edit of a reduced key, Reduce Keys again (nothing to
+    reduce: it writes nothing), Revert: the take as imported, bit for bit (torture run 19, D3:
+    the refused Reduce Keys had made the hand edit Revert's target, and Revert said it
+    restored the hip while it left the 17 reduced keys)."""
+    obj = import_bvh()
+    raw = snapshots(obj)
+    assert bpy.ops.mocap_clean.clean() == {"FINISHED"}
+    assert bpy.ops.mocap_clean.reduce_keys() == {"FINISHED"}
+    fc = hip_curves(obj)[0]
+    co = key_co(fc)
+    co[len(co) // 2, 1] += 0.3  # one reduced key dragged
+    fc.keyframe_points.foreach_set("co", co.ravel())
+    fc.update()
+    edited = snapshots(obj)
+    bpy.ops.mocap_clean.reduce_keys()  # a reduced curve is not a bake: left as it was
+    assert same_snapshots(snapshots(obj), edited)
+    assert bpy.ops.mocap_clean.revert() == {"FINISHED"}
+    assert same_snapshots(snapshots(obj), raw)
+
+
 def test_revert_after_whole_body_with_lock_feet_says_what_it_restored(blank):
     obj = import_bvh()
     cont = compat.fcurve_container(obj)
