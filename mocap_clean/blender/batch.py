@@ -181,7 +181,12 @@ def _export(path: str, fmt: str, armatures) -> None:
         end = hi if end is None else max(end, hi)
         cleaning.drop_kept_actions(obj)
     scene = bpy.context.scene
-    scene.frame_start, scene.frame_end = int(math.floor(start)), int(math.ceil(end))
+    # one frame per key (keys on half frames: as many frames as keys, not one more), and
+    # given to the BVH exporter itself: the scene's range cannot start before frame 0 (an
+    # action on -59..140 was written from frame 0, 59 frames short of the summary's count)
+    first = int(math.floor(start + 1e-6))
+    last = first + int(round(end - start))
+    scene.frame_start, scene.frame_end = max(first, 0), max(last, 0)
     bpy.ops.object.select_all(action="DESELECT")
     for obj in armatures:
         obj.select_set(True)
@@ -198,9 +203,7 @@ def _export(path: str, fmt: str, armatures) -> None:
                 )
         elif fmt == "bvh":
             with _quiet_tracebacks():
-                bpy.ops.export_anim.bvh(
-                    filepath=path, frame_start=scene.frame_start, frame_end=scene.frame_end
-                )
+                bpy.ops.export_anim.bvh(filepath=path, frame_start=first, frame_end=last)
         else:
             raise RigError(f"cannot write {fmt} files")
     except RuntimeError as exc:
