@@ -223,10 +223,12 @@ def _stat(path: str):
 
 def _stop_on_signals() -> dict:
     """SIGTERM and SIGHUP (a closed terminal) stop the run as Ctrl-C does: temporary files
-    removed, the takes written listed, exit 128 + the signal's number."""
+    removed, the takes written listed, exit 128 + the signal's number (unless the command
+    was started with them ignored, as nohup starts it)."""
     handlers = {}
     for name in ("SIGTERM", "SIGHUP"):
-        if hasattr(signal, name):
+        # one ignored stays ignored (nohup: the run outlives its terminal)
+        if hasattr(signal, name) and signal.getsignal(getattr(signal, name)) != signal.SIG_IGN:
             try:
                 handlers[name] = signal.signal(getattr(signal, name), raise_interrupted)
             except ValueError:  # not the main thread (inside another program): left as is

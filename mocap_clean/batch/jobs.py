@@ -343,7 +343,10 @@ def signals_deferred():
         yield
         return
     pending: list[int] = []
-    names = [n for n in ("SIGINT", "SIGTERM", "SIGHUP") if hasattr(signal, n)]
+    names = [  # one the run ignores (nohup: SIGHUP) stays ignored
+        n for n in ("SIGINT", "SIGTERM", "SIGHUP")
+        if hasattr(signal, n) and signal.getsignal(getattr(signal, n)) != signal.SIG_IGN
+    ]  # fmt: skip
     old = {n: signal.signal(getattr(signal, n), lambda s, _f: pending.append(s)) for n in names}
     try:
         yield
@@ -374,6 +377,11 @@ def _run_pool(jobs, pooled, n_jobs, results, out, bar) -> None:
     # fails its own take; the pool then stops the others with the same signal)
     cleaner = ctx.Array("q", len(jobs) + 1, lock=False)
     procs: dict = {}
+    # the signals the run ignores (nohup: SIGHUP) the workers ignore too
+    ignored = tuple(
+        n for n in ("SIGTERM", "SIGHUP")
+        if hasattr(signal, n) and signal.getsignal(getattr(signal, n)) == signal.SIG_IGN
+    )  # fmt: skip
 
     def start_pool():
         with _parent_signals_held():  # workers and their helper start with them set aside
@@ -382,7 +390,7 @@ def _run_pool(jobs, pooled, n_jobs, results, out, bar) -> None:
                 max_workers=workers,
                 mp_context=ctx,
                 initializer=_worker_init,
-                initargs=(blender_loader(), cleaner),
+                initargs=(blender_loader(), cleaner, ignored),
             )
             while todo and len(running) < workers:
                 i = todo.pop(0)
@@ -425,6 +433,11 @@ def _run_pool(jobs, pooled, n_jobs, results, out, bar) -> None:
             if dead and cleaner[i] not in dead:
                 todo.insert(0, i)  # stopped with the pool, not by its own worker: again
                 cleaner[i] = 0
+                return
+            if stopping:
+                # stopped with the run (the signal reached the workers too, or the parent
+                # stopped them): not cleaned, as the report's interrupted field says - not a
+                # take that failed because its worker died
                 return
             results[i] = new_entry(jobs[i]["input"], jobs[i]["output"])
             results[i]["error"] = (
@@ -471,7 +484,12 @@ def _run_pool(jobs, pooled, n_jobs, results, out, bar) -> None:
                 cf.wait(running)  # the takes being cleaned are finished...
         except KeyboardInterrupt:
             pass  # ...or stopped by a second Ctrl-C
-        old = signal.signal(signal.SIGINT, signal.SIG_IGN)  # stopping: nothing left to stop
+        # stopping: nothing left to stop. SIGTERM and SIGHUP too (a closed terminal sends
+        # its SIGHUP again): one arriving while the workers are stopped cut that short, and a
+        # worker whose Blender work holds signals published its take after the run had said
+        # it was not written
+        names = [n for n in ("SIGINT", "SIGTERM", "SIGHUP") if hasattr(signal, n)]
+        old = {n: signal.signal(getattr(signal, n), signal.SIG_IGN) for n in names}
         try:
             _stop_workers(ex)  # idle ones after a Ctrl-C; each removes its unfinished take
             cf.wait(running, timeout=10)  # a stopped worker's take: a broken-pool error
@@ -479,7 +497,8 @@ def _run_pool(jobs, pooled, n_jobs, results, out, bar) -> None:
                 collect(fut)
             ex.shutdown(wait=True)  # nothing left for the interpreter to wait for at exit
         finally:
-            signal.signal(signal.SIGINT, old)
+            for n, handler in old.items():
+                signal.signal(getattr(signal, n), handler)
         raise stop from None
     ex.shutdown(wait=True)
 
@@ -564,7 +583,7 @@ def _worker_exit(signum, _frame) -> None:
     os._exit(128 + signum)
 
 
-def _worker_init(loader=None, cleaner=None) -> None:
+def _worker_init(loader=None, cleaner=None, ignored=()) -> None:
     """In a worker: the parent's loader of the Blender side (:func:`register_blender_loader`);
     Ctrl-C is left to the parent; SIGTERM and SIGHUP remove the take being written and exit;
     and the worker exits as soon as the parent process is gone (even killed with SIGKILL),
@@ -578,7 +597,8 @@ def _worker_init(loader=None, cleaner=None) -> None:
         signal.pthread_sigmask(signal.SIG_UNBLOCK, {signal.SIGINT})
     for name in ("SIGTERM", "SIGHUP"):
         if hasattr(signal, name):
-            signal.signal(getattr(signal, name), _worker_exit)
+            handler = signal.SIG_IGN if name in ignored else _worker_exit
+            signal.signal(getattr(signal, name), handler)
     parent = multiprocessing.parent_process()
     if parent is None:
         return

@@ -62,3 +62,42 @@ def test_a_blend_take_keyed_before_frame_0_or_on_half_frames_is_written_whole_to
     assert code == 0
     assert json.loads(report.read_text())["takes"][0]["frames"] == 994
     assert len(read_bvh(out / "take.bvh").rows) == 994
+
+
+def test_sighup_twice_to_the_group_during_an_fbx_export_leaves_what_it_says(tmp_path):
+    # a second SIGHUP (a closed terminal sends it again) while the run stopped its workers cut
+    # that short: "0 of 4 takes were written (none)", then the workers, whose Blender work
+    # holds signals, published two FBX files after it
+    import shutil
+    import signal
+    import subprocess
+    import sys
+    import time
+
+    for i in range(4):
+        shutil.copy(TAKE, tmp_path / f"t{i}.bvh")
+    out, report = tmp_path / "out", tmp_path / "r.json"
+    env = dict(os.environ, PYTHONPATH=str(SAMPLES.parent), MOCAP_CLEAN_BLENDER_LOG="1")
+    takes = [str(tmp_path / f"t{i}.bvh") for i in range(4)]
+    cmd = [sys.executable, "-m", "mocap_clean", *takes, "--out", str(out), "--format", "fbx",
+           "--jobs", "2", "--report", str(report)]  # fmt: skip
+    p = subprocess.Popen(cmd, env=env, stderr=subprocess.STDOUT, stdout=subprocess.PIPE,
+                         text=True, bufsize=1, start_new_session=True)  # fmt: skip
+    lines = []
+    for line in p.stdout:
+        lines.append(line)
+        if "FBX export starting" in line:
+            os.killpg(p.pid, signal.SIGHUP)
+            time.sleep(0.3)
+            os.killpg(p.pid, signal.SIGHUP)
+            break
+    lines += p.stdout.readlines()
+    p.wait(timeout=120)
+    text = "".join(lines)
+    assert p.returncode == 128 + signal.SIGHUP, text[-2000:]
+    time.sleep(15)  # a worker left behind would publish its take by now
+    written = sorted(str(f) for f in out.iterdir()) if out.exists() else []
+    assert not [f for f in written if ".partial" in f], written
+    stop = json.loads(report.read_text())["interrupted"]
+    assert sorted(stop["takes_written"]) == written, text[-2000:]
+    assert f"interrupted: {len(written)} of 4 takes were written" in text

@@ -1,0 +1,93 @@
+"""What the torture run 19 (the rerun of issue 18) found on the batch side: signals to the
+whole group reported as workers that died, a signal while Python imports numpy, --report
+naming a take or the job bundle."""
+
+from __future__ import annotations
+
+import json
+import os
+import signal
+import subprocess
+import sys
+
+import pytest
+
+from tests.cli.test_cli import SAMPLES
+from tests.cli.test_cli_safety import ROOT, _many_takes, _start, _wait_for_an_output
+
+TAKE = SAMPLES / "131_01.bvh"
+
+
+@pytest.mark.parametrize("sig", [signal.SIGTERM, signal.SIGHUP])
+def test_a_signal_to_the_group_reports_the_takes_it_stopped_as_not_cleaned(tmp_path, sig):
+    # the takes being cleaned were "failed: a worker process died ... (out of memory?)", left
+    # out of takes_not_cleaned, and "the report holds the 2 takes that finished" (none had)
+    _many_takes(tmp_path / "in", 8, TAKE)
+    out, report = tmp_path / "o", tmp_path / "r.json"
+    proc = _start(tmp_path / "in", "--out", out, "--report", report, "--jobs", "2", group=True)
+    _wait_for_an_output(proc, out)
+    os.killpg(proc.pid, sig)
+    _, err = proc.communicate(timeout=120)
+    assert proc.returncode == 128 + sig, err
+    assert "Traceback" not in err and "worker process died" not in err, err
+    data = json.loads(report.read_text())
+    takes, stop = data["takes"], data["interrupted"]
+    assert all(t["status"] == "ok" for t in takes), takes
+    assert f"the report {report} holds the {len(takes)} takes that finished" in err, err
+    written = sorted(str(p) for p in out.iterdir())
+    assert sorted(stop["takes_written"]) == written
+    assert sorted(stop["takes_not_cleaned"] + [t["input"] for t in takes]) == sorted(
+        str(p) for p in (tmp_path / "in").iterdir()
+    )
+
+
+@pytest.mark.parametrize("jobs", ["1", "2"])
+def test_a_run_started_with_sighup_ignored_outlives_its_terminal(tmp_path, jobs):
+    # nohup: the run put its own SIGHUP handler over the ignored one and stopped (exit 129)
+    _many_takes(tmp_path / "in", 4, TAKE)
+    out = tmp_path / "o"
+    proc = subprocess.Popen(
+        ["nohup", sys.executable, "-m", "mocap_clean", str(tmp_path / "in"), "--out", str(out),
+         "--jobs", jobs],
+        stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, cwd=ROOT,
+        start_new_session=True,
+    )  # fmt: skip
+    _wait_for_an_output(proc, out)
+    os.killpg(proc.pid, signal.SIGHUP)
+    _, err = proc.communicate(timeout=180)
+    assert proc.returncode == 0, err
+    assert "interrupted" not in err and "FAILED" not in err, err
+    assert len(list(out.iterdir())) == 4
+
+
+_SIGNAL_DURING_NUMPY_IMPORT = """
+import importlib.abc, os, signal, sys, runpy
+class Hook(importlib.abc.MetaPathFinder):
+    def find_spec(self, name, path=None, target=None):
+        if name == "datetime" and "numpy" in sys.modules:  # numpy's C extension asks for it
+            sys.meta_path.remove(self)
+            print("signal sent", file=sys.stderr, flush=True)
+            os.kill(os.getpid(), getattr(signal, sys.argv.pop(1)))
+        return None
+sys.meta_path.insert(0, Hook())
+sys.modules.pop("datetime", None)
+sys.argv[0] = "mocap_clean"
+runpy.run_module("mocap_clean", run_name="__main__", alter_sys=True)
+"""
+
+
+@pytest.mark.parametrize("sig", ["SIGINT", "SIGTERM", "SIGHUP"])
+def test_a_signal_while_numpy_is_imported_ends_the_command_plainly(tmp_path, sig):
+    # numpy turned the KeyboardInterrupt (SystemExit for SIGTERM, SIGHUP) into "ImportError:
+    # Error importing numpy: you should not try to import numpy from its source directory"
+    # with three tracebacks, exit 1
+    res = subprocess.run(
+        [sys.executable, "-c", _SIGNAL_DURING_NUMPY_IMPORT, sig, str(TAKE), "--out",
+         str(tmp_path / "o")],
+        capture_output=True, text=True, cwd=ROOT, timeout=120,
+    )  # fmt: skip
+    assert "signal sent" in res.stderr, res.stderr  # the hook saw numpy's import
+    assert res.returncode == 128 + getattr(signal, sig), res.stderr
+    assert "Traceback" not in res.stderr and "Error" not in res.stderr, res.stderr
+    assert "interrupted: nothing was cleaned or written" in res.stderr
+    assert not (tmp_path / "o").exists()
