@@ -189,6 +189,12 @@ def written_conflicts(
             )
         elif os.path.lexists(report) and not overwrite:
             problems.append(f"--report {report} exists (use --overwrite to replace it)")
+        elif os.path.splitext(report.rstrip("/" + os.sep))[1].lower() in TAKE_EXTS:
+            # with --overwrite (meant for the outputs) it replaced a take not in the run
+            problems.append(
+                f"--report {report} is named as a take ({os.path.splitext(report)[1]}): the "
+                "report is JSON; give it a file name of its own (.json)"
+            )
         elif os.path.exists(report) and not os.path.isfile(report):
             problems.append(f"--report {report} is not a regular file: give a file name (.json)")
     if plot and not overwrite:

@@ -63,6 +63,14 @@ def check_farm_args(args: argparse.Namespace) -> None:
         raise UsageError(
             "--job-bundle writes a job for a farm and --dask runs on a cluster: give one of them"
         )
+    if args.job_bundle and getattr(args, "report", None):
+        bundle, report = (os.path.realpath(p) for p in (args.job_bundle, args.report))
+        if report == bundle or report.startswith(bundle.rstrip(os.sep) + os.sep):
+            raise UsageError(
+                f"--report {args.report} is the --job-bundle folder {args.job_bundle} or in it: "
+                "the bundle's report step writes the report there; give it a file name of its "
+                "own (.json), outside the bundle"
+            )
     if args.chunk_size is not None:
         if not args.job_bundle:
             raise UsageError(

@@ -12,7 +12,7 @@ import sys
 
 import pytest
 
-from tests.cli.test_cli import SAMPLES
+from tests.cli.test_cli import SAMPLES, run_cli
 from tests.cli.test_cli_safety import ROOT, _many_takes, _start, _wait_for_an_output
 
 TAKE = SAMPLES / "131_01.bvh"
@@ -91,3 +91,29 @@ def test_a_signal_while_numpy_is_imported_ends_the_command_plainly(tmp_path, sig
     assert "Traceback" not in res.stderr and "Error" not in res.stderr, res.stderr
     assert "interrupted: nothing was cleaned or written" in res.stderr
     assert not (tmp_path / "o").exists()
+
+
+@pytest.mark.parametrize("through_a_link", [False, True])
+def test_a_report_named_as_a_take_is_refused_even_with_overwrite(tmp_path, through_a_link):
+    # --report in/b.bvh --overwrite (b.bvh a take not in the run) turned the capture into JSON
+    (tmp_path / "in").mkdir()
+    for name in ("a.bvh", "b.bvh"):
+        (tmp_path / "in" / name).write_bytes(TAKE.read_bytes())
+    (tmp_path / "li").symlink_to(tmp_path / "in", target_is_directory=True)
+    report = tmp_path / ("li" if through_a_link else "in") / "b.bvh"
+    res = run_cli(tmp_path / "in" / "a.bvh", "--out", tmp_path / "o", "--report", report,
+                  "--overwrite")  # fmt: skip
+    assert res.returncode == 2, res.stderr
+    assert f"--report {report} is named as a take (.bvh): the report is JSON" in res.stderr
+    assert (tmp_path / "in" / "b.bvh").read_bytes() == TAKE.read_bytes()
+    assert not (tmp_path / "o").exists()
+
+
+@pytest.mark.parametrize("where", ["b", "b/r.json"])
+def test_a_report_in_the_job_bundle_folder_is_refused(tmp_path, where):
+    # accepted: the bundle's report step would have written its report onto the bundle
+    res = run_cli(TAKE, "--out", tmp_path / "o", "--report", tmp_path / where,
+                  "--job-bundle", tmp_path / "b")  # fmt: skip
+    assert res.returncode == 2, res.stderr
+    assert f"--report {tmp_path / where} is the --job-bundle folder {tmp_path / 'b'}" in res.stderr
+    assert not (tmp_path / "b").exists()
