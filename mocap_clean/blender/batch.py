@@ -147,7 +147,7 @@ def _importable_bvh(path: str):
     folder under the same name as UTF-8 (joint names in Latin-1, which the importer cannot
     decode), without a byte order mark, with only its complete rows and their count."""
     bvh = read_bvh(path)
-    problem = blender_import_problem(bvh)
+    problem = blender_import_problem(bvh) or _bone_name_problem(bvh)
     if problem:
         raise RigError(problem)
     bvh.header = bvh.header.lstrip("\ufeff")
@@ -155,9 +155,53 @@ def _importable_bvh(path: str):
     with tempfile.TemporaryDirectory(prefix="mocap_clean_") as folder:
         copy = os.path.join(folder, os.path.basename(path))
         write_bvh(bvh, {}, copy)
-        warnings = list(bvh.warnings)
+        warnings = list(bvh.warnings) + _cut_name_warnings(bvh)
         del bvh  # (a big take: not held while Blender imports it)
         yield copy, warnings
+
+
+#: The longest bone name Blender keeps, in bytes of UTF-8 (a longer one is cut).
+BONE_NAME_MAX = 63
+
+
+def _blender_name(name: str) -> str:
+    """``name`` as Blender keeps it: cut to :data:`BONE_NAME_MAX` bytes, whole characters."""
+    return name.encode("utf-8")[:BONE_NAME_MAX].decode("utf-8", errors="ignore")
+
+
+def _bone_name_problem(bvh) -> str | None:
+    """Why the take's joints cannot all become bones of their own names in Blender (two
+    joints of one name, or names one once cut to 63 bytes): Blender renames all but one
+    (``LeftHip.001``), so the FBX/.blend output would not hold the take's joints (the BVH
+    path refuses two joints of one name as well), or None."""
+    seen: dict[str, object] = {}
+    for joint in bvh.joints:
+        kept = _blender_name(joint.name)
+        first = seen.get(kept)
+        if first is None:
+            seen[kept] = joint
+            continue
+        if first.name == joint.name:
+            return (
+                f"2 joints are named {joint.name} (lines {first.line}, {joint.line}): Blender's "
+                f"importer would rename one ({joint.name}.001); rename all but one"
+            )
+        return (
+            f"joints {first.name} (line {first.line}) and {joint.name} (line {joint.line}) "
+            f"are both {kept} in Blender, which keeps {BONE_NAME_MAX} bytes of a bone name: "
+            f"give them names that differ in their first {BONE_NAME_MAX} bytes"
+        )
+    return None
+
+
+def _cut_name_warnings(bvh) -> list[str]:
+    """One warning per joint whose name Blender cuts (longer than 63 bytes)."""
+    return [
+        f"joint {j.name} (line {j.line}): Blender keeps {BONE_NAME_MAX} bytes of a bone name: "
+        f"written as {_blender_name(j.name)}"
+        for j in bvh.joints
+        if _blender_name(j.name) != j.name
+    ]
 
 
 def _export(path: str, fmt: str, armatures) -> None:

@@ -101,3 +101,32 @@ def test_sighup_twice_to_the_group_during_an_fbx_export_leaves_what_it_says(tmp_
     stop = json.loads(report.read_text())["interrupted"]
     assert sorted(stop["takes_written"]) == written, text[-2000:]
     assert f"interrupted: {len(written)} of 4 takes were written" in text
+
+
+@pytest.mark.parametrize("fmt", ["fbx", "blend"])
+def test_joints_blender_would_rename_are_refused_or_told(registered, tmp_path, capsys, fmt):
+    # two joints named LeftHip: refused for BVH output, cleaned one of them silently through
+    # Blender (the other became LeftHip.001); names over 63 bytes were cut without a word
+    text = TAKE.read_text()
+    twice = tmp_path / "twice.bvh"
+    twice.write_text(text.replace("JOINT LeftKnee", "JOINT LeftHip", 1))
+    long = "L" * 70
+    cut = tmp_path / "cut.bvh"
+    cut.write_text(text.replace("JOINT LeftHip", f"JOINT {long}1", 1))
+    both = tmp_path / "both.bvh"
+    both.write_text(text.replace("JOINT LeftHip", f"JOINT {long}1", 1)
+                    .replace("JOINT RightHip", f"JOINT {long}2", 1))  # fmt: skip
+    out, report = tmp_path / "out", tmp_path / "r.json"
+    code = registered([str(twice), str(cut), str(both), "--out", str(out), "--format", fmt,
+                       "--bones", "all", "--jobs", "1", "--report", str(report)])  # fmt: skip
+    err = capsys.readouterr().err
+    assert code == 1
+    assert f"FAILED  {twice}: 2 joints are named LeftHip (lines " in err, err
+    assert "Blender's importer would rename one (LeftHip.001); rename all but one" in err
+    assert f"FAILED  {both}: joints {long}1 (line " in err, err
+    assert f"are both {long[:63]} in Blender, which keeps 63 bytes of a bone name" in err
+    takes = {os.path.basename(t["input"]): t for t in json.loads(report.read_text())["takes"]}
+    assert takes["cut.bvh"]["status"] == "ok"
+    assert any(f"joint {long}1 (line " in w and f"written as {long[:63]}" in w
+               for w in takes["cut.bvh"]["warnings"]), takes["cut.bvh"]["warnings"]  # fmt: skip
+    assert sorted(os.listdir(out)) == [f"cut.{fmt}"]
