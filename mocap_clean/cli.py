@@ -95,6 +95,12 @@ def main(argv: list[str] | None = None, prog: str = "python -m mocap_clean") -> 
                 f"--bones {args.bones!r} names no bone: give 'all', or bone names separated "
                 "by commas (leave --bones out for the root and hip bones)"
             )
+        named = parse_bones(args.bones) if given else []
+        if len(named) > 1 and "all" in [b.lower() for b in named]:
+            raise UsageError(
+                f"--bones {args.bones!r}: 'all' cleans every joint and is given alone; give "
+                "'all', or bone names separated by commas (a joint named all: rename it)"
+            )
         if args.lock_feet and args.frames is not None:
             raise UsageError(
                 "--lock-feet cleans the whole take's legs and --frames only part of it: use "

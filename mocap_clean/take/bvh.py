@@ -276,8 +276,10 @@ def read_bvh(path: str | os.PathLike, keep_bytes: bool = True) -> BVH:
     i = 0
     pending: Joint | None = None
     in_end_site = 0
+    end_site_at = 0  # the line of the last End Site, for messages
     motion_at = None
     channel_notes: list[str] = []
+    channel_lines: dict[int, int] = {}  # joint -> the line of its CHANNELS
     try:
         while i < len(lines):
             tok = lines[i].split()
@@ -289,6 +291,11 @@ def read_bvh(path: str | os.PathLike, keep_bytes: bool = True) -> BVH:
                 motion_at = i
                 break
             if key in ("ROOT", "JOINT"):
+                if in_end_site:
+                    raise BVHError(
+                        f"line {i}: {tok[0]} inside an End Site (line {end_site_at}): an End "
+                        "Site ends a chain of joints; close it with '}' before this joint"
+                    )
                 name = " ".join(tok[1:]) or f"joint{len(joints)}"
                 pending = Joint(name, stack[-1] if stack else -1, (0.0, 0.0, 0.0), [], column, i)
                 joints.append(pending)
@@ -305,6 +312,7 @@ def read_bvh(path: str | os.PathLike, keep_bytes: bool = True) -> BVH:
                         f"found {found}"
                     )
                 in_end_site += 1
+                end_site_at = i
             elif key == "{":
                 opened.append(i)
                 if in_end_site:
@@ -346,6 +354,20 @@ def read_bvh(path: str | os.PathLike, keep_bytes: bool = True) -> BVH:
             elif key == "CHANNELS":
                 if not joints or not stack:
                     raise BVHError(f"line {i}: CHANNELS outside a joint")
+                if in_end_site:
+                    owner = next((k for k in reversed(stack) if k >= 0), None)
+                    whose = f" of joint {joints[owner].name}" if owner is not None else ""
+                    raise BVHError(
+                        f"line {i}: CHANNELS inside the End Site{whose} (line {end_site_at}): an "
+                        "End Site has no channels (its motion rows have no values for it)"
+                    )
+                if stack[-1] in channel_lines:
+                    j = joints[stack[-1]]
+                    raise BVHError(
+                        f"line {i}: joint {j.name} (line {j.line}) has a second CHANNELS line "
+                        f"(the first is line {channel_lines[stack[-1]]}): expected one"
+                    )
+                channel_lines[stack[-1]] = i
                 try:
                     count = int(tok[1])
                 except (IndexError, ValueError) as exc:
@@ -418,6 +440,13 @@ def read_bvh(path: str | os.PathLike, keep_bytes: bool = True) -> BVH:
                 f"line {j}: {s[:40]!r} has a space before its colon: read leniently as "
                 f"'{proper}: {value}' (other BVH readers may not read it)"
             )
+        if (frames_declared if key.startswith("frames") else frame_time) is not None:
+            first = frames_said[0] if key.startswith("frames") else None
+            raise BVHError(
+                f"line {j}: a second {m.group(1)!r} line"
+                + (f" (the first is line {first})" if first else "")
+                + ": expected one 'Frames:' and one 'Frame Time:' after MOTION"
+            )
         try:
             if key.startswith("frames"):
                 frames_declared = int(float(value))
@@ -437,6 +466,13 @@ def read_bvh(path: str | os.PathLike, keep_bytes: bool = True) -> BVH:
         raise BVHError(
             f"the file ends after line {j} (MOTION is line {motion_at}): it is cut short; "
             f"expected {missing}, then the motion rows"
+        )
+    after = next((k for k in range(j, len(lines)) if lines[k].strip()), None)
+    again = _HEADER_LINE.match(lines[after].strip()) if after is not None else None
+    if again is not None:  # read as the first motion row: "has 3 values, ... declare 96"
+        raise BVHError(
+            f"line {after + 1}: a second {again.group(1)!r} line: expected one 'Frames:' and "
+            "one 'Frame Time:' after MOTION, then the motion rows"
         )
     if not math.isfinite(frame_time) or not _MIN_FRAME_TIME <= frame_time <= _MAX_FRAME_TIME:
         raise BVHError(

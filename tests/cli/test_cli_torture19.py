@@ -117,3 +117,46 @@ def test_a_report_in_the_job_bundle_folder_is_refused(tmp_path, where):
     assert res.returncode == 2, res.stderr
     assert f"--report {tmp_path / where} is the --job-bundle folder {tmp_path / 'b'}" in res.stderr
     assert not (tmp_path / "b").exists()
+
+
+def _mutated(tmp_path, old: str, new: str) -> str:
+    text = TAKE.read_text()
+    assert old in text
+    (tmp_path / "take.bvh").write_text(text.replace(old, new, 1))
+    res = run_cli(tmp_path / "take.bvh", "--out", tmp_path / "o", "--jobs", "1")
+    assert res.returncode == 1 and "Traceback" not in res.stderr, res.stderr
+    return res.stderr
+
+
+ROT = "\t\tCHANNELS 3 Zrotation Yrotation Xrotation\n"
+END = "End Site\n\t\t\t\t\t\t{\n"
+
+
+@pytest.mark.parametrize(
+    ("old", "new", "said"),
+    [
+        # each was "line N (motion row 1) has 96 values, but the CHANNELS lines declare 99:
+        # Hips 6 (line 2), ..." (the list not showing the extra channels), or 3 values
+        (ROT, ROT + ROT, "line 10: joint LHipJoint (line 6) has a second CHANNELS line (the "
+         "first is line 9): expected one"),
+        (END, END + "\t\t\t\t\t\t\tCHANNELS 1 Xrotation\n", "line 28: CHANNELS inside the End "
+         "Site of joint LeftToe (line 26): an End Site has no channels"),
+        (END + "\t\t\t\t\t\t\tOFFSET", END + "JOINT X\n{\nOFFSET 0 0 0\n}\nOFFSET",
+         "line 28: JOINT inside an End Site (line 26): an End Site ends a chain of joints"),
+        ("Frame Time: .0083333", "Frame Time: .0083333\nFrame Time: .01",
+         "line 188: a second 'Frame Time' line: expected one 'Frames:' and one 'Frame Time:'"),
+        ("Frames: 994", "Frames: 994\nFrames: 994", "line 187: a second 'Frames' line (the "
+         "first is line 186)"),
+    ],
+)  # fmt: skip
+def test_bvh_header_mistakes_are_named_where_they_are(tmp_path, old, new, said):
+    err = _mutated(tmp_path, old, new)
+    assert said in err, err
+    assert "(motion row" not in err and "declare" not in err, err
+
+
+def test_bones_all_with_names_is_a_usage_error(tmp_path):
+    # was "FAILED ...: no joint named all"
+    res = run_cli(TAKE, "--out", tmp_path / "o", "--bones", "all,Hips")
+    assert res.returncode == 2, res.stderr
+    assert "--bones 'all,Hips': 'all' cleans every joint and is given alone" in res.stderr
