@@ -96,8 +96,10 @@ def _clean_blender(
     return out["tracks"]
 
 
-def process_take(job: dict) -> dict:
-    """Clean one take (runs in a worker process with ``--jobs`` > 1)."""
+def process_take(job: dict, guard=None) -> dict:
+    """Clean one take (runs in a worker process with ``--jobs`` > 1). ``guard()``, if given,
+    is a context manager the output is written (BVH) and published inside; it raises
+    :class:`TakeError` when it must not be (a Dask run that stopped meanwhile: batch.dask)."""
     t0 = time.perf_counter()
     src, dst = job["input"], job["output"]
     entry = new_entry(src, dst)
@@ -119,6 +121,7 @@ def process_take(job: dict) -> dict:
         in_ext = os.path.splitext(src)[1].lower()
         check_take_file(src)
         if in_ext == ".bvh" and job["format"] == "bvh":
+            finish = _published(guard, tmp, dst, job["overwrite"]) if guard else None
             tracks = clean_bvh_take(
                 src,
                 tmp,
@@ -130,7 +133,10 @@ def process_take(job: dict) -> dict:
                 job.get("lock_feet"),
                 frames=job.get("frames"),
                 blend_s=job.get("blend_s", BLEND_DEFAULT_S),
+                finish=finish,
             )
+            if finish is not None:  # written and published inside the guard
+                tmp = None
         else:
             keys = KeyTolerance(**job["keys"]) if job.get("keys") else None
             with signals_deferred():  # Blender loading or working: a signal waits for the take
@@ -147,10 +153,12 @@ def process_take(job: dict) -> dict:
                     job.get("lock_feet", False),
                     (job.get("frames"), job.get("blend_s", BLEND_DEFAULT_S)),
                 )
-                publish(tmp, dst, job["overwrite"])
+                with guard() if guard else contextlib.nullcontext():
+                    publish(tmp, dst, job["overwrite"])
                 tmp = None
         if tmp is not None:
-            publish(tmp, dst, job["overwrite"])  # complete outputs only
+            with guard() if guard else contextlib.nullcontext():
+                publish(tmp, dst, job["overwrite"])  # complete outputs only
             tmp = None
         entry["status"] = "ok"
         if job.get("plot"):
@@ -196,6 +204,14 @@ def process_take(job: dict) -> dict:
     return entry
 
 
+@contextlib.contextmanager
+def _published(guard, tmp: str, dst: str, overwrite: bool):
+    """Inside ``guard()``: the temporary file written (the body), then published."""
+    with guard():
+        yield
+        publish(tmp, dst, overwrite)
+
+
 def _plot_why(exc: _PlotFailed) -> str:
     """Why a plot failed, in one line: an OS error with its path, a message of ours as it is,
     anything else (matplotlib's own errors) as its first line with its kind."""
@@ -225,13 +241,12 @@ class _PlotFailed(Exception):
 #: Peak memory of cleaning one BVH take, in multiples of its file's size, above the
 #: interpreter's (:data:`WORKER_BASE_BYTES`): what --jobs's default budgets per worker.
 #: Issue 18's budget; measured by bench/memory.py (bench/results/memory.md, 100,000 frames x
-#: 96 channels): 2.1x for the hip, 2.3x with --bones all (a long take is cleaned in windows,
-#: core.chunks; the file's bytes are not kept, take.bvh). Before: 4.2x and 7.4x.
+#: 96 channels): 2.1x for the hip, 2.6x with --bones all (a long take is cleaned in
+#: windows, core.chunks; the file's bytes are not kept, take.bvh). Before: 4.2x and 7.4x.
 MEMORY_PER_FILE_BYTE = 3
-#: With --lock-feet: the lock holds every joint's rotation matrix and location for every
-#: frame (96 bytes a joint-frame, 4 times the file's text of it) and is not cleaned in
-#: windows: budgeted as every clean was before issue 18's windows.
-MEMORY_PER_FILE_BYTE_LOCK = 10
+#: With --lock-feet: the lock works window by window (core.feet_chunks; the whole take's
+#: matrices at once were 27.5x the file with --bones all): measured 2.7x, bench/memory.py.
+MEMORY_PER_FILE_BYTE_LOCK = 3
 #: A worker's interpreter, numpy and this package, bytes.
 WORKER_BASE_BYTES = 100 * 2**20
 
