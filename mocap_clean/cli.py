@@ -95,6 +95,12 @@ def main(argv: list[str] | None = None, prog: str = "python -m mocap_clean") -> 
                 f"--bones {args.bones!r} names no bone: give 'all', or bone names separated "
                 "by commas (leave --bones out for the root and hip bones)"
             )
+        named = parse_bones(args.bones) if given else []
+        if len(named) > 1 and "all" in [b.lower() for b in named]:
+            raise UsageError(
+                f"--bones {args.bones!r}: 'all' cleans every joint and is given alone; give "
+                "'all', or bone names separated by commas (a joint named all: rename it)"
+            )
         if args.lock_feet and args.frames is not None:
             raise UsageError(
                 "--lock-feet cleans the whole take's legs and --frames only part of it: use "
@@ -223,10 +229,12 @@ def _stat(path: str):
 
 def _stop_on_signals() -> dict:
     """SIGTERM and SIGHUP (a closed terminal) stop the run as Ctrl-C does: temporary files
-    removed, the takes written listed, exit 128 + the signal's number."""
+    removed, the takes written listed, exit 128 + the signal's number (unless the command
+    was started with them ignored, as nohup starts it)."""
     handlers = {}
     for name in ("SIGTERM", "SIGHUP"):
-        if hasattr(signal, name):
+        # one ignored stays ignored (nohup: the run outlives its terminal)
+        if hasattr(signal, name) and signal.getsignal(getattr(signal, name)) != signal.SIG_IGN:
             try:
                 handlers[name] = signal.signal(getattr(signal, name), raise_interrupted)
             except ValueError:  # not the main thread (inside another program): left as is
