@@ -492,6 +492,14 @@ def read_bvh(path: str | os.PathLike, keep_bytes: bool = True) -> BVH:
     for k in range(len(rows)):
         parts = lines[int(row_at[k])].split()
         if len(parts) != column:
+            if k == len(rows) - 1 and not any(_is_number(v) for v in parts):
+                # "END" after the rows: a text line, not a row cut short
+                warnings.append(
+                    f"line {row_at[k] + 1}: {rows[k].strip()[:40]!r} after the motion rows is "
+                    "not a number (not a motion row): ignored, left out of the cleaned take"
+                )
+                rows, endings = rows[:-1], endings[:-1]
+                break
             if k == len(rows) - 1 and len(parts) < column:
                 warnings.append(f"last motion row is cut short ({len(parts)} of {column} values)")
                 rows, endings = rows[:-1], endings[:-1]

@@ -160,3 +160,15 @@ def test_bones_all_with_names_is_a_usage_error(tmp_path):
     res = run_cli(TAKE, "--out", tmp_path / "o", "--bones", "all,Hips")
     assert res.returncode == 2, res.stderr
     assert "--bones 'all,Hips': 'all' cleans every joint and is given alone" in res.stderr
+
+
+def test_a_text_line_after_the_motion_rows_is_named_as_such(tmp_path):
+    # was "warning: last motion row is cut short (1 of 96 values)"
+    text = TAKE.read_text()
+    n = len(text.splitlines()) + 1
+    (tmp_path / "take.bvh").write_text(text.rstrip("\n") + "\nEND\n")
+    res = run_cli(tmp_path / "take.bvh", "--out", tmp_path / "o", "--jobs", "1")
+    assert res.returncode == 0, res.stderr
+    assert f"line {n}: 'END' after the motion rows is not a number" in res.stderr, res.stderr
+    assert "ignored" in res.stderr and "cut short" not in res.stderr, res.stderr
+    assert "END" not in (tmp_path / "o" / "take.bvh").read_text().splitlines()[-1]
