@@ -335,8 +335,20 @@ def read_bvh(path: str | os.PathLike, keep_bytes: bool = True) -> BVH:
                     off = tuple(float(v) for v in tok[1:4])
                 except ValueError as exc:
                     raise BVHError(f"line {i}: OFFSET needs 3 numbers, got {tok[1:4]}") from exc
-                if len(off) != 3:
-                    raise BVHError(f"line {i}: OFFSET needs 3 numbers, got {tok[1:]}")
+                if len(tok) != 4:
+                    owner = next((k for k in reversed(stack) if k >= 0), None)
+                    whose = (
+                        ""
+                        if owner is None
+                        else f"the End Site of joint {joints[owner].name}: "
+                        if in_end_site
+                        else f"joint {joints[owner].name} (line {joints[owner].line}): "
+                    )
+                    raise BVHError(
+                        f"line {i}: {whose}OFFSET has {_plural(len(tok) - 1, 'number')}"
+                        + (f" ({' '.join(tok[1:])[:60]})" if len(tok) > 1 else "")
+                        + ": expected 3 numbers (X Y Z)"
+                    )
                 if not joints or not stack:
                     raise BVHError(
                         f"line {i}: OFFSET outside every joint (before a joint's '{{' or after "

@@ -147,6 +147,12 @@ END = "End Site\n\t\t\t\t\t\t{\n"
          "line 188: a second 'Frame Time' line: expected one 'Frames:' and one 'Frame Time:'"),
         ("Frames: 994", "Frames: 994\nFrames: 994", "line 187: a second 'Frames' line (the "
          "first is line 186)"),
+        # accepted silently (the 4th number dropped); 1 number was "needs 3 numbers, got ['1']"
+        ("OFFSET 1.24777 -1.64261 0.71711", "OFFSET 1.24777 -1.64261 0.71711 3", "line 12: "
+         "joint LeftHip (line 10): OFFSET has 4 numbers (1.24777 -1.64261 0.71711 3): expected 3"
+         " numbers"),
+        ("OFFSET 1.24777 -1.64261 0.71711", "OFFSET 1.24777", "line 12: joint LeftHip (line "
+         "10): OFFSET has 1 number (1.24777): expected 3 numbers"),
     ],
 )  # fmt: skip
 def test_bvh_header_mistakes_are_named_where_they_are(tmp_path, old, new, said):
