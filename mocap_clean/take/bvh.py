@@ -297,6 +297,11 @@ def read_bvh(path: str | os.PathLike, keep_bytes: bool = True) -> BVH:
                         "Site ends a chain of joints; close it with '}' before this joint"
                     )
                 name = " ".join(tok[1:]) or f"joint{len(joints)}"
+                if len(tok) == 1:  # was called so silently (Blender's importer refuses it)
+                    channel_notes.append(
+                        f"line {i}: {tok[0]} without a name: expected '{tok[0]} <name>'; "
+                        f"called {name} here (the cleaned take keeps it unnamed)"
+                    )
                 pending = Joint(name, stack[-1] if stack else -1, (0.0, 0.0, 0.0), [], column, i)
                 joints.append(pending)
             elif key == "END":

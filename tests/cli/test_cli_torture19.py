@@ -178,3 +178,19 @@ def test_a_text_line_after_the_motion_rows_is_named_as_such(tmp_path):
     assert f"line {n}: 'END' after the motion rows is not a number" in res.stderr, res.stderr
     assert "ignored" in res.stderr and "cut short" not in res.stderr, res.stderr
     assert "END" not in (tmp_path / "o" / "take.bvh").read_text().splitlines()[-1]
+
+
+@pytest.mark.parametrize(
+    ("old", "new", "said"),
+    [
+        ("ROOT Hips", "ROOT", "line 2: ROOT without a name: expected 'ROOT <name>'; called joint0"),
+        ("JOINT LHipJoint", "JOINT", "line 6: JOINT without a name: expected 'JOINT <name>'; "
+         "called joint1"),
+    ],
+)  # fmt: skip
+def test_a_joint_without_a_name_is_a_warning_with_its_line(tmp_path, old, new, said):
+    # was read silently as joint0 / joint1
+    (tmp_path / "take.bvh").write_text(TAKE.read_text().replace(old, new, 1))
+    res = run_cli(tmp_path / "take.bvh", "--out", tmp_path / "o", "--jobs", "1")
+    assert res.returncode == 0, res.stderr
+    assert said in res.stderr, res.stderr
