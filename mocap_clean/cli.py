@@ -52,6 +52,7 @@ from .batch.plan import plan_jobs
 from .take.bvh import count_frames
 from .take.feet import feet_lines
 from .take.pipeline import TakeError, parse_bones
+from .take.ranges import frame_span
 
 
 def load_blender_side() -> None:
@@ -208,8 +209,8 @@ def frames_outside(jobs: list[dict]) -> list[str]:
         first, last = j["frames"]
         if count and (first < 1 or last > count):
             out.append(
-                f"--frames {first}-{last} reaches outside {j['input']}, which has frames "
-                f"1-{count} (BVH frames count from 1)"
+                f"--frames {frame_span(first, last)} reaches outside {j['input']}, which has "
+                f"frames 1-{count} (BVH frames count from 1)"
             )
     return out
 

@@ -19,7 +19,7 @@ from ..core import Params
 from ..core.keys import KeyTolerance
 from ..core.rotations import RotationSettings
 from ..take.pipeline import TakeError
-from ..take.ranges import BLEND_DEFAULT_S
+from ..take.ranges import BLEND_DEFAULT_S, frame_span
 from .bvh_takes import clean_bvh_take
 from .discover import check_take_file
 from .files import (
@@ -82,7 +82,7 @@ def _clean_blender(
     extra = {"frames": part[0], "blend_s": part[1]} if part and part[0] is not None else {}
     out = _blender_cleaner()(src, tmp, fmt, params, unit, bones, keys, rotation, lock_feet, **extra)
     if extra:
-        entry["part"] = {"frames": f"frames {part[0][0]}-{part[0][1]}", "blend_s": part[1]}
+        entry["part"] = {"frames": f"frames {frame_span(*part[0])}", "blend_s": part[1]}
     entry["warnings"] += out.get("warnings", [])  # the file's own (a BVH read first)
     entry["unit"] = out["unit"]
     entry["timing"] = out["timing"]

@@ -94,6 +94,13 @@ class Part:
         )
 
 
+def frame_span(first: float, last: float) -> str:
+    """A frame range as printed: "301-500", or "-59 to 140" when a frame is negative ("-59-140"
+    reads as a range from -59 to -140, or from 59)."""
+    sep = " to " if first < 0 or last < 0 else "-"
+    return f"{first:g}{sep}{last:g}"
+
+
 def parse_frames(text: str) -> tuple[int, int]:
     """``"A-B"`` (frame numbers, A <= B, negative allowed: ``-10--1``) -> (A, B)."""
     m = re.fullmatch(r"\s*(-?\d+)\s*-\s*(-?\d+)\s*", text or "")
@@ -119,11 +126,12 @@ def part_of_range(
     lo, hi = float(frames[0]), float(frames[-1])
     if first < lo - 1e-6 or last > hi + 1e-6:
         raise TakeError(
-            f"{owner}: frames {first:g}-{last:g} reach outside the take, which has frames "
-            f"{lo:g}-{hi:g}"
+            f"{owner}: frames {frame_span(first, last)} reach outside the take, which has "
+            f"frames {frame_span(lo, hi)}"
         )
     inside = (frames >= first - 1e-6) & (frames <= last + 1e-6)
-    return _part(inside, fps, blend_s, owner, f"frames {first:g}-{last:g}", f"{first:g}-{last:g}")
+    span = frame_span(first, last)
+    return _part(inside, fps, blend_s, owner, f"frames {span}", span)
 
 
 def part_of_frames(
@@ -139,7 +147,7 @@ def part_of_frames(
     cuts = np.flatnonzero(np.diff(idx) > 1)
     starts = np.concatenate([[idx[0]], idx[cuts + 1]])
     stops = np.concatenate([idx[cuts], [idx[-1]]])
-    spans = [f"{frames[a]:g}-{frames[b]:g}" for a, b in zip(starts, stops, strict=True)]
+    spans = [frame_span(frames[a], frames[b]) for a, b in zip(starts, stops, strict=True)]
     shown = ", ".join(spans[:4]) + (f" and {len(spans) - 4} more" if len(spans) > 4 else "")
     return _part(inside, fps, blend_s, owner, f"frames {shown} ({what})", f"{shown} ({what})")
 

@@ -10,8 +10,11 @@ import signal
 import subprocess
 import sys
 
+import numpy as np
 import pytest
 
+from mocap_clean.take.pipeline import TakeError
+from mocap_clean.take.ranges import part_of_frames, part_of_range
 from tests.cli.test_cli import SAMPLES, run_cli
 from tests.cli.test_cli_safety import ROOT, _many_takes, _start, _wait_for_an_output
 
@@ -194,3 +197,23 @@ def test_a_joint_without_a_name_is_a_warning_with_its_line(tmp_path, old, new, s
     res = run_cli(tmp_path / "take.bvh", "--out", tmp_path / "o", "--jobs", "1")
     assert res.returncode == 0, res.stderr
     assert said in res.stderr, res.stderr
+
+
+def test_a_range_with_a_negative_frame_is_printed_unambiguously(tmp_path):
+    # "--frames -10-40 reaches outside"; a .blend take's "which has frames -59-140"
+    res = run_cli(TAKE, "--out", tmp_path / "o", "--frames=-10-40")
+    assert res.returncode == 2, res.stderr
+    assert "--frames -10 to 40 reaches outside" in res.stderr, res.stderr
+    assert "which has frames 1-994 (BVH frames count from 1)" in res.stderr, res.stderr
+    frames = np.arange(-59.0, 141.0)
+    with pytest.raises(TakeError) as exc:
+        part_of_range(frames, -60, -20, 120.0, 0.25, "base200 Hips")
+    assert str(exc.value) == (
+        "base200 Hips: frames -60 to -20 reach outside the take, which has frames -59 to 140"
+    )
+    part = part_of_range(frames, -50, 0, 120.0, 0.25, "Hips")
+    assert part.label == "frames -50 to 0" and part.spans == "-50 to 0"
+    inside = (frames >= -30) & (frames <= -10)
+    assert part_of_frames(inside, frames, 120.0, 0.25, "Hips", "keys").label == (
+        "frames -30 to -10 (keys)"
+    )
