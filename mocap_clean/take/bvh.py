@@ -340,6 +340,13 @@ def read_bvh(path: str | os.PathLike, keep_bytes: bool = True) -> BVH:
                     off = tuple(float(v) for v in tok[1:4])
                 except ValueError as exc:
                     raise BVHError(f"line {i}: OFFSET needs 3 numbers, got {tok[1:4]}") from exc
+                if not joints or not stack:
+                    raise BVHError(
+                        f"line {i}: OFFSET outside every joint (before a joint's '{{' or after "
+                        "the last '}')"
+                    )
+                if not all(math.isfinite(v) and abs(v) < _MAX_VALUE for v in off):
+                    raise BVHError(f"line {i}: OFFSET {' '.join(tok[1:4])} is not a finite length")
                 if len(tok) != 4:
                     owner = next((k for k in reversed(stack) if k >= 0), None)
                     whose = (
@@ -354,13 +361,6 @@ def read_bvh(path: str | os.PathLike, keep_bytes: bool = True) -> BVH:
                         + (f" ({' '.join(tok[1:])[:60]})" if len(tok) > 1 else "")
                         + ": expected 3 numbers (X Y Z)"
                     )
-                if not joints or not stack:
-                    raise BVHError(
-                        f"line {i}: OFFSET outside every joint (before a joint's '{{' or after "
-                        "the last '}')"
-                    )
-                if not all(math.isfinite(v) and abs(v) < _MAX_VALUE for v in off):
-                    raise BVHError(f"line {i}: OFFSET {' '.join(tok[1:4])} is not a finite length")
                 if in_end_site:
                     owner = next((k for k in reversed(stack) if k >= 0), None)
                     if owner is None:
