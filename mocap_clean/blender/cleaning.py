@@ -34,6 +34,7 @@ from ..take.ranges import (
     BLEND_DEFAULT_S,
     Part,
     clean_part_locations,
+    frame_span,
     part_of_frames,
     part_of_range,
 )
@@ -92,8 +93,9 @@ def part_for(request, frames: np.ndarray, fps: float, owner: str, curves) -> Par
         last = min(request.last, float(frames[-1]))
         if first > last:
             raise CleanError(
-                f"{owner}: the preview range {request.first:g}-{request.last:g} lies outside "
-                f"the take (keys on frames {frames[0]:g}-{frames[-1]:g}): set it on the take, "
+                f"{owner}: the preview range {frame_span(request.first, request.last)} lies "
+                f"outside the take (keys on frames {frame_span(frames[0], frames[-1])}): set it "
+                "on the take, "
                 "or turn Use Preview Range off to clean the whole take"
             )
         return part_of_range(frames, first, last, fps, request.blend_s, owner)

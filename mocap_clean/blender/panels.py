@@ -15,6 +15,7 @@ import textwrap
 import bpy
 
 from ..core.params import METHODS, PRESETS, param_infos
+from ..take.ranges import frame_span
 from .properties import display_name
 
 
@@ -102,7 +103,8 @@ def part_text(scene, selected_keys_only: bool) -> str:
     if selected_keys_only:
         return "Cleans: the selected keys' frames"
     if scene.use_preview_range:
-        return f"Cleans: preview range {scene.frame_preview_start}-{scene.frame_preview_end}"
+        span = frame_span(scene.frame_preview_start, scene.frame_preview_end)
+        return f"Cleans: preview range {span}"
     return "Cleans: the whole take"
 
 

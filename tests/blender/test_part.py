@@ -146,6 +146,7 @@ def test_no_selected_keys_is_a_message(blank):
     ("first", "last", "message"),
     [
         (2000, 2100, "the preview range 2000-2100 lies outside the take"),
+        (-60, -20, "the preview range -60 to -20 lies outside the take"),
         (100, 105, "frames 100-105 holds 6 frames; cleaning needs at least 16"),
         (990, 1200, "frames 990-994 holds 5 frames"),
     ],
