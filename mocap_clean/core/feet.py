@@ -686,27 +686,9 @@ def lock_feet(
         foot_dir = (leg.toe_position(Pose(w, p)) - ankle) if leg.toe >= 0 else None
         if foot_dir is None or not np.all(np.linalg.norm(foot_dir, axis=1) > 0):
             foot_dir = np.cross(knee - hip, np.tile(up, (len(k), 1)))
-        axis = _hinge_axes(knee - hip, ankle - knee, w[:, leg.hip], foot_dir)
-        r_hip, r_knee = two_bone_ik(hip, knee, ankle, target[k], axis)
-        new_w = w.copy()
-        for j in _path(skeleton, skeleton.parents[leg.hip], leg.knee)[:-1]:
-            new_w[:, j] = r_hip @ w[:, j]
-        for j in _path(skeleton, leg.hip, leg.ankle)[:-1]:
-            if j == leg.knee or _is_below(skeleton, j, leg.knee):
-                new_w[:, j] = r_hip @ r_knee @ w[:, j]
-        foot = w[:, leg.ankle]
         both = w_a[k] * w_t[k]
-        turn = both > 0
-        if leg.toe >= 0 and turn.any():  # both planted: the foot turns onto its toe's goal
-            toe_now = leg.toe_position(Pose(w, p))[turn] - ankle[turn]
-            aim = rotation_between(toe_now, toe_goal[k][turn] - target[k][turn])
-            foot = foot.copy()
-            foot[turn] = _scaled(aim, both[turn]) @ foot[turn]
-        new_w[:, leg.ankle] = foot
-        for j in (leg.hip, leg.knee, leg.ankle):  # the joints between keep their rotations
-            parent = skeleton.parents[j]
-            pw = new_w[:, parent] if parent >= 0 else None
-            out_rot[k, j] = local_rotation(skeleton, j, new_w[:, j], pw)
+        for j, r in leg_rotations(skeleton, leg, p, w, target[k], toe_goal[k], both, foot_dir):
+            out_rot[k, j] = r
             changed[k, j] = True
     after = forward(skeleton, out_rot, out_loc)
     before = forward(skeleton, rotation, location)
@@ -726,6 +708,63 @@ def lock_feet(
         root,
         hip_drop_m=float(drop.max()),
     )
+
+
+def leg_rotations(
+    skeleton: Skeleton,
+    leg: Leg,
+    p: np.ndarray,
+    w: np.ndarray,
+    target: np.ndarray,
+    toe_goal: np.ndarray,
+    both: np.ndarray,
+    foot_dir: np.ndarray,
+    usual_local: np.ndarray | None = None,
+) -> list[tuple[int, np.ndarray]]:
+    """One leg locked on K frames: the ankle taken to ``target`` by two-bone IK, the foot
+    turned onto its toe's goal where both are planted.
+
+    Parameters
+    ----------
+    p, w : ndarray, (K, J, 3) and (K, J, 3, 3)
+        The pose's world positions (m) and rotations on those frames.
+    target, toe_goal : ndarray, (K, 3)
+        Where the ankle and the toe go (world, m).
+    both : ndarray, (K,)
+        The ankle's and the toe's contact weights multiplied (0-1): how far the foot turns.
+    foot_dir : ndarray, (K, 3)
+        The foot's direction (toward the toe, or sideways), for the knee's hinge axis.
+    usual_local : ndarray, (3,), optional
+        The knee's usual hinge axis in the hip's frame (:func:`_hinge_axes`).
+
+    Returns
+    -------
+    list of (joint, ndarray (K, 3, 3))
+        The new local rotations of the hip, knee and ankle (the joints between keep theirs).
+    """
+    hip, knee, ankle = p[:, leg.hip], p[:, leg.knee], p[:, leg.ankle]
+    axis = _hinge_axes(knee - hip, ankle - knee, w[:, leg.hip], foot_dir, usual_local)
+    r_hip, r_knee = two_bone_ik(hip, knee, ankle, target, axis)
+    new_w = w.copy()
+    for j in _path(skeleton, skeleton.parents[leg.hip], leg.knee)[:-1]:
+        new_w[:, j] = r_hip @ w[:, j]
+    for j in _path(skeleton, leg.hip, leg.ankle)[:-1]:
+        if j == leg.knee or _is_below(skeleton, j, leg.knee):
+            new_w[:, j] = r_hip @ r_knee @ w[:, j]
+    foot = w[:, leg.ankle]
+    turn = both > 0
+    if leg.toe >= 0 and turn.any():  # both planted: the foot turns onto its toe's goal
+        toe_now = leg.toe_position(Pose(w, p))[turn] - ankle[turn]
+        aim = rotation_between(toe_now, toe_goal[turn] - target[turn])
+        foot = foot.copy()
+        foot[turn] = _scaled(aim, both[turn]) @ foot[turn]
+    new_w[:, leg.ankle] = foot
+    out = []
+    for j in (leg.hip, leg.knee, leg.ankle):
+        parent = skeleton.parents[j]
+        pw = new_w[:, parent] if parent >= 0 else None
+        out.append((j, local_rotation(skeleton, j, new_w[:, j], pw)))
+    return out
 
 
 def _is_below(skeleton: Skeleton, j: int, top: int) -> bool:

@@ -35,20 +35,16 @@ from .feet import (
     FootLock,
     _corrections,
     _drop_needed,
-    _hinge_axes,
-    _is_below,
-    _path,
-    _scaled,
     _smooth_cover,
     _usual_axis_sums,
     detect_contacts,
     find_legs,
+    leg_rotations,
     lock_feet,
     report_points,
     root_of,
-    two_bone_ik,
 )
-from .skeleton import Pose, Skeleton, forward, local_rotation, rotation_between
+from .skeleton import Pose, Skeleton, forward
 
 #: Most joint-frames of the take's motion held at once: a window's local and world rotations
 #: and locations, before and after the lock, are about 480 bytes a joint-frame (31 MB).
@@ -227,27 +223,11 @@ def lock_feet_chunked(
                 foot_dir = leg.toe_position(Pose(w, p)) - ankle
             else:
                 foot_dir = np.cross(knee - hip, np.tile(up, (len(k), 1)))
-            axis = _hinge_axes(knee - hip, ankle - knee, w[:, leg.hip], foot_dir, axis0)
-            r_hip, r_knee = two_bone_ik(hip, knee, ankle, target[kk], axis)
-            new_w = w.copy()
-            for j in _path(skeleton, skeleton.parents[leg.hip], leg.knee)[:-1]:
-                new_w[:, j] = r_hip @ w[:, j]
-            for j in _path(skeleton, leg.hip, leg.ankle)[:-1]:
-                if j == leg.knee or _is_below(skeleton, j, leg.knee):
-                    new_w[:, j] = r_hip @ r_knee @ w[:, j]
-            foot = w[:, leg.ankle]
             both = w_a[kk] * w_t[kk]
-            turn = both > 0
-            if leg.toe >= 0 and turn.any():
-                toe_now = leg.toe_position(Pose(w, p))[turn] - ankle[turn]
-                aim = rotation_between(toe_now, toe_goal[kk][turn] - target[kk][turn])
-                foot = foot.copy()
-                foot[turn] = _scaled(aim, both[turn]) @ foot[turn]
-            new_w[:, leg.ankle] = foot
-            for j in (leg.hip, leg.knee, leg.ankle):
-                parent = skeleton.parents[j]
-                pw = new_w[:, parent] if parent >= 0 else None
-                out_rot[k, j] = local_rotation(skeleton, j, new_w[:, j], pw)
+            for j, r in leg_rotations(
+                skeleton, leg, p, w, target[kk], toe_goal[kk], both, foot_dir, axis0
+            ):
+                out_rot[k, j] = r
                 changed[k, j] = True
         del pose
         after = forward(skeleton, out_rot, loc)
