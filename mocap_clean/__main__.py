@@ -41,7 +41,8 @@ try:
 except KeyboardInterrupt:  # before any take started, or once the run has said what it did
     started = sys.modules.get("mocap_clean.cli")
     if started is None or not started.STARTED:
-        print("\ninterrupted: nothing was cleaned or written", file=sys.stderr)
+        with contextlib.suppress(OSError, ValueError):  # standard error unwritable: lost
+            print("\ninterrupted: nothing was cleaned or written", file=sys.stderr)
     code = 130
 finally:
     # exiting: a late signal changes nothing

@@ -46,7 +46,7 @@ from .batch.jobs import (
     register_host_blender,
     run_jobs,
 )
-from .batch.names import report_names, show_names_in_messages, shown_all
+from .batch.names import messages_cannot_fail, report_names, show_names_in_messages, shown_all
 from .batch.openjd import bundle_problems, write_bundle
 from .batch.plan import plan_jobs
 from .take.bvh import count_frames
@@ -63,9 +63,15 @@ def load_blender_side() -> None:
 
 
 def main(argv: list[str] | None = None, prog: str = "python -m mocap_clean") -> int:
+    """The batch command; returns its exit code (README: Exit codes)."""
     argv = sys.argv[1:] if argv is None else list(argv)
     register_blender_loader(load_blender_side)
     show_names_in_messages()
+    with messages_cannot_fail():
+        return _main(argv, prog)
+
+
+def _main(argv: list[str], prog: str) -> int:
     if argv[:1] == ["--farm-task"]:  # a farm chunk's FBX/.blend takes (batch/openjd.py)
         from .batch.openjd import run_task_file
 

@@ -7,9 +7,11 @@ names (the reader decodes such files as Latin-1)."""
 from __future__ import annotations
 
 import codecs
+import contextlib
 import os
 import re
 import sys
+from collections.abc import Iterator
 
 _ESCAPED = re.compile("[\udc80-\udcff]")
 ERRORS = "mocap_clean.names"
@@ -64,6 +66,50 @@ def show_names_in_messages() -> None:
                 reconfigure(errors=ERRORS)
             except (ValueError, OSError, TypeError):  # a stream that cannot change it
                 pass
+
+
+class LossyStream:
+    """A text stream whose write errors lose the messages, not the run: with standard error
+    on a full disk (``2>/dev/full``) or a closed pipe (``2>&1 | head -1``) every take was
+    written and the command still exited 1, "some takes failed" (torture run 19, W7).
+    After the first error the stream writes nothing more; the takes' results, the report
+    and the exit code stay what they are."""
+
+    def __init__(self, stream) -> None:
+        self._stream = stream
+        self.lost = False
+
+    def write(self, text: str) -> int:
+        if not self.lost:
+            try:
+                return self._stream.write(text)
+            except (OSError, ValueError):  # ValueError: the stream was closed
+                self.lost = True
+        return len(text)
+
+    def flush(self) -> None:
+        if not self.lost:
+            try:
+                self._stream.flush()
+            except (OSError, ValueError):
+                self.lost = True
+
+    def __getattr__(self, name: str):
+        return getattr(self._stream, name)
+
+
+@contextlib.contextmanager
+def messages_cannot_fail() -> Iterator[None]:
+    """Standard output and error as :class:`LossyStream` while the block runs (the streams
+    before it put back after: the command also runs inside Blender and in tests)."""
+    before = sys.stdout, sys.stderr
+    sys.stdout, sys.stderr = (
+        LossyStream(s) if s is not None and not isinstance(s, LossyStream) else s for s in before
+    )
+    try:
+        yield
+    finally:
+        sys.stdout, sys.stderr = before
 
 
 #: The fields of a report entry that are paths (:func:`report_names`).

@@ -217,3 +217,40 @@ def test_a_range_with_a_negative_frame_is_printed_unambiguously(tmp_path):
     assert part_of_frames(inside, frames, 120.0, 0.25, "Hips", "keys").label == (
         "frames -30 to -10 (keys)"
     )
+
+
+@pytest.mark.parametrize("jobs", ["1", "2"])
+def test_messages_that_cannot_be_written_do_not_fail_the_run(tmp_path, jobs):
+    # standard error on a full disk or a closed pipe: every take was written and the command
+    # exited 1, "some takes failed" (W7); the messages are lost, not the run's outcome
+    _many_takes(tmp_path / "in", 2, TAKE)
+    with open("/dev/full", "w") as full:
+        rc = subprocess.run(
+            [sys.executable, "-m", "mocap_clean", str(tmp_path / "in"), "--out",
+             str(tmp_path / "o1"), "--jobs", jobs, "--report", str(tmp_path / "r.json")],
+            stdout=full, stderr=full, cwd=ROOT,
+        ).returncode  # fmt: skip
+    assert rc == 0
+    assert len(list((tmp_path / "o1").iterdir())) == 2
+    assert [t["status"] for t in json.loads((tmp_path / "r.json").read_text())["takes"]] == [
+        "ok",
+        "ok",
+    ]
+    read, write = os.pipe()
+    os.close(read)  # a reader gone before the first message (2>&1 | head -0)
+    rc = subprocess.run(
+        [sys.executable, "-m", "mocap_clean", str(tmp_path / "in"), "--out",
+         str(tmp_path / "o2"), "--jobs", jobs],
+        stdout=write, stderr=write, cwd=ROOT,
+    ).returncode  # fmt: skip
+    os.close(write)
+    assert rc == 0
+    assert len(list((tmp_path / "o2").iterdir())) == 2
+    # a failed take still fails the run when nobody can read why
+    with open("/dev/full", "w") as full:
+        rc = subprocess.run(
+            [sys.executable, "-m", "mocap_clean", str(tmp_path / "missing.bvh"), "--out",
+             str(tmp_path / "o3")],
+            stdout=full, stderr=full, cwd=ROOT,
+        ).returncode  # fmt: skip
+    assert rc == 1
