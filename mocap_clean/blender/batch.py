@@ -262,6 +262,31 @@ def _export(path: str, fmt: str, armatures) -> None:
 READ_WARNINGS: list[str] = []
 
 
+def _no_action_message(scene) -> str:
+    """Why no armature of ``scene`` can be cleaned: none at all, none with an action, or
+    armatures whose take sits only in NLA strips (torture run 19: "no armature with
+    animation" for a take pushed down into a strip)."""
+    rigs = [o for o in scene.objects if o.type == "ARMATURE"]
+    if not rigs:
+        return "no armature in the file: nothing to clean"
+    in_strips = [
+        o.name
+        for o in rigs
+        if o.animation_data is not None and any(len(t.strips) for t in o.animation_data.nla_tracks)
+    ]
+    if in_strips:
+        return (
+            f"the armature{'s' if len(in_strips) > 1 else ''} {', '.join(in_strips)} "
+            f"{'have' if len(in_strips) > 1 else 'has'} its take only in NLA strips, with no "
+            "action assigned: the batch cleans an armature's active action (assign the take "
+            "as its action in the Action Editor, and save)"
+        )
+    return (
+        f"no armature in the file has an action ({', '.join(o.name for o in rigs)}: no "
+        "animation): nothing to clean"
+    )
+
+
 def clean_file(
     src: str,
     dst: str,
@@ -295,7 +320,7 @@ def clean_file(
         if o.type == "ARMATURE" and o.animation_data is not None and o.animation_data.action
     ]
     if not armatures:
-        raise RigError("no armature with animation in the file")
+        raise RigError(_no_action_message(scene))
     if fmt == "bvh" and len(armatures) > 1:
         raise RigError("BVH holds one skeleton: this file has several armatures")
     results = []

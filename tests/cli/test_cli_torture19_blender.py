@@ -130,3 +130,24 @@ def test_joints_blender_would_rename_are_refused_or_told(registered, tmp_path, c
     assert any(f"joint {long}1 (line " in w and f"written as {long[:63]}" in w
                for w in takes["cut.bvh"]["warnings"]), takes["cut.bvh"]["warnings"]  # fmt: skip
     assert sorted(os.listdir(out)) == [f"cut.{fmt}"]
+
+
+def test_a_blend_whose_take_is_only_in_an_nla_strip_says_so(registered, tmp_path, capsys):
+    # "no armature with animation in the file", while the take was there, pushed down into
+    # an NLA strip with no action assigned
+    bpy.ops.wm.read_factory_settings(use_empty=True)
+    bpy.ops.import_anim.bvh(filepath=str(TAKE), update_scene_fps=True)
+    obj = bpy.context.active_object
+    name = obj.name  # (the command reads the file anew: obj is gone after it)
+    adt = obj.animation_data
+    adt.nla_tracks.new().strips.new("take", 1, adt.action)
+    adt.action = None
+    src = tmp_path / "nla.blend"
+    bpy.ops.wm.save_as_mainfile(filepath=str(src))
+    before = src.read_bytes()
+    code = registered([str(src), "--out", str(tmp_path / "out"), "--jobs", "1"])
+    err = capsys.readouterr().err
+    assert code == 1
+    assert f"the armature {name} has its take only in NLA strips" in err, err
+    assert "assign the take as its action" in err
+    assert src.read_bytes() == before
