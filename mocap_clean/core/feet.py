@@ -646,22 +646,11 @@ def lock_feet(
     plans = []
     drop = np.zeros(n)
     for leg, con in zip(legs, contacts, strict=True):
-        ankle = pose.position[:, leg.ankle]
-        toe = leg.toe_position(pose)
-        c_a, w_a = _corrections(ankle, con.ankle, blend, up)
-        if leg.toe >= 0:
-            c_t, w_t = _corrections(toe, con.toe, blend, up)
-        else:
-            c_t, w_t = np.zeros((n, 3)), np.zeros(n)
-        for c, w in ((c_a, w_a), (c_t, w_t)):
-            c[:keep_first], w[:keep_first] = 0.0, 0.0
-        # the ankle goes where its own contact puts it, else where the toe's takes the foot
-        target = ankle + c_a + (1 - w_a)[:, None] * c_t
-        toe_goal = toe + c_t
-        active = (w_a > 0) | (w_t > 0)
+        ankle, toe = pose.position[:, leg.ankle], leg.toe_position(pose)
         hip = pose.position[:, leg.hip]
-        reach = float(np.max(np.linalg.norm(ankle - hip, axis=1)))  # as the capture reaches
-        need = np.where(active, _drop_needed(hip, target, up, reach), 0.0)
+        w_a, w_t, toe_goal, target, active, need = leg_plan(
+            leg, con, ankle, toe, hip, blend, up, keep_first
+        )
         drop = np.maximum(drop, need)
         plans.append((leg, con, w_a, w_t, toe_goal, target, active))
     drop = _smooth_cover(np.minimum(drop, MAX_HIP_DROP_M), blend)
@@ -708,6 +697,55 @@ def lock_feet(
         root,
         hip_drop_m=float(drop.max()),
     )
+
+
+def leg_plan(
+    leg: Leg,
+    con: Contacts,
+    ankle: np.ndarray,
+    toe: np.ndarray,
+    hip: np.ndarray,
+    blend: int,
+    up: np.ndarray,
+    keep_first: int,
+) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """Where one leg's planted ankle and toe go, and how far the hip must come down for it.
+
+    Parameters
+    ----------
+    ankle, toe, hip : ndarray, (N, 3)
+        The leg's joints as captured (world, m).
+    blend : int
+        Frames of the blend in and out of a contact.
+    keep_first : int
+        Leading frames kept as captured (a reference pose).
+
+    Returns
+    -------
+    w_a, w_t : ndarray, (N,)
+        The ankle's and the toe's contact weights (0-1).
+    toe_goal, target : ndarray, (N, 3)
+        Where the toe and the ankle go (world, m).
+    active : ndarray of bool, (N,)
+        Frames where the leg is locked.
+    need : ndarray, (N,)
+        How far the hip must come down for the ankle to reach its target (m).
+    """
+    n = len(ankle)
+    c_a, w_a = _corrections(ankle, con.ankle, blend, up)
+    if leg.toe >= 0:
+        c_t, w_t = _corrections(toe, con.toe, blend, up)
+    else:
+        c_t, w_t = np.zeros((n, 3)), np.zeros(n)
+    for c, w in ((c_a, w_a), (c_t, w_t)):
+        c[:keep_first], w[:keep_first] = 0.0, 0.0
+    # the ankle goes where its own contact puts it, else where the toe's takes the foot
+    target = ankle + c_a + (1 - w_a)[:, None] * c_t
+    toe_goal = toe + c_t
+    active = (w_a > 0) | (w_t > 0)
+    reach = float(np.max(np.linalg.norm(ankle - hip, axis=1)))  # as the capture reaches
+    need = np.where(active, _drop_needed(hip, target, up, reach), 0.0)
+    return w_a, w_t, toe_goal, target, active, need
 
 
 def leg_rotations(

@@ -33,12 +33,11 @@ from .feet import (
     MAX_HIP_DROP_M,
     Contacts,
     FootLock,
-    _corrections,
-    _drop_needed,
     _smooth_cover,
     _usual_axis_sums,
     detect_contacts,
     find_legs,
+    leg_plan,
     leg_rotations,
     lock_feet,
     report_points,
@@ -148,19 +147,9 @@ def lock_feet_chunked(
     drop = np.zeros(n)
     for i, (leg, con) in enumerate(zip(legs, contacts, strict=True)):
         ankle, toe, hip = tracks["ankle"][i], tracks["toe"][i], tracks["hip"][i]
-        c_a, w_a = _corrections(ankle, con.ankle, blend, up)
-        if leg.toe >= 0:
-            c_t, w_t = _corrections(toe, con.toe, blend, up)
-        else:
-            c_t, w_t = np.zeros((n, 3)), np.zeros(n)
-        for c, w in ((c_a, w_a), (c_t, w_t)):
-            c[:keep_first], w[:keep_first] = 0.0, 0.0
-        target = ankle + c_a + (1 - w_a)[:, None] * c_t
-        toe_goal = toe + c_t
-        del c_a, c_t
-        active = (w_a > 0) | (w_t > 0)
-        reach = float(np.max(np.linalg.norm(ankle - hip, axis=1)))
-        need = np.where(active, _drop_needed(hip, target, up, reach), 0.0)
+        w_a, w_t, toe_goal, target, active, need = leg_plan(
+            leg, con, ankle, toe, hip, blend, up, keep_first
+        )
         drop = np.maximum(drop, need)
         plans.append((leg, w_a, w_t, toe_goal, target, active))
     del tracks["hip"]
