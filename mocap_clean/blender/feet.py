@@ -288,7 +288,8 @@ def _first_frame(take: ArmatureTake) -> int:
 
 
 def _legs_and_contacts(obj, scene, unit: str, fps: float, why: str = ""):
-    """(F-curve container, take, legs, detected contacts) of an armature's working action;
+    """(F-curve container, take, legs, detected contacts, the take's pose) of an armature's
+    working action;
     CleanError without an action's curves or without legs (``why`` ends the message)."""
     cleaning._check_object(obj)
     target = compat.fcurve_container(obj, cleaning.working_action(obj))
@@ -307,13 +308,13 @@ def _legs_and_contacts(obj, scene, unit: str, fps: float, why: str = ""):
         )
         for g in legs
     ]
-    return target, take, legs, auto
+    return target, take, legs, auto, pose
 
 
 def detect(obj, scene, unit: str = "AUTO") -> FeetResult:
     """Detect Contacts: the contacts found on the current curves, keyed anew."""
     fps = cleaning.take_fps(scene)
-    target, take, legs, auto = _legs_and_contacts(obj, scene, unit, fps)
+    target, take, legs, auto, _ = _legs_and_contacts(obj, scene, unit, fps)
     write_contacts(obj, target, take, legs, auto)
     for fc in target.fcurves:  # on show in the Graph Editor, for the animator to edit
         if fc.data_path.startswith(CONTACT_PATH_START):
@@ -340,7 +341,7 @@ def lock(obj, scene, unit: str, fps: float, keep_first: int = 0, bones=None) -> 
         With a message; nothing changed.
     """
     fps = cleaning.take_fps(scene, fps)
-    target, take, legs, auto = _legs_and_contacts(obj, scene, unit, fps, ": feet not locked")
+    target, take, legs, auto, pose = _legs_and_contacts(obj, scene, unit, fps, ": feet not locked")
     joints = {take.bones[j] for g in legs for j in (g.hip, g.knee, g.ankle)}
     if bones is not None and not joints <= set(bones):
         raise CleanError(
@@ -356,7 +357,7 @@ def lock(obj, scene, unit: str, fps: float, keep_first: int = 0, bones=None) -> 
     )
     result = lock_feet(
         take.skeleton, take.rotation, take.location, fps, contacts, legs,
-        keep_first=keep_first, lower_hip=lower,
+        keep_first=keep_first, lower_hip=lower, pose=pose,
     )  # fmt: skip
     _check_writable(obj, target, take, result)
     changes = cleaning.Changes(obj, target)  # Revert puts back what the lock changed too

@@ -587,6 +587,7 @@ def lock_feet(
     legs: list[Leg] | None = None,
     keep_first: int = 0,
     lower_hip: bool = True,
+    pose: Pose | None = None,
 ) -> FootLock:
     """Lock the planted feet of a (cleaned) take.
 
@@ -609,8 +610,13 @@ def lock_feet(
     lower_hip : bool
         Whether the root may be lowered to reach a foot (False: a foot out of reach is held
         as far as the straight leg goes).
+    pose : Pose, optional
+        ``forward(skeleton, rotation, location)`` when the caller has it already (None:
+        computed here): the forward kinematics is a fifth of a whole-body lock's time.
     """
-    pose = forward(skeleton, rotation, location)
+    if pose is None:
+        pose = forward(skeleton, rotation, location)
+    before = pose  # the motion as it came in, for the reports
     found, up = find_legs(skeleton, pose)
     legs = found if legs is None else legs
     if contacts is None:
@@ -680,7 +686,6 @@ def lock_feet(
             out_rot[k, j] = r
             changed[k, j] = True
     after = forward(skeleton, out_rot, out_loc)
-    before = forward(skeleton, rotation, location)
     reports = [
         _report(skeleton, leg, con, before, after, up, fps)
         for leg, con in zip(legs, contacts, strict=True)
