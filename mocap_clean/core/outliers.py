@@ -448,15 +448,11 @@ def score_segments(
         # ranked as one segment over the span: more parts fit better, which is no evidence
         rank = np.sum(total * total, axis=1) / (np.where(g > 1e-9, g, 1.0) * r)
         order = sorted(splits, key=lambda i: -rank[i])
-        tries = [
-            i
-            for i in order[:_MAX_COMPOUNDS]
-            if len(splits[i]) <= _MAX_SPLITS and rank[i] >= compound_min
-        ]
+        tries = [i for i in order[:_MAX_COMPOUNDS] if rank[i] >= compound_min]
         found = _compounds(
             a[tries],
             b[tries],
-            [splits[i] for i in tries],
+            [_largest_steps(splits[i], steps) for i in tries],
             cw,
             resp,
             r,
@@ -473,6 +469,20 @@ def score_segments(
 
 #: Most large steps inside one compound event, and most compounds tested per round.
 _MAX_SPLITS = 8
+
+
+def _largest_steps(ks: np.ndarray, steps: np.ndarray) -> np.ndarray:
+    """The :data:`_MAX_SPLITS` largest residual steps of ``ks`` (sorted frames), in order.
+
+    A long compound event (two swaps overlapping, a pop inside) drags the first fits, and
+    the drag adds steps of its own next to each real one: at 24 fps a 27-frame event can
+    hold a dozen. The real changes of offset are the largest steps; the pruning of
+    :func:`_compounds` drops the ones that change nothing.
+    """
+    if len(ks) <= _MAX_SPLITS:
+        return ks
+    size = np.linalg.norm(steps[ks], axis=1)
+    return np.sort(ks[np.argsort(-size, kind="stable")[:_MAX_SPLITS]])
 _MAX_COMPOUNDS = 300
 #: A split must change the offset as significantly as a candidate edge is a step (3 dof).
 _SPLIT_CHI2 = chi2_3dof_quantile(1e-2)
@@ -771,6 +781,76 @@ def profile_neighbours(
             if info[j] > 1e-9:
                 out[i] = (int(a[i]), int(b[i]), t[j] / info[j], float(t[j] @ t[j]) / (info[j] * r))
     return out
+
+
+def drop_holes(
+    tested: list[tuple[int, int, np.ndarray, float]],
+    resp: StepResponses,
+    weighted_resid: np.ndarray,
+    r: float,
+    chi2_min: float,
+) -> list[tuple[int, int, np.ndarray, float]]:
+    """``tested`` without the candidates that are the frames between two displaced
+    segments (a hole between two swaps).
+
+    Two swaps displaced the same way with a few clean frames between them drag the fit
+    toward their offset on both sides of those frames, which then look displaced the other
+    way, and by their span can outweigh either swap. Taken first, they leave the two swaps
+    and themselves as one displaced stretch longer than any segment searched for, which
+    the fit follows as motion. So a candidate that shares both edges with candidates
+    displaced against it (a multi-frame one ending at its start, one starting at its stop)
+    is fitted jointly with them (the GLS of the three offsets): where it is not
+    significant once they are free (chi-square below ``chi2_min``, 3 dof, from the joint
+    covariance) and both of them are, it is a hole and is dropped. A real swap between two
+    dragged neighbours keeps its offset in the joint fit and theirs vanish.
+
+    Parameters
+    ----------
+    tested : list of (start, stop, offset (3,) m, chi2)
+        From :func:`score_segments` (or :func:`profile_neighbours`).
+    resp : StepResponses
+        Responses of every candidate's edges.
+    weighted_resid : ndarray, shape (N, 3)
+        w * (observation - smooth fit), m.
+    r : float
+        Noise variance per axis, m^2.
+    chi2_min : float
+        Chi-square (3 dof) a displaced segment needs.
+    """
+    strong = [t for t in tested if t[1] - t[0] > 1 and t[3] >= chi2_min]
+    if len(strong) < 2:
+        return tested
+    ends: dict[int, tuple] = {}
+    starts: dict[int, tuple] = {}
+    for t in strong:  # the most significant neighbour each side
+        if t[1] not in ends or t[3] > ends[t[1]][3]:
+            ends[t[1]] = t
+        if t[0] not in starts or t[3] > starts[t[0]][3]:
+            starts[t[0]] = t
+    triples = []
+    for i, (a, b, delta, chi2) in enumerate(tested):
+        y1, y2 = ends.get(a), starts.get(b)
+        if chi2 < chi2_min or y1 is None or y2 is None:
+            continue
+        if float(np.dot(y1[2], delta)) < 0 and float(np.dot(y2[2], delta)) < 0:
+            triples.append((i, y1[0], a, b, y2[1]))
+    if not triples:
+        return tested
+    t_ = np.array(triples, dtype=np.int64)
+    sa = t_[:, [1, 2, 3]]  # (G, 3) spans: before, the candidate, after
+    sb = t_[:, [2, 3, 4]]
+    cw = np.concatenate([np.zeros((1, 3)), np.cumsum(weighted_resid, axis=0)])
+    ra, rb = resp.rows(sa), resp.rows(sb)
+    gram = resp.weighted_sum(ra[:, None, :], sa[:, :, None], sb[:, :, None])
+    gram -= resp.weighted_sum(rb[:, None, :], sa[:, :, None], sb[:, :, None])
+    gram = 0.5 * (gram + np.swapaxes(gram, 1, 2))
+    inv = np.linalg.pinv(gram, rcond=1e-10)
+    delta = inv @ (cw[sb] - cw[sa])  # (G, 3 spans, 3)
+    dg = np.diagonal(inv, axis1=1, axis2=2)
+    chi2 = np.sum(delta * delta, axis=2) / np.maximum(dg * r, 1e-300)
+    hole = (chi2[:, 1] < chi2_min) & (chi2[:, 0] >= chi2_min) & (chi2[:, 2] >= chi2_min)
+    gone = {int(i) for i in t_[hole, 0]}
+    return [t for i, t in enumerate(tested) if i not in gone]
 
 
 def select_segments(

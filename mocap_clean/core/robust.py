@@ -28,6 +28,7 @@ from .outliers import (
     candidate_segments,
     chi2_3dof_quantile,
     dropout_holds,
+    drop_holes,
     profile_neighbours,
     repeated_frames,
     residual_steps,
@@ -287,6 +288,7 @@ def robust_clean(
             if compound_events:
                 # a candidate next to a kept repair is judged with that repair refit with it
                 tested = profile_neighbours(tested, kept_spans, resp, wres, float(r[c]), pad)
+                tested = drop_holes(tested, resp, wres, float(r[c]), chi2_min)
             tested = [t for t in tested if (t[0], t[1]) not in dropped[c]]
             compounds = [
                 t for t in compounds or [] if not any((p[0], p[1]) in dropped[c] for p in t[2])
