@@ -483,6 +483,8 @@ def _largest_steps(ks: np.ndarray, steps: np.ndarray) -> np.ndarray:
         return ks
     size = np.linalg.norm(steps[ks], axis=1)
     return np.sort(ks[np.argsort(-size, kind="stable")[:_MAX_SPLITS]])
+
+
 _MAX_COMPOUNDS = 300
 #: A split must change the offset as significantly as a candidate edge is a step (3 dof).
 _SPLIT_CHI2 = chi2_3dof_quantile(1e-2)
