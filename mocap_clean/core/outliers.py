@@ -461,9 +461,25 @@ def score_segments(
             compound_min,
             part_min,
         )
+        new = []
         for i, f in zip(tries, found, strict=True):
             if f is not None:
-                compounds.append((*f, float(rank[i])))
+                # the evidence for the event as its parts explain it: their joint fit, each
+                # part past the first paid for at the acceptance level
+                joint = sum(float((cw[t] - cw[s]) @ d) for s, t, d, _ in f[2]) / r
+                new.append((*f, float(rank[i]), joint - (len(f[2]) - 1) * compound_min))
+        # ranked as one segment over the span (more parts fit better, which is no
+        # evidence), but above the compounds inside its span that it explains better: the
+        # first, dragged fits make a short piece of a long event look strong (a swap inside
+        # a swap, with the outer one's start), and once it is repaired alone the outer
+        # swap's remains lie beside a bridged gap, where they pass for motion
+        for s_, t_, parts, one, joint in new:
+            beat = [
+                c[3]
+                for c in new
+                if s_ <= c[0] and c[1] <= t_ and (c[0], c[1]) != (s_, t_) and c[4] < joint
+            ]
+            compounds.append((s_, t_, parts, max([one] + [c * (1.0 + 1e-9) for c in beat])))
     return out
 
 
