@@ -122,6 +122,7 @@ def candidate_segments(
     max_len: int,
     weighted_resid: np.ndarray | None = None,
     cap: int = 1500,
+    extra_edges: np.ndarray | None = None,
 ) -> list[tuple[int, int]]:
     """Segments bounded by residual steps: a jump out at ``start`` and back at ``stop``.
 
@@ -140,6 +141,8 @@ def candidate_segments(
         direction over the segment are dropped.
     cap : int
         Most edges considered (the largest steps).
+    extra_edges : ndarray of int, optional
+        Frames that bound segments whatever their step there (the edges of repairs).
     """
     n = len(steps)
     size = np.sqrt(np.sum(steps**2, axis=1))
@@ -148,7 +151,10 @@ def candidate_segments(
     hit = np.flatnonzero(size > thr)
     if len(hit) > cap:
         hit = np.sort(hit[np.argsort(size[hit])[-cap:]])
-    edges = sorted(set(hit.tolist()) | {0, n})
+    edges = set(hit.tolist()) | {0, n}
+    if extra_edges is not None:
+        edges |= {int(e) for e in extra_edges if 0 < e < n}
+    edges = sorted(edges)
     pairs = []
     # a segment that runs into a take end has one edge only: allow it a quarter of the length
     end_len = max(1, max_len // 4)
@@ -836,7 +842,7 @@ def drop_holes(
         Chi-square (3 dof) a displaced segment needs.
     """
     strong = [t for t in tested if t[1] - t[0] > 1 and t[3] >= chi2_min]
-    if len(strong) < 2:
+    if not strong:
         return tested
     ends: dict[int, tuple] = {}
     starts: dict[int, tuple] = {}
@@ -845,30 +851,51 @@ def drop_holes(
             ends[t[1]] = t
         if t[0] not in starts or t[3] > starts[t[0]][3]:
             starts[t[0]] = t
-    triples = []
+    pops = {t[0]: t for t in tested if t[1] - t[0] == 1}
+    triples, pairs = [], []
     for i, (a, b, delta, chi2) in enumerate(tested):
-        y1, y2 = ends.get(a), starts.get(b)
-        if chi2 < chi2_min or y1 is None or y2 is None:
+        if chi2 < chi2_min:
             continue
-        if float(np.dot(y1[2], delta)) < 0 and float(np.dot(y2[2], delta)) < 0:
-            triples.append((i, y1[0], a, b, y2[1]))
-    if not triples:
-        return tested
-    t_ = np.array(triples, dtype=np.int64)
-    sa = t_[:, [1, 2, 3]]  # (G, 3) spans: before, the candidate, after
-    sb = t_[:, [2, 3, 4]]
+        y1, y2 = ends.get(a), starts.get(b)
+        if y1 is not None and y2 is not None:
+            if float(np.dot(y1[2], delta)) < 0 and float(np.dot(y2[2], delta)) < 0:
+                triples.append((i, y1[0], a, b, y2[1]))
+        if b - a > 1:
+            # a pop's return looks like the start of a segment displaced the other way (and
+            # the jump out of a pop right after a segment like its end): a segment that the
+            # pop beside it explains, fitted with it, is the pop's
+            for p_ in (pops.get(a - 1), pops.get(b)):
+                if p_ is not None and float(np.dot(p_[2], delta)) < 0:
+                    pairs.append((i, min(p_[0], a), max(p_[1], b), b if p_[0] == b else a))
+    gone = set()
+    if triples:
+        t_ = np.array(triples, dtype=np.int64)
+        # (G, 3) spans: before, the candidate, after
+        chi2 = _joint_chi2(t_[:, [1, 2, 3]], t_[:, [2, 3, 4]], resp, weighted_resid, r)
+        hole = (chi2[:, 1] < chi2_min) & (chi2[:, 0] >= chi2_min) & (chi2[:, 2] >= chi2_min)
+        gone |= {int(i) for i in t_[hole, 0]}
+    if pairs:
+        p_ = np.array(pairs, dtype=np.int64)  # (index, start, stop, the shared edge)
+        chi2 = _joint_chi2(p_[:, [1, 3]], p_[:, [3, 2]], resp, weighted_resid, r)
+        # which span is the candidate: the first where the pop comes after it
+        seg = np.where(p_[:, 1] == np.array([tested[i][0] for i in p_[:, 0]]), 0, 1)
+        weak = chi2[np.arange(len(p_)), seg] < chi2_min
+        gone |= {int(i) for i in p_[weak, 0]}
+    return [t for i, t in enumerate(tested) if i not in gone]
+
+
+def _joint_chi2(sa, sb, resp, weighted_resid, r) -> np.ndarray:
+    """Chi-square (3 dof) of each of G groups of m spans ``sa``..``sb`` (G, m) fitted
+    jointly (the GLS of their offsets: estimates and covariance from the joint Gram), (G, m)."""
     cw = np.concatenate([np.zeros((1, 3)), np.cumsum(weighted_resid, axis=0)])
     ra, rb = resp.rows(sa), resp.rows(sb)
     gram = resp.weighted_sum(ra[:, None, :], sa[:, :, None], sb[:, :, None])
     gram -= resp.weighted_sum(rb[:, None, :], sa[:, :, None], sb[:, :, None])
     gram = 0.5 * (gram + np.swapaxes(gram, 1, 2))
     inv = np.linalg.pinv(gram, rcond=1e-10)
-    delta = inv @ (cw[sb] - cw[sa])  # (G, 3 spans, 3)
+    delta = inv @ (cw[sb] - cw[sa])  # (G, m, 3)
     dg = np.diagonal(inv, axis1=1, axis2=2)
-    chi2 = np.sum(delta * delta, axis=2) / np.maximum(dg * r, 1e-300)
-    hole = (chi2[:, 1] < chi2_min) & (chi2[:, 0] >= chi2_min) & (chi2[:, 2] >= chi2_min)
-    gone = {int(i) for i in t_[hole, 0]}
-    return [t for i, t in enumerate(tested) if i not in gone]
+    return np.sum(delta * delta, axis=2) / np.maximum(dg * r, 1e-300)
 
 
 def select_segments(

@@ -265,14 +265,22 @@ def robust_clean(
             pad = _pad_frames(lam[c])
             steps = residual_steps(resid, usable)
             wres = w[c][:, None] * resid
-            cands = np.array(
-                candidate_segments(
-                    steps, float(r[c]), 0.5 * params.pop_min_offset_m, max_len, wres
-                ),
-                dtype=np.int64,
-            ).reshape(-1, 2)
             kept_spans = np.array(
                 [(s.start, s.stop) for s in segments[c] if s.length > bridge_len],
+                dtype=np.int64,
+            ).reshape(-1, 2)
+            cands = np.array(
+                candidate_segments(
+                    steps,
+                    float(r[c]),
+                    0.5 * params.pop_min_offset_m,
+                    max_len,
+                    wres,
+                    # a swap chained to a repaired one (its tail past a shorter one nested
+                    # at its start) starts where that one stops: its jump there is shared
+                    # with the repair's offset, which took part of it, and can look small
+                    extra_edges=kept_spans.ravel() if compound_events else None,
+                ),
                 dtype=np.int64,
             ).reshape(-1, 2)
             edges = cands.ravel()
