@@ -11,7 +11,15 @@ import numpy as np
 import pytest
 
 from mocap_clean.core import clean_positions
-from mocap_clean.core.outliers import _compound, _compounds, residual_steps, step_responses
+from mocap_clean.core.outliers import (
+    _compound,
+    _compounds,
+    chi2_3dof_quantile,
+    drop_holes,
+    residual_steps,
+    score_segments,
+    step_responses,
+)
 from mocap_clean.core.smoother import smooth
 from tests.conftest import walk
 
@@ -32,6 +40,8 @@ KINDS = {
         (9, 16, 0.15, 1),
         (25, 1, 0.05, 3),
     ],
+    # a long swap with two shorter ones inside, the first from one frame before its start
+    "two swaps inside a longer one": [(0, 5, 0.27, 1), (1, 19, 0.27, 3), (10, 4, 0.35, 0)],
 }
 
 
@@ -182,3 +192,52 @@ def test_step_responses_of_windows_alike_are_each_edges_own():
             # their last bits of the largest entry, not of their own)
             scale = float(np.abs(one.h[0]).max())
             np.testing.assert_allclose(one.h[0], resp.h[i], rtol=1e-13, atol=1e-13 * scale)
+
+
+@pytest.mark.parametrize("lam", [2.0, 20.0, 200.0])
+def test_the_frames_between_two_swaps_the_same_way_are_not_a_swap(lam):
+    """Two 300 mm swaps the same way (frames 30-44, 62-70) on a still take, 17 clean frames
+    between: against the fit both drag, the clean frames look displaced by as much the
+    other way, as significant as either swap (with a stiff fit more so). Fitted with the
+    two, they are not displaced at all: dropped, the swaps kept. Three swaps with the middle
+    one displaced against the others (a real one) keep all three."""
+    n, d = 120, 0.3 * _DIRS[0]
+    cands = np.array([(30, 45), (45, 62), (62, 71)])
+    w = np.ones(n)
+    resp = step_responses(np.array([30, 45, 62, 71]), w, np.full(n - 1, lam), n, n)
+    chi2_min = chi2_3dof_quantile(1e-7)
+    for signs, want in (
+        ((1, 0, 1), [(30, 45), (62, 71)]),
+        ((-1, 1, -1), [(30, 45), (45, 62), (62, 71)]),
+    ):
+        y = np.zeros((n, 3))
+        for (a, b), sign in zip(cands, signs, strict=True):
+            y[a:b] = sign * d
+        resid = _dense_residual(y, lam)
+        tested = score_segments(cands, resid, resp, 1e-6, residual_steps(resid, w > 0))
+        # all three look displaced, the clean middle as much as the swaps, the other way
+        assert [(a, b) for a, b, _, _ in tested] == [tuple(c) for c in cands]
+        assert all(c > 1000 * chi2_min for _, _, _, c in tested)
+        mid = tested[1][2]
+        assert float(mid @ tested[0][2]) < 0 and float(mid @ tested[2][2]) < 0
+        if signs[1] == 0:  # the clean frames: as far the other way as the swaps
+            np.testing.assert_allclose(np.linalg.norm(mid), 0.3, rtol=0.05)
+        kept = drop_holes(tested, resp, resid, 1e-6, chi2_min)
+        assert [(a, b) for a, b, _, _ in kept] == want
+
+
+@pytest.mark.parametrize("seed", [0, 1])
+def test_a_small_swaps_tail_past_a_large_one_at_its_start_is_repaired(seed):
+    """A 50 mm swap of 17 frames with a 270 mm one nested in its first 12 (every 2 s): the
+    large one's repair takes part of the small one's jump at its stop, and the small one's
+    last 5 frames start there with a step that looks small. Found (the repair's edges bound
+    candidates), most of them are repaired; before, 70 % of the event's frames were (a
+    quarter of the tails left, 17 mm RMSE). The tail at 30 fps with 5.2 mm noise is near
+    the threshold: a few frames stay ~50 mm off."""
+    pattern = [(0, 17, 0.05, 3), (0, 12, 0.27, 2)]
+    truth, _, y, hit = _take(seed, pattern)
+    r = clean_positions(y, FPS)
+    err = np.linalg.norm(r.position - truth, axis=1)
+    assert r.repaired[hit].mean() >= 0.9
+    assert np.sqrt(np.mean(err**2)) < 2.5 * SIGMA
+    assert err.max() < 0.06
