@@ -491,6 +491,9 @@ def score_segments(
 
 #: Most large steps inside one compound event, and most compounds tested per round.
 _MAX_SPLITS = 8
+_MAX_COMPOUNDS = 300
+#: A split must change the offset as significantly as a candidate edge is a step (3 dof).
+_SPLIT_CHI2 = chi2_3dof_quantile(1e-2)
 
 
 def _largest_steps(ks: np.ndarray, steps: np.ndarray) -> np.ndarray:
@@ -505,11 +508,6 @@ def _largest_steps(ks: np.ndarray, steps: np.ndarray) -> np.ndarray:
         return ks
     size = np.linalg.norm(steps[ks], axis=1)
     return np.sort(ks[np.argsort(-size, kind="stable")[:_MAX_SPLITS]])
-
-
-_MAX_COMPOUNDS = 300
-#: A split must change the offset as significantly as a candidate edge is a step (3 dof).
-_SPLIT_CHI2 = chi2_3dof_quantile(1e-2)
 
 
 def _compound(
@@ -827,6 +825,11 @@ def drop_holes(
     significant once they are free (chi-square below ``chi2_min``, 3 dof, from the joint
     covariance) and both of them are, it is a hole and is dropped. A real swap between two
     dragged neighbours keeps its offset in the joint fit and theirs vanish.
+
+    Likewise a pop's return looks like the start of a segment displaced the other way (and
+    its jump out, right after a segment, like that segment's end): a multi-frame candidate
+    with a one-frame candidate displaced against it just before its start or at its stop is
+    fitted jointly with it and dropped where it is not significant then.
 
     Parameters
     ----------
