@@ -122,6 +122,7 @@ def candidate_segments(
     max_len: int,
     weighted_resid: np.ndarray | None = None,
     cap: int = 1500,
+    extra_edges: np.ndarray | None = None,
 ) -> list[tuple[int, int]]:
     """Segments bounded by residual steps: a jump out at ``start`` and back at ``stop``.
 
@@ -140,6 +141,8 @@ def candidate_segments(
         direction over the segment are dropped.
     cap : int
         Most edges considered (the largest steps).
+    extra_edges : ndarray of int, optional
+        Frames that bound segments whatever their step there (the edges of repairs).
     """
     n = len(steps)
     size = np.sqrt(np.sum(steps**2, axis=1))
@@ -148,7 +151,10 @@ def candidate_segments(
     hit = np.flatnonzero(size > thr)
     if len(hit) > cap:
         hit = np.sort(hit[np.argsort(size[hit])[-cap:]])
-    edges = sorted(set(hit.tolist()) | {0, n})
+    edges = set(hit.tolist()) | {0, n}
+    if extra_edges is not None:
+        edges |= {int(e) for e in extra_edges if 0 < e < n}
+    edges = sorted(edges)
     pairs = []
     # a segment that runs into a take end has one edge only: allow it a quarter of the length
     end_len = max(1, max_len // 4)
@@ -448,15 +454,11 @@ def score_segments(
         # ranked as one segment over the span: more parts fit better, which is no evidence
         rank = np.sum(total * total, axis=1) / (np.where(g > 1e-9, g, 1.0) * r)
         order = sorted(splits, key=lambda i: -rank[i])
-        tries = [
-            i
-            for i in order[:_MAX_COMPOUNDS]
-            if len(splits[i]) <= _MAX_SPLITS and rank[i] >= compound_min
-        ]
+        tries = [i for i in order[:_MAX_COMPOUNDS] if rank[i] >= compound_min]
         found = _compounds(
             a[tries],
             b[tries],
-            [splits[i] for i in tries],
+            [_largest_steps(splits[i], steps) for i in tries],
             cw,
             resp,
             r,
@@ -465,9 +467,25 @@ def score_segments(
             compound_min,
             part_min,
         )
+        new = []
         for i, f in zip(tries, found, strict=True):
             if f is not None:
-                compounds.append((*f, float(rank[i])))
+                # the evidence for the event as its parts explain it: their joint fit, each
+                # part past the first paid for at the acceptance level
+                joint = sum(float((cw[t] - cw[s]) @ d) for s, t, d, _ in f[2]) / r
+                new.append((*f, float(rank[i]), joint - (len(f[2]) - 1) * compound_min))
+        # ranked as one segment over the span (more parts fit better, which is no
+        # evidence), but above the compounds inside its span that it explains better: the
+        # first, dragged fits make a short piece of a long event look strong (a swap inside
+        # a swap, with the outer one's start), and once it is repaired alone the outer
+        # swap's remains lie beside a bridged gap, where they pass for motion
+        for s_, t_, parts, one, joint in new:
+            beat = [
+                c[3]
+                for c in new
+                if s_ <= c[0] and c[1] <= t_ and (c[0], c[1]) != (s_, t_) and c[4] < joint
+            ]
+            compounds.append((s_, t_, parts, max([one] + [c * (1.0 + 1e-9) for c in beat])))
     return out
 
 
@@ -476,6 +494,20 @@ _MAX_SPLITS = 8
 _MAX_COMPOUNDS = 300
 #: A split must change the offset as significantly as a candidate edge is a step (3 dof).
 _SPLIT_CHI2 = chi2_3dof_quantile(1e-2)
+
+
+def _largest_steps(ks: np.ndarray, steps: np.ndarray) -> np.ndarray:
+    """The :data:`_MAX_SPLITS` largest residual steps of ``ks`` (sorted frames), in order.
+
+    A long compound event (two swaps overlapping, a pop inside) drags the first fits, and
+    the drag adds steps of its own next to each real one: at 24 fps a 27-frame event can
+    hold a dozen. The real changes of offset are the largest steps; the pruning of
+    :func:`_compounds` drops the ones that change nothing.
+    """
+    if len(ks) <= _MAX_SPLITS:
+        return ks
+    size = np.linalg.norm(steps[ks], axis=1)
+    return np.sort(ks[np.argsort(-size, kind="stable")[:_MAX_SPLITS]])
 
 
 def _compound(
@@ -771,6 +803,102 @@ def profile_neighbours(
             if info[j] > 1e-9:
                 out[i] = (int(a[i]), int(b[i]), t[j] / info[j], float(t[j] @ t[j]) / (info[j] * r))
     return out
+
+
+def drop_holes(
+    tested: list[tuple[int, int, np.ndarray, float]],
+    resp: StepResponses,
+    weighted_resid: np.ndarray,
+    r: float,
+    chi2_min: float,
+) -> list[tuple[int, int, np.ndarray, float]]:
+    """``tested`` without the candidates that are the frames between two displaced
+    segments (a hole between two swaps).
+
+    Two swaps displaced the same way with a few clean frames between them drag the fit
+    toward their offset on both sides of those frames, which then look displaced the other
+    way, and by their span can outweigh either swap. Taken first, they leave the two swaps
+    and themselves as one displaced stretch longer than any segment searched for, which
+    the fit follows as motion. So a candidate that shares both edges with candidates
+    displaced against it (a multi-frame one ending at its start, one starting at its stop)
+    is fitted jointly with them (the GLS of the three offsets): where it is not
+    significant once they are free (chi-square below ``chi2_min``, 3 dof, from the joint
+    covariance) and both of them are, it is a hole and is dropped. A real swap between two
+    dragged neighbours keeps its offset in the joint fit and theirs vanish.
+
+    Likewise a pop's return looks like the start of a segment displaced the other way (and
+    its jump out, right after a segment, like that segment's end): a multi-frame candidate
+    with a one-frame candidate displaced against it just before its start or at its stop is
+    fitted jointly with it and dropped where it is not significant then.
+
+    Parameters
+    ----------
+    tested : list of (start, stop, offset (3,) m, chi2)
+        From :func:`score_segments` (or :func:`profile_neighbours`).
+    resp : StepResponses
+        Responses of every candidate's edges.
+    weighted_resid : ndarray, shape (N, 3)
+        w * (observation - smooth fit), m.
+    r : float
+        Noise variance per axis, m^2.
+    chi2_min : float
+        Chi-square (3 dof) a displaced segment needs.
+    """
+    strong = [t for t in tested if t[1] - t[0] > 1 and t[3] >= chi2_min]
+    if not strong:
+        return tested
+    ends: dict[int, tuple] = {}
+    starts: dict[int, tuple] = {}
+    for t in strong:  # the most significant neighbour each side
+        if t[1] not in ends or t[3] > ends[t[1]][3]:
+            ends[t[1]] = t
+        if t[0] not in starts or t[3] > starts[t[0]][3]:
+            starts[t[0]] = t
+    pops = {t[0]: t for t in tested if t[1] - t[0] == 1}
+    triples, pairs = [], []
+    for i, (a, b, delta, chi2) in enumerate(tested):
+        if chi2 < chi2_min:
+            continue
+        y1, y2 = ends.get(a), starts.get(b)
+        if y1 is not None and y2 is not None:
+            if float(np.dot(y1[2], delta)) < 0 and float(np.dot(y2[2], delta)) < 0:
+                triples.append((i, y1[0], a, b, y2[1]))
+        if b - a > 1:
+            # a pop's return looks like the start of a segment displaced the other way (and
+            # the jump out of a pop right after a segment like its end): a segment that the
+            # pop beside it explains, fitted with it, is the pop's
+            for p_ in (pops.get(a - 1), pops.get(b)):
+                if p_ is not None and float(np.dot(p_[2], delta)) < 0:
+                    pairs.append((i, min(p_[0], a), max(p_[1], b), b if p_[0] == b else a))
+    gone = set()
+    if triples:
+        t_ = np.array(triples, dtype=np.int64)
+        # (G, 3) spans: before, the candidate, after
+        chi2 = _joint_chi2(t_[:, [1, 2, 3]], t_[:, [2, 3, 4]], resp, weighted_resid, r)
+        hole = (chi2[:, 1] < chi2_min) & (chi2[:, 0] >= chi2_min) & (chi2[:, 2] >= chi2_min)
+        gone |= {int(i) for i in t_[hole, 0]}
+    if pairs:
+        p_ = np.array(pairs, dtype=np.int64)  # (index, start, stop, the shared edge)
+        chi2 = _joint_chi2(p_[:, [1, 3]], p_[:, [3, 2]], resp, weighted_resid, r)
+        # which span is the candidate: the first where the pop comes after it
+        seg = np.where(p_[:, 1] == np.array([tested[i][0] for i in p_[:, 0]]), 0, 1)
+        weak = chi2[np.arange(len(p_)), seg] < chi2_min
+        gone |= {int(i) for i in p_[weak, 0]}
+    return [t for i, t in enumerate(tested) if i not in gone]
+
+
+def _joint_chi2(sa, sb, resp, weighted_resid, r) -> np.ndarray:
+    """Chi-square (3 dof) of each of G groups of m spans ``sa``..``sb`` (G, m) fitted
+    jointly (the GLS of their offsets: estimates and covariance from the joint Gram), (G, m)."""
+    cw = np.concatenate([np.zeros((1, 3)), np.cumsum(weighted_resid, axis=0)])
+    ra, rb = resp.rows(sa), resp.rows(sb)
+    gram = resp.weighted_sum(ra[:, None, :], sa[:, :, None], sb[:, :, None])
+    gram -= resp.weighted_sum(rb[:, None, :], sa[:, :, None], sb[:, :, None])
+    gram = 0.5 * (gram + np.swapaxes(gram, 1, 2))
+    inv = np.linalg.pinv(gram, rcond=1e-10)
+    delta = inv @ (cw[sb] - cw[sa])  # (G, m, 3)
+    dg = np.diagonal(inv, axis1=1, axis2=2)
+    return np.sum(delta * delta, axis=2) / np.maximum(dg * r, 1e-300)
 
 
 def select_segments(
