@@ -201,6 +201,25 @@ class RotationResult:
 
 
 # ----------------------------------------------------------------------------- quaternions
+def _rowsum(a: np.ndarray) -> np.ndarray:
+    """``np.sum(a, axis=-1)`` of a short last axis (2-7 entries: quaternions, rotation
+    vectors), bit for bit: numpy adds so few left to right (its pairwise sum starts at 8),
+    as this does, without its loop per row (9x faster on a 4,500-frame track;
+    tests/core/test_rotation_steps.py holds the bits)."""
+    if not 2 <= a.shape[-1] < 8:
+        return np.sum(a, axis=-1)
+    out = a[..., 0] + a[..., 1]
+    for k in range(2, a.shape[-1]):
+        out += a[..., k]
+    return out
+
+
+def _norm(v: np.ndarray) -> np.ndarray:
+    """``np.linalg.norm(v, axis=-1)`` of a short last axis, bit for bit (it is the square
+    root of numpy's sum of the squares: :func:`_rowsum`)."""
+    return np.sqrt(_rowsum(v * v))
+
+
 def quat_mul(a: np.ndarray, b: np.ndarray) -> np.ndarray:
     """Hamilton product of (..., 4) quaternions (w, x, y, z)."""
     aw, ax, ay, az = a[..., 0], a[..., 1], a[..., 2], a[..., 3]
@@ -223,7 +242,7 @@ def quat_log(q: np.ndarray) -> np.ndarray:
     """Rotation vector (..., 3), radians, of unit quaternions (the shorter way round)."""
     q = np.where(q[..., :1] < 0, -q, q)
     v = q[..., 1:]
-    s = np.linalg.norm(v, axis=-1, keepdims=True)
+    s = _norm(v)[..., None]
     angle = 2.0 * np.arctan2(s, q[..., :1])
     scale = np.where(s > 1e-12, angle / np.maximum(s, 1e-300), 2.0)
     return v * scale
@@ -231,7 +250,7 @@ def quat_log(q: np.ndarray) -> np.ndarray:
 
 def quat_exp(v: np.ndarray) -> np.ndarray:
     """Unit quaternion (..., 4) of rotation vectors (..., 3), radians."""
-    angle = np.linalg.norm(v, axis=-1, keepdims=True)
+    angle = _norm(v)[..., None]
     half = 0.5 * angle
     k = np.where(angle > 1e-12, np.sin(half) / np.maximum(angle, 1e-300), 0.5)
     return np.concatenate([np.cos(half), v * k], axis=-1)
@@ -240,7 +259,7 @@ def quat_exp(v: np.ndarray) -> np.ndarray:
 def continuous(q: np.ndarray) -> np.ndarray:
     """Quaternions (N, 4) with each frame on the hemisphere of the previous one (the first
     frame's sign kept): the same rotations, no sign flips."""
-    dots = np.sum(q[1:] * q[:-1], axis=-1)
+    dots = _rowsum(q[1:] * q[:-1])
     flips = np.concatenate([[1.0], np.cumprod(np.where(dots < 0, -1.0, 1.0))])
     return q * flips[:, None]
 
@@ -261,7 +280,7 @@ def euler_to_quat(euler: np.ndarray, order: str = "XYZ") -> np.ndarray:
 
 
 def quat_to_matrix(q: np.ndarray) -> np.ndarray:
-    w, x, y, z = np.moveaxis(q / np.linalg.norm(q, axis=-1, keepdims=True), -1, 0)
+    w, x, y, z = np.moveaxis(q / _norm(q)[..., None], -1, 0)
     return np.stack(
         [
             np.stack([1 - 2 * (y * y + z * z), 2 * (x * y - w * z), 2 * (x * z + w * y)], -1),
@@ -332,7 +351,7 @@ def as_quaternions(values: np.ndarray, representation: str, order: str = "XYZ") 
         return euler_to_quat(values, order)
     if representation == "axis_angle":
         return axis_angle_to_quat(values)
-    return values / np.linalg.norm(values, axis=-1, keepdims=True)
+    return values / _norm(values)[..., None]
 
 
 def _wrapped(d: np.ndarray) -> np.ndarray:
@@ -355,7 +374,7 @@ def continuous_euler(q: np.ndarray, order: str, start: np.ndarray) -> np.ndarray
     s0 = int(np.argmin([np.sum(_wrapped(c[0] - start) ** 2) for c in cand]))
     if n > 1:
         # step[x, y, k]: cost of going from solution x at k-1 to solution y at k
-        step = np.sum(_wrapped(cand[None, :, 1:] - cand[:, None, :-1]) ** 2, axis=-1)
+        step = _rowsum(_wrapped(cand[None, :, 1:] - cand[:, None, :-1]) ** 2)
         f = np.argmin(step, axis=1).T  # (N-1, 2): the next solution from each current one
         span = 1
         while span < len(f):  # prefix composition: f[k] becomes f_k o ... o f_1
@@ -394,7 +413,7 @@ def _median_reference(q: np.ndarray, width: int) -> np.ndarray:
     else:
         med = np.median(windows, axis=-1)
     med = np.concatenate([med[:1].repeat(half, 0), med, med[-1:].repeat(half, 0)])
-    return med / np.linalg.norm(med, axis=1, keepdims=True)
+    return med / _norm(med)[:, None]
 
 
 #: A sorting network of 7 inputs (16 compare-exchanges; tests/core/test_rotation_median.py
@@ -431,12 +450,12 @@ def _box_reference(q: np.ndarray, width: int, reflect: bool = False) -> np.ndarr
         padded = np.concatenate([2 * q[:1] - q[half:0:-1], q, 2 * q[-1:] - q[-2 : -half - 2 : -1]])
         kernel = np.ones(width) / width
         ref = np.stack([np.convolve(padded[:, c], kernel, mode="valid") for c in range(4)], 1)
-        return ref / np.linalg.norm(ref, axis=1, keepdims=True)
+        return ref / _norm(ref)[:, None]
     kernel = np.ones(width)
     num = np.stack([np.convolve(q[:, c], kernel, mode="same") for c in range(4)], axis=1)
     den = np.convolve(np.ones(len(q)), kernel, mode="same")[:, None]
     ref = num / den
-    return ref / np.linalg.norm(ref, axis=1, keepdims=True)
+    return ref / _norm(ref)[:, None]
 
 
 def _quadratic_reference(q: np.ndarray, width: int) -> np.ndarray:
@@ -448,7 +467,7 @@ def _quadratic_reference(q: np.ndarray, width: int) -> np.ndarray:
     coef = np.linalg.pinv(basis)[0]  # the fit's value at the window's centre
     padded = np.concatenate([2 * q[:1] - q[half:0:-1], q, 2 * q[-1:] - q[-2 : -half - 2 : -1]])
     ref = np.stack([np.convolve(padded[:, c], coef[::-1], mode="valid") for c in range(4)], 1)
-    return ref / np.linalg.norm(ref, axis=1, keepdims=True)
+    return ref / _norm(ref)[:, None]
 
 
 def _smoothing_pass(dev: np.ndarray, fps: float, params: Params):
@@ -492,7 +511,7 @@ def _deviation(ref: np.ndarray, raw_q: np.ndarray) -> tuple[np.ndarray, np.ndarr
 def _reference(ref: np.ndarray, raw_q: np.ndarray) -> np.ndarray:
     """A reference made continuous and put on ``raw_q``'s hemisphere."""
     ref = continuous(ref)
-    return ref * np.sign(np.sum(ref * raw_q, axis=1, keepdims=True) + 1e-300)
+    return ref * np.sign(_rowsum(ref * raw_q)[:, None] + 1e-300)
 
 
 def _quiet_noise_cap(dev: np.ndarray, gaps: np.ndarray, raw_q: np.ndarray, fps: float):
@@ -529,7 +548,7 @@ def _in_degrees(text: str) -> str:
 
 def frame_steps(q: np.ndarray) -> np.ndarray:
     """Angle of each frame-to-frame step of unit quaternions (N, 4), (N-1,) radians."""
-    return np.linalg.norm(quat_log(quat_mul(quat_conj(q[:-1]), q[1:])), axis=1)
+    return _norm(quat_log(quat_mul(quat_conj(q[:-1]), q[1:])))
 
 
 def glitch_evidence(q: np.ndarray, a: int, b: int, step: np.ndarray | None = None) -> bool:
@@ -889,7 +908,7 @@ class _Bone:
             # a stronger smoothing moves every frame further (the safety net's bound widens the
             # same way): only what moved further than that strength explains keeps its capture
             limit *= max(params.smoothing, 1.0)
-            moved = np.linalg.norm(quat_log(quat_mul(quat_conj(raw_q), q)), axis=1)
+            moved = _norm(quat_log(quat_mul(quat_conj(raw_q), q)))
             back = near & valid & ~repaired & (moved > limit)
             if back.any():
                 sign = np.sign(np.sum(raw_q[back] * q[back], axis=1, keepdims=True) + 1e-300)
@@ -996,5 +1015,5 @@ def _output(
     omega = np.empty((len(q), 3))
     omega[0], omega[-1] = step[0], step[-1]
     omega[1:-1] = 0.5 * (step[1:] + step[:-1])
-    corr = np.degrees(np.linalg.norm(quat_log(quat_mul(quat_conj(raw_q), q)), axis=1))
+    corr = np.degrees(_norm(quat_log(quat_mul(quat_conj(raw_q), q))))
     return out, omega, corr

@@ -81,3 +81,20 @@ def test_the_memo_kept_steps_are_the_clean_without_a_memo():
         assert res.report == fresh[p].report
     assert kept.hits > before  # the third clean found its steps (fails if nothing is kept)
     assert not np.array_equal(fresh[10].repaired, fresh[12].repaired)  # the pops differ
+
+
+def test_short_row_sums_and_norms_are_numpys_bit_for_bit():
+    rng = np.random.default_rng(23)
+    for shape in [(4500, 3), (4500, 4), (2, 2, 999, 3), (7, 5), (3,), (4,)]:
+        a = rng.normal(size=shape) * 10.0 ** rng.uniform(-150, 150, shape[:-1] + (1,))
+        flat = a.reshape(-1)
+        flat[rng.choice(flat.size, max(1, flat.size // 50), replace=False)] = 0.0
+        flat[rng.choice(flat.size, max(1, flat.size // 50), replace=False)] = -0.0
+        if flat.size > 10:
+            flat[:3] = [np.nan, np.inf, 5e-324]
+        view = np.concatenate([a, a], axis=-1)[..., : shape[-1]]  # a strided view
+        for x in (a, view):
+            assert bits(rot._rowsum(x)) == bits(np.sum(x, axis=-1))
+            assert bits(rot._norm(x)) == bits(np.linalg.norm(x, axis=-1))
+    q = rot.quat_exp(rng.normal(0, 1, (500, 3)))
+    assert bits(rot.quat_log(q[0])) == bits(rot.quat_log(q[:1])[0])  # one rotation alone
