@@ -12,6 +12,7 @@ from .duplicates import quintic_fill, repeat_pattern
 from .paper2016 import wavelet_kalman
 from .params import MIN_FRAMES, Params
 from .robust import MEASURABLE_NOISE_M
+from .rows import rowsum
 
 #: A take whose largest correction exceeds this, mm, gets a warning: check it.
 WARN_CORRECTION_MM = 50.0
@@ -187,9 +188,9 @@ def _rms_jerk(p: np.ndarray, valid: np.ndarray | None, fps: float) -> np.ndarray
     """RMS of |third difference| * fps^3 per channel (over windows of four valid frames)."""
     z = p[:, 3:] - 3 * p[:, 2:-1] + 3 * p[:, 1:-2] - p[:, :-3]
     if valid is None or valid.all():
-        return np.sqrt(np.mean(np.sum(z * z, axis=-1), axis=1)) * fps**3
+        return np.sqrt(np.mean(rowsum(z * z), axis=1)) * fps**3
     ok = valid[:, 3:] & valid[:, 2:-1] & valid[:, 1:-2] & valid[:, :-3]
-    sq = np.sum(np.where(ok[..., None], z, 0.0) ** 2, axis=-1)
+    sq = rowsum(np.where(ok[..., None], z, 0.0) ** 2)
     return np.sqrt(sq.sum(axis=1) / np.maximum(ok.sum(axis=1), 1)) * fps**3
 
 
@@ -229,7 +230,7 @@ def _run(
                     f"a gap of {longest} frames ({longest / fps:.2f} s) is longer than "
                     f"bridge_max_s ({params.bridge_max_s:g} s): its fill is a guess"
                 )
-    dist = np.sqrt(np.sum((pos - arr) ** 2, axis=-1))
+    dist = np.sqrt(rowsum((pos - arr) ** 2))
     largest = np.where(valid, dist, 0.0).max(axis=1)
     for c in range(c_):
         if largest[c] * 1e3 > WARN_CORRECTION_MM:

@@ -21,6 +21,7 @@ from functools import lru_cache
 import numpy as np
 
 from . import memo as _memo
+from .rows import rowsum
 from .smoother import ORDER
 
 #: Bounds of the dimensionless smoothing lam = R / (q T^5).
@@ -73,7 +74,7 @@ def differences(y: np.ndarray, order: int = ORDER) -> np.ndarray:
 
 def clip_norm(z: np.ndarray, factor: float = 4.0) -> np.ndarray:
     """Shrink 3-D vectors longer than ``factor`` x the median length (robust to pops)."""
-    norm = np.sqrt(np.sum(z * z, axis=-1, keepdims=True))
+    norm = np.sqrt(rowsum(z * z))[..., None]
     limit = factor * np.median(norm, axis=-2, keepdims=True)
     scale = np.where(norm > limit, limit / np.maximum(norm, 1e-300), 1.0)
     return z * scale
@@ -93,7 +94,7 @@ def high_band_noise(z: np.ndarray) -> np.ndarray:
 
 def _high_band_noise(z: np.ndarray) -> np.ndarray:
     m = z.shape[-2]
-    per = _periodogram(z - z.mean(axis=-2, keepdims=True), None).sum(axis=-1) / 3.0
+    per = rowsum(_periodogram(z - z.mean(axis=-2, keepdims=True), None)) / 3.0
     w = 2.0 * np.pi * np.arange(1, m // 2 + 1) / m
     c = (2.0 - 2.0 * np.cos(w)) ** ORDER
     band = w >= 0.75 * np.pi
@@ -198,7 +199,7 @@ def _estimate_global(
     z: np.ndarray, noise_m: float | None
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     per_axis = _periodogram(z, None)  # (C, J, 3)
-    i_sum = per_axis.sum(axis=-1)
+    i_sum = rowsum(per_axis)
     grid = _Grid.of(z.shape[-2])
     b, c, edges = grid.b, grid.c, grid.edges
     i_bin = np.add.reduceat(i_sum, edges[:-1], axis=-1)
@@ -323,7 +324,7 @@ def _estimate_local(
     idx = starts[:, None] + np.arange(window)[None, :]
     segs = z[:, idx, :]  # (C, W, window, 3)
     taper = np.hanning(window + 2)[1:-1]
-    i_sum = _periodogram(segs, taper).sum(axis=-1)  # (C, W, J)
+    i_sum = rowsum(_periodogram(segs, taper))  # (C, W, J)
     b, c = _spectra(window)
     # theta = q T^5 relative to the global value, searched on a log grid
     ratio = 10.0 ** np.arange(-6.0, 6.0 + 1e-9, 0.1)

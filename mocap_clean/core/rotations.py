@@ -35,6 +35,8 @@ from . import memo as _memo
 from . import noise
 from .api import CleanResult, _validate_fps, clean_many, repair_runs, runs_of
 from .params import ParamInfo, Params, check_ranges, param_infos
+from .rows import norm as _norm
+from .rows import rowsum as _rowsum
 
 #: Blender's Euler orders (the first letter is the axis applied first).
 ORDERS = ("XYZ", "XZY", "YXZ", "YZX", "ZXY", "ZYX")
@@ -201,25 +203,6 @@ class RotationResult:
 
 
 # ----------------------------------------------------------------------------- quaternions
-def _rowsum(a: np.ndarray) -> np.ndarray:
-    """``np.sum(a, axis=-1)`` of a short last axis (2-7 entries: quaternions, rotation
-    vectors), bit for bit: numpy adds so few left to right (its pairwise sum starts at 8),
-    as this does, without its loop per row (9x faster on a 4,500-frame track;
-    tests/core/test_rotation_steps.py holds the bits)."""
-    if not 2 <= a.shape[-1] < 8:
-        return np.sum(a, axis=-1)
-    out = a[..., 0] + a[..., 1]
-    for k in range(2, a.shape[-1]):
-        out += a[..., k]
-    return out
-
-
-def _norm(v: np.ndarray) -> np.ndarray:
-    """``np.linalg.norm(v, axis=-1)`` of a short last axis, bit for bit (it is the square
-    root of numpy's sum of the squares: :func:`_rowsum`)."""
-    return np.sqrt(_rowsum(v * v))
-
-
 def quat_mul(a: np.ndarray, b: np.ndarray) -> np.ndarray:
     """Hamilton product of (..., 4) quaternions (w, x, y, z)."""
     aw, ax, ay, az = a[..., 0], a[..., 1], a[..., 2], a[..., 3]

@@ -9,7 +9,7 @@ import itertools
 
 import numpy as np
 
-from mocap_clean.core import memo
+from mocap_clean.core import memo, rows
 from mocap_clean.core import rotations as rot
 from mocap_clean.core.rotations import RotationSettings, rotation_params
 from mocap_clean.take.body import clean_rotation_track
@@ -94,7 +94,7 @@ def test_short_row_sums_and_norms_are_numpys_bit_for_bit():
             flat[:3] = [np.nan, np.inf, 5e-324]
         view = np.concatenate([a, a], axis=-1)[..., : shape[-1]]  # a strided view
         for x in (a, view):
-            assert bits(rot._rowsum(x)) == bits(np.sum(x, axis=-1))
-            assert bits(rot._norm(x)) == bits(np.linalg.norm(x, axis=-1))
+            assert bits(rows.rowsum(x)) == bits(np.sum(x, axis=-1))
+            assert bits(rows.norm(x)) == bits(np.linalg.norm(x, axis=-1))
     q = rot.quat_exp(rng.normal(0, 1, (500, 3)))
     assert bits(rot.quat_log(q[0])) == bits(rot.quat_log(q[:1])[0])  # one rotation alone
