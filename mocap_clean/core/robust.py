@@ -37,6 +37,7 @@ from .outliers import (
     step_responses,
 )
 from .params import Params
+from .rows import norm
 from .smoother import ORDER, LastSolve, smooth
 
 _MAX_ROUNDS = 12
@@ -391,7 +392,7 @@ def _solve_within_bound(y, yw, w, lam, repaired, bound, rounds: int = 4, memo=No
     kept = np.zeros(w.shape, bool)
     states = smooth(yw, w, lam, memo=memo)
     for _ in range(rounds):
-        dev = np.linalg.norm(states[:, :, 0, :] - y, axis=-1)
+        dev = norm(states[:, :, 0, :] - y)  # np.linalg.norm's bits (.rows)
         over = (dev > bound[:, None]) & ~repaired & ~kept
         if not over.any():
             break

@@ -274,14 +274,33 @@ def quat_to_matrix(q: np.ndarray) -> np.ndarray:
     )
 
 
+def _matrix_entries(q: np.ndarray, which) -> dict[tuple[int, int], np.ndarray]:
+    """Entries ``which`` ((row, column), ...) of :func:`quat_to_matrix` (q), each (...,)."""
+    w, x, y, z = np.moveaxis(q / _norm(q)[..., None], -1, 0)
+    entry = {
+        (0, 0): lambda: 1 - 2 * (y * y + z * z),
+        (0, 1): lambda: 2 * (x * y - w * z),
+        (0, 2): lambda: 2 * (x * z + w * y),
+        (1, 0): lambda: 2 * (x * y + w * z),
+        (1, 1): lambda: 1 - 2 * (x * x + z * z),
+        (1, 2): lambda: 2 * (y * z - w * x),
+        (2, 0): lambda: 2 * (x * z - w * y),
+        (2, 1): lambda: 2 * (y * z + w * x),
+        (2, 2): lambda: 1 - 2 * (x * x + y * y),
+    }
+    return {rc: entry[rc]() for rc in dict.fromkeys(which)}
+
+
 def _euler_candidates(q: np.ndarray, order: str) -> tuple[np.ndarray, np.ndarray]:
     """The two Euler solutions (x, y, z components) of each rotation in ``order``."""
     i, j, k = (_AXIS[c] for c in _check_order(order))
     sign = 1.0 if (i, j, k) in ((0, 1, 2), (1, 2, 0), (2, 0, 1)) else -1.0
-    m = quat_to_matrix(q)
-    b = np.arcsin(np.clip(-sign * m[..., k, i], -1.0, 1.0))
-    a = np.arctan2(sign * m[..., k, j], m[..., k, k])
-    c = np.arctan2(sign * m[..., j, i], m[..., i, i])
+    # the five entries of quat_to_matrix(q) read here, by its own expressions (the same bits,
+    # without the other four and the stacking: a fifth of the conversion's time)
+    m = _matrix_entries(q, ((k, i), (k, j), (k, k), (j, i), (i, i)))
+    b = np.arcsin(np.clip(-sign * m[(k, i)], -1.0, 1.0))
+    a = np.arctan2(sign * m[(k, j)], m[(k, k)])
+    c = np.arctan2(sign * m[(j, i)], m[(i, i)])
     first = np.empty(q.shape[:-1] + (3,))
     first[..., i], first[..., j], first[..., k] = a, b, c
     second = np.empty_like(first)  # the equivalent with the middle angle beyond +-90 degrees
@@ -358,7 +377,10 @@ def continuous_euler(q: np.ndarray, order: str, start: np.ndarray) -> np.ndarray
     if n > 1:
         # step[x, y, k]: cost of going from solution x at k-1 to solution y at k
         step = _rowsum(_wrapped(cand[None, :, 1:] - cand[:, None, :-1]) ** 2)
-        f = np.argmin(step, axis=1).T  # (N-1, 2): the next solution from each current one
+        # (N-1, 2): the next solution from each current one - np.argmin over the two, its
+        # first minimum (a NaN counts as one), without its loop per frame
+        s0_, s1_ = step[:, 0], step[:, 1]
+        f = ((s1_ < s0_) | (np.isnan(s1_) & ~np.isnan(s0_))).astype(np.intp).T
         span = 1
         while span < len(f):  # prefix composition: f[k] becomes f_k o ... o f_1
             f[span:] = np.take_along_axis(f[span:], f[:-span], axis=1)

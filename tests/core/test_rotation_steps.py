@@ -98,3 +98,44 @@ def test_short_row_sums_and_norms_are_numpys_bit_for_bit():
             assert bits(rows.norm(x)) == bits(np.linalg.norm(x, axis=-1))
     q = rot.quat_exp(rng.normal(0, 1, (500, 3)))
     assert bits(rot.quat_log(q[0])) == bits(rot.quat_log(q[:1])[0])  # one rotation alone
+
+
+def continuous_euler_before(q: np.ndarray, order: str, start: np.ndarray) -> np.ndarray:
+    """continuous_euler as it was (the full matrix, np.argmin over the two solutions)."""
+    i, j, k = (rot._AXIS[c] for c in order)
+    sign = 1.0 if (i, j, k) in ((0, 1, 2), (1, 2, 0), (2, 0, 1)) else -1.0
+    m = rot.quat_to_matrix(q)
+    b = np.arcsin(np.clip(-sign * m[..., k, i], -1.0, 1.0))
+    a = np.arctan2(sign * m[..., k, j], m[..., k, k])
+    c = np.arctan2(sign * m[..., j, i], m[..., i, i])
+    first = np.empty(q.shape[:-1] + (3,))
+    first[..., i], first[..., j], first[..., k] = a, b, c
+    second = np.empty_like(first)
+    second[..., i], second[..., j], second[..., k] = a + np.pi, np.pi - b, c + np.pi
+    cand = np.stack([first, second])
+    s0 = int(np.argmin([np.sum(rot._wrapped(x[0] - start) ** 2) for x in cand]))
+    step = np.sum(rot._wrapped(cand[None, :, 1:] - cand[:, None, :-1]) ** 2, axis=-1)
+    f = np.argmin(step, axis=1).T
+    span = 1
+    while span < len(f):
+        f[span:] = np.take_along_axis(f[span:], f[:-span], axis=1)
+        span *= 2
+    states = np.concatenate([[s0], f[:, s0]])
+    chosen = cand[states, np.arange(len(q))]
+    chosen[0] = chosen[0] + 2 * np.pi * np.round((start - chosen[0]) / (2 * np.pi))
+    return np.unwrap(chosen, axis=0)
+
+
+def test_the_euler_conversion_is_as_before_bit_for_bit():
+    rng = np.random.default_rng(29)
+    v = np.cumsum(rng.normal(0, 0.15, (3000, 3)), axis=0)
+    v[1000:1100] = [0.0, np.pi / 2, 0.0]  # through gimbal lock and held there
+    q = rot.continuous(rot.quat_exp(v))
+    for order in rot.ORDERS:
+        start = rng.normal(0, 3, 3)
+        assert bits(rot.continuous_euler(q, order, start)) == bits(
+            continuous_euler_before(q, order, start)
+        )
+        entries = rot._matrix_entries(q, [(r, c) for r in range(3) for c in range(3)])
+        m = rot.quat_to_matrix(q)
+        assert all(bits(m[..., r, c]) == bits(e) for (r, c), e in entries.items())
