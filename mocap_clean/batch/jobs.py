@@ -13,6 +13,7 @@ import sys
 import threading
 import time
 import traceback
+import warnings
 from concurrent.futures.process import BrokenProcessPool
 
 from ..core import Params
@@ -566,13 +567,57 @@ class _parent_signals_held:
 
 def _start_resource_tracker() -> None:
     """multiprocessing's resource tracker, started now (inside :class:`_parent_signals_held`)
-    rather than by the first worker."""
+    rather than by the first worker, and restarted with what it knew should it die."""
     try:
         from multiprocessing import resource_tracker
 
+        _keep_tracker_told(resource_tracker)
         resource_tracker.ensure_running()
     except (ImportError, OSError):
         pass
+
+
+def _keep_tracker_told(rt) -> None:
+    """A resource tracker killed during the run (it is a process of its own, a SIGKILL or the
+    out-of-memory killer reaches it) is restarted by multiprocessing knowing nothing: each
+    semaphore of the pool unregistered at exit then printed "Traceback ... KeyError:
+    '/mp-...'" (torture 19 I2), after "process died unexpectedly, relaunching. Some resources
+    might leak". Here the names registered and not yet unregistered are kept, and a restarted
+    tracker is told them first: it unlinks them should the run die after, nothing leaks and
+    nothing is printed. Without the tracker's usual attributes (another Python) it is left."""
+    tracker = getattr(rt, "_resource_tracker", None)
+    needed = ("_send", "ensure_running", "_pid", "_fd")
+    if tracker is None or getattr(tracker, "_told", None) is not None:
+        return
+    if not all(hasattr(tracker, a) for a in needed):
+        return
+    live: dict[tuple[str, str], None] = {}  # (name, rtype), in the order registered
+    lock = threading.RLock()  # ours: the tracker's own refuses a reentrant call
+    send, ensure = tracker._send, tracker.ensure_running
+
+    def ensure_running() -> None:
+        with lock:
+            pid = tracker._pid
+            ensure()
+            if pid is not None and tracker._pid not in (None, pid) and tracker._fd is not None:
+                for name, rtype in list(live):  # a new tracker: what the dead one knew
+                    os.write(tracker._fd, f"REGISTER:{name}:{rtype}\n".encode("ascii"))
+
+    def told(cmd: str, name: str, rtype: str) -> None:
+        with lock:
+            send(cmd, name, rtype)
+            if cmd == "REGISTER":
+                live[(name, rtype)] = None
+            elif cmd == "UNREGISTER":
+                live.pop((name, rtype), None)
+
+    tracker._told = live
+    tracker.ensure_running = ensure_running  # the instance's: _send and getfd call it
+    tracker._send = told
+    # what it would leak it is told again, so this warning is not true here
+    warnings.filterwarnings(
+        "ignore", message="resource_tracker: process died unexpectedly", category=UserWarning
+    )
 
 
 def _stop_workers(ex) -> None:
