@@ -94,11 +94,27 @@ class Part:
         )
 
 
+#: A range holds the keys this close (frames) outside its ends, and frame numbers are printed
+#: to a hundredth of a frame: Blender's FBX importer puts a 120 fps take's keys on frames
+#: 2 * 0.999996, ..., 199.9992 (the scene's frame rate 120 / 0.999996), which are frames 2 and
+#: 200 to the user (printed "1-199.999", and --frames 150-200 "reached outside" the take).
+#: The drift grows with the frame (0.05 at frame 12500, about 100 s at 120 fps); keys on
+#: parts of frames (1.5, 2.5, ...) are kept apart.
+FRAME_TOL = 0.05
+
+
+def frame_text(frame: float) -> str:
+    """A frame number as printed: "200" for 199.9992, "1.5", "-59", "20001" (never "2e+04")."""
+    value = round(float(frame), 2) + 0.0  # + 0.0: -0.001 is "0", not "-0"
+    return f"{value:.2f}".rstrip("0").rstrip(".")
+
+
 def frame_span(first: float, last: float) -> str:
     """A frame range as printed: "301-500", or "-59 to 140" when a frame is negative ("-59-140"
     reads as a range from -59 to -140, or from 59)."""
-    sep = " to " if first < 0 or last < 0 else "-"
-    return f"{first:g}{sep}{last:g}"
+    a, b = frame_text(first), frame_text(last)
+    sep = " to " if a.startswith("-") or b.startswith("-") else "-"
+    return f"{a}{sep}{b}"
 
 
 def parse_frames(text: str) -> tuple[int, int]:
@@ -124,12 +140,12 @@ def part_of_range(
     """
     frames = np.asarray(frames, dtype=np.float64)
     lo, hi = float(frames[0]), float(frames[-1])
-    if first < lo - 1e-6 or last > hi + 1e-6:
+    if first < lo - FRAME_TOL or last > hi + FRAME_TOL:
         raise TakeError(
             f"{owner}: frames {frame_span(first, last)} reach outside the take, which has "
             f"frames {frame_span(lo, hi)}"
         )
-    inside = (frames >= first - 1e-6) & (frames <= last + 1e-6)
+    inside = (frames >= first - FRAME_TOL) & (frames <= last + FRAME_TOL)
     span = frame_span(first, last)
     return _part(inside, fps, blend_s, owner, f"frames {span}", span)
 

@@ -5,7 +5,12 @@ from __future__ import annotations
 import subprocess
 import sys
 
-from tests.cli.test_cli import SAMPLES
+import numpy as np
+import pytest
+
+from mocap_clean.take.pipeline import TakeError
+from mocap_clean.take.ranges import frame_span, frame_text, part_of_range
+from tests.cli.test_cli import SAMPLES, run_cli
 from tests.cli.test_cli_safety import ROOT, _many_takes
 
 TAKE = SAMPLES / "131_01.bvh"
@@ -50,3 +55,46 @@ def test_a_killed_resource_tracker_is_restarted_without_tracebacks(tmp_path):
     for said in ("Traceback", "KeyError", "Warning", "relaunching", "leak"):
         assert said not in res.stderr, res.stderr
     assert sorted(p.name for p in out.iterdir()) == [f"take_{i:02d}.bvh" for i in range(4)]
+
+
+@pytest.mark.parametrize(
+    "frame, shown",
+    [(199.99920654296875, "200"), (1.9999959468841553, "2"), (1.5, "1.5"), (-59.0, "-59"),
+     (-0.001, "0"), (20001.0, "20001"), (1234567.0, "1234567"), (12.345, "12.35")],
+)  # fmt: skip
+def test_a_frame_number_is_printed_to_a_hundredth_of_a_frame(frame, shown):
+    # FBX key times were printed "199.999"; %g also wrote 1234567 as "1.23457e+06"
+    assert frame_text(frame) == shown
+
+
+def test_a_range_of_drifted_fbx_keys_is_named_and_held_by_whole_frames():
+    # Blender's FBX import puts key k on frame k * 0.999996 (scene fps 120 / 0.999996): the
+    # take was "frames 1-199.999" and --frames 150-200 reached outside it
+    frames = 1.0 + np.arange(200) * 0.9999960064888
+    with pytest.raises(
+        TakeError, match=r"frames -50 to 0 reach outside the take, which has frames 1-200$"
+    ):
+        part_of_range(frames, -50, 0, 120.0, 0.1, "t Hips")
+    part = part_of_range(frames, 150, 200, 120.0, 0.1, "t Hips")
+    assert part.label == "frames 150-200"
+    assert np.flatnonzero(part.inside).tolist() == list(range(149, 200))
+    # keys on half frames stay apart: 150-200 holds 150.5 ... 199.5, not 149.5 or 200.5
+    half = np.arange(200) + 1.5
+    assert np.flatnonzero(part_of_range(half, 150, 200, 120.0, 0.1, "t").inside).tolist() == list(
+        range(149, 199)
+    )
+    assert frame_span(-59, 140) == "-59 to 140" and frame_span(1, 199.9992) == "1-200"
+
+
+def test_an_fbx_take_s_frames_are_printed_as_whole_frames(tmp_path):
+    # "frames -50-0 reach outside the take, which has frames 1-993.996" (torture 19)
+    res = run_cli(TAKE, "--out", tmp_path / "f", "--format", "fbx")
+    assert res.returncode == 0, res.stderr
+    fbx = tmp_path / "f" / "131_01.fbx"
+    res = run_cli(fbx, "--out", tmp_path / "o", "--frames=-50-0")
+    assert res.returncode == 1
+    assert "frames -50 to 0 reach outside the take, which has frames 1-994\n" in res.stderr, (
+        res.stderr
+    )
+    res = run_cli(fbx, "--out", tmp_path / "o", "--frames", "900-994")
+    assert res.returncode == 0, res.stderr
