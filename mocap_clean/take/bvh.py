@@ -356,10 +356,19 @@ def read_bvh(path: str | os.PathLike, keep_bytes: bool = True) -> BVH:
                         if in_end_site
                         else f"joint {joints[owner].name} (line {joints[owner].line}): "
                     )
+                    # only the numbers are counted: "OFFSET 1 2 3 # hip" has 3, then text
+                    numbers = len(tok) - 1
+                    for k, t in enumerate(tok[1:]):
+                        if not _is_number(t):
+                            numbers = k
+                            break
+                    text = " ".join(tok[1 + numbers :])
                     raise BVHError(
-                        f"line {i}: {whose}OFFSET has {_plural(len(tok) - 1, 'number')}"
-                        + (f" ({' '.join(tok[1:])[:60]})" if len(tok) > 1 else "")
+                        f"line {i}: {whose}OFFSET has {_plural(numbers, 'number')}"
+                        + (f" ({' '.join(tok[1 : 1 + numbers])[:60]})" if numbers else "")
+                        + (f", then {text[:40]!r} (not a number)" if text else "")
                         + ": expected 3 numbers (X Y Z)"
+                        + (" and nothing after them (a BVH file has no comments)" if text else "")
                     )
                 if in_end_site:
                     owner = next((k for k in reversed(stack) if k >= 0), None)
@@ -740,6 +749,14 @@ def _cut_in_last_number(rows: Sequence[str], endings: Sequence[str], tail: str) 
         f"the file ends inside its last number? {last!r}: {why}, and no line break follows: "
         "the file may be cut short (its last row is kept; check the take's end)"
     )
+
+
+def _is_number(text: str) -> bool:
+    try:
+        float(text)
+    except ValueError:
+        return False
+    return True
 
 
 def _plural(n: int, word: str) -> str:

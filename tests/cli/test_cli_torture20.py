@@ -12,6 +12,7 @@ from mocap_clean.take.pipeline import TakeError
 from mocap_clean.take.ranges import frame_span, frame_text, part_of_range
 from tests.cli.test_cli import SAMPLES, run_cli
 from tests.cli.test_cli_safety import ROOT, _many_takes
+from tests.cli.test_cli_torture19 import _mutated
 
 TAKE = SAMPLES / "131_01.bvh"
 
@@ -98,3 +99,24 @@ def test_an_fbx_take_s_frames_are_printed_as_whole_frames(tmp_path):
     )
     res = run_cli(fbx, "--out", tmp_path / "o", "--frames", "900-994")
     assert res.returncode == 0, res.stderr
+
+
+OFF = "OFFSET 1.24777 -1.64261 0.71711"
+
+
+@pytest.mark.parametrize(
+    ("new", "said"),
+    [
+        # was "OFFSET has 5 numbers (1.24777 -1.64261 0.71711 # hip): expected 3 numbers"
+        (OFF + " # hip", "line 12: joint LeftHip (line 10): OFFSET has 3 numbers (1.24777 "
+         "-1.64261 0.71711), then '# hip' (not a number): expected 3 numbers (X Y Z) and nothing "
+         "after them (a BVH file has no comments)"),
+        (OFF + " 3 //x", "OFFSET has 4 numbers (1.24777 -1.64261 0.71711 3), then '//x' (not a "
+         "number): expected 3 numbers"),
+        (OFF + " 3", "OFFSET has 4 numbers (1.24777 -1.64261 0.71711 3): expected 3 numbers "
+         "(X Y Z)\n"),
+    ],
+)  # fmt: skip
+def test_an_offset_followed_by_text_counts_only_its_numbers(tmp_path, new, said):
+    err = _mutated(tmp_path, OFF, new)
+    assert said in err, err
