@@ -704,8 +704,13 @@ class Changes:
         #: the tracked curves the animator edited since the clean that wrote them, kept for
         #: Revert at this clean's first write (:meth:`_settle`): a clean that writes nothing
         #: (a refused Reduce Keys) leaves Revert's copy as it was (torture run 19, D3)
+        # (not the contact keys, which Revert keeps when edited anyway: Detect Contacts
+        # rewriting them between Clean Bones and Reduce Keys made Revert go back to the
+        # cleaned take while it said "as they were before the cleans", torture run 20)
         self._edited_since = [
-            key for key, i in self.index.items() if digests[key] != self.st.changed[i].digest
+            key
+            for key, i in self.index.items()
+            if digests[key] != self.st.changed[i].digest and not self.st.changed[i].keep_edited
         ]
         self._digests_now = digests
         self._current = current
