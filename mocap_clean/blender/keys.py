@@ -95,7 +95,10 @@ def reduce_object_keys(obj, scene, tolerance: KeyTolerance, unit: str = "AUTO") 
     for item in st.reports:
         curves = [fc for fc in loc_curves.get(item.bone, []) if fc is not None]
         dense = [_dense(fc) for fc in curves]
-        if not curves or any(d is None for d in dense):
+        # (a locked or muted axis is left as it is below, bake or not)
+        if not curves or any(
+            d is None and not (fc.lock or fc.mute) for d, fc in zip(dense, curves, strict=True)
+        ):
             result.left.append(f"{item.bone} location: not a bake (reduced before?)")
             continue
         space = rig.bone_space(obj, item.bone, m_per_bu)
@@ -115,13 +118,32 @@ def reduce_object_keys(obj, scene, tolerance: KeyTolerance, unit: str = "AUTO") 
         jobs.append((item.bone, "rotation", mode, curves, dense, tol, None))
     changes = Changes(obj, cont)  # Revert puts back what the cleans and this changed
     for bone, kind, mode, curves, dense, tol, space in jobs:
+        # a locked or muted curve is the animator's to keep: the cleans leave it (a bone's
+        # rotation whole, a location axis alone) and so does this (torture run 20: a locked
+        # hip axis Clean Hip had left went from 200 keys to 22)
+        held = [bool(fc.lock or fc.mute) for fc in curves]
+        if all(held) or (kind == "rotation" and any(held)):
+            result.left.append(f"{bone} {kind}: curves muted or locked")
+            continue
+        if any(held):
+            axes = ", ".join("XYZ"[fc.array_index] for fc, h in zip(curves, held, strict=True) if h)
+            result.left.append(f"{bone} {kind} {axes}: muted or locked")
+            # its values where the others have keys, for the error of the bone's position
+            at = next(d[0] for d, h in zip(dense, held, strict=True) if not h)
+            dense = [
+                d if d is not None else (at, fcurve_io.sample(fc, at))
+                for d, fc in zip(dense, curves, strict=True)
+            ]
         frames = dense[0][0]
         if any(len(d[0]) != len(frames) or np.any(d[0] != frames) for d in dense):
             result.left.append(f"{bone} {kind}: its channels are on different frames")
             continue
         values = np.stack([d[1] for d in dense])
-        reduced = reduce_curves(frames, values, np.full(len(curves), tol))
-        back = np.stack([r.evaluate(frames) for r in reduced], 1)
+        free = [i for i, h in enumerate(held) if not h]
+        reduced = reduce_curves(frames, values[free], np.full(len(free), tol))
+        back = values.T.copy()  # a held channel as it is
+        for i, r in zip(free, reduced, strict=True):
+            back[:, i] = r.evaluate(frames)
         if kind == "location":
             err_mm = np.linalg.norm(space.to_world(back) - space.to_world(values.T), axis=1)
             result.worst_mm = max(result.worst_mm, float(err_mm.max()) * 1e3)
@@ -129,9 +151,9 @@ def reduce_object_keys(obj, scene, tolerance: KeyTolerance, unit: str = "AUTO") 
             qa, qb = (as_quaternions(v, *rotation_representation(mode)) for v in (back, values.T))
             ang = np.linalg.norm(quat_log(quat_mul(quat_conj(qa), qb)), axis=1)
             result.worst_deg = max(result.worst_deg, math.degrees(float(ang.max())))
-        for fc, r in zip(curves, reduced, strict=True):
-            changes.write(fc.data_path, fc.array_index, bone, _write, r)
-        result.curves += len(curves)
-        result.keys_before += values.size
+        for i, r in zip(free, reduced, strict=True):
+            changes.write(curves[i].data_path, curves[i].array_index, bone, _write, r)
+        result.curves += len(free)
+        result.keys_before += values[free].size
         result.keys_after += sum(len(r.frames) for r in reduced)
     return result

@@ -41,3 +41,34 @@ def test_detect_contacts_between_the_cleans_leaves_revert_its_take(blank, capfd)
     now = curves(obj)
     assert same({k: now[k] for k in take}, take)
 
+
+def test_reduce_keys_leaves_a_locked_or_muted_curve_as_it_is(blank, capfd):
+    # Clean Hip leaves a locked hip axis alone (and says so); Reduce Keys then reduced it from
+    # 994 keys to a few dozen: a locked curve changed
+    obj = import_bvh()
+    cont = compat.fcurve_container(obj)
+    locked = cont.fcurves.find('pose.bones["Hips"].location', index=2)
+    locked.lock = True
+    muted = cont.fcurves.find('pose.bones["LeftKnee"].rotation_euler', index=0)
+    take = curves(obj)
+    assert bpy.ops.mocap_clean.clean() == {"FINISHED"}
+    assert bpy.ops.mocap_clean.clean_bones(scope="ALL", lock_feet=False) == {"FINISHED"}
+    muted.mute = True  # after the clean: its bone's rotation was cleaned
+    capfd.readouterr()
+    assert bpy.ops.mocap_clean.reduce_keys() == {"FINISHED"}
+    said = capfd.readouterr().out
+    now = curves(obj)
+    key = ('pose.bones["Hips"].location', 2)
+    assert same({key: now[key]}, {key: take[key]})  # as captured, bit for bit
+    assert "Hips location Z: muted or locked: left as it was" in said, said
+    assert "LeftKnee rotation: curves muted or locked: left as it was" in said, said
+    for i in range(3):  # the knee's rotation as the clean left it: all 994 keys
+        assert (
+            len(cont.fcurves.find('pose.bones["LeftKnee"].rotation_euler', index=i).keyframe_points)
+            == 994
+        )
+    for i in range(2):  # the free hip axes reduced
+        assert len(cont.fcurves.find('pose.bones["Hips"].location', index=i).keyframe_points) < 200
+    muted.mute = False
+    assert bpy.ops.mocap_clean.revert() == {"FINISHED"}
+    assert same(curves(obj), take)
