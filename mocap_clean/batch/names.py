@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import codecs
 import contextlib
+import io
 import os
 import re
 import sys
@@ -98,13 +99,27 @@ class LossyStream:
         return getattr(self._stream, name)
 
 
+class _Nowhere(io.TextIOBase):
+    """A stream where a closed descriptor was: what is written to it is lost."""
+
+    def write(self, text: str) -> int:
+        return len(text)
+
+    def isatty(self) -> bool:
+        return False
+
+
 @contextlib.contextmanager
 def messages_cannot_fail() -> Iterator[None]:
     """Standard output and error as :class:`LossyStream` while the block runs (the streams
     before it put back after: the command also runs inside Blender and in tests)."""
     before = sys.stdout, sys.stderr
+    # None: the descriptor was closed when the command started (``2>&-``): Python has no
+    # stream, and the run stopped at its first look at it (sys.stderr.isatty(): an
+    # AttributeError, nothing written, exit 1; torture run 20)
     sys.stdout, sys.stderr = (
-        LossyStream(s) if s is not None and not isinstance(s, LossyStream) else s for s in before
+        s if isinstance(s, LossyStream) else LossyStream(s if s is not None else _Nowhere())
+        for s in before
     )
     try:
         yield

@@ -120,3 +120,16 @@ OFF = "OFFSET 1.24777 -1.64261 0.71711"
 def test_an_offset_followed_by_text_counts_only_its_numbers(tmp_path, new, said):
     err = _mutated(tmp_path, OFF, new)
     assert said in err, err
+
+
+@pytest.mark.parametrize("jobs", ["1", "2"])
+@pytest.mark.parametrize("closed", ["2>&-", ">&- 2>&-"])
+def test_a_run_started_with_standard_error_closed_writes_its_takes(tmp_path, jobs, closed):
+    # `2>&-` (a daemon, cron without a descriptor 2): Python has no sys.stderr, and the run
+    # stopped at sys.stderr.isatty() (AttributeError, nothing written, exit 1)
+    _many_takes(tmp_path / "in", 3, TAKE)
+    out = tmp_path / "o"
+    cmd = f"'{sys.executable}' -m mocap_clean '{tmp_path / 'in'}' --out '{out}' --jobs {jobs} {closed}"
+    res = subprocess.run(["bash", "-c", cmd], cwd=ROOT, timeout=300)
+    assert res.returncode == 0
+    assert sorted(p.name for p in out.iterdir()) == [f"take_{i:02d}.bvh" for i in range(3)]
