@@ -129,7 +129,8 @@ def test_a_run_started_with_standard_error_closed_writes_its_takes(tmp_path, job
     # stopped at sys.stderr.isatty() (AttributeError, nothing written, exit 1)
     _many_takes(tmp_path / "in", 3, TAKE)
     out = tmp_path / "o"
-    cmd = f"'{sys.executable}' -m mocap_clean '{tmp_path / 'in'}' --out '{out}' --jobs {jobs} {closed}"
+    cmd = f"'{sys.executable}' -m mocap_clean '{tmp_path / 'in'}' --out '{out}' --jobs {jobs}"
+    cmd += f" {closed}"
     res = subprocess.run(["bash", "-c", cmd], cwd=ROOT, timeout=300)
     assert res.returncode == 0
     assert sorted(p.name for p in out.iterdir()) == [f"take_{i:02d}.bvh" for i in range(3)]
