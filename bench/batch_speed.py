@@ -63,7 +63,9 @@ def main():
                 raise SystemExit("batch failed")
             rows.append((jobs, dt))
             if len(list(out.glob("*.bvh"))) != len(takes):
-                raise SystemExit(f"batch wrote {len(list(out.glob('*.bvh')))} of {len(takes)} takes")
+                raise SystemExit(
+                    f"batch wrote {len(list(out.glob('*.bvh')))} of {len(takes)} takes"
+                )
             shutil.rmtree(out)
         take = max(takes, key=lambda t: t.stat().st_size)
         dst = Path(tmp) / "x.bvh"

@@ -139,7 +139,9 @@ def main():
         run(bpy.ops.mocap_clean.clean)  # first clean again: includes the raw copy
         t_layer_first = time.perf_counter() - t0
         if not cache:
-            raise SystemExit("the core was not reached through take.body.clean_many: update the cache")
+            raise SystemExit(
+                "the core was not reached through take.body.clean_many: update the cache"
+            )
     finally:
         body.clean_many = real
 
