@@ -98,9 +98,19 @@ class Part:
 #: to a hundredth of a frame: Blender's FBX importer puts a 120 fps take's keys on frames
 #: 2 * 0.999996, ..., 199.9992 (the scene's frame rate 120 / 0.999996), which are frames 2 and
 #: 200 to the user (printed "1-199.999", and --frames 150-200 "reached outside" the take).
-#: The drift grows with the frame (0.05 at frame 12500, about 100 s at 120 fps); keys on
-#: parts of frames (1.5, 2.5, ...) are kept apart.
+#: That drift grows with the frame number (4e-6 of it: 0.05 at frame 12,500), so the
+#: tolerance does too (:func:`frame_tol`), never past a quarter of a frame: keys on parts of
+#: frames (1.5, 2.5, ...) are kept apart.
 FRAME_TOL = 0.05
+#: Growth of the tolerance with the frame number, and its cap, frames (twice the FBX drift
+#: above; the cap is reached at frame 40,000, 5.6 min at 120 fps, where the drift is 0.16).
+FRAME_TOL_SLOPE = 5e-6
+FRAME_TOL_MAX = 0.25
+
+
+def frame_tol(frame: float) -> float:
+    """How close (frames) a key must be to ``frame`` to be that frame (:data:`FRAME_TOL`)."""
+    return min(FRAME_TOL + FRAME_TOL_SLOPE * abs(float(frame)), FRAME_TOL_MAX)
 
 
 def frame_text(frame: float) -> str:
@@ -140,12 +150,12 @@ def part_of_range(
     """
     frames = np.asarray(frames, dtype=np.float64)
     lo, hi = float(frames[0]), float(frames[-1])
-    if first < lo - FRAME_TOL or last > hi + FRAME_TOL:
+    if first < lo - frame_tol(first) or last > hi + frame_tol(last):
         raise TakeError(
             f"{owner}: frames {frame_span(first, last)} reach outside the take, which has "
             f"frames {frame_span(lo, hi)}"
         )
-    inside = (frames >= first - FRAME_TOL) & (frames <= last + FRAME_TOL)
+    inside = (frames >= first - frame_tol(first)) & (frames <= last + frame_tol(last))
     span = frame_span(first, last)
     return _part(inside, fps, blend_s, owner, f"frames {span}", span)
 

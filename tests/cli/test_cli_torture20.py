@@ -87,6 +87,21 @@ def test_a_range_of_drifted_fbx_keys_is_named_and_held_by_whole_frames():
     assert frame_span(-59, 140) == "-59 to 140" and frame_span(1, 199.9992) == "1-200"
 
 
+def test_a_long_drifted_fbx_take_holds_its_last_frames():
+    # the drift is 4e-6 of the frame number: 0.05 at frame 12,500, where a fixed 0.05-frame
+    # tolerance refused --frames ...-<last frame> (torture 20)
+    frames = 1.0 + np.arange(40000) * 0.9999960064888
+    assert frames[-1] < 40000 - 0.15  # the last key, frame 40000 to the user
+    part = part_of_range(frames, 39001, 40000, 120.0, 0.1, "t Hips")
+    assert np.flatnonzero(part.inside).tolist() == list(range(39000, 40000))
+    with pytest.raises(TakeError, match="reach outside the take"):
+        part_of_range(frames, 39001, 40001, 120.0, 0.1, "t Hips")
+    # keys on half frames late in a take stay apart
+    half = np.arange(40000) + 1.5
+    inside = part_of_range(half, 39001, 40000, 120.0, 0.1, "t").inside
+    assert np.flatnonzero(inside).tolist() == list(range(39000, 39999))
+
+
 def test_an_fbx_take_s_frames_are_printed_as_whole_frames(tmp_path):
     # "frames -50-0 reach outside the take, which has frames 1-993.996" (torture 19)
     res = run_cli(TAKE, "--out", tmp_path / "f", "--format", "fbx")
