@@ -339,8 +339,9 @@ def clean_file(
             everyone = means_all_bones(bones)
             names = [pb.name for pb in obj.pose.bones] if everyone else list(bones)
             body = clean_bones(obj, scene, params, unit, names, rotation=rotation, part=part)
-            if body.location_problem:
-                raise RigError(body.location_problem)
+            # a location problem (every hip axis locked) leaves the locations as they were
+            # and the rotations cleaned, as the panel's Clean Bones does: a warning, not the
+            # take failed (torture 20)
             hip = body.locations
         locked = None
         if lock_feet:
@@ -442,6 +443,8 @@ def _object_warnings(name: str, hip, body) -> list[str]:
     modifiers left on, notes on the action, as the panel says them."""
     out = []
     rotations = body.rotations if body is not None else None
+    if body is not None and body.location_problem:
+        out.append(f"locations left as they were: {body.location_problem}")
     if hip is not None:
         per_bone = {f"{name} {b.bone}: {w}" for b in hip.bones for w in b.report.warnings}
         out += [w for w in hip.warnings if w not in per_bone]
