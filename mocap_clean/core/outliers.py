@@ -975,3 +975,162 @@ def select_segments(
             if not any(pa == s.start and pb == s.stop for s in accepted):
                 new.append(Segment(pa, pb, tuple(float(v) for v in pd), pc))
     return new
+
+
+#: The local motion model of :func:`motion_explained`: frames either side of a segment (0.2 s,
+#: at least 6) and the degree of its polynomial; frames each side of an edge in the one-sided
+#: fits of :func:`_edge_jump`, their degree, and the fraction of the offset the data must jump.
+_MOTION_CONTEXT_S = 0.2
+_MOTION_DEGREE = 3
+_EDGE_FRAMES = 5
+_EDGE_DEGREE = 2
+_EDGE_JUMP_MIN = 0.75
+
+
+def motion_explained(
+    tested: list[tuple[int, int, np.ndarray, float]],
+    obs: np.ndarray,
+    usable: np.ndarray,
+    r: float,
+    chi2_min: float,
+    fps: float,
+    offset_min: float = 0.0,
+) -> list[tuple[int, int, np.ndarray, float]]:
+    """``tested`` without the multi-frame candidates that real motion explains better than a
+    swap does: the acceleration changing at both edges (a jump's take-off and landing).
+
+    A swap moves the marker by a constant offset: its position jumps at both edges. Fast
+    motion (the flight between a jump's take-off and landing) keeps position and velocity
+    continuous and changes the acceleration at the edges; a smoothing heavy enough for the
+    slower motion around rounds it off, and the residual looks like a plateau. Two local
+    checks, both needed to drop a candidate:
+
+    - motion model: over 0.2 s either side, a cubic plus an acceleration step at each edge
+      ((t - edge)_+^2 per axis) fits the observations; the candidate's offset added to it is
+      not significant (chi-square below ``chi2_min``, 3 dof) and the acceleration steps
+      explain more than the offset does (their chi-square given the offset, 6 dof, above the
+      offset's given them);
+    - edge jumps: the position jump at each edge, from one-sided quadratic fits of the
+      frames just outside and just inside extrapolated to the edge (acceleration free on
+      both sides), averaged over the two edges along the offset, is under 3/4 of the offset.
+
+    The second alone cannot decide: the candidate's edges are where the residual steps most,
+    noise included, so noise often adds to them. The first alone loses real swaps on fast
+    motion (a swap over a crouch before a jump): the cubic and the acceleration steps absorb
+    much of a long plateau in a short window; but there the data's jumps are the offset's.
+
+    Parameters
+    ----------
+    tested : list of (start, stop, offset (3,) m, chi2)
+    obs : ndarray, shape (N, 3)
+        Observations with the accepted segments' offsets removed, m.
+    usable : ndarray of bool, shape (N,)
+        Frames that take part (bridged segments and missing frames do not).
+    r : float
+        Noise variance per axis, m^2.
+    chi2_min : float
+        Chi-square (3 dof) a displaced segment needs.
+    fps : float
+        Frame rate, Hz.
+    offset_min : float
+        Smallest offset of a multi-frame segment, m: smaller candidates are not accepted
+        anyway and are not checked.
+    """
+    n = len(obs)
+    k = max(6, int(round(_MOTION_CONTEXT_S * fps)))
+    which = [
+        i
+        for i, (a, b, delta, chi2) in enumerate(tested)
+        if b - a >= 2 and chi2 >= chi2_min and 0 < a and b < n
+        and float(np.dot(delta, delta)) >= offset_min**2
+    ]  # fmt: skip
+    if not which:
+        return tested
+    a_ = np.array([tested[i][0] for i in which])
+    b_ = np.array([tested[i][1] for i in which])
+    delta_ = np.array([tested[i][2] for i in which])
+    size_ = np.linalg.norm(delta_, axis=1)
+    jump = np.einsum("ij,ij->i", _edge_jumps(obs, usable, a_, b_), delta_) / size_
+    gone = set()
+    for i, a, b, size, along in zip(which, a_, b_, size_, jump, strict=True):
+        if not along < _EDGE_JUMP_MIN * size:  # (nan: a side too short to tell)
+            continue
+        lo, hi = max(0, a - k), min(n, b + k)
+        frames = np.arange(lo, hi)
+        m = usable[lo:hi]
+        t = (frames - 0.5 * (a + b - 1)) / (0.5 * (hi - lo))
+        base = t[:, None] ** np.arange(_MOTION_DEGREE + 1)[None, :]
+        seg = ((frames >= a) & (frames < b)).astype(float)[:, None]
+        ramp = np.stack([np.maximum(frames - a + 0.5, 0.0), np.maximum(frames - b + 0.5, 0.0)], 1)
+        ramp = ramp**2 / (hi - lo) ** 2  # (columns of like size for the solve)
+        y = obs[lo:hi][m]
+        fits = [np.hstack([base, ramp]), np.hstack([base, seg]), np.hstack([base, seg, ramp])]
+        if m.sum() <= fits[2].shape[1] + 2:
+            continue
+        rss = []
+        for x in fits:
+            x = x[m]
+            beta = np.linalg.lstsq(x, y, rcond=None)[0]
+            rss.append(float(np.sum((y - x @ beta) ** 2)) / r)
+        offset_given_ramps = rss[0] - rss[2]
+        ramps_given_offset = rss[1] - rss[2]
+        if offset_given_ramps < chi2_min and ramps_given_offset > offset_given_ramps:
+            gone.add(i)
+    return [t for i, t in enumerate(tested) if i not in gone]
+
+
+@functools.lru_cache(maxsize=16)
+def _extrapolation(count: int, before: bool) -> np.ndarray:
+    """Weights (count,) of a one-sided fit (degree up to :data:`_EDGE_DEGREE`) of ``count``
+    consecutive frames ending just before an edge (``before``) or starting at it, for the
+    value half a frame from them, at the edge."""
+    x = np.arange(count) + 0.5
+    x = -x[::-1] if before else x
+    deg = min(_EDGE_DEGREE, count - 1)
+    return np.linalg.pinv(x[:, None] ** np.arange(deg + 1)[None, :])[0]
+
+
+def _edge_jumps(obs, usable, a, b) -> np.ndarray:
+    """Mean position jump (K, 3) m at the two edges of segments [a, b) (inside minus
+    outside, see :func:`_edge_jump`); nan where a side has too few frames."""
+    n = len(obs)
+    out = np.full((len(a), 3), np.nan)
+    bad = np.concatenate([[0], np.cumsum(~usable)])
+    e_ = _EDGE_FRAMES
+    for i, (s, t) in enumerate(zip(a, b, strict=True)):
+        c = min(e_, t - s)
+        if s - e_ >= 0 and t + e_ <= n and bad[t + e_] == bad[s - e_]:
+            # every frame usable: fixed weights (the usual case)
+            out_a = _extrapolation(e_, True) @ obs[s - e_ : s]
+            in_a = _extrapolation(c, False) @ obs[s : s + c]
+            in_b = _extrapolation(c, True) @ obs[t - c : t]
+            out_b = _extrapolation(e_, False) @ obs[t : t + e_]
+            out[i] = in_a - out_a + in_b - out_b
+            continue
+        ja, jb = _edge_jump(obs, usable, s, s, t), _edge_jump(obs, usable, t, s, t)
+        if ja is not None and jb is not None:
+            out[i] = ja + jb
+    return 0.5 * out
+
+
+def _edge_jump(obs, usable, e, a, b) -> np.ndarray | None:
+    """Position jump (3,) m at edge ``e`` of segment [a, b): inside minus outside, each side
+    a one-sided quadratic fit of its nearest usable frames extrapolated to e - 1/2; None
+    where a side has too few frames."""
+    lo = max(0, a - 8 * _EDGE_FRAMES)  # (the nearest usable frames: a window suffices)
+    idx = lo + np.flatnonzero(usable[lo : b + 8 * _EDGE_FRAMES])
+    inside = idx[(idx >= a) & (idx < b)]
+    if e == a:
+        outside = idx[idx < a][-_EDGE_FRAMES:]
+        inside = inside[:_EDGE_FRAMES]
+    else:
+        outside = idx[idx >= b][:_EDGE_FRAMES]
+        inside = inside[-_EDGE_FRAMES:]
+    if len(outside) <= _EDGE_DEGREE or len(inside) == 0:
+        return None
+    values = []
+    for f in (inside, outside):
+        deg = min(_EDGE_DEGREE, len(f) - 1)
+        x = (f - (e - 0.5))[:, None] ** np.arange(deg + 1)[None, :]
+        values.append(np.linalg.lstsq(x, obs[f], rcond=None)[0][0])
+    return values[0] - values[1]

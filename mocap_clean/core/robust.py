@@ -29,6 +29,7 @@ from .outliers import (
     chi2_3dof_quantile,
     drop_holes,
     dropout_holds,
+    motion_explained,
     profile_neighbours,
     repeated_frames,
     residual_steps,
@@ -297,6 +298,8 @@ def robust_clean(
                 # a candidate next to a kept repair is judged with that repair refit with it
                 tested = profile_neighbours(tested, kept_spans, resp, wres, float(r[c]), pad)
                 tested = drop_holes(tested, resp, wres, float(r[c]), chi2_min)
+            # a smoothing heavy enough for the motion around rounds off a jump's flight
+            tested = motion_explained(tested, yw[c], usable, float(r[c]), chi2_min, fps, need[1])
             tested = [t for t in tested if (t[0], t[1]) not in dropped[c]]
             compounds = [
                 t for t in compounds or [] if not any((p[0], p[1]) in dropped[c] for p in t[2])

@@ -4,7 +4,10 @@ bone and all together, against digests of its output (recorded with numpy 1.26, 
 tests' interpreter: other numpy versions may round differently, and only there is the digest
 skipped). The digests were of the implementation before the speed work until the stiff solve's
 first guess changed (round two): test_smoother_first_guess holds the new result within 1e-3
-degrees and 1e-3 mm of the former solver's, these digests pin it bit for bit from there."""
+degrees and 1e-3 mm of the former solver's, these digests pin it bit for bit from there.
+eyesjapan_sample's was re-recorded for issue 19 §1's motion check (a candidate dropped in a
+search round of four bones: the same repairs, rotations within 0.2 degrees, RMS error to the
+uncorrupted take the same to 4e-4 degrees)."""
 
 from __future__ import annotations
 
@@ -24,7 +27,7 @@ SAMPLES = Path(__file__).resolve().parents[2] / "sample_bvh"
 #: hip location's clean (numpy 1.26), since the stiff solve's first guess from the data.
 DIGESTS = {
     "05_20-mb": "45d57ece3b44272d409b1116d3a229b97e27209ba9ee0b713b368a34190d9a8e",
-    "eyesjapan_sample": "a5aa199eaaba34cdbd86707e7a484c25abe914714c37d22a56d7560f5b85a2a4",
+    "eyesjapan_sample": "f58d95cb6a2ee881db8393940ae7268c559028d71af4f1d7c39660b7cd093f0e",
 }
 
 
