@@ -5,9 +5,10 @@ tests' interpreter: other numpy versions may round differently, and only there i
 skipped). The digests were of the implementation before the speed work until the stiff solve's
 first guess changed (round two): test_smoother_first_guess holds the new result within 1e-3
 degrees and 1e-3 mm of the former solver's, these digests pin it bit for bit from there.
-eyesjapan_sample's was re-recorded for issue 19 §1's motion check (a candidate dropped in a
-search round of four bones: the same repairs, rotations within 0.2 degrees, RMS error to the
-uncorrupted take the same to 4e-4 degrees)."""
+eyesjapan_sample's was re-recorded for issue 19 §1's flight check (2-3-frame candidates
+dropped in search rounds of five bones, never accepted in the end: the same repairs; four
+bones' rotations move by up to 0.2 degrees, their RMS error to the uncorrupted take by under
+4e-4 degrees)."""
 
 from __future__ import annotations
 
