@@ -217,15 +217,56 @@ def take_fps(scene, fps: float = 0.0) -> float:
     return rate
 
 
+def copied_from(obj) -> str | None:
+    """The object whose clean history ``obj`` holds a copy of (None: its own): duplicating
+    an armature (Shift+D, Alt+D, ``Object.copy``) copies its state with the same raw copy and
+    Revert's copy, which two objects must not share (a probe after torture run 20: Revert of a
+    linked duplicate left the take cleaned). The history belongs to the object it names as
+    its owner (a state from before owners were kept: to the first object that claims it).
+    Read only: usable in a poll."""
+    st = _state(obj)
+    if st.raw_action is None or st.owner == obj.name:
+        return None
+    if st.owner:
+        named = bpy.data.objects.get(st.owner)
+        candidates = [named] if named is not None else []
+    else:
+        candidates = [o for o in bpy.data.objects if o.type == "ARMATURE"]
+    for other in candidates:
+        theirs = getattr(other, "mocap_clean", None)
+        if other == obj or theirs is None or theirs.owner != other.name:
+            continue
+        if theirs.raw_action == st.raw_action or (
+            st.before_action is not None and theirs.before_action == st.before_action
+        ):
+            return other.name
+    return None  # renamed, or the first to claim it: its own
+
+
+class ForgottenTake(str):
+    """The name of the raw copy :func:`_forget_other_take` let go of; ``copied_from``: the
+    object whose history it was, when the state was a duplicate's copy."""
+
+    copied_from: str | None = None
+
+
 def _forget_other_take(obj) -> str | None:
-    """A different action was assigned since the last clean: it is a new take, with no raw
-    copy yet. (The old raw copy stays in the file, with its fake user.) Returns the name of
-    the old raw copy when that happened."""
+    """A different action was assigned since the last clean (or the state is a copy of
+    another object's, :func:`copied_from`): it is a new take, with no raw copy yet. (The old
+    raw copy stays in the file, with its fake user.) Returns the name of the old raw copy
+    when that happened (a :class:`ForgottenTake`)."""
     st = _state(obj)
     current = compat.assigned_action(obj)
     ours = [a for a in (st.raw_action, st.clean_action, st.raw_view) if a is not None]
-    if st.raw_action is not None and current is not None and current not in ours:
-        old = st.raw_action.name
+    source = copied_from(obj)
+    if st.raw_action is not None and st.owner != obj.name and source is None:
+        st.owner = obj.name  # renamed, or a state from before owners were kept: its own
+    if st.raw_action is not None and (
+        source is not None or (current is not None and current not in ours)
+    ):
+        old = ForgottenTake(st.raw_action.name)
+        old.copied_from = source
+        st.owner = obj.name
         st.raw_action = None
         st.clean_action = None
         st.showing_raw = False
@@ -245,6 +286,12 @@ def _forget_other_take(obj) -> str | None:
 
 def _not_cleaned(obj, forgotten: str | None, what: str) -> CleanError:
     current = compat.assigned_action(obj)
+    source = getattr(forgotten, "copied_from", None)
+    if source is not None:
+        return CleanError(
+            f"{obj.name} is a copy of {source}, whose cleans (its raw copy {forgotten}, "
+            f"Revert) stay with {source}; {obj.name} has not been cleaned itself: {what}"
+        )
     if forgotten is not None:
         return CleanError(
             f"{obj.name}: its action {current.name if current else '(none)'} was assigned after "
@@ -633,9 +680,29 @@ def prepare_write(obj) -> tuple[object, list[str]]:
             action = own
         st.raw_action = raw
         st.clean_action = action
+        st.owner = obj.name
         raw_cont = compat.fcurve_container(obj, raw)
         st.raw_digest = fcurve_io.container_digest(raw_cont, _raw_digests(raw_cont))
     else:
+        others = compat.other_users(obj, action)
+        if others:
+            # shared since the first clean (a linked duplicate made after it): this object
+            # gets its own copy, theirs stays as it is, as at a first clean
+            if obj.animation_data.use_tweak_mode:
+                raise CleanError(
+                    f"{obj.name} shares its action {action.name} with {', '.join(others)} and "
+                    "is in NLA tweak mode: leave tweak mode (Tab in the NLA Editor) so that it "
+                    "can get its own copy to clean"
+                )
+            own = action.copy()
+            own.name = f"{action.name} {obj.name}"
+            if not st.showing_raw:  # (shown raw: Show Clean assigns it)
+                compat.assign_action(obj, own)
+            notes.append(
+                f"its action {action.name} is shared with {', '.join(others)}: {obj.name} now "
+                f"has its own copy {own.name} (cleaned), theirs is left as it was"
+            )
+            action = st.clean_action = own
         raw = compat.fcurve_container(obj, st.raw_action)
         now = (
             fcurve_io.container_digest(raw, _raw_digests(raw))

@@ -384,7 +384,13 @@ class MOCAP_CLEAN_OT_reduce_keys(bpy.types.Operator):
 
 
 def _cleaned(obj) -> bool:
-    return obj is not None and obj.type == "ARMATURE" and obj.mocap_clean.raw_action is not None
+    """The armature was cleaned (a raw copy of its own: a duplicate's copied state is not)."""
+    return (
+        obj is not None
+        and obj.type == "ARMATURE"
+        and obj.mocap_clean.raw_action is not None
+        and cleaning.copied_from(obj) is None
+    )
 
 
 def _poll_cleaned(cls, context, what: str) -> bool:
@@ -405,7 +411,7 @@ class MOCAP_CLEAN_OT_revert(bpy.types.Operator):
     @classmethod
     def poll(cls, context):
         objs = [o for o in _armatures(context) if o.type == "ARMATURE"]
-        if any(len(o.mocap_clean.changed) for o in objs):
+        if any(len(o.mocap_clean.changed) and cleaning.copied_from(o) is None for o in objs):
             return True
         objs = [o for o in objs if _cleaned(o)]
         cls.poll_message_set(

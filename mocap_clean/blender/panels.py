@@ -16,6 +16,7 @@ import bpy
 
 from ..core.params import METHODS, PRESETS, param_infos
 from ..take.ranges import frame_span
+from .cleaning import copied_from
 from .properties import display_name
 
 
@@ -165,6 +166,9 @@ def _status_lines(context, obj) -> list[str]:
     st = obj.mocap_clean
     if st.raw_action is None:
         return []
+    source = copied_from(obj)
+    if source is not None:  # a duplicate's copy of another object's state
+        return [f"A copy of {source}: not cleaned itself"]
     width, scale = _region_width(context)
     head = "Showing RAW: " if st.showing_raw else "Raw kept in: "
     return _wrap(head + st.raw_action.name, width - 25 * scale, scale)

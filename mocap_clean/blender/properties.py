@@ -548,6 +548,11 @@ class MOCAP_CLEAN_PG_object(bpy.types.PropertyGroup):
         description="Untouched copy of the take, kept with a fake user",
     )
     clean_action: PointerProperty(name="Cleaned Take", type=bpy.types.Action)
+    owner: StringProperty(
+        name="Owner",
+        description="The object whose clean history this is (a duplicate of the object "
+        "copies it: cleaning.copied_from tells them apart)",
+    )
     showing_raw: BoolProperty(name="Showing Raw", default=False)
     raw_view: PointerProperty(
         name="Raw Take Shown",

@@ -305,6 +305,54 @@ def test_two_armatures_sharing_one_action(blank):
     assert same_curves(all_curves(a), raw)
 
 
+def test_a_duplicate_made_after_a_clean_has_a_history_of_its_own(blank):
+    # a probe after torture run 20: Clean + Revert, then a linked duplicate (the object's
+    # state copied with it: the same raw copy and Revert's copy), both cleaned, both
+    # reverted: Revert said "restored" and left the take cleaned (1.45 mm off), with a
+    # warning of hand edits nobody made
+    a = import_bvh()
+    raw = all_curves(a)
+    cleaning.clean_armature(a, bpy.context.scene, Params())
+    cleaning.revert(a)
+    assert same_curves(all_curves(a), raw)
+    b = a.copy()  # Alt+D: the same action, and a copy of a's state
+    bpy.context.scene.collection.objects.link(b)
+    assert b.mocap_clean.raw_action == a.mocap_clean.raw_action
+    assert cleaning.copied_from(b) == a.name and cleaning.copied_from(a) is None
+    with pytest.raises(cleaning.CleanError, match=f"a copy of {a.name}"):
+        cleaning.revert(b)  # nothing of b's to revert; a's history untouched
+    assert a.mocap_clean.raw_action is not None and b.mocap_clean.raw_action is None
+    res_a = cleaning.clean_armature(a, bpy.context.scene, Params())
+    assert [w for w in res_a.warnings if "shared with" in w and b.name in w]
+    assert same_curves(all_curves(b), raw)  # the duplicate's take is left as it was
+    res_b = cleaning.clean_armature(b, bpy.context.scene, Params())
+    assert not [w for w in res_b.warnings if "hand edits" in w]
+    assert b.mocap_clean.raw_action != a.mocap_clean.raw_action
+    assert b.mocap_clean.before_action != a.mocap_clean.before_action
+    assert same_curves(all_curves(b, b.mocap_clean.raw_action), raw)
+    cleaning.revert(a)
+    assert same_curves(all_curves(a), raw)
+    cleaning.revert(b)
+    assert same_curves(all_curves(b), raw)
+
+
+def test_a_duplicate_of_a_cleaned_take_keeps_the_original_s_revert(blank):
+    a = import_bvh()
+    raw = all_curves(a)
+    cleaning.clean_armature(a, bpy.context.scene, Params())
+    cleaned = all_curves(a)
+    b = a.copy()  # the cleaned take shared, a's state copied
+    bpy.context.scene.collection.objects.link(b)
+    res = cleaning.clean_armature(b, bpy.context.scene, Params())
+    assert [w for w in res.warnings if "shared with" in w and a.name in w]
+    assert same_curves(all_curves(a), cleaned)  # a's take as it was
+    assert same_curves(all_curves(b, b.mocap_clean.raw_action), cleaned)  # b's take: its own
+    cleaning.revert(b)
+    assert same_curves(all_curves(b), cleaned)
+    cleaning.revert(a)
+    assert same_curves(all_curves(a), raw)  # a's Revert still reaches the capture
+
+
 def test_a_noise_modifier_is_neither_baked_nor_applied_twice(blank):
     obj = import_bvh()
     frames = key_co(hip_curves(obj)[0])[:, 0].astype(float)
