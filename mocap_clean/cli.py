@@ -113,6 +113,14 @@ def _main(argv: list[str], prog: str) -> int:
                 "--lock-feet cleans the whole take's legs and --frames only part of it: use "
                 "one of them (Lock Feet needs the whole take cleaned)"
             )
+        if args.reduce_keys and args.frames is not None:
+            # a probe after torture run 20: the keys outside the range were reduced too,
+            # where --frames promises them exactly as they were
+            raise UsageError(
+                "--reduce-keys reduces whole curves and --frames cleans only part of the take "
+                "(the keys outside it are kept exactly): use one of them (reduce the keys "
+                "afterwards in a second run, or in the panel)"
+            )
         ignored = ignored_flags(parser, argv, args, params)
         if ignored:
             raise UsageError("; ".join(ignored))

@@ -130,6 +130,8 @@ def test_smoothing_is_recorded_and_smooths_more(tmp_path, rng):
         (["--blend", "-1"], "--blend must be in [0, 10] s, got -1.0"),
         (["--smoothing", "5"], "--smoothing must be in [0.25, 4], got 5.0"),
         (["--frames", "1-100", "--bones", "all", "--lock-feet"], "use one of them"),
+        # the keys outside the range were reduced too (a probe after torture run 20)
+        (["--frames", "1-100", "--format", "blend", "--reduce-keys"], "--reduce-keys reduces"),
     ],
 )
 def test_bad_ranges_and_strengths_are_usage_errors(tmp_path, flags, message):
