@@ -10,8 +10,8 @@ from __future__ import annotations
 from collections.abc import Sequence
 
 from ..core import CleanReport
-from .naming import is_hip_name
-from .units import UNIT_LABELS, UNIT_METRES, guess_metres_per_unit
+from .naming import is_hip_name, missing_names
+from .units import PLAUSIBLE_M, UNIT_LABELS, UNIT_METRES, guess_metres_per_unit
 
 
 class TakeError(ValueError):
@@ -51,7 +51,7 @@ def choose_bones(
     if requested:
         missing = [b for b in requested if b not in names]
         if missing:
-            raise TakeError(f"{owner}: no {kind} named {', '.join(missing)}")
+            raise TakeError(missing_names(owner, kind, missing, names))
         bare = [b for b in requested if not has_location[list(names).index(b)]]
         if bare:
             raise TakeError(f"{owner}: {kind} {', '.join(bare)} has no {what}")
@@ -85,11 +85,31 @@ def resolve_unit(unit: str, skeleton_size: float, default_scale: float, default_
     """
     key = unit.upper()
     if key in UNIT_METRES:
-        return UNIT_METRES[key], UNIT_LABELS[key]
+        f, label = UNIT_METRES[key], UNIT_LABELS[key]
+        height = skeleton_size * f
+        if skeleton_size > 0 and not (PLAUSIBLE_M[0] / 5 <= height <= PLAUSIBLE_M[1] * 5):
+            # the unit the user gave makes no person (a probe after torture run 20: a mm
+            # take cleaned as metres, 7 m "repairs"; a metre take as mm, nothing done), said
+            # where the unit is named; auto would pick another
+            auto, _ = guess_metres_per_unit(skeleton_size, default_scale)
+            return f, (
+                f"{label}: check the unit, the skeleton would be {_size_text(height)} across "
+                f"({_size_text(skeleton_size * auto)} with the unit guessed: auto)"
+            )
+        return f, label
     if key != "AUTO":
         raise TakeError(f"unknown unit {unit!r}: auto, {', '.join(k.lower() for k in UNIT_METRES)}")
     f, note = guess_metres_per_unit(skeleton_size, default_scale)
     return f, note.replace("default units", default_name)
+
+
+def _size_text(metres: float) -> str:
+    """A length for a message: "1,370 m", "1.37 m", "1.37 mm"."""
+    if metres >= 100:
+        return f"{metres:,.0f} m"
+    if metres >= 0.1:
+        return f"{metres:.2f} m"
+    return f"{metres * 1000:.3g} mm"
 
 
 def bone_summary(report: CleanReport) -> dict:

@@ -17,7 +17,9 @@ UNIT_METRES = {
 }
 UNIT_LABELS = {"M": "m", "CM": "cm", "MM": "mm", "INCH": "inch", "CMU": "CMU units (5.644 cm)"}
 _HUMAN_M = 1.7
-_PLAUSIBLE_M = (0.5, 2.6)
+#: A person's size, m: auto keeps the default scale inside it (an explicit unit far outside
+#: it is questioned: take.pipeline.resolve_unit)
+PLAUSIBLE_M = (0.5, 2.6)
 
 
 def guess_metres_per_unit(size: float, default_scale: float = 1.0) -> tuple[float, str]:
@@ -29,7 +31,7 @@ def guess_metres_per_unit(size: float, default_scale: float = 1.0) -> tuple[floa
     """
     if not (size > 0 and math.isfinite(size)):
         return default_scale, "default units (no skeleton to measure)"
-    if _PLAUSIBLE_M[0] <= size * default_scale <= _PLAUSIBLE_M[1]:
+    if PLAUSIBLE_M[0] <= size * default_scale <= PLAUSIBLE_M[1]:
         return default_scale, f"default units (skeleton {size * default_scale:.2f} m)"
     best = None
     for power in (0, -1, 1, -2, 2, -3, 3):  # plain units first on ties (m x 1e-2 is cm)

@@ -8,7 +8,7 @@ import sys
 import numpy as np
 import pytest
 
-from mocap_clean.take.pipeline import TakeError
+from mocap_clean.take.pipeline import TakeError, resolve_unit
 from mocap_clean.take.ranges import frame_span, frame_text, part_of_range
 from tests.cli.test_cli import SAMPLES, run_cli
 from tests.cli.test_cli_safety import ROOT, _many_takes
@@ -149,3 +149,21 @@ def test_a_run_started_with_standard_error_closed_writes_its_takes(tmp_path, job
     res = subprocess.run(["bash", "-c", cmd], cwd=ROOT, timeout=300)
     assert res.returncode == 0
     assert sorted(p.name for p in out.iterdir()) == [f"take_{i:02d}.bvh" for i in range(3)]
+
+
+@pytest.mark.parametrize(
+    ("unit", "said"),
+    [
+        ("m", "m: check the unit, the skeleton would be 1,370 m across (1.37 m with the unit "
+              "guessed: auto)"),
+        ("mm", "mm: check the unit, the skeleton would be 1.37 mm across (1.37 m with the unit "
+               "guessed: auto)"),
+    ],
+)  # fmt: skip
+def test_a_unit_that_makes_no_person_is_questioned(unit, said):
+    # a probe after torture run 20: a mm take cleaned with --unit m "repaired" 260 frames by
+    # up to 7 m, a metre take with --unit mm did nothing, neither said a word
+    size = 1370.0 if unit == "m" else 1.37  # the skeleton in the take's own units
+    f, note = resolve_unit(unit, size, 1.0, "m")
+    assert note == said
+    assert resolve_unit("cm", 137.0, 1.0, "m") == (0.01, "cm")  # a person: no remark
