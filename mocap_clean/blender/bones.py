@@ -24,6 +24,7 @@ from ..take.body import (
     worst_first,
 )
 from ..take.frames import SceneFrames
+from ..take.naming import missing_names
 from ..take.ranges import clean_part_rotations
 from . import cleaning, compat, fcurve_io, rig
 from .cleaning import CleanError, ObjectResult
@@ -139,7 +140,9 @@ def clean_bone_rotations(
     names = list(bones) or [pb.name for pb in obj.pose.bones]
     missing = [b for b in names if b not in obj.pose.bones]
     if missing:
-        raise CleanError(f"{obj.name}: no bone named {', '.join(missing)}")
+        raise CleanError(
+            missing_names(obj.name, "bone", missing, [pb.name for pb in obj.pose.bones])
+        )
     fps = cleaning.take_fps(scene, fps)
 
     # gather everything first: any error below leaves the file untouched

@@ -24,6 +24,7 @@ from ..core.rotations import (
     clean_rotations_many,
     rotation_params,
 )
+from .naming import missing_names
 from .pipeline import TakeError
 
 #: Blender's rotation modes: quaternion, axis-angle and the six Euler orders.
@@ -385,7 +386,7 @@ def choose_body_bones(
         return rot, loc
     missing = [b for b in requested if b not in names]
     if missing:
-        raise TakeError(f"{owner}: no {kind} named {', '.join(missing)}")
+        raise TakeError(missing_names(owner, kind, missing, names))
     index = {n: i for i, n in enumerate(names)}
     bare = [b for b in requested if not (has_rotation[index[b]] or has_location[index[b]])]
     if bare:

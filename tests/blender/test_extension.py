@@ -242,7 +242,7 @@ def test_selected_armatures_all_cleaned_and_bone_override(blank):
     bpy.context.view_layer.objects.active = b
     bpy.ops.mocap_clean.clean()
     assert a.mocap_clean.raw_action is not None and b.mocap_clean.raw_action is not None
-    with pytest.raises(RuntimeError, match="no bone named Nope"):
+    with pytest.raises(RuntimeError, match="no bone named 'Nope'"):
         bpy.ops.mocap_clean.clean(bones="Nope")
     with pytest.raises(RuntimeError, match="no location F-curves"):
         bpy.ops.mocap_clean.clean(bones="LeftUpLeg")

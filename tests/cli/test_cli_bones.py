@@ -85,7 +85,7 @@ def test_all_bones_cleans_every_rotation_and_the_positions(tmp_path, rng):
 
 def test_bones_without_channels_are_refused(tmp_path):
     r = run_cli(SAMPLES / "131_03.bvh", "--out", tmp_path / "out", "--bones", "Nobody")
-    assert r.returncode == 1 and "no joint named Nobody" in r.stderr
+    assert r.returncode == 1 and "no joint named 'Nobody'" in r.stderr
     assert not (tmp_path / "out" / "131_03.bvh").exists()
 
 

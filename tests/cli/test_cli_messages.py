@@ -238,4 +238,4 @@ def test_a_take_error_names_the_take_once(tmp_path):
     take = tmp_path / "a.bvh"
     shutil.copy(SAMPLES / "131_01.bvh", take)
     r = run_cli(take, "--out", tmp_path / "o", "--bones", "Nope")
-    assert r.returncode == 1 and f"FAILED  {take}: no joint named Nope" in r.stderr, r.stderr
+    assert r.returncode == 1 and f"FAILED  {take}: no joint named 'Nope'" in r.stderr, r.stderr

@@ -141,7 +141,8 @@ def test_a_take_error_through_blender_names_the_take_once(tmp_path):
     shutil.copy(SAMPLES / "131_01.bvh", take)
     args = ["--out", tmp_path / "o", "--format", "fbx", "--jobs", "1"]
     res = run_cli(take, *args, "--bones", "Nope")  # was "a.bvh: a: no bone named Nope"
-    assert res.returncode == 1 and f"FAILED  {take}: no bone named Nope\n" in res.stderr, res.stderr
+    assert res.returncode == 1, res.stderr
+    assert f"FAILED  {take}: no bone named 'Nope'; " in res.stderr, res.stderr
     res = run_cli(take, *args, "--bones", "Hips", "--lock-feet")
     assert res.returncode == 1 and f"FAILED  {take}: Lock Feet moves the legs" in res.stderr
 
@@ -176,7 +177,7 @@ def test_latin1_names_are_shown_as_letters_and_kept_as_bytes(tmp_path):
     assert os.fsencode(out.name) == name and b"JOINT Hanch\xe9\n" in out.read_bytes()
     code, err = _run_bytes(b"\xe9.bvh", name, b"--out", b"o2", b"--bones", b"N\xe9", cwd=tmp_path)
     assert code == 1 and "FAILED  é.bvh: no such file or folder" in err, err
-    assert "FAILED  prise_été.bvh: no joint named Né" in err and "\\udc" not in err, err
+    assert "FAILED  prise_été.bvh: no joint named 'Né'" in err and "\\udc" not in err, err
 
 
 @pytest.mark.skipif(not Path("/proc/self/stat").exists(), reason="needs /proc")
