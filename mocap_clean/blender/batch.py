@@ -257,16 +257,88 @@ def _export(path: str, fmt: str, armatures) -> None:
         ) from None
 
 
-#: The BVH reader's warnings of the take :func:`clean_file` imported last ("last motion row
-#: is cut short", a wrong 'Frames:' count), for its report.
+#: The warnings of the take :func:`clean_file` imported last, for its report: the BVH
+#: reader's ("last motion row is cut short", a wrong 'Frames:' count) and what the clean
+#: leaves out (an armature only in another scene, an FBX's other takes).
 READ_WARNINGS: list[str] = []
+
+
+def _animated(obj) -> bool:
+    adt = obj.animation_data
+    return adt is not None and (
+        adt.action is not None or any(len(t.strips) for t in adt.nla_tracks)
+    )
+
+
+def _elsewhere(scene) -> list[tuple[str, str]]:
+    """(armature, scene) of each animated armature of the file that is not in ``scene``
+    (the file's scene, the one the batch cleans), with the first other scene it is in."""
+    return [
+        (o.name, o.users_scene[0].name)
+        for o in bpy.data.objects
+        if o.type == "ARMATURE" and _animated(o) and o.users_scene
+        and scene not in o.users_scene
+    ]  # fmt: skip
+
+
+def _elsewhere_warnings(scene) -> list[str]:
+    return [
+        f"armature {name} is only in scene '{other}', not the file's scene '{scene.name}': "
+        "not cleaned (make it the active scene to clean it)"
+        for name, other in _elsewhere(scene)
+    ]
+
+
+def _take_name(obj, action) -> str:
+    """An FBX take's name as its action is named (``131_01|131_01|takeA``: the armature's
+    name, then the take's, which Blender's exporter starts with the armature's name)."""
+    name = action.name
+    for _ in range(2):
+        if name.startswith(obj.name + "|"):
+            name = name[len(obj.name) + 1 :]
+    return name
+
+
+def _other_take_warnings(armatures, fmt: str) -> list[str]:
+    """One warning per armature of an FBX whose other takes were imported as actions the
+    clean leaves as they were (Blender's importer names each take's action after the
+    armature and assigns the first); read before the clean makes its raw copies."""
+    out = []
+    for obj in armatures:
+        action = obj.animation_data.action
+        prefix = obj.name + "|"
+        others = [a for a in bpy.data.actions if a != action and a.name.startswith(prefix)]
+        if not others:
+            continue
+        names = ", ".join(f"'{_take_name(obj, a)}'" for a in others)
+        fate = (
+            "not written (a BVH file holds one take)"
+            if fmt == "bvh"
+            else f"written as {'they were' if len(others) > 1 else 'it was'}"
+        )
+        out.append(
+            f"the file holds {len(others) + 1} takes for armature {obj.name}: only "
+            f"'{_take_name(obj, action)}' was cleaned; {names} "
+            f"{'are' if len(others) > 1 else 'is'} {fate}"
+        )
+    return out
 
 
 def _no_action_message(scene) -> str:
     """Why no armature of ``scene`` can be cleaned: none at all, none with an action, or
     armatures whose take sits only in NLA strips (torture run 19: "no armature with
-    animation" for a take pushed down into a strip)."""
+    animation" for a take pushed down into a strip), or armatures only in another scene."""
     rigs = [o for o in scene.objects if o.type == "ARMATURE"]
+    elsewhere = _elsewhere(scene)
+    if elsewhere and not any(_animated(o) for o in rigs):
+        which = ", ".join(f"{name} in scene '{other}'" for name, other in elsewhere)
+        others = list(dict.fromkeys(other for _, other in elsewhere))
+        return (
+            f"the file's scene '{scene.name}' has no animated armature, but the file has "
+            f"{'armatures' if len(elsewhere) > 1 else 'an armature'} in another scene "
+            f"({which}): the batch cleans the file's active scene (open the file in Blender, "
+            f"make '{others[0]}' the active scene, and save)"
+        )
     if not rigs:
         return "no armature in the file: nothing to clean"
     in_strips = [
@@ -323,6 +395,9 @@ def clean_file(
         raise RigError(_no_action_message(scene))
     if fmt == "bvh" and len(armatures) > 1:
         raise RigError("BVH holds one skeleton: this file has several armatures")
+    READ_WARNINGS.extend(_elsewhere_warnings(scene))
+    if src.lower().endswith(".fbx"):
+        READ_WARNINGS.extend(_other_take_warnings(armatures, fmt))
     results = []
     for obj in armatures:
         # a .blend saved while the panel showed the raw take: the output is the cleaned take
