@@ -751,14 +751,6 @@ def _cut_in_last_number(rows: Sequence[str], endings: Sequence[str], tail: str) 
     )
 
 
-def _is_number(text: str) -> bool:
-    try:
-        float(text)
-    except ValueError:
-        return False
-    return True
-
-
 def _plural(n: int, word: str) -> str:
     return f"{n} {word}" if n == 1 else f"{n} {word}s"
 
