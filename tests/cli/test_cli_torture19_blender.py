@@ -16,21 +16,11 @@ import pytest  # noqa: E402
 
 bpy = pytest.importorskip("bpy")
 
-import mocap_clean  # noqa: E402
-from mocap_clean import cli  # noqa: E402
 from mocap_clean.blender import compat  # noqa: E402
 from mocap_clean.take.bvh import read_bvh  # noqa: E402
 
 SAMPLES = Path(__file__).resolve().parents[2] / "sample_bvh"
 TAKE = SAMPLES / "131_01.bvh"
-
-
-@pytest.fixture(scope="module")
-def registered():
-    bpy.ops.wm.read_factory_settings(use_empty=True)
-    if not hasattr(bpy.types.Scene, "mocap_clean"):
-        mocap_clean.register()
-    yield cli.blender_command
 
 
 def _shifted_blend(path: Path, shift: float) -> None:

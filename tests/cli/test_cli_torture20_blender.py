@@ -15,21 +15,11 @@ bpy = pytest.importorskip("bpy")
 
 import numpy as np  # noqa: E402
 
-import mocap_clean  # noqa: E402
-from mocap_clean import cli  # noqa: E402
 from mocap_clean.blender import compat  # noqa: E402
 
 SAMPLES = Path(__file__).resolve().parents[2] / "sample_bvh"
 TAKE = SAMPLES / "131_01.bvh"
 HIP_Y = ('pose.bones["Hips"].location', 1)
-
-
-@pytest.fixture(scope="module")
-def registered():
-    bpy.ops.wm.read_factory_settings(use_empty=True)
-    if not hasattr(bpy.types.Scene, "mocap_clean"):
-        mocap_clean.register()
-    yield cli.blender_command
 
 
 def _hip_keys(path: Path) -> list[tuple[bool, np.ndarray]]:
