@@ -650,14 +650,15 @@ def prepare_write(obj) -> tuple[object, list[str]]:
     st = _state(obj)
     action = working_action(obj)
     notes = []
+    # shared at the first clean, or since (a linked duplicate made after it)
+    others = compat.other_users(obj, action)
+    if others and obj.animation_data.use_tweak_mode:
+        raise CleanError(
+            f"{obj.name} shares its action {action.name} with {', '.join(others)} and is "
+            "in NLA tweak mode: leave tweak mode (Tab in the NLA Editor) so that it can "
+            "get its own copy to clean"
+        )
     if st.raw_action is None:
-        others = compat.other_users(obj, action)
-        if others and obj.animation_data.use_tweak_mode:
-            raise CleanError(
-                f"{obj.name} shares its action {action.name} with {', '.join(others)} and is "
-                "in NLA tweak mode: leave tweak mode (Tab in the NLA Editor) so that it can "
-                "get its own copy to clean"
-            )
         if st.clean_action is not None and st.clean_action == action:
             # the raw copy was deleted after a clean (torture run 18b: remade from the cleaned
             # keys without a word): say so; the user's deletion stands
@@ -669,40 +670,12 @@ def prepare_write(obj) -> tuple[object, list[str]]:
         raw = action.copy()
         raw.name = action.name + ".raw"
         _mark(raw, f"the raw take of {action.name}")
-        if others:
-            own = action.copy()
-            own.name = f"{action.name} {obj.name}"
-            compat.assign_action(obj, own)
-            notes.append(
-                f"its action {action.name} is shared with {', '.join(others)}: {obj.name} now "
-                f"has its own copy {own.name} (cleaned), theirs is left as it was"
-            )
-            action = own
         st.raw_action = raw
         st.clean_action = action
         st.owner = obj.name
         raw_cont = compat.fcurve_container(obj, raw)
         st.raw_digest = fcurve_io.container_digest(raw_cont, _raw_digests(raw_cont))
     else:
-        others = compat.other_users(obj, action)
-        if others:
-            # shared since the first clean (a linked duplicate made after it): this object
-            # gets its own copy, theirs stays as it is, as at a first clean
-            if obj.animation_data.use_tweak_mode:
-                raise CleanError(
-                    f"{obj.name} shares its action {action.name} with {', '.join(others)} and "
-                    "is in NLA tweak mode: leave tweak mode (Tab in the NLA Editor) so that it "
-                    "can get its own copy to clean"
-                )
-            own = action.copy()
-            own.name = f"{action.name} {obj.name}"
-            if not st.showing_raw:  # (shown raw: Show Clean assigns it)
-                compat.assign_action(obj, own)
-            notes.append(
-                f"its action {action.name} is shared with {', '.join(others)}: {obj.name} now "
-                f"has its own copy {own.name} (cleaned), theirs is left as it was"
-            )
-            action = st.clean_action = own
         raw = compat.fcurve_container(obj, st.raw_action)
         now = (
             fcurve_io.container_digest(raw, _raw_digests(raw))
@@ -715,6 +688,16 @@ def prepare_write(obj) -> tuple[object, list[str]]:
                 "this clean started from it as it is now"
             )
             st.raw_digest = now  # told once
+    if others:  # this object gets its own copy, theirs stays as it is
+        own = action.copy()
+        own.name = f"{action.name} {obj.name}"
+        if not st.showing_raw:  # (shown raw: Show Clean assigns it)
+            compat.assign_action(obj, own)
+        notes.append(
+            f"its action {action.name} is shared with {', '.join(others)}: {obj.name} now "
+            f"has its own copy {own.name} (cleaned), theirs is left as it was"
+        )
+        action = st.clean_action = own
     return compat.fcurve_container(obj, action), notes
 
 
